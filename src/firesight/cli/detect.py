@@ -1,0 +1,60 @@
+"""``firesight detect SOURCE --out DIR``: run one method over a video, folder, camera or stream."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..config import load_config
+from ..detect.methods import make_detector, method_names
+from ..io.sinks import JsonlSink, MaskSink, Sink, VideoSink
+from ..io.sources import open_source
+from ..run import run_detection
+
+__all__ = ["register", "detect"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "detect",
+        help="detect fire/smoke in a video, frame folder, camera or stream",
+        description="Detect fire (or smoke) in SOURCE and write detections.jsonl, optional "
+        "masks/<frame>.png and annotated.mp4 to --out.",
+    )
+    p.add_argument("source", help="video file, folder of frames, camera index or stream URL")
+    p.add_argument("--out", required=True, type=Path, help="output folder (created)")
+    p.add_argument("--method", default="colour",
+                   help="detection method (see `firesight methods`); default: colour")
+    p.add_argument("--config", type=Path, help="TOML file overriding detector settings")
+    p.add_argument("--save-masks", action="store_true", help="write masks/<frame>.png")
+    p.add_argument("--no-video", action="store_true", help="do not write annotated.mp4")
+    p.add_argument("--fps", type=float, default=25.0,
+                   help="frame rate of a folder of frames (sets t); default 25")
+    p.add_argument("--skip-bad-frames", action="store_true",
+                   help="skip undecodable frames of files instead of stopping (always on for "
+                   "live streams)")
+    p.add_argument("--max-frames", type=int, help="stop after this many frames")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=detect)
+
+
+def detect(args: argparse.Namespace) -> int:
+    config = load_config(args.config)
+    detector = make_detector(args.method, config)
+    source = open_source(args.source, fps=args.fps, skip_bad=args.skip_bad_frames)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    sinks: list[Sink] = [JsonlSink(out / "detections.jsonl")]
+    if args.save_masks:
+        sinks.append(MaskSink(out / "masks"))
+    if not args.no_video:
+        sinks.append(VideoSink(out / "annotated.mp4", fps=source.fps))
+    summary = run_detection(source, detector, sinks, progress=not args.no_progress,
+                            max_frames=args.max_frames)
+    print(summary.line())
+    print(f"outputs in {out}/")
+    return 130 if summary.interrupted else 0
+
+
+def _methods_help() -> str:  # used by `firesight methods`
+    return "\n".join(method_names())

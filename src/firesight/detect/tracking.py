@@ -1,0 +1,148 @@
+"""Tracking blobs across frames and the persistence alarm (spec §4).
+
+:class:`Tracker` gives each fire a stable id: a blob continues the live track it overlaps most
+(IoU ≥ ``iou_min``), or failing that the one whose last centroid is nearest within
+``max_distance`` pixels; otherwise it starts a new track. A track unseen for more than
+``max_missed`` frames ends. :class:`AlarmLogic` raises the alarm for a track seen in at least
+``n`` of the last ``m`` frames with an area of at least ``min_area`` pixels.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..types import BBox, Blob
+
+__all__ = ["Track", "Tracker", "AlarmLogic", "bbox_iou"]
+
+
+def bbox_iou(a: BBox, b: BBox) -> float:
+    """Intersection over union of two ``(x, y, w, h)`` boxes (0 when disjoint)."""
+    ax, ay, aw, ah = a
+    bx, by, bw, bh = b
+    iw = min(ax + aw, bx + bw) - max(ax, bx)
+    ih = min(ay + ah, by + bh) - max(ay, by)
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    return inter / float(aw * ah + bw * bh - inter)
+
+
+@dataclass
+class Track:
+    """One fire followed across frames.
+
+    ``seen`` holds, for each of the last ``m`` processed frames, whether the track had a blob.
+    ``path`` is the centroid history ``(frame index, x, y)``.
+    """
+
+    id: int
+    blob: Blob
+    first_frame: int
+    last_frame: int
+    seen: deque[bool]
+    path: list[tuple[int, float, float]] = field(default_factory=list)
+    alarmed: bool = False
+
+    @property
+    def hits(self) -> int:
+        """Frames among the last ``m`` in which this track was seen."""
+        return sum(self.seen)
+
+
+class Tracker:
+    """Greedy IoU-then-distance association of blobs to tracks (stable ids, see module doc)."""
+
+    def __init__(
+        self,
+        iou_min: float = 0.1,
+        max_distance: float = 40.0,
+        max_missed: int = 10,
+        window: int = 10,
+    ):
+        if not 0.0 <= iou_min <= 1.0:
+            raise InputError("tracker iou_min", f"must be in [0, 1], got {iou_min}")
+        if max_distance < 0 or max_missed < 0 or window < 1:
+            raise InputError("tracker", "max_distance, max_missed must be ≥ 0 and window ≥ 1")
+        self.iou_min = iou_min
+        self.max_distance = max_distance
+        self.max_missed = max_missed
+        self.window = window
+        self.tracks: dict[int, Track] = {}
+        self._next_id = 1
+
+    def reset(self) -> None:
+        """Forget every track (ids restart at 1)."""
+        self.tracks.clear()
+        self._next_id = 1
+
+    def update(self, blobs: Sequence[Blob], frame_index: int) -> list[tuple[Blob, Track]]:
+        """Associate this frame's blobs with tracks; returns ``(blob, track)`` pairs in blob order."""
+        live = list(self.tracks.values())
+        pairs: list[tuple[float, int, int]] = []  # (cost, blob idx, track idx)
+        for bi, blob in enumerate(blobs):
+            for ti, tr in enumerate(live):
+                iou = bbox_iou(blob.bbox, tr.blob.bbox)
+                if iou >= self.iou_min and iou > 0:
+                    pairs.append((1.0 - iou, bi, ti))
+                else:
+                    d = float(np.hypot(blob.centroid[0] - tr.blob.centroid[0],
+                                       blob.centroid[1] - tr.blob.centroid[1]))
+                    if d <= self.max_distance:
+                        pairs.append((1.0 + d / (self.max_distance + 1e-9), bi, ti))
+        pairs.sort()
+        blob_track: dict[int, Track] = {}
+        used: set[int] = set()
+        for _cost, bi, ti in pairs:
+            if bi in blob_track or ti in used:
+                continue
+            blob_track[bi] = live[ti]
+            used.add(ti)
+        for ti, tr in enumerate(live):
+            if ti not in used:
+                tr.seen.append(False)
+                if frame_index - tr.last_frame > self.max_missed:
+                    del self.tracks[tr.id]
+        out = []
+        for bi, blob in enumerate(blobs):
+            tr = blob_track.get(bi)
+            if tr is None:
+                tr = Track(self._next_id, blob, frame_index, frame_index,
+                           deque(maxlen=self.window))
+                self.tracks[tr.id] = tr
+                self._next_id += 1
+            tr.blob = blob
+            tr.last_frame = frame_index
+            tr.seen.append(True)
+            tr.path.append((frame_index, blob.centroid[0], blob.centroid[1]))
+            out.append((blob, tr))
+        return out
+
+
+@dataclass(frozen=True)
+class AlarmLogic:
+    """Alarm when a track is seen in ≥ ``n`` of the last ``m`` frames with area ≥ ``min_area``.
+
+    Defaults: n = 6 of m = 10 frames (≈ 0.25–0.4 s of video: a flicker or a passing reflection
+    does not alarm) and min_area = 30 px (a fire of about 6×5 px at 400×256).
+    """
+
+    n: int = 6
+    m: int = 10
+    min_area: int = 30
+
+    def __post_init__(self) -> None:
+        if not (1 <= self.n <= self.m):
+            raise InputError("alarm", f"need 1 ≤ n ≤ m, got n={self.n}, m={self.m}")
+        if self.min_area < 0:
+            raise InputError("alarm min_area", f"must be ≥ 0, got {self.min_area}")
+
+    def check(self, track: Track) -> bool:
+        """True when this track (seen in the current frame) meets the alarm condition."""
+        recent = list(track.seen)[-self.m:]
+        return sum(recent) >= self.n and track.blob.area >= self.min_area

@@ -1,0 +1,35 @@
+"""Shared fixtures: the real-data folder (``../shared/data``) and small synthetic clips."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = Path(os.environ.get("FIRESIGHT_DATA", REPO.parent / "shared" / "data"))
+
+
+def require_data(*parts: str) -> Path:
+    """The path under the shared data folder, or skip the test saying why."""
+    p = SHARED_DATA.joinpath(*parts)
+    if not p.exists():
+        pytest.skip(f"real data not available: {p} is absent (CI provides ../shared/data)")
+    return p
+
+
+@pytest.fixture
+def shared_data() -> Path:
+    return require_data()
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(1234)
+
+
+def solid(rgb: tuple[int, int, int], h: int = 4, w: int = 4) -> np.ndarray:
+    """A uint8 H×W×3 image of one colour."""
+    return np.broadcast_to(np.array(rgb, np.uint8), (h, w, 3)).copy()
