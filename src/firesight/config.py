@@ -43,7 +43,7 @@ class ColourConfig:
 
 @dataclass(frozen=True)
 class OpeningConfig:
-    """Opening (25): structuring element C of ``size``×``size`` pixels, ``shape`` ellipse/rect/cross."""
+    """Opening (25): structuring element C, ``size``×``size`` px, shape ellipse/rect/cross."""
 
     size: int = 3
     shape: str = "ellipse"

@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Frame", "Blob", "Detection", "FrameResult", "Kind", "BBox"]
+__all__ = ["Frame", "Blob", "Detection", "FrameResult", "Alarm", "AlarmState", "Kind", "BBox"]
 
 Kind = Literal["fire", "smoke"]
 BBox = tuple[int, int, int, int]
@@ -180,3 +180,62 @@ class FrameResult:
             "detections": [d.to_json() for d in self.detections],
             "alarm": bool(self.alarm),
         }
+
+
+AlarmState = Literal["candidate", "confirmed", "dismissed"]
+
+
+@dataclass(frozen=True, eq=False)
+class Alarm:
+    """A fire (or smoke) alarm raised by a UAV, as sent to the ground station.
+
+    Attributes
+    ----------
+    alarm_id:
+        Unique id assigned on the UAV (e.g. a UUID string): a retried upload with the same id is
+        the same alarm, not a new one.
+    uav_id:
+        Which vehicle raised it.
+    t:
+        Seconds since the UNIX epoch (real runs) or mission time (simulation) when raised.
+    kind:
+        ``"fire"`` or ``"smoke"``.
+    state:
+        ``"candidate"`` (first sighting), ``"confirmed"`` (after the confirmation views) or
+        ``"dismissed"`` (by an operator).
+    track_id:
+        The detector's track id of the fire.
+    position, position_sigma:
+        Ground position ``(east, north)`` in metres in the local frame (or ``(lon, lat)`` in degrees
+        when ``geo`` is True) and its 1-σ uncertainty in metres, when known.
+    detections:
+        The detections that support the alarm (e.g. one per confirmation view).
+    evidence:
+        Evidence images as uint8 RGB arrays (encoded by the sender).
+    message:
+        A short human-readable summary.
+    """
+
+    alarm_id: str
+    uav_id: str
+    t: float
+    kind: Kind = "fire"
+    state: AlarmState = "candidate"
+    track_id: int | None = None
+    position: tuple[float, float] | None = None
+    position_sigma: float | None = None
+    geo: bool = False
+    detections: tuple[Detection, ...] = ()
+    evidence: tuple[np.ndarray, ...] = ()
+    message: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.alarm_id or not isinstance(self.alarm_id, str):
+            raise InputError("alarm", "alarm_id must be a non-empty string")
+        if self.kind not in ("fire", "smoke"):
+            raise InputError("alarm", f"kind must be 'fire' or 'smoke', got {self.kind!r}")
+        if self.state not in ("candidate", "confirmed", "dismissed"):
+            raise InputError("alarm", f"unknown state {self.state!r}")
+        for k, img in enumerate(self.evidence):
+            if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.ndim != 3:
+                raise InputError(f"alarm evidence[{k}]", "expected uint8 H×W×3 RGB")

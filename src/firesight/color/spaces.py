@@ -114,7 +114,7 @@ def rgb_to_lab_thesis(image: np.ndarray) -> np.ndarray:
 
 
 def lab_cie_planes(image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CIE L*a*b* as three contiguous float32 H×W planes ``(L*, a*, b*)``; see :func:`rgb_to_lab_cie`."""
+    """CIE L*a*b* as three contiguous float32 H×W planes; see :func:`rgb_to_lab_cie`."""
     img = check_rgb(image)
     lin = _LINEAR_LUT_F32[img]
     m = (_SRGB_TO_XYZ / np.asarray(D65_WHITE)[:, None]).astype(np.float32)

@@ -12,7 +12,9 @@ from ..validate import check_mask
 __all__ = ["count_blobs", "blob_labels"]
 
 
-def blob_labels(mask: np.ndarray, connectivity: int = 8) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+def blob_labels(
+    mask: np.ndarray, connectivity: int = 8
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """OpenCV connected components with stats: ``(n, labels, stats, centroids)`` (label 0 = bg)."""
     check_mask(mask)
     if connectivity not in (4, 8):

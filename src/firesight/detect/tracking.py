@@ -82,7 +82,7 @@ class Tracker:
         self._next_id = 1
 
     def update(self, blobs: Sequence[Blob], frame_index: int) -> list[tuple[Blob, Track]]:
-        """Associate this frame's blobs with tracks; returns ``(blob, track)`` pairs in blob order."""
+        """Associate this frame's blobs with tracks; ``(blob, track)`` pairs in blob order."""
         live = list(self.tracks.values())
         pairs: list[tuple[float, int, int]] = []  # (cost, blob idx, track idx)
         for bi, blob in enumerate(blobs):
