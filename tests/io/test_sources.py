@@ -110,3 +110,22 @@ def test_frame_validation_is_typed():
         Frame(np.zeros((4, 4, 3), np.float32), 0, 0.0, "x")
     with pytest.raises(InputError, match="RGB"):
         Frame(np.zeros((4, 4), np.uint8), 0, 0.0, "x")
+
+
+def test_corrupt_frame_mid_video_strict_and_lenient(tmp_path):
+    clip = render_clip(n_frames=10, size=(64, 96), fire_start=0)
+    path = tmp_path / "v.avi"
+    _write_video(path, clip.frames, fps=10)
+    data = bytearray(path.read_bytes())
+    # MJPG stores one JPEG per frame: wipe the 5th frame's JPEG start (SOI marker FF D8).
+    soi = [i for i in range(len(data) - 1) if data[i] == 0xFF and data[i + 1] == 0xD8]
+    assert len(soi) == 10
+    data[soi[4]:soi[4] + 400] = bytes(400)
+    bad = tmp_path / "bad.avi"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(FrameError, match="bad.avi: frame 4"):
+        list(VideoSource(bad))
+    src = VideoSource(bad, skip_bad=True)
+    got = list(src)
+    assert len(got) == 9 and src.bad_frames == 1
+    assert [f.name for f in got][3:5] == ["000003", "000005"]
