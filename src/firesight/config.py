@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .smoke.config import SmokeConfig
 
 __all__ = [
     "Config",
@@ -84,6 +85,7 @@ class Config:
     blobs: BlobConfig = field(default_factory=BlobConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
+    smoke: SmokeConfig = field(default_factory=SmokeConfig)
 
 
 def _check_type(key: str, value: Any, annotation: Any) -> Any:

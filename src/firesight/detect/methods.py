@@ -19,6 +19,9 @@ __all__ = ["METHODS", "make_detector", "method_names", "register_method"]
 
 METHODS: dict[str, str] = {
     "colour": "firesight.detect.visible:ColourDetector",
+    "smoke": "firesight.smoke.detector:SmokeDetector",
+    "smoke-fixed": "firesight.smoke.detector:FixedSmokeDetector",
+    "smoke-otsu": "firesight.smoke.detector:OtsuSmokeDetector",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 
@@ -42,6 +45,10 @@ def make_detector(method: str, config: Config | None = None) -> Detector:
         from .visible import RuleDetector
 
         return RuleDetector(method.split(":", 1)[1], config)
+    if "+" in method:  # several detectors in one pass, e.g. colour+smoke
+        from .combined import CombinedDetector
+
+        return CombinedDetector([make_detector(m, config) for m in method.split("+")], method)
     if method in _FACTORIES:
         return _FACTORIES[method](config)
     if method not in METHODS:

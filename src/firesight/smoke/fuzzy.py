@@ -1,0 +1,348 @@
+"""The fuzzy smoke-likelihood system of the thesis (spec §7, eqs. (60)–(66)).
+
+Inputs: ``z1 = I`` (HSI intensity on 0–255) and ``z2 = Ts`` (max RGB channel difference on 0–255),
+five triangular sets each (60); output: smoke likelihood ``y`` on [0, 1], five triangular sets
+(61). Rule ``j`` = (Ts set ``k``, I set ``i``) → output set ``o(j)`` from a :class:`RuleBase`;
+activation ``w_j = min(f_i1(z1), f_k2(z2))`` (62); crisp output by centroid defuzzification
+``y = Σ w_j C_j S_j / Σ w_j S_j`` (65) with ``C_j = γ + (β⁺ − β⁻)/3`` and
+``S_j = (β⁻ + β⁺)/2`` (66). Where no rule fires (``Σ w_j S_j = 0``) ``y = 0``: not smoke.
+
+Everything is vectorised over pixels; :class:`FuzzySmoke` adds the 256×256 look-up table over
+integer ``(I, Ts)`` that is built with the very same arithmetic, so it equals the direct path
+exactly. :func:`jacobian` gives ``∂y/∂x`` for the EKF (71) analytically,
+:func:`jacobian_fd` by central finite differences (tested against each other).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .params import N_SETS, FuzzyParams, SetParams
+
+__all__ = [
+    "INPUT_SETS",
+    "OUTPUT_SETS",
+    "RuleBase",
+    "RULE_TABLES",
+    "TABLE_5_1",
+    "CORRECTED",
+    "get_rules",
+    "membership",
+    "centroid_area",
+    "likelihood",
+    "jacobian",
+    "jacobian_fd",
+    "FuzzySmoke",
+]
+
+INPUT_SETS = ("ZE", "PS", "PM", "PB", "PVB")
+OUTPUT_SETS = ("Z", "S", "M", "B", "VB")
+
+
+@dataclass(frozen=True, eq=False)
+class RuleBase:
+    """A 5×5 rule table: ``table[k, i]`` = output set index for Ts set ``k`` and I set ``i``
+    (rows Ts, columns I, as printed in Table 5.1)."""
+
+    table: np.ndarray
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.table)
+        if t.shape != (N_SETS, N_SETS):
+            raise InputError(f"rule table {self.name!r}", f"expected 5×5, got shape {t.shape}")
+        if not np.issubdtype(t.dtype, np.integer) or t.min() < 0 or t.max() >= N_SETS:
+            raise InputError(f"rule table {self.name!r}", "entries must be output set indices 0–4")
+        t = t.astype(np.int64).copy()
+        t.flags.writeable = False
+        object.__setattr__(self, "table", t)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, RuleBase) and np.array_equal(self.table, other.table)
+
+    def __hash__(self) -> int:
+        return hash(self.table.tobytes())
+
+    def output_of(self, ts_set: str, i_set: str) -> str:
+        """The consequent of rule "IF Ts is ``ts_set`` AND I is ``i_set``" (set names)."""
+        try:
+            k, i = INPUT_SETS.index(ts_set), INPUT_SETS.index(i_set)
+        except ValueError:
+            raise InputError("fuzzy set", f"input sets are {INPUT_SETS}, got "
+                             f"{ts_set!r}, {i_set!r}") from None
+        return OUTPUT_SETS[int(self.table[k, i])]
+
+    def names(self) -> list[list[str]]:
+        """The table as output set names, rows Ts ZE…PVB."""
+        return [[OUTPUT_SETS[int(v)] for v in row] for row in self.table]
+
+    @classmethod
+    def from_names(cls, rows: object, name: str = "custom", where: str = "rule table") -> RuleBase:
+        """From 5 rows of 5 output set names (``"Z"``, ``"S"``, ``"M"``, ``"B"``, ``"VB"``)."""
+        if not isinstance(rows, list | tuple) or len(rows) != N_SETS:
+            raise InputError(where, f"expected {N_SETS} rows of {N_SETS} output set names")
+        out = []
+        for r, row in enumerate(rows):
+            if not isinstance(row, list | tuple) or len(row) != N_SETS:
+                raise InputError(f"{where}[{r}]", f"expected {N_SETS} output set names")
+            for c, v in enumerate(row):
+                if v not in OUTPUT_SETS:
+                    raise InputError(f"{where}[{r}][{c}]",
+                                     f"unknown output set {v!r} (known: {', '.join(OUTPUT_SETS)})")
+            out.append([OUTPUT_SETS.index(v) for v in row])
+        return cls(np.array(out), name)
+
+    @classmethod
+    def load(cls, path: str | Path) -> RuleBase:
+        """A rule table from a TOML file with ``table = [[…], …]`` (and optional ``name``)."""
+        p = Path(path)
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise InputError(str(p), f"cannot read rule table: {exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(str(p), f"not valid TOML: {exc}") from None
+        if "table" not in data:
+            raise InputError(f"{p}: table", "missing")
+        return cls.from_names(data["table"], str(data.get("name", p.stem)), f"{p}: table")
+
+
+TABLE_5_1 = RuleBase.from_names(
+    [  # Ts \ I:  ZE    PS    PM    PB    PVB
+        ["Z", "Z", "Z", "M", "B"],  # ZE
+        ["Z", "Z", "S", "M", "B"],  # PS
+        ["S", "S", "M", "B", "VB"],  # PM
+        ["M", "M", "M", "B", "VB"],  # PB
+        ["M", "M", "M", "B", "VB"],  # PVB
+    ],
+    "table-5.1",
+)
+"""Table 5.1 as printed: likelihood grows with I and (contrary to rule (57)) with Ts."""
+
+CORRECTED = RuleBase(TABLE_5_1.table[::-1].copy(), "corrected")
+"""Table 5.1 with its rows reversed: likelihood still grows with I but now *falls* with Ts, as
+rule (57) (smoke is grey: small channel differences) implies."""
+
+RULE_TABLES: dict[str, RuleBase] = {"table-5.1": TABLE_5_1, "corrected": CORRECTED}
+
+
+def get_rules(name_or_path: str) -> RuleBase:
+    """A rule table by name (``table-5.1``, ``corrected``) or from a TOML file path."""
+    if name_or_path in RULE_TABLES:
+        return RULE_TABLES[name_or_path]
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return RuleBase.load(p)
+    raise InputError("rules", f"unknown rule table {name_or_path!r} "
+                     f"(known: {', '.join(RULE_TABLES)}, or a .toml file)")
+
+
+# ------------------------------------------------------------------ membership and inference
+
+
+def membership(z: np.ndarray, sets: SetParams, dtype: type = np.float64) -> np.ndarray:
+    """Triangular memberships (60)/(61) of every set: array ``(5, *z.shape)``.
+
+    ``f = 1 + (z − c)/b⁻`` on ``[c − b⁻, c]``, ``1 − (z − c)/b⁺`` on ``[c, c + b⁺]``, else 0.
+    """
+    z = np.asarray(z, dtype=dtype)
+    c = sets.centre.astype(dtype).reshape((-1,) + (1,) * z.ndim)
+    lo = sets.lower.astype(dtype).reshape(c.shape)
+    hi = sets.upper.astype(dtype).reshape(c.shape)
+    d = z[None] - c
+    left = 1 + d / lo
+    right = 1 - d / hi
+    f = np.where(d <= 0, left, right)
+    return np.maximum(f, 0, out=f)
+
+
+def centroid_area(sets: SetParams) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid ``C = γ + (β⁺ − β⁻)/3`` and area ``S = (β⁻ + β⁺)/2`` of each output triangle
+    (66)."""
+    c = sets.centre + (sets.upper - sets.lower) / 3.0
+    s = (sets.lower + sets.upper) / 2.0
+    return c, s
+
+
+def _aggregate(f1: np.ndarray, f2: np.ndarray, rules: RuleBase, dtype: type) -> np.ndarray:
+    """``W[o] = Σ_{j: o(j) = o} w_j`` with ``w_j = min(f_i1, f_k2)`` (62), in a fixed order."""
+    shape = np.broadcast_shapes(f1.shape[1:], f2.shape[1:])
+    agg = np.zeros((N_SETS,) + shape, dtype=dtype)
+    for k in range(N_SETS):
+        for i in range(N_SETS):
+            agg[rules.table[k, i]] += np.minimum(f1[i], f2[k])
+    return agg
+
+
+def _defuzzify(agg: np.ndarray, out: SetParams, dtype: type) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid defuzzification (65): returns ``(y, Σ w_j S_j)``; ``y = 0`` where nothing fires."""
+    cen, area = centroid_area(out)
+    num = np.zeros(agg.shape[1:], dtype=dtype)
+    den = np.zeros(agg.shape[1:], dtype=dtype)
+    for o in range(N_SETS):
+        num += agg[o] * dtype(cen[o] * area[o])
+        den += agg[o] * dtype(area[o])
+    y = np.zeros_like(num)
+    np.divide(num, den, out=y, where=den > 0)
+    return y, den
+
+
+def likelihood(params: FuzzyParams, rules: RuleBase, intensity: np.ndarray, spread: np.ndarray,
+               dtype: type = np.float64) -> np.ndarray:
+    """Smoke likelihood ``y`` (65) for arrays of inputs ``I`` and ``Ts`` (broadcast together),
+    computed directly (no table)."""
+    f1 = membership(intensity, params.intensity, dtype)
+    f2 = membership(spread, params.spread, dtype)
+    y, _ = _defuzzify(_aggregate(f1, f2, rules, dtype), params.output, dtype)
+    return y
+
+
+def _membership_grad(z: np.ndarray, sets: SetParams) -> tuple[np.ndarray, np.ndarray]:
+    """Memberships ``f`` (5, N) and their derivatives ``∂f/∂[b⁻, b⁺, c]`` (5, 3, N)."""
+    c = sets.centre[:, None]
+    lo = sets.lower[:, None]
+    hi = sets.upper[:, None]
+    d = z[None, :] - c
+    on_left = (d <= 0) & (d >= -lo)
+    on_right = (d > 0) & (d <= hi)
+    f = np.where(on_left, 1 + d / lo, np.where(on_right, 1 - d / hi, 0.0))
+    g = np.zeros((N_SETS, 3, z.size))
+    g[:, 0] = np.where(on_left, -d / lo**2, 0.0)
+    g[:, 1] = np.where(on_right, d / hi**2, 0.0)
+    g[:, 2] = np.where(on_left, -1 / lo, np.where(on_right, 1 / hi, 0.0))
+    return np.maximum(f, 0.0), g
+
+
+def jacobian(params: FuzzyParams, rules: RuleBase, intensity: np.ndarray,
+             spread: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outputs ``h(x)`` (N,) and the analytic Jacobian ``H = ∂h/∂x`` (N, 45) in the order of
+    (71), for N sample pixels.
+
+    ``∂y/∂w_j = (C_o S_o − y S_o)/D`` with ``D = Σ w_j S_j``; ``w_j = min(f_i1, f_k2)`` passes the
+    derivative to the smaller membership (the first input on ties); output sets get
+    ``∂y/∂γ_o = W_o S_o / D`` and ``∂y/∂β∓_o = W_o (C_o/2 ∓ S_o/3 − y/2)/D``, ``W_o`` the summed
+    activation of the rules concluding ``o``. Pixels where no rule fires have ``y = 0`` and a
+    zero row. At the kinks of the triangles one one-sided derivative is used.
+    """
+    z1 = np.asarray(intensity, dtype=np.float64).reshape(-1)
+    z2 = np.asarray(spread, dtype=np.float64).reshape(-1)
+    if z1.shape != z2.shape:
+        raise InputError("jacobian inputs", f"I and Ts differ in size: {z1.size} vs {z2.size}")
+    n = z1.size
+    f1, g1 = _membership_grad(z1, params.intensity)
+    f2, g2 = _membership_grad(z2, params.spread)
+    w = np.minimum(f2[:, None, :], f1[None, :, :])  # (k, i, N)
+    first = f1[None, :, :] <= f2[:, None, :]  # derivative flows to input 1
+    table = rules.table
+    agg = np.zeros((N_SETS, n))
+    for o in range(N_SETS):
+        sel = table == o
+        if sel.any():
+            agg[o] = w[sel].sum(axis=0)
+    cen, area = centroid_area(params.output)
+    den = area @ agg
+    num = (cen * area) @ agg
+    active = den > 0
+    safe = np.where(active, den, 1.0)
+    y = np.where(active, num / safe, 0.0)
+    a_rule = (cen * area)[table][:, :, None]  # (k, i, 1)
+    s_rule = area[table][:, :, None]
+    dy_dw = (a_rule - y[None, None, :] * s_rule) / safe[None, None, :]
+    dy_dw[:, :, ~active] = 0.0
+    dy_df1 = np.where(first, dy_dw, 0.0).sum(axis=0)  # (i, N)
+    dy_df2 = np.where(first, 0.0, dy_dw).sum(axis=1)  # (k, N)
+    h_in1 = dy_df1[:, None, :] * g1  # (5, 3, N)
+    h_in2 = dy_df2[:, None, :] * g2
+    h_out = np.zeros((N_SETS, 3, n))
+    scale = np.where(active, agg / safe[None, :], 0.0)  # W_o / D
+    h_out[:, 0] = scale * (cen[:, None] / 2 - area[:, None] / 3 - y[None, :] / 2)
+    h_out[:, 1] = scale * (cen[:, None] / 2 + area[:, None] / 3 - y[None, :] / 2)
+    h_out[:, 2] = scale * area[:, None]
+    big_h = np.concatenate([h_in1, h_in2, h_out], axis=0)  # (15, 3, N)
+    return y, big_h.reshape(3 * N_SETS * 3, n).T.copy()
+
+
+def jacobian_fd(params: FuzzyParams, rules: RuleBase, intensity: np.ndarray,
+                spread: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """``∂h/∂x`` (N, 45) by central finite differences of :func:`likelihood` (relative step)."""
+    x = params.to_vector()
+    z1 = np.asarray(intensity, dtype=np.float64).reshape(-1)
+    z2 = np.asarray(spread, dtype=np.float64).reshape(-1)
+    out = np.empty((z1.size, x.size))
+    for p in range(x.size):  # 45 parameters, each a vectorised evaluation over all pixels
+        step = eps * max(1.0, abs(x[p]))
+        xp, xm = x.copy(), x.copy()
+        xp[p] += step
+        xm[p] -= step
+        yp = likelihood(FuzzyParams.from_vector(xp), rules, z1, z2)
+        ym = likelihood(FuzzyParams.from_vector(xm), rules, z1, z2)
+        out[:, p] = (yp - ym) / (2 * step)
+    return out
+
+
+class FuzzySmoke:
+    """A fuzzy smoke system with a 256×256 look-up table over integer ``(I, Ts)``.
+
+    ``lut[I, Ts]`` is :func:`likelihood` evaluated (float32) on the grid of all integer inputs,
+    with the same operations as the direct path, so table and direct results are identical.
+    The table is rebuilt lazily after :meth:`set_params`.
+    """
+
+    def __init__(self, params: FuzzyParams, rules: RuleBase):
+        self.rules = rules
+        self._params = params
+        self._lut: np.ndarray | None = None
+        self._active: np.ndarray | None = None
+
+    @property
+    def params(self) -> FuzzyParams:
+        return self._params
+
+    def set_params(self, params: FuzzyParams) -> None:
+        """Replace the membership functions (the table is rebuilt on next use)."""
+        self._params = params
+        self._lut = None
+        self._active = None
+
+    def _build(self) -> None:
+        levels = np.arange(256, dtype=np.float32)
+        f1 = membership(levels, self._params.intensity, np.float32)[:, :, None]  # (5, 256, 1)
+        f2 = membership(levels, self._params.spread, np.float32)[:, None, :]  # (5, 1, 256)
+        y, den = _defuzzify(_aggregate(f1, f2, self.rules, np.float32), self._params.output,
+                            np.float32)
+        self._lut = y
+        self._active = den > 0
+
+    @property
+    def lut(self) -> np.ndarray:
+        """float32 (256, 256) table ``y[I, Ts]``."""
+        if self._lut is None:
+            self._build()
+        assert self._lut is not None
+        return self._lut
+
+    @property
+    def active(self) -> np.ndarray:
+        """bool (256, 256): at least one rule fires at ``(I, Ts)``."""
+        if self._active is None:
+            self._build()
+        assert self._active is not None
+        return self._active
+
+    def direct(self, intensity: np.ndarray, spread: np.ndarray) -> np.ndarray:
+        """Likelihood computed pixel-wise without the table (float32)."""
+        return likelihood(self._params, self.rules, intensity, spread, np.float32)
+
+    def __call__(self, intensity: np.ndarray, spread: np.ndarray) -> np.ndarray:
+        """Likelihood of integer inputs by table look-up (``uint8`` arrays of one shape)."""
+        i = np.asarray(intensity)
+        t = np.asarray(spread)
+        if i.dtype != np.uint8 or t.dtype != np.uint8:
+            raise InputError("fuzzy inputs", f"table look-up needs uint8 I and Ts, got "
+                             f"{i.dtype}, {t.dtype}")
+        return self.lut[i, t]
