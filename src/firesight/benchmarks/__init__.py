@@ -27,5 +27,6 @@ class Row:
 
 SUITES: dict[str, str] = {
     "colour": "firesight.benchmarks.colour:run",
+    "smoke": "firesight.benchmarks.smoke:run",
 }
 """Suite name → ``"module:function"``."""

@@ -44,7 +44,7 @@ class SmokeConfig:
     t_max: float = 30.0
     online_samples: int = 2000
     online_high: float = 0.8
-    online_low: float = 0.2
+    online_low: float = 0.4
     online_min_confident: int = 50
     online_p0: float = 0.05
     online_q: float = 0.001

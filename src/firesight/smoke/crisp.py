@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..errors import InputError
@@ -20,24 +21,42 @@ from ..validate import check_rgb
 __all__ = ["CrispRule", "smoke_inputs", "rgb_spread", "intensity_levels", "crisp_smoke_mask"]
 
 
+_THIRDS = ((np.arange(766) + 1) // 3).astype(np.uint8)  # R+G+B → round((R+G+B)/3)
+
+
+def _planes(image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    img = check_rgb(image)
+    r, g, b = cv2.split(np.ascontiguousarray(img))
+    return r, g, b
+
+
+def _spread(r: np.ndarray, g: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return cv2.subtract(cv2.max(cv2.max(r, g), b), cv2.min(cv2.min(r, g), b))
+
+
+def _intensity(r: np.ndarray, g: np.ndarray, b: np.ndarray) -> np.ndarray:
+    total = r.astype(np.uint16)
+    total += g
+    total += b
+    return _THIRDS[total]
+
+
 def rgb_spread(image: np.ndarray) -> np.ndarray:
     """``Ts`` of (58) on 0–255 as ``uint8``: the maximum absolute difference between channels."""
-    img = check_rgb(image)
-    return (img.max(axis=2) - img.min(axis=2)).astype(np.uint8)
+    return _spread(*_planes(image))
 
 
 def intensity_levels(image: np.ndarray) -> np.ndarray:
     """HSI intensity ``I = (R+G+B)/3`` (eq. (1)) on 0–255, rounded to the nearest integer level
     (``uint8``; at most 1/3 level from the exact value). Integer levels let the fuzzy system run
     from a 256×256 look-up table (:mod:`firesight.smoke.fuzzy`)."""
-    img = check_rgb(image)
-    total = img.sum(axis=2, dtype=np.uint16)
-    return ((total + 1) // 3).astype(np.uint8)
+    return _intensity(*_planes(image))
 
 
 def smoke_inputs(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The two inputs of the fuzzy smoke system: ``(I, Ts)``, both ``uint8`` H×W on 0–255."""
-    return intensity_levels(image), rgb_spread(image)
+    planes = _planes(image)
+    return _intensity(*planes), _spread(*planes)
 
 
 @dataclass(frozen=True)

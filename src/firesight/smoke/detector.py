@@ -12,6 +12,7 @@ Parameters come from ``config.smoke.params`` (``learned`` | ``initial`` | a TOML
 
 from __future__ import annotations
 
+import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import cv2
 import numpy as np
 
 from ..config import Config
+from ..detect.blobs import blob_labels
 from ..detect.pipeline import Detector, MaskTracker, Stopwatch
 from ..segment.otsu import otsu_threshold
 from ..types import Frame, FrameResult
@@ -84,19 +86,37 @@ class _FuzzyBase(Detector):
         sw.lap("inputs")
         y = self.fuzzy(intensity, spread)
         sw.lap("fuzzy")
-        if self.tuner is not None:
-            self.tuner.step(intensity, spread, y)
+        if self.tuner is not None and self.tuner.step(intensity, spread, y):
             sw.lap("ekf")
+            y = self.fuzzy(intensity, spread)  # segment with the parameters tuned on this frame
+            sw.lap("fuzzy")
         mask = y > self.threshold
         sw.lap("threshold")
-        return self.tail(frame, mask, sw, {"smoke": mask}, score=y)
+        result = self.tail(frame, mask, sw, {"smoke": mask})
+        return _with_scores(result, y, self.config.blobs.connectivity)
+
+
+def _with_scores(result: FrameResult, y: np.ndarray, connectivity: int) -> FrameResult:
+    """Give each detection the mean likelihood over its blob (one labelling and one weighted
+    bincount for all blobs, instead of one full-image comparison per blob)."""
+    if not result.detections:
+        return result
+    n, labels, stats, _ = blob_labels(result.mask, connectivity)
+    sums = np.bincount(labels.ravel(), weights=y.ravel(), minlength=n)
+    by_box = {tuple(int(v) for v in stats[k, :4]): k for k in range(1, n)}
+    dets = []
+    for d in result.detections:
+        k = by_box.get(tuple(d.bbox))
+        score = None if k is None else float(np.clip(sums[k] / max(stats[k, 4], 1), 0.0, 1.0))
+        dets.append(dataclasses.replace(d, score=score))
+    return dataclasses.replace(result, detections=tuple(dets))
 
 
 class SmokeDetector(_FuzzyBase):
     """``smoke``: fuzzy + on-line EKF + opening + blobs + tracking (the thesis method).
 
-    The frame is segmented with the parameters as they are when it arrives; the EKF step on its
-    confident pixels then updates the parameters for the next frame."""
+    Per frame: likelihood with the current parameters → one EKF step on its confident pixels →
+    the frame is segmented with the updated parameters, which carry over to the next frame."""
 
     name = "smoke"
     online = True

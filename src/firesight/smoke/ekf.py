@@ -251,14 +251,16 @@ class OnlineTuner:
         pos = np.flatnonzero(flat_y > self.high)
         if pos.size < self.min_confident:
             return 0
-        act = self.fuzzy.active[intensity.reshape(-1), spread.reshape(-1)]
-        neg = np.flatnonzero(act & (flat_y < self.low))
         half = self.samples // 2
         n_pos = min(half, pos.size)
-        n_neg = min(self.samples - n_pos, neg.size)
         pick = [self.rng.choice(pos, n_pos, replace=False)]
-        if n_neg:
-            pick.append(neg[self.rng.integers(0, neg.size, n_neg)])
+        # confident negatives: among random candidates, those where a rule fires and y < low
+        cand = self.rng.integers(0, flat_y.size, 8 * (self.samples - n_pos))
+        flat_i, flat_t = intensity.reshape(-1), spread.reshape(-1)
+        ok = self.fuzzy.active[flat_i[cand], flat_t[cand]] & (flat_y[cand] < self.low)
+        neg = np.unique(cand[ok])[: self.samples - n_pos]
+        if neg.size:
+            pick.append(neg)
         idx = np.concatenate(pick)
         d = (flat_y[idx] > self.high).astype(np.float64)
         zi = intensity.reshape(-1)[idx].astype(np.float64)

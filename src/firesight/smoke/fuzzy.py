@@ -309,14 +309,28 @@ class FuzzySmoke:
         self._lut = None
         self._active = None
 
+    @staticmethod
+    def _support(sets: SetParams) -> slice:
+        """Integer levels where some set of this input is non-zero (outside it no rule fires,
+        so the likelihood is exactly 0 there on both paths)."""
+        lo = int(np.floor(np.min(sets.centre - sets.lower)))
+        hi = int(np.ceil(np.max(sets.centre + sets.upper)))
+        return slice(min(max(lo, 0), 256), min(max(hi + 1, 0), 256))
+
     def _build(self) -> None:
+        lut = np.zeros((256, 256), np.float32)
+        active = np.zeros((256, 256), bool)
+        si, st = self._support(self._params.intensity), self._support(self._params.spread)
         levels = np.arange(256, dtype=np.float32)
-        f1 = membership(levels, self._params.intensity, np.float32)[:, :, None]  # (5, 256, 1)
-        f2 = membership(levels, self._params.spread, np.float32)[:, None, :]  # (5, 1, 256)
-        y, den = _defuzzify(_aggregate(f1, f2, self.rules, np.float32), self._params.output,
-                            np.float32)
-        self._lut = y
-        self._active = den > 0
+        if si.stop > si.start and st.stop > st.start:
+            f1 = membership(levels[si], self._params.intensity, np.float32)[:, :, None]
+            f2 = membership(levels[st], self._params.spread, np.float32)[:, None, :]
+            y, den = _defuzzify(_aggregate(f1, f2, self.rules, np.float32), self._params.output,
+                                np.float32)
+            lut[si, st] = y
+            active[si, st] = den > 0
+        self._lut = lut
+        self._active = active
 
     @property
     def lut(self) -> np.ndarray:

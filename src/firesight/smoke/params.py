@@ -70,8 +70,9 @@ class SetParams:
             object.__setattr__(self, name, a)
 
     def __eq__(self, other: object) -> bool:
+        keys = ("centre", "lower", "upper")
         return isinstance(other, SetParams) and all(
-            np.array_equal(getattr(self, k), getattr(other, k)) for k in ("centre", "lower", "upper")
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in keys
         )
 
     def as_rows(self) -> np.ndarray:
