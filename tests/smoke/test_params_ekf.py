@@ -131,10 +131,14 @@ def test_ekf_reduces_error_on_synthetic_problem_and_keeps_params_valid(rng):
         validate(ekf.params)  # valid after every step
     err1 = np.mean((likelihood(ekf.params, TABLE_5_1, z1, z2) - d) ** 2)
     assert err1 < 0.25 * err0  # at least a 4× reduction
-    # the parameters moved towards the known optimum
-    dist0 = np.abs(start.to_vector() - truth.to_vector())
-    dist1 = np.abs(ekf.params.to_vector() - truth.to_vector())
-    assert dist1[:15].sum() < dist0[:15].sum()  # intensity sets
+    assert np.mean((likelihood(truth, TABLE_5_1, z1, z2) - d) ** 2) == 0.0  # the optimum
+    # it generalises: fresh inputs, same reduction (parameters of sets the data never reach are
+    # not identifiable, so the output is compared, not the parameters)
+    u1, u2 = rng.uniform(125, 255, 4000), rng.uniform(0, 36, 4000)
+    du = likelihood(truth, TABLE_5_1, u1, u2)
+    e0 = np.mean((likelihood(start, TABLE_5_1, u1, u2) - du) ** 2)
+    e1 = np.mean((likelihood(ekf.params, TABLE_5_1, u1, u2) - du) ** 2)
+    assert e1 < 0.25 * e0
 
 
 def test_direct_and_information_forms_agree(rng):

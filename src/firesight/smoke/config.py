@@ -16,10 +16,12 @@ class SmokeConfig:
     Attributes
     ----------
     params:
-        Where the membership functions come from: ``"learned"`` (the model shipped with
-        firesight, tuned by ``firesight train-smoke`` — see ``docs/smoke.md``), ``"initial"``
-        (the untuned sets of Fig. 5.4 with ``rules`` below) or a path to a parameter TOML file
-        written by ``firesight train-smoke`` (its own rule table is used).
+        Where the membership functions come from: ``"learned"`` (= ``"learned-corrected"``, the
+        model shipped with firesight: EKF-tuned on half of ``smoke-masks`` with the corrected
+        rule table), ``"learned-table-5.1"`` (the same tuning with Table 5.1 as printed),
+        ``"initial"`` (the untuned sets of Fig. 5.4 with ``rules`` below) or a path to a
+        parameter TOML file written by ``firesight train-smoke`` (its own rule table is used).
+        See ``docs/smoke.md`` for how each was made and how they score.
     rules:
         Rule table used with ``params = "initial"``: ``"table-5.1"`` (as printed, the spec
         default), ``"corrected"`` (likelihood falling with Ts) or a TOML file.

@@ -35,13 +35,23 @@ __all__ = [
     "OtsuSmokeDetector",
     "load_smoke_model",
     "learned_model_path",
+    "SHIPPED_MODELS",
     "grey_level",
 ]
 
 
-def learned_model_path() -> Path:
-    """The parameter file shipped with firesight (``params = "learned"``)."""
-    return Path(str(resources.files("firesight.smoke").joinpath("learned.toml")))
+SHIPPED_MODELS = {
+    "learned": "learned-corrected.toml",
+    "learned-corrected": "learned-corrected.toml",
+    "learned-table-5.1": "learned-table-5.1.toml",
+}
+"""Names of the parameter files shipped with firesight (tuned by ``firesight train-smoke
+../shared/data/smoke-masks --split half --rules <table>``; see ``docs/smoke.md``)."""
+
+
+def learned_model_path(name: str = "learned") -> Path:
+    """Path of a shipped parameter file (:data:`SHIPPED_MODELS`)."""
+    return Path(str(resources.files("firesight.smoke").joinpath(SHIPPED_MODELS[name])))
 
 
 def load_smoke_model(config: Config) -> SmokeModel:
@@ -50,7 +60,7 @@ def load_smoke_model(config: Config) -> SmokeModel:
     if sc.params == "initial":
         return SmokeModel(initial_params(sc.i_l1, sc.i_l2, sc.t_max), get_rules(sc.rules),
                           {"source": "initial (Fig. 5.4)"})
-    path = learned_model_path() if sc.params == "learned" else Path(sc.params)
+    path = learned_model_path(sc.params) if sc.params in SHIPPED_MODELS else Path(sc.params)
     return load_model(path)
 
 

@@ -119,7 +119,7 @@ def _train(pool: TrainingPool, rules: str, files: list[str], out: Path) -> Path:
 
 
 def _variants(models: dict[str, Path]) -> list[Variant]:
-    out = [Variant("smoke-otsu", "smoke-otsu")]
+    out = [Variant("smoke-otsu", "smoke-otsu"), Variant("smoke (default config)", "smoke")]
     for rules in ("table-5.1", "corrected"):
         out.append(Variant(f"smoke-fixed, initial, {rules}", "smoke-fixed", "initial", rules))
         out.append(Variant(f"smoke, initial, {rules}", "smoke", "initial", rules))
