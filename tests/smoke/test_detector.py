@@ -159,13 +159,12 @@ def test_train_smoke_cli_then_detect_with_learned_params(tmp_path, capsys):
 @pytest.mark.realdata
 def test_learned_params_beat_initial_on_held_out_smoke_masks():
     root = require_data("smoke-masks")
+    from firesight.smoke.crisp import smoke_inputs
     from firesight.smoke.data import find_mask_pairs, load_pair, split_pairs
     from firesight.smoke.ekf import TrainingPool, train_supervised
-    from firesight.smoke.fuzzy import CORRECTED, TABLE_5_1
-    from firesight.smoke.params import initial_params
     from firesight.smoke.evaluate import PixelScore
-    from firesight.smoke.fuzzy import FuzzySmoke
-    from firesight.smoke.crisp import smoke_inputs
+    from firesight.smoke.fuzzy import CORRECTED, TABLE_5_1, FuzzySmoke
+    from firesight.smoke.params import initial_params
 
     pairs = find_mask_pairs(root)
     tune = [load_pair(p) for p in split_pairs(pairs, "half")]

@@ -99,7 +99,8 @@ def test_rule_table_from_file_and_bad_entries(tmp_path):
     rows = [["VB"] * 5] + [["Z"] * 5] * 4
     f.write_text("name = 'mine'\ntable = " + str(rows).replace("'", '"') + "\n")
     rb = get_rules(str(f))
-    assert rb.name == "mine" and rb.output_of("ZE", "PB") == "VB" and rb.output_of("PS", "PB") == "Z"
+    assert rb.name == "mine" and rb.output_of("ZE", "PB") == "VB"
+    assert rb.output_of("PS", "PB") == "Z"
     with pytest.raises(InputError, match=r"\[1\]\[2\]"):
         RuleBase.from_names([["Z"] * 5, ["Z", "Z", "Q", "Z", "Z"]] + [["Z"] * 5] * 3)
     with pytest.raises(InputError, match="rules"):

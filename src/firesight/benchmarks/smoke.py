@@ -24,7 +24,8 @@ def smoke_frames(size: tuple[int, int], n: int) -> list[Frame]:
     out = []
     for f in synthetic_frames(size, n):
         cx, cy = w * (0.3 + 0.01 * f.index), h * 0.35
-        alpha = np.minimum(1.0, 1.5 * np.exp(-(((xx - cx) / (0.12 * w)) ** 2 + ((yy - cy) / (0.2 * h)) ** 2)))[..., None]
+        r2 = ((xx - cx) / (0.12 * w)) ** 2 + ((yy - cy) / (0.2 * h)) ** 2
+        alpha = np.minimum(1.0, 1.5 * np.exp(-r2))[..., None]
         tint = np.array([200.0, 204.0, 208.0], np.float32)
         img = f.image.astype(np.float32) * (1 - alpha) + alpha * tint
         out.append(Frame(img.astype(np.uint8), f.index, f.t, f.name, f.source))
@@ -41,10 +42,27 @@ def _median_ms(fn, reps: int) -> float:
     return float(np.median(t)) * 1e3
 
 
-def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
+def _stage_rows(frame: Frame, model, size: str, reps: int) -> list[Row]:
     from ..smoke.crisp import smoke_inputs
-    from ..smoke.detector import SmokeDetector, load_smoke_model
     from ..smoke.fuzzy import FuzzySmoke
+
+    fs = FuzzySmoke(model.params, model.rules)
+    i, t = smoke_inputs(frame.image)
+
+    def rebuild() -> None:
+        fs.set_params(model.params)
+        _ = fs.lut
+
+    return [
+        Row("smoke inputs (I, Ts)", size, _median_ms(lambda: smoke_inputs(frame.image), reps)),
+        Row("fuzzy table look-up", size, _median_ms(lambda: fs(i, t), reps)),
+        Row("fuzzy direct (no table)", size, _median_ms(lambda: fs.direct(i, t), 3)),
+        Row("fuzzy table rebuild", "256x256", _median_ms(rebuild, reps)),
+    ]
+
+
+def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
+    from ..smoke.detector import SmokeDetector, load_smoke_model
 
     rows = []
     cfg = Config()
@@ -58,18 +76,5 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
         rows.append(Row("smoke", size, time_method("smoke", fr, cfg) * 1e3, note))
         rows.append(Row("smoke-fixed", size, time_method("smoke-fixed", fr, cfg) * 1e3))
         rows.append(Row("smoke-otsu", size, time_method("smoke-otsu", fr, cfg) * 1e3))
-        model = load_smoke_model(cfg)
-        fs = FuzzySmoke(model.params, model.rules)
-        i, t = smoke_inputs(fr[0].image)
-        reps = max(3, min(frames, 20))
-        rows.append(Row("smoke inputs (I, Ts)", size, _median_ms(lambda: smoke_inputs(
-            fr[0].image), reps)))
-        rows.append(Row("fuzzy table look-up", size, _median_ms(lambda: fs(i, t), reps)))
-        rows.append(Row("fuzzy direct (no table)", size, _median_ms(lambda: fs.direct(i, t), 3)))
-
-        def rebuild() -> None:
-            fs.set_params(model.params)
-            _ = fs.lut
-
-        rows.append(Row("fuzzy table rebuild", "256x256", _median_ms(rebuild, reps)))
+        rows += _stage_rows(fr[0], load_smoke_model(cfg), size, max(3, min(frames, 20)))
     return rows

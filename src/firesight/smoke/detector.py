@@ -20,7 +20,6 @@ import cv2
 import numpy as np
 
 from ..config import Config
-from ..detect.blobs import blob_labels
 from ..detect.pipeline import Detector, MaskTracker, Stopwatch
 from ..segment.otsu import otsu_threshold
 from ..types import Frame, FrameResult
@@ -102,22 +101,22 @@ class _FuzzyBase(Detector):
             sw.lap("fuzzy")
         mask = y > self.threshold
         sw.lap("threshold")
-        result = self.tail(frame, mask, sw, {"smoke": mask})
-        return _with_scores(result, y, self.config.blobs.connectivity)
+        result = _with_scores(self.tail(frame, mask, sw, {"smoke": mask}), y)
+        sw.lap("scores")  # result.timings is the stopwatch's own dict
+        return result
 
 
-def _with_scores(result: FrameResult, y: np.ndarray, connectivity: int) -> FrameResult:
-    """Give each detection the mean likelihood over its blob (one labelling and one weighted
-    bincount for all blobs, instead of one full-image comparison per blob)."""
+def _with_scores(result: FrameResult, y: np.ndarray) -> FrameResult:
+    """Give each detection the mean likelihood of the detected pixels inside its box (cheap:
+    proportional to the boxes' area, no second labelling of the frame)."""
     if not result.detections:
         return result
-    n, labels, stats, _ = blob_labels(result.mask, connectivity)
-    sums = np.bincount(labels.ravel(), weights=y.ravel(), minlength=n)
-    by_box = {tuple(int(v) for v in stats[k, :4]): k for k in range(1, n)}
     dets = []
     for d in result.detections:
-        k = by_box.get(tuple(d.bbox))
-        score = None if k is None else float(np.clip(sums[k] / max(stats[k, 4], 1), 0.0, 1.0))
+        x, yy, w, h = d.bbox
+        sel = result.mask[yy:yy + h, x:x + w]
+        vals = y[yy:yy + h, x:x + w][sel]
+        score = float(np.clip(vals.mean(), 0.0, 1.0)) if vals.size else None
         dets.append(dataclasses.replace(d, score=score))
     return dataclasses.replace(result, detections=tuple(dets))
 

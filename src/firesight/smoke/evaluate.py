@@ -281,9 +281,10 @@ def to_markdown(results: dict[str, object]) -> str:
     for k, r in results["smoke_masks"].items():  # type: ignore[union-attr]
         lines.append(f"| {k} | {r['precision']:.4f} | {r['recall']:.4f} | {r['f1']:.4f} | "
                      f"{r['mean_image_f1']:.4f} |")
+    video_cols = ("first_alarm_frame", "alarm_bbox", "first_new_track_alarm_frame",
+                  "new_track_bbox")
     for key, cols in (("smoke_polygons", ("hit_rate", "detected_inside_polygon")),
-                      ("smoke_video", ("first_alarm_frame", "alarm_bbox", "first_new_track_alarm_frame",
-                                      "new_track_bbox"))):
+                      ("smoke_video", video_cols)):
         if key not in results:
             continue
         lines += ["", f"| {key} method | " + " | ".join(cols) + " |",
