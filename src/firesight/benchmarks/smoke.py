@@ -61,6 +61,20 @@ def _stage_rows(frame: Frame, model, size: str, reps: int) -> list[Row]:
     ]
 
 
+def _cpu_ms(method: str, frames: list[Frame], cfg: Config) -> float:
+    """Median *CPU* (process) time per frame: robust to other processes sharing the core."""
+    from ..detect.methods import make_detector
+
+    det = make_detector(method, cfg)
+    det.process(frames[0])
+    times = []
+    for f in frames[1:]:
+        t0 = time.process_time()
+        det.process(f)
+        times.append(time.process_time() - t0)
+    return float(np.median(times)) * 1e3
+
+
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
     from ..smoke.detector import SmokeDetector, load_smoke_model
 
@@ -74,6 +88,8 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
             det.process(f)
         note = f"EKF updates {det.tuner.updates}/{len(fr)} frames, ≤{cfg.smoke.online_samples} px"
         rows.append(Row("smoke", size, time_method("smoke", fr, cfg) * 1e3, note))
+        rows.append(Row("smoke (CPU time)", size, _cpu_ms("smoke", fr, cfg),
+                        "process time: unaffected by other processes on the core"))
         rows.append(Row("smoke-fixed", size, time_method("smoke-fixed", fr, cfg) * 1e3))
         rows.append(Row("smoke-otsu", size, time_method("smoke-otsu", fr, cfg) * 1e3))
         rows += _stage_rows(fr[0], load_smoke_model(cfg), size, max(3, min(frames, 20)))

@@ -151,10 +151,21 @@ def _polygons(variant: Variant, root: Path) -> dict[str, float]:
             "detected_inside_polygon": inside / max(total, 1)}
 
 
-def _video(variant: Variant, path: Path, last: int = 81, settle: int = 10) -> dict[str, object]:
-    """First alarm, and first alarm-worthy track *born after* frame ``settle`` (a region that
-    appears, rather than the static scene: smoke onset), replaying the alarm rule (N of M frames
-    with area ≥ min_area) per track."""
+PLUME_ZONE = (148, 323, 122, 37)
+"""``(x, y, w, h)`` of the smoke plume in ``hpwren-timelapse.mp4``, read off the green boxes
+burned into frames ≥ 82 by someone else's detector (frame 120); approximate, used only to say
+whether an alarm in frames 0–81 is on the plume's place."""
+
+
+def _video(variant: Variant, path: Path, last: int = 81, settle: int = 10,
+           zone: tuple[int, int, int, int] = PLUME_ZONE) -> dict[str, object]:
+    """First alarm; first alarm-worthy track *born after* frame ``settle`` (a region that
+    appears, rather than the static scene); first alarm-worthy track overlapping the plume
+    zone (box IoU ≥ 0.1, so the whole-width horizon band does not count). The alarm rule (N of
+    M frames with area ≥ min_area) is replayed per track."""
+    from ..detect.tracking import bbox_iou
+
+    zone_first = zone_bbox = None
     cfg = variant.config()
     det = variant.detector()
     first = bbox = None
@@ -176,11 +187,15 @@ def _video(variant: Variant, path: Path, last: int = 81, settle: int = 10) -> di
                 if d.area >= cfg.alarm.min_area:
                     seen.setdefault(d.track_id, []).append(frame.index)
                 hits = [f for f in seen.get(d.track_id, []) if f > frame.index - cfg.alarm.m]
-                if (new_first is None and born[d.track_id] > settle and
-                        len(hits) >= cfg.alarm.n):
+                if len(hits) < cfg.alarm.n:
+                    continue
+                if new_first is None and born[d.track_id] > settle:
                     new_first, new_bbox = frame.index, list(d.bbox)
+                if zone_first is None and bbox_iou(d.bbox, zone) >= 0.1:
+                    zone_first, zone_bbox = frame.index, list(d.bbox)
     return {"frames": n, "first_alarm_frame": first, "alarm_bbox": bbox,
-            "first_new_track_alarm_frame": new_first, "new_track_bbox": new_bbox}
+            "first_new_track_alarm_frame": new_first, "new_track_bbox": new_bbox,
+            "first_plume_zone_alarm_frame": zone_first, "plume_zone_bbox": zone_bbox}
 
 
 def _negatives(variant: Variant, root: Path) -> dict[str, object]:
@@ -214,8 +229,8 @@ def _figures(out: Path, models: dict[str, Path], test: list[tuple[str, np.ndarra
     for rules, path in models.items():
         plot_memberships(initial_params(), load_model(path).params,
                          out / f"memberships-{rules}.png",
-                         f"Membership functions: initial (dashed, Fig. 5.4) and EKF-tuned "
-                         f"(solid, Fig. 5.6), rules {rules}")
+                         f"Membership functions, rules {rules}:\ninitial (dashed, Fig. 5.4) "
+                         f"and EKF-tuned on smoke-masks half (solid, Fig. 5.6)")
     otsu = Variant("smoke-otsu", "smoke-otsu").detector()
     prop = best.detector()
     rows, names, truths = [], [], []
@@ -282,7 +297,7 @@ def to_markdown(results: dict[str, object]) -> str:
         lines.append(f"| {k} | {r['precision']:.4f} | {r['recall']:.4f} | {r['f1']:.4f} | "
                      f"{r['mean_image_f1']:.4f} |")
     video_cols = ("first_alarm_frame", "alarm_bbox", "first_new_track_alarm_frame",
-                  "new_track_bbox")
+                  "new_track_bbox", "first_plume_zone_alarm_frame", "plume_zone_bbox")
     for key, cols in (("smoke_polygons", ("hit_rate", "detected_inside_polygon")),
                       ("smoke_video", video_cols)):
         if key not in results:
