@@ -146,6 +146,12 @@ def test_train_smoke_cli_then_detect_with_learned_params(tmp_path, capsys):
     assert rc == 0
     lines = [json.loads(x) for x in (res_dir / "detections.jsonl").read_text().splitlines()]
     assert len(lines) == 4 and all(d["kind"] == "smoke" for ln in lines for d in ln["detections"])
+    import jsonschema
+
+    from tests.test_cli import SCHEMA
+
+    for ln in lines:
+        jsonschema.validate(ln, SCHEMA)
     assert len(list((res_dir / "masks").glob("*.png"))) == 4
     bad = tmp_path / "bad.toml"
     bad.write_text(out.read_text().replace("centre = [", "centre = [300.0, ", 1))
