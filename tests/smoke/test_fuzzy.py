@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firesight.errors import InputError
 from firesight.smoke.crisp import CrispRule, crisp_smoke_mask, smoke_inputs
@@ -160,3 +162,17 @@ def test_crisp_rules():
     assert crisp_smoke_mask(img, CrispRule(dark=True)).tolist() == [[True, False, True, True]]
     with pytest.raises(InputError, match="i_l1"):
         CrispRule(i_l1=200, i_l2=100)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_output_is_a_convex_combination_of_output_centroids(seed):
+    rng = np.random.default_rng(seed)
+    params = _random_params(rng)
+    z1 = rng.uniform(0, 255, 300)
+    z2 = rng.uniform(0, 60, 300)
+    for rules in (TABLE_5_1, CORRECTED):
+        y = likelihood(params, rules, z1, z2)
+        c, _ = centroid_area(params.output)
+        fired = y != 0  # y = 0 exactly only where no rule fires (or a centroid is 0)
+        assert np.all(y[fired] >= c.min() - 1e-12) and np.all(y[fired] <= c.max() + 1e-12)
