@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from .fuzzy import FuzzySmoke, RuleBase, jacobian, likelihood
-from .params import N_SETS, VARIABLES, FuzzyParams, project
+from .fuzzy import FuzzySmoke, RuleBase, jacobian
+from .params import N_SETS, FuzzyParams, project
 
 __all__ = [
     "EKFNoise",
@@ -270,11 +270,3 @@ class OnlineTuner:
         self.updates += 1
         return int(idx.size)
 
-
-def describe(params: FuzzyParams) -> str:
-    """One line per variable: its centres (for logs)."""
-    return "; ".join(f"{v} c={np.round(s.centre, 3).tolist()}"
-                     for v, s in zip(VARIABLES, params.sets(), strict=True))
-
-
-_ = likelihood  # re-exported for callers that evaluate learned parameters

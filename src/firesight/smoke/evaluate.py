@@ -27,12 +27,12 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from ..config import Config
 from ..detect.methods import make_detector
 from ..detect.pipeline import Detector
+from ..errors import SourceError
 from ..io.sources import VideoSource, read_image
 from ..types import Frame
 from .data import find_mask_pairs, find_polygon_images, load_pair, split_pairs
@@ -209,7 +209,7 @@ def _negatives(variant: Variant, root: Path) -> dict[str, object]:
         for k, p in enumerate(sorted(folder.iterdir())):
             try:
                 img = read_image(p)
-            except Exception:  # noqa: BLE001 - a bad file is skipped, counted nowhere
+            except SourceError:  # not an image (or unreadable): skipped, counted nowhere
                 continue
             det.reset()
             res = det.process(Frame(img, k, 0.0, p.stem, folder.name))
@@ -333,5 +333,3 @@ def main(argv: list[str] | None = None) -> int:
 if __name__ == "__main__":  # pragma: no cover
     raise SystemExit(main())
 
-
-_ = cv2  # OpenCV is used through the detectors
