@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .ir.config import FusionConfig, IRConfig
 
 __all__ = [
     "Config",
@@ -84,6 +85,8 @@ class Config:
     blobs: BlobConfig = field(default_factory=BlobConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
+    ir: IRConfig = field(default_factory=IRConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
 
 
 def _check_type(key: str, value: Any, annotation: Any) -> Any:

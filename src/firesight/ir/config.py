@@ -1,0 +1,103 @@
+"""The ``[ir]`` and ``[fusion]`` configuration sections (spec §5, §6).
+
+Kept free of heavy imports: :mod:`firesight.config` imports these dataclasses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["IRConfig", "FusionConfig"]
+
+_RULES = ("literal", "circular")
+_SCOPES = ("frame", "blob")
+_FLOW_INPUTS = ("hot", "image")
+
+
+@dataclass(frozen=True)
+class IRConfig:
+    """IR detector settings (method ``ir``, and the IR half of ``fusion``).
+
+    Thermal normalisation to the 8-bit intensity A that Otsu and LK see
+    (:func:`firesight.ir.thermal.to_intensity`):
+
+    - ``celsius_range``: float °C frames map ``[lo, hi]`` linearly to 0–255 (clipped).
+    - ``counts_range``: radiometric integer counts (uint16) map ``[lo, hi]`` to 0–255; empty
+      (default) = each frame's own min–max.
+    - ``palette``: how colour-mapped thermal images are inverted (``auto`` or a palette name in
+      :data:`firesight.ir.thermal.PALETTES`).
+
+    Hot objects (44)–(50): ``otsu_levels`` grey levels; ``min_temperature_c`` an absolute floor
+    applied to α when the frame is radiometric °C (``-inf`` = off).
+
+    Motion rule (51)–(54): ``rule`` = ``literal`` (the thesis's formulas) or ``circular`` (angle
+    deviations wrapped to (−π, π], spec §5 Choice); ``scope`` = statistics over all hot pixels of
+    the frame (``frame``, thesis) or per hot blob (``blob``); ``flow_input`` = LK on the hot image
+    β (``hot``, thesis) or on A (``image``).
+
+    Lucas–Kanade (8)–(9): ``lk_window`` (odd px), ``lk_weighting`` (box|gaussian), ``lk_levels``,
+    ``lk_iterations``, ``lk_min_eigenvalue`` (ill-conditioned pixels get no flow).
+    """
+
+    celsius_range: tuple[float, float] = (0.0, 500.0)
+    counts_range: tuple[float, ...] = ()
+    palette: str = "auto"
+    otsu_levels: int = 256
+    min_temperature_c: float = float("-inf")
+    rule: str = "literal"
+    scope: str = "frame"
+    flow_input: str = "hot"
+    lk_window: int = 7
+    lk_weighting: str = "gaussian"
+    lk_levels: int = 1
+    lk_iterations: int = 1
+    lk_min_eigenvalue: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
+            raise ValueError(f"ir.celsius_range must be [lo, hi] with lo < hi, "
+                             f"got {list(self.celsius_range)}")
+        if self.counts_range and (len(self.counts_range) != 2
+                                  or not self.counts_range[0] < self.counts_range[1]):
+            raise ValueError(f"ir.counts_range must be [] or [lo, hi] with lo < hi, "
+                             f"got {list(self.counts_range)}")
+        if not 2 <= self.otsu_levels <= 256:
+            raise ValueError(f"ir.otsu_levels must be in [2, 256], got {self.otsu_levels}")
+        if self.rule not in _RULES:
+            raise ValueError(f"ir.rule must be one of {_RULES}, got {self.rule!r}")
+        if self.scope not in _SCOPES:
+            raise ValueError(f"ir.scope must be one of {_SCOPES}, got {self.scope!r}")
+        if self.flow_input not in _FLOW_INPUTS:
+            raise ValueError(f"ir.flow_input must be one of {_FLOW_INPUTS}, "
+                             f"got {self.flow_input!r}")
+        if self.lk_weighting not in ("box", "gaussian"):
+            raise ValueError(f"ir.lk_weighting must be box or gaussian, got {self.lk_weighting!r}")
+        if self.lk_window < 3 or self.lk_window % 2 == 0:
+            raise ValueError(f"ir.lk_window must be odd and ≥ 3, got {self.lk_window}")
+        if self.lk_levels < 1 or self.lk_iterations < 1:
+            raise ValueError("ir.lk_levels and ir.lk_iterations must be ≥ 1")
+        if not self.lk_min_eigenvalue > 0:
+            raise ValueError(f"ir.lk_min_eigenvalue must be positive, "
+                             f"got {self.lk_min_eigenvalue}")
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Visible/IR fusion (method ``fusion``, spec §6).
+
+    ``calibration``: path of the TOML calibration file holding H (visible → IR) and both image
+    sizes (``firesight calibrate`` writes it; ``detect --calib`` sets this). ``visible_method``:
+    the ``--method`` whose final mask is the visible candidate. ``ir_mask``: which IR mask the
+    warped visible mask is intersected with — ``fire`` (Otsu ∧ LK motion rule, the ``ir``
+    candidate, thesis) or ``hot`` (Otsu α only; for single still frames, where no flow exists).
+    """
+
+    calibration: str = ""
+    visible_method: str = "colour"
+    ir_mask: str = "fire"
+
+    def __post_init__(self) -> None:
+        if self.ir_mask not in ("fire", "hot"):
+            raise ValueError(f"fusion.ir_mask must be 'fire' or 'hot', got {self.ir_mask!r}")
+        if self.visible_method in ("fusion", "ir"):
+            raise ValueError(f"fusion.visible_method cannot be {self.visible_method!r}")

@@ -1,0 +1,287 @@
+"""Evaluation of the IR detector and the registration on the real-data layouts.
+
+Run ``python -m firesight.ir.evaluate {boxes,uav,registration} DATA…`` (``--help`` for options).
+
+``boxes`` — ``thermal-boxes/<site>/`` (``images/*.jpeg`` + YOLO ``labels/*.txt``; class 1 = fire,
+class 0 = hot non-fire object). Images are grouped into sequences by file-name prefix (camera:
+``A35_``, ``Lepton_``, ``Tau_``) and run in natural order through a fresh detector per sequence,
+so LK sees consecutive frames of one fixed camera. Per image with a fire box, a **fire hit** is a
+detection box intersecting the fire box; a **false box on a hot object** is a detection box that
+intersects a class-0 box and not the fire box; **other false boxes** intersect no labelled box.
+Compared: ``otsu`` (α → opening → blobs, no motion rule) and ``ir`` (full method), with any
+``[ir]`` variant given by ``--rule`` / ``--scope``. The first frame of each sequence has no flow,
+so ``ir`` cannot detect there; it counts as a miss.
+
+``uav`` — ``uav-rgb-thermal/<id>/`` (``temperature_c.tiff`` + ``thermal_mask.png``): pixel
+precision, recall, F1 and IoU of the Otsu hot mask α (single stills: no previous frame, so no
+motion rule) with and without a °C floor.
+
+``registration`` — ``registration/<pair>/correspondences.json``: H (visible → thermal) fitted by
+normalised DLT on all 54 corners; mean and max transfer error in the thermal plane (px) and
+back-projected into the visible plane through H⁻¹ (px); k-fold cross-validation (fit on the
+other folds, score the held-out corners) against the all-corner fit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import re
+import sys
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..config import Config
+from ..io.sources import list_frames
+from ..types import Frame
+from .detector import IRDetector
+from .thermal import gray_to_rgb, read_thermal
+
+__all__ = [
+    "BoxScores",
+    "read_yolo",
+    "score_boxes",
+    "evaluate_boxes_site",
+    "evaluate_uav",
+    "evaluate_registration",
+    "main",
+]
+
+
+def read_yolo(path: Path, width: int, height: int) -> list[tuple[int, tuple[int, int, int, int]]]:
+    """YOLO ``cls xc yc w h`` (normalised) → ``[(cls, (x, y, w, h) px)]``."""
+    out = []
+    if not path.is_file():
+        return out
+    for line in path.read_text().split("\n"):
+        parts = line.split()
+        if len(parts) != 5:
+            continue
+        c, xc, yc, w, h = int(parts[0]), *(float(v) for v in parts[1:])
+        bw, bh = max(1, round(w * width)), max(1, round(h * height))
+        x, y = round(xc * width - bw / 2), round(yc * height - bh / 2)
+        out.append((c, (x, y, bw, bh)))
+    return out
+
+
+def _intersects(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return (min(a[0] + a[2], b[0] + b[2]) > max(a[0], b[0])
+            and min(a[1] + a[3], b[1] + b[3]) > max(a[1], b[1]))
+
+
+@dataclass
+class BoxScores:
+    """Counts over images: fire images, fire hits, false boxes on hot objects, other false."""
+
+    images: int = 0
+    fire_images: int = 0
+    fire_hits: int = 0
+    hot_false: int = 0
+    other_false: int = 0
+
+    def add(self, other: BoxScores) -> None:
+        for f in dataclasses.fields(self):
+            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
+
+    @property
+    def hit_rate(self) -> float:
+        return self.fire_hits / self.fire_images if self.fire_images else float("nan")
+
+    @property
+    def hot_false_per_frame(self) -> float:
+        return self.hot_false / self.images if self.images else float("nan")
+
+    @property
+    def other_false_per_frame(self) -> float:
+        return self.other_false / self.images if self.images else float("nan")
+
+    def row(self) -> dict[str, float]:
+        return {"images": self.images, "fire_images": self.fire_images,
+                "fire_hit_rate": round(self.hit_rate, 4),
+                "hot_false_per_frame": round(self.hot_false_per_frame, 3),
+                "other_false_per_frame": round(self.other_false_per_frame, 3)}
+
+
+def score_boxes(dets: list[tuple[int, int, int, int]],
+                labels: list[tuple[int, tuple[int, int, int, int]]]) -> BoxScores:
+    """Score one image's detection boxes against its labels (module docstring)."""
+    s = BoxScores(images=1)
+    fire = [b for c, b in labels if c == 1]
+    hot = [b for c, b in labels if c == 0]
+    if fire:
+        s.fire_images = 1
+        s.fire_hits = int(any(_intersects(d, f) for d in dets for f in fire))
+    for d in dets:
+        if any(_intersects(d, f) for f in fire):
+            continue
+        if any(_intersects(d, h) for h in hot):
+            s.hot_false += 1
+        else:
+            s.other_false += 1
+    return s
+
+
+def _sequences(site: Path) -> dict[str, list[Path]]:
+    seqs: dict[str, list[Path]] = defaultdict(list)
+    for p in list_frames(site / "images"):
+        m = re.match(r"(.*?)[_-]?\d+$", p.stem)
+        seqs[m.group(1) if m else ""].append(p)
+    return dict(seqs)
+
+
+def evaluate_boxes_site(site: Path, config: Config, motion: bool,
+                        max_frames: int | None = None) -> dict[str, BoxScores]:
+    """Per-sequence :class:`BoxScores` of one ``thermal-boxes`` site."""
+    out = {}
+    for prefix, files in _sequences(site).items():
+        det = IRDetector(config, motion=motion)
+        total = BoxScores()
+        for k, path in enumerate(files[:max_frames]):
+            raw = read_thermal(path)
+            res = det.process(Frame(gray_to_rgb(raw), k, k / 25.0, path.stem, site.name, ir=raw))
+            h, w = raw.shape
+            labels = read_yolo(site / "labels" / f"{path.stem}.txt", w, h)
+            total.add(score_boxes([d.bbox for d in res.detections], labels))
+        out[prefix] = total
+    return out
+
+
+def _pixel_scores(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    tp = float((pred & truth).sum())
+    fp = float((pred & ~truth).sum())
+    fn = float((~pred & truth).sum())
+    prec = tp / (tp + fp) if tp + fp else float("nan")
+    rec = tp / (tp + fn) if tp + fn else float("nan")
+    f1 = 2 * tp / (2 * tp + fp + fn) if tp + fp + fn else float("nan")
+    iou = tp / (tp + fp + fn) if tp + fp + fn else float("nan")
+    return {"precision": round(prec, 4), "recall": round(rec, 4), "f1": round(f1, 4),
+            "iou": round(iou, 4)}
+
+
+def evaluate_uav(folder: Path, config: Config) -> dict[str, dict[str, float]] | None:
+    """Pixel scores of α against ``thermal_mask.png`` (None when the folder has no mask)."""
+    mask_path = folder / "thermal_mask.png"
+    if not mask_path.is_file():
+        return None
+    truth = cv2.imread(str(mask_path), cv2.IMREAD_GRAYSCALE) > 127
+    raw = read_thermal(folder / "temperature_c.tiff")
+    det = IRDetector(config, motion=False)
+    res = det.process(Frame(gray_to_rgb(np.zeros(raw.shape, np.uint8)), 0, 0.0, folder.name,
+                            folder.name, ir=raw))
+    return {"alpha": _pixel_scores(res.stages["hot"], truth),
+            "alpha+opening": _pixel_scores(res.mask, truth)}
+
+
+def evaluate_registration(pair: Path, folds: int = 6, seed: int = 0) -> dict[str, float]:
+    """All-corner and cross-validated DLT errors of one registration pair (module docstring)."""
+    from ..register.homography import fit_homography_dlt, transfer_errors
+
+    data = json.loads((pair / "correspondences.json").read_text())
+    vis = np.asarray(data["visible_px"], np.float64)
+    ir = np.asarray(data["thermal_px"], np.float64)
+    h_all = fit_homography_dlt(vis, ir)
+    e_ir = transfer_errors(h_all, vis, ir)
+    e_vis = transfer_errors(np.linalg.inv(h_all), ir, vis)
+    order = np.random.default_rng(seed).permutation(len(vis))
+    cv_ir, cv_vis = np.empty(len(vis)), np.empty(len(vis))
+    for f in range(folds):
+        test = order[f::folds]
+        train = np.setdiff1d(order, test)
+        h = fit_homography_dlt(vis[train], ir[train])
+        cv_ir[test] = transfer_errors(h, vis[test], ir[test])
+        cv_vis[test] = transfer_errors(np.linalg.inv(h), ir[test], vis[test])
+    return {"points": len(vis),
+            "all_mean_vis_px": float(e_vis.mean()), "all_max_vis_px": float(e_vis.max()),
+            "all_mean_ir_px": float(e_ir.mean()), "all_max_ir_px": float(e_ir.max()),
+            "cv_mean_vis_px": float(cv_vis.mean()), "cv_max_vis_px": float(cv_vis.max()),
+            "cv_mean_ir_px": float(cv_ir.mean()), "cv_max_ir_px": float(cv_ir.max()),
+            "cv_ratio": float(cv_vis.mean() / e_vis.mean())}
+
+
+def _config(args: argparse.Namespace) -> Config:
+    from ..config import load_config
+
+    cfg = load_config(getattr(args, "config", None))
+    changes = {k: getattr(args, k) for k in ("rule", "scope") if getattr(args, k, None)}
+    if changes:
+        cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **changes))
+    return cfg
+
+
+def _cmd_boxes(args: argparse.Namespace) -> int:
+    cfg = _config(args)
+    totals = {"otsu": BoxScores(), "ir": BoxScores()}
+    for site in args.sites:
+        for name, motion in (("otsu", False), ("ir", True)):
+            per_seq = evaluate_boxes_site(Path(site), cfg, motion, args.max_frames)
+            for seq, sc in per_seq.items():
+                print(json.dumps({"site": Path(site).name, "sequence": seq, "method": name,
+                                  **sc.row()}))
+                totals[name].add(sc)
+    o, r = totals["otsu"], totals["ir"]
+    print(json.dumps({"site": "ALL", "method": "otsu", **o.row()}))
+    print(json.dumps({"site": "ALL", "method": "ir", **r.row()}))
+    cut = 1 - r.hot_false_per_frame / o.hot_false_per_frame if o.hot_false else float("nan")
+    kept = r.fire_hits / o.fire_hits if o.fire_hits else float("nan")
+    print(json.dumps({"hot_false_cut": round(cut, 4), "fire_hits_kept": round(kept, 4),
+                      "rule": cfg.ir.rule, "scope": cfg.ir.scope}))
+    return 0
+
+
+def _cmd_uav(args: argparse.Namespace) -> int:
+    cfg = _config(args)
+    floors = [float("-inf")] + [float(v) for v in args.floors]
+    for folder in args.folders:
+        for floor in floors:
+            c = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, min_temperature_c=floor))
+            res = evaluate_uav(Path(folder), c)
+            if res is None:
+                print(json.dumps({"id": Path(folder).name, "skipped": "no thermal_mask.png"}))
+                break
+            print(json.dumps({"id": Path(folder).name, "floor_c": floor, **res}))
+    return 0
+
+
+def _cmd_registration(args: argparse.Namespace) -> int:
+    ratios = []
+    for pair in args.pairs:
+        r = evaluate_registration(Path(pair), args.folds)
+        ratios.append(r["cv_ratio"])
+        print(json.dumps({"pair": Path(pair).name, **{k: round(v, 3) if isinstance(v, float)
+                                                      else v for k, v in r.items()}}))
+    print(json.dumps({"pairs": len(ratios), "mean_cv_ratio": round(float(np.mean(ratios)), 3),
+                      "max_cv_ratio": round(float(np.max(ratios)), 3)}))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m firesight.ir.evaluate", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    b = sub.add_parser("boxes", help="thermal-boxes sites: Otsu-only vs ir")
+    b.add_argument("sites", nargs="+")
+    b.add_argument("--config", type=Path)
+    b.add_argument("--rule", choices=["literal", "circular"])
+    b.add_argument("--scope", choices=["frame", "blob"])
+    b.add_argument("--max-frames", type=int)
+    b.set_defaults(func=_cmd_boxes)
+    u = sub.add_parser("uav", help="uav-rgb-thermal: alpha pixel scores vs thermal_mask.png")
+    u.add_argument("folders", nargs="+")
+    u.add_argument("--config", type=Path)
+    u.add_argument("--floors", nargs="*", default=["100"], help="°C floors to compare")
+    u.set_defaults(func=_cmd_uav)
+    r = sub.add_parser("registration", help="registration pairs: all-corner vs cross-validated")
+    r.add_argument("pairs", nargs="+")
+    r.add_argument("--folds", type=int, default=6)
+    r.set_defaults(func=_cmd_registration)
+    args = p.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
