@@ -27,5 +27,6 @@ class Row:
 
 SUITES: dict[str, str] = {
     "colour": "firesight.benchmarks.colour:run",
+    "ir": "firesight.benchmarks.infrared:run",
 }
 """Suite name → ``"module:function"``."""

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
-from ..config import load_config
+from ..config import Config, load_config
 from ..detect.methods import make_detector, method_names
+from ..errors import InputError
 from ..io.sinks import JsonlSink, MaskSink, Sink, VideoSink
-from ..io.sources import open_source
+from ..io.sources import Source, open_source
 from ..run import run_detection
 
 __all__ = ["register", "detect"]
@@ -34,14 +36,27 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="skip undecodable frames of files instead of stopping (always on for "
                    "live streams)")
     p.add_argument("--max-frames", type=int, help="stop after this many frames")
+    p.add_argument("--ir", metavar="THERMAL",
+                   help="thermal video, folder or image paired with SOURCE (visible) for "
+                   "--method fusion (or ir); 8-bit, 16-bit counts, float °C TIFF or "
+                   "colour-mapped. With --method ir and no --ir, SOURCE itself is thermal")
+    p.add_argument("--calib", type=Path, metavar="FILE",
+                   help="calibration TOML with H visible→IR (`firesight calibrate`), for "
+                   "--method fusion")
+    p.add_argument("--align", choices=["index", "time"], default="index",
+                   help="pair visible and thermal frames by index (default; lengths must match) "
+                   "or by nearest time stamp")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=detect)
 
 
 def detect(args: argparse.Namespace) -> int:
     config = load_config(args.config)
+    if args.calib is not None:
+        config = dataclasses.replace(
+            config, fusion=dataclasses.replace(config.fusion, calibration=str(args.calib)))
     detector = make_detector(args.method, config)
-    source = open_source(args.source, fps=args.fps, skip_bad=args.skip_bad_frames)
+    source = _open_source(args, config)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     sinks: list[Sink] = [JsonlSink(out / "detections.jsonl")]
@@ -54,6 +69,27 @@ def detect(args: argparse.Namespace) -> int:
     print(summary.line())
     print(f"outputs in {out}/")
     return 130 if summary.interrupted else 0
+
+
+def _open_source(args: argparse.Namespace, config: Config) -> Source:
+    """SOURCE as given; paired with ``--ir``; opened as thermal for ``--method ir``."""
+    ir = getattr(args, "ir", None)
+    if args.method == "fusion" and not ir:
+        raise InputError("--ir", "method fusion needs a thermal source (--ir THERMAL) and a "
+                         "calibration (--calib FILE)")
+    if ir or args.method == "ir":
+        from ..ir.thermal import PairedSource, open_thermal
+
+        pal = config.ir.palette
+        if not ir:
+            if not Path(args.source).exists():  # camera / stream: RGB frames, grey or palette
+                return open_source(args.source, fps=args.fps, skip_bad=args.skip_bad_frames)
+            return open_thermal(args.source, fps=args.fps, palette=pal,
+                                skip_bad=args.skip_bad_frames)
+        visible = open_source(args.source, fps=args.fps, skip_bad=args.skip_bad_frames)
+        thermal = open_thermal(ir, fps=args.fps, palette=pal, skip_bad=args.skip_bad_frames)
+        return PairedSource(visible, thermal, align=args.align)
+    return open_source(args.source, fps=args.fps, skip_bad=args.skip_bad_frames)
 
 
 def _methods_help() -> str:  # used by `firesight methods`

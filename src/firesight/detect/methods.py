@@ -19,6 +19,8 @@ __all__ = ["METHODS", "make_detector", "method_names", "register_method"]
 
 METHODS: dict[str, str] = {
     "colour": "firesight.detect.visible:ColourDetector",
+    "ir": "firesight.ir.detector:IRDetector",
+    "fusion": "firesight.detect.fusion:FusionDetector",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 

@@ -119,23 +119,37 @@ def solve_2x2(
     sxx: np.ndarray, sxy: np.ndarray, syy: np.ndarray, sxt: np.ndarray, syt: np.ndarray,
     min_eigenvalue: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Solve (8) at every pixel in closed form: ``(u, v, valid, λ_min)``.
+    """Solve (8) at every element in closed form: ``(u, v, valid, λ_min)``.
 
-    ``valid = λ_min > min_eigenvalue``; invalid pixels get ``u = v = 0``.
+    ``λ_min = (a + c)/2 − sqrt(((a − c)/2)² + b²)`` of the matrix ``[a b; b c]``;
+    ``valid = λ_min > min_eigenvalue``; invalid elements get ``u = v = 0``.
     """
     half_tr = 0.5 * (sxx + syy)
-    lam_min = half_tr - np.sqrt(np.maximum(0.25 * (sxx - syy) ** 2 + sxy * sxy, 0.0))
+    half_diff = 0.5 * (sxx - syy)
+    lam_min = half_tr - np.sqrt(half_diff * half_diff + sxy * sxy)
     valid = lam_min > min_eigenvalue
     det = sxx * syy - sxy * sxy
-    safe = np.where(valid, det, 1.0)
-    u = np.where(valid, (sxy * syt - syy * sxt) / safe, 0.0).astype(np.float32)
-    v = np.where(valid, (sxy * sxt - sxx * syt) / safe, 0.0).astype(np.float32)
-    return u, v, valid, lam_min.astype(np.float32)
+    det[~valid] = 1.0
+    inv = np.float32(1.0) / det
+    u = (sxy * syt - syy * sxt) * inv
+    v = (sxy * sxt - sxx * syt) * inv
+    u[~valid] = 0.0
+    v[~valid] = 0.0
+    return u.astype(np.float32, copy=False), v.astype(np.float32, copy=False), valid, \
+        lam_min.astype(np.float32, copy=False)
 
 
 def _dense_level(i0: np.ndarray, i1: np.ndarray, window: int, weighting: Weighting,
-                 min_eigenvalue: float) -> Flow:
-    u, v, valid, lam = solve_2x2(*structure_sums(i0, i1, window, weighting), min_eigenvalue)
+                 min_eigenvalue: float, mask: np.ndarray | None = None) -> Flow:
+    sums = structure_sums(i0, i1, window, weighting)
+    if mask is None:
+        return Flow(*solve_2x2(*sums, min_eigenvalue))
+    u = np.zeros(i0.shape, np.float32)
+    v = np.zeros(i0.shape, np.float32)
+    valid = np.zeros(i0.shape, bool)
+    lam = np.zeros(i0.shape, np.float32)
+    su, sv, sval, slam = solve_2x2(*(x[mask] for x in sums), min_eigenvalue)
+    u[mask], v[mask], valid[mask], lam[mask] = su, sv, sval, slam
     return Flow(u, v, valid, lam)
 
 
@@ -153,6 +167,7 @@ def lucas_kanade_dense(
     min_eigenvalue: float = 1e-4,
     levels: int = 1,
     iterations: int = 1,
+    mask: np.ndarray | None = None,
 ) -> Flow:
     """Dense Lucas–Kanade flow from ``i0`` to ``i1`` (eqs. (8)–(9)); see the module docstring.
 
@@ -171,6 +186,10 @@ def lucas_kanade_dense(
     iterations:
         Solves per level, each warping ``i1`` by the flow so far (1 = classic one-step LK; more
         remove the linearisation bias of larger motions).
+    mask:
+        Optional bool H×W: solve (8) only there (the window sums are still filtered over the
+        whole frame, so values are identical); pixels outside are ``valid`` False. Used for the
+        single-level, single-iteration case (the IR hot pixels); ignored otherwise.
     """
     _check_params(window, weighting, min_eigenvalue, levels)
     a = _as_float(i0, "i0")
@@ -179,8 +198,11 @@ def lucas_kanade_dense(
         raise InputError("i1", f"shape {b.shape} differs from i0's {a.shape}")
     if int(iterations) != iterations or iterations < 1:
         raise InputError("iterations", f"must be an integer ≥ 1, got {iterations}")
+    if mask is not None and (not isinstance(mask, np.ndarray) or mask.dtype != np.bool_
+                             or mask.shape != a.shape):
+        raise InputError("mask", f"expected a bool mask of shape {a.shape}")
     if levels == 1 and iterations == 1:
-        return _dense_level(a, b, window, weighting, min_eigenvalue)
+        return _dense_level(a, b, window, weighting, min_eigenvalue, mask)
     pyr0, pyr1 = [a], [b]
     for _ in range(levels - 1):
         if min(pyr0[-1].shape) < 2 * window:

@@ -35,6 +35,14 @@ class IRConfig:
     the frame (``frame``, thesis) or per hot blob (``blob``); ``flow_input`` = LK on the hot image
     β (``hot``, thesis) or on A (``image``).
 
+    ``decision``: ``pixel`` — the fire mask is the pixels passing (54) (thesis); ``blob`` — a hot
+    blob is kept whole when its own flow is incoherent and moving (circular direction variance
+    ≥ ``blob_min_dir_var`` rad², mean speed ≥ ``blob_min_speed`` px/frame, ≥ ``blob_min_pixels``
+    valid-flow pixels; :func:`firesight.ir.motion_rule.incoherent_blobs`; not in the thesis).
+    ``otsu_passes``: 1 = Otsu once (thesis); n > 1 re-applies Otsu to the hot class n − 1 more
+    times (for small hot targets on a scene whose first split is terrain vs sky; not in the
+    thesis).
+
     Lucas–Kanade (8)–(9): ``lk_window`` (odd px), ``lk_weighting`` (box|gaussian), ``lk_levels``,
     ``lk_iterations``, ``lk_min_eigenvalue`` (ill-conditioned pixels get no flow).
     """
@@ -47,6 +55,11 @@ class IRConfig:
     rule: str = "literal"
     scope: str = "frame"
     flow_input: str = "hot"
+    decision: str = "pixel"
+    blob_min_dir_var: float = 1.0
+    blob_min_speed: float = 0.2
+    blob_min_pixels: int = 5
+    otsu_passes: int = 1
     lk_window: int = 7
     lk_weighting: str = "gaussian"
     lk_levels: int = 1
@@ -70,6 +83,10 @@ class IRConfig:
         if self.flow_input not in _FLOW_INPUTS:
             raise ValueError(f"ir.flow_input must be one of {_FLOW_INPUTS}, "
                              f"got {self.flow_input!r}")
+        if self.decision not in ("pixel", "blob"):
+            raise ValueError(f"ir.decision must be 'pixel' or 'blob', got {self.decision!r}")
+        if self.otsu_passes < 1:
+            raise ValueError(f"ir.otsu_passes must be ≥ 1, got {self.otsu_passes}")
         if self.lk_weighting not in ("box", "gaussian"):
             raise ValueError(f"ir.lk_weighting must be box or gaussian, got {self.lk_weighting!r}")
         if self.lk_window < 3 or self.lk_window % 2 == 0:

@@ -8,7 +8,8 @@ Per frame:
 2. hot objects: Otsu T, α, β (44)–(50), with the optional °C floor;
 3. dense Lucas–Kanade flow (8)–(9) between the previous and the current β (``flow_input="hot"``)
    or A (``"image"``);
-4. the motion rule (51)–(54) on the hot pixels (``literal``/``circular``, per ``frame``/``blob``);
+4. the motion rule (51)–(54) on the hot pixels (``literal``/``circular``, per ``frame``/``blob``;
+   or the blob decision ``decision="blob"``, see :mod:`firesight.ir.motion_rule`);
 5. :class:`~firesight.detect.pipeline.MaskTracker`: opening (25), blobs, tracking, alarm.
 
 The first frame of a source (and the first after a size change) has no previous frame, so no
@@ -35,7 +36,7 @@ from ..flow.lucas_kanade import Flow, lucas_kanade_dense
 from ..ir.config import IRConfig
 from ..types import Blob, Frame, FrameResult
 from .hot import HotObjects, hot_objects
-from .motion_rule import MotionResult, motion_rule
+from .motion_rule import MotionResult, incoherent_blobs, motion_rule
 from .thermal import ThermalImage, gray_to_rgb, palette_to_intensity, to_intensity
 
 __all__ = ["IRDetector", "IRStages", "IRCore", "thermal_of_frame", "thermal_frame"]
@@ -53,9 +54,10 @@ def thermal_of_frame(frame: Frame, cfg: IRConfig) -> ThermalImage:
     return ThermalImage(palette_to_intensity(img, cfg.palette)[0], None, "colormap")
 
 
-def thermal_frame(frame: Frame, intensity: np.ndarray) -> Frame:
-    """``frame`` itself when its image is in the thermal plane, else an IR-plane copy."""
-    if frame.shape == intensity.shape:
+def thermal_frame(frame: Frame, intensity: np.ndarray, always: bool = False) -> Frame:
+    """``frame`` itself when its image is in the thermal plane (same size; unless ``always``),
+    else an IR-plane copy showing ``intensity`` as grey RGB."""
+    if frame.shape == intensity.shape and not always:
         return frame
     return Frame(gray_to_rgb(intensity), frame.index, frame.t, frame.name, frame.source,
                  ir=frame.ir, pose=frame.pose)
@@ -87,7 +89,8 @@ class IRCore:
         cfg = self.cfg
         th = thermal_of_frame(frame, cfg)
         sw.lap("thermal")
-        hot = hot_objects(th.intensity, cfg.otsu_levels, th.temperature_c, cfg.min_temperature_c)
+        hot = hot_objects(th.intensity, cfg.otsu_levels, th.temperature_c, cfg.min_temperature_c,
+                          cfg.otsu_passes)
         sw.lap("otsu")
         if not self.motion:
             return IRStages(th, hot, None, None, hot.alpha)
@@ -96,11 +99,17 @@ class IRCore:
         if prev is None or prev.shape != cur.shape:
             return IRStages(th, hot, None, None, np.zeros_like(hot.alpha))
         flow = lucas_kanade_dense(prev, cur, cfg.lk_window, cfg.lk_weighting,  # type: ignore[arg-type]
-                                  cfg.lk_min_eigenvalue, cfg.lk_levels, cfg.lk_iterations)
+                                  cfg.lk_min_eigenvalue, cfg.lk_levels, cfg.lk_iterations,
+                                  mask=hot.alpha)
         sw.lap("flow")
-        res = motion_rule(hot.alpha, flow, cfg.rule, cfg.scope)
+        if cfg.decision == "blob":
+            fire, res = incoherent_blobs(hot.alpha, flow, cfg.blob_min_dir_var,
+                                         cfg.blob_min_speed, cfg.blob_min_pixels)
+        else:
+            res = motion_rule(hot.alpha, flow, cfg.rule, cfg.scope)
+            fire = res.fire
         sw.lap("motion")
-        return IRStages(th, hot, flow, res, res.fire)
+        return IRStages(th, hot, flow, res, fire)
 
 
 class IRDetector(Detector):
@@ -135,7 +144,7 @@ def _features(st: IRStages):
         if st.flow is not None:
             valid = st.flow.valid[region]
             out["ir_flow_valid"] = float(valid.mean())
-            sp = st.flow.speed[region][valid]
+            sp = np.hypot(st.flow.u[region], st.flow.v[region])[valid]
             out["ir_speed"] = float(sp.mean()) if sp.size else 0.0
         if st.thermal.temperature_c is not None:
             out["temp_max_c"] = float(st.thermal.temperature_c[region].max())

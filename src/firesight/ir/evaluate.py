@@ -6,10 +6,12 @@ Run ``python -m firesight.ir.evaluate {boxes,uav,registration} DATA…`` (``--he
 class 0 = hot non-fire object). Images are grouped into sequences by file-name prefix (camera:
 ``A35_``, ``Lepton_``, ``Tau_``) and run in natural order through a fresh detector per sequence,
 so LK sees consecutive frames of one fixed camera. Per image with a fire box, a **fire hit** is a
-detection box intersecting the fire box; a **false box on a hot object** is a detection box that
-intersects a class-0 box and not the fire box; **other false boxes** intersect no labelled box.
-Compared: ``otsu`` (α → opening → blobs, no motion rule) and ``ir`` (full method), with any
-``[ir]`` variant given by ``--rule`` / ``--scope``. The first frame of each sequence has no flow,
+detection box intersecting the fire box, a **strict hit** one with IoU ≥ 0.1 with it (a giant
+blob covering half the image "touches" every fire; the strict hit does not count it); a **false
+box on a hot object** is a detection box that intersects a class-0 box and not the fire box;
+**other false boxes** intersect no labelled box. Compared: ``otsu`` (α → opening → blobs, no
+motion rule) and ``ir`` (full method), with any ``[ir]`` variant given by ``--rule``,
+``--scope`` or ``--set key=value``. The first frame of each sequence has no flow,
 so ``ir`` cannot detect there; it counts as a miss.
 
 ``uav`` — ``uav-rgb-thermal/<id>/`` (``temperature_c.tiff`` + ``thermal_mask.png``): pixel
@@ -37,6 +39,7 @@ import cv2
 import numpy as np
 
 from ..config import Config
+from ..detect.tracking import bbox_iou
 from ..io.sources import list_frames
 from ..types import Frame
 from .detector import IRDetector
@@ -81,6 +84,7 @@ class BoxScores:
     images: int = 0
     fire_images: int = 0
     fire_hits: int = 0
+    fire_hits_iou: int = 0
     hot_false: int = 0
     other_false: int = 0
 
@@ -93,6 +97,10 @@ class BoxScores:
         return self.fire_hits / self.fire_images if self.fire_images else float("nan")
 
     @property
+    def hit_rate_iou(self) -> float:
+        return self.fire_hits_iou / self.fire_images if self.fire_images else float("nan")
+
+    @property
     def hot_false_per_frame(self) -> float:
         return self.hot_false / self.images if self.images else float("nan")
 
@@ -103,6 +111,7 @@ class BoxScores:
     def row(self) -> dict[str, float]:
         return {"images": self.images, "fire_images": self.fire_images,
                 "fire_hit_rate": round(self.hit_rate, 4),
+                "fire_hit_rate_iou": round(self.hit_rate_iou, 4),
                 "hot_false_per_frame": round(self.hot_false_per_frame, 3),
                 "other_false_per_frame": round(self.other_false_per_frame, 3)}
 
@@ -116,6 +125,7 @@ def score_boxes(dets: list[tuple[int, int, int, int]],
     if fire:
         s.fire_images = 1
         s.fire_hits = int(any(_intersects(d, f) for d in dets for f in fire))
+        s.fire_hits_iou = int(any(bbox_iou(d, f) >= HIT_IOU for d in dets for f in fire))
     for d in dets:
         if any(_intersects(d, f) for f in fire):
             continue
@@ -124,6 +134,10 @@ def score_boxes(dets: list[tuple[int, int, int, int]],
         else:
             s.other_false += 1
     return s
+
+
+HIT_IOU = 0.1
+"""IoU of a detection box with the fire box for the strict hit (tiny fire boxes: 0.1, not 0.5)."""
 
 
 def _sequences(site: Path) -> dict[str, list[Path]]:
@@ -207,7 +221,14 @@ def _config(args: argparse.Namespace) -> Config:
     from ..config import load_config
 
     cfg = load_config(getattr(args, "config", None))
-    changes = {k: getattr(args, k) for k in ("rule", "scope") if getattr(args, k, None)}
+    changes: dict[str, object] = {k: getattr(args, k) for k in ("rule", "scope")
+                                  if getattr(args, k, None)}
+    for item in getattr(args, "set", None) or []:
+        key, _, value = item.partition("=")
+        if not hasattr(cfg.ir, key):
+            raise SystemExit(f"unknown [ir] key {key!r}")
+        cur = getattr(cfg.ir, key)
+        changes[key] = type(cur)(value) if not isinstance(cur, str) else value
     if changes:
         cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **changes))
     return cfg
@@ -228,8 +249,14 @@ def _cmd_boxes(args: argparse.Namespace) -> int:
     print(json.dumps({"site": "ALL", "method": "ir", **r.row()}))
     cut = 1 - r.hot_false_per_frame / o.hot_false_per_frame if o.hot_false else float("nan")
     kept = r.fire_hits / o.fire_hits if o.fire_hits else float("nan")
+    kept_iou = r.fire_hits_iou / o.fire_hits_iou if o.fire_hits_iou else float("nan")
+    allf_o = o.hot_false + o.other_false
+    allf_r = r.hot_false + r.other_false
     print(json.dumps({"hot_false_cut": round(cut, 4), "fire_hits_kept": round(kept, 4),
-                      "rule": cfg.ir.rule, "scope": cfg.ir.scope}))
+                      "fire_hits_iou_kept": round(kept_iou, 4),
+                      "all_false_cut": round(1 - allf_r / allf_o, 4) if allf_o else None,
+                      "ir": {k: getattr(cfg.ir, k) for k in ("rule", "scope", "decision",
+                                                             "otsu_passes", "flow_input")}}))
     return 0
 
 
@@ -269,10 +296,13 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--rule", choices=["literal", "circular"])
     b.add_argument("--scope", choices=["frame", "blob"])
     b.add_argument("--max-frames", type=int)
+    b.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override an [ir] setting (repeatable), e.g. --set decision=blob")
     b.set_defaults(func=_cmd_boxes)
     u = sub.add_parser("uav", help="uav-rgb-thermal: alpha pixel scores vs thermal_mask.png")
     u.add_argument("folders", nargs="+")
     u.add_argument("--config", type=Path)
+    u.add_argument("--set", action="append", metavar="KEY=VALUE")
     u.add_argument("--floors", nargs="*", default=["100"], help="°C floors to compare")
     u.set_defaults(func=_cmd_uav)
     r = sub.add_parser("registration", help="registration pairs: all-corner vs cross-validated")

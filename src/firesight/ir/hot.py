@@ -38,8 +38,13 @@ def hot_objects(
     levels: int = 256,
     temperature_c: np.ndarray | None = None,
     min_temperature_c: float = -math.inf,
+    passes: int = 1,
 ) -> HotObjects:
-    """α and β of (49)–(50) for a uint8 thermal intensity image (module docstring)."""
+    """α and β of (49)–(50) for a uint8 thermal intensity image (module docstring).
+
+    ``passes`` > 1 re-applies Otsu to the levels of the hot class (not in the thesis; for small
+    hot targets); it stops early when the hot class has a single level.
+    """
     a = check_gray(intensity, "thermal intensity")
     if a.dtype != np.uint8:
         raise InputError("thermal intensity", f"expected uint8, got {a.dtype}")
@@ -48,10 +53,16 @@ def hot_objects(
     q = a if levels == 256 else (a.astype(np.uint16) * levels >> 8).astype(np.uint8)
     t = otsu_threshold(q, levels)
     alpha = q >= t
+    for _ in range(passes - 1):
+        upper = q[alpha]
+        if upper.size < 2 or upper.min() == upper.max():
+            break
+        t = otsu_threshold(upper.reshape(1, -1), levels)
+        alpha = q >= t
     if temperature_c is not None and min_temperature_c > -math.inf:
         if temperature_c.shape != a.shape:
             raise InputError("temperature_c", f"shape {temperature_c.shape} differs from the "
                              f"intensity's {a.shape}")
         alpha &= temperature_c >= min_temperature_c
-    beta = np.where(alpha, a, 0).astype(np.uint8)
+    beta = a * alpha
     return HotObjects(t, levels, alpha, beta)

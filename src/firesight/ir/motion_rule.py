@@ -14,6 +14,14 @@ Scopes: ``frame`` — one set of statistics over all hot pixels of the frame (th
 statistics per connected hot blob (a rigidly moving hot vehicle has coherent flow inside its own
 blob, a fire does not, whatever else is in the frame).
 
+**Blob decision** (:func:`incoherent_blobs`, not in the thesis — option ``ir.decision="blob"``):
+(54) is a per-pixel outlier test, so it keeps a scattered fraction of the pixels of *every* group
+(rigid or not) that the opening (25) then mostly erases. The blob decision uses the per-blob
+statistics themselves: a hot blob is fire when its flow is incoherent — circular direction
+variance ``b_k ≥ min_dir_var`` (rad²; a rigid translation gives ≈ 0, uniformly random
+directions π²/3 ≈ 3.3) — and actually moving — mean speed ``c_k ≥ min_speed`` px/frame — with at
+least ``min_pixels`` valid-flow pixels; the whole α blob is then kept.
+
 Hot pixels without a valid flow (ill-conditioned LK matrix, or no previous frame) are never fire
 pixels; groups with k < 2 valid pixels decide nothing. All statistics are computed with
 ``np.bincount`` over group labels — no per-pixel or per-blob Python loop.
@@ -30,7 +38,7 @@ from ..errors import InputError
 from ..flow.lucas_kanade import Flow
 from ..validate import check_mask
 
-__all__ = ["MotionStats", "MotionResult", "motion_rule"]
+__all__ = ["MotionStats", "MotionResult", "motion_rule", "incoherent_blobs"]
 
 _TWO_PI = 2.0 * np.pi
 
@@ -101,8 +109,10 @@ def motion_rule(
         raise InputError("scope", f"must be 'frame' or 'blob', got {scope!r}")
     sel = hot & flow.valid
     g = labels[sel]
-    d = flow.direction[sel].astype(np.float64)
-    s = np.hypot(flow.u[sel], flow.v[sel]).astype(np.float64)
+    fu = flow.u[sel].astype(np.float64)
+    fv = flow.v[sel].astype(np.float64)
+    d = np.mod(np.arctan2(fv, fu), _TWO_PI)
+    s = np.hypot(fu, fv)
     k = np.bincount(g, minlength=n_groups).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         if variant == "literal":
@@ -125,3 +135,16 @@ def motion_rule(
     nfire = np.bincount(g, passed.astype(np.float64), n_groups)
     stats = MotionStats(k, a, b, c, e, nfire)
     return MotionResult(fire, stats, labels_out, scope, variant)
+
+
+def incoherent_blobs(
+    hot: np.ndarray, flow: Flow, min_dir_var: float = 1.0, min_speed: float = 0.2,
+    min_pixels: int = 5, connectivity: int = 8,
+) -> tuple[np.ndarray, MotionResult]:
+    """The blob decision of the module docstring: ``(fire mask, per-blob circular result)``."""
+    res = motion_rule(hot, flow, "circular", "blob", connectivity)
+    st = res.stats
+    with np.errstate(invalid="ignore"):
+        keep = (st.k >= max(min_pixels, 2)) & (st.b_k >= min_dir_var) & (st.c_k >= min_speed)
+    keep[0] = False
+    return keep[res.labels] & hot, res

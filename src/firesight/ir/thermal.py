@@ -108,9 +108,9 @@ def palette_lut(name: str) -> tuple[np.ndarray, np.ndarray]:
     q = (np.arange(32, dtype=np.float32) * 8 + 3.5)
     r, g, b = np.meshgrid(q, q, q, indexing="ij")
     cells = np.stack([r.ravel(), g.ravel(), b.ravel()], 1)
-    d2 = (cells**2).sum(1)[:, None] - 2 * cells @ pal.T + (pal**2).sum(1)[None, :]
-    idx = np.argmin(d2, axis=1)
-    dist = np.sqrt(np.maximum(d2[np.arange(d2.shape[0]), idx], 0))
+    from scipy.spatial import cKDTree
+
+    dist, idx = cKDTree(pal).query(cells, k=1)
     return idx.astype(np.uint8), dist.astype(np.float32)
 
 
@@ -371,7 +371,7 @@ class PairedSource(Source):
         cur = next(th_iter, None)
         nxt = next(th_iter, None)
         for vis in self.visible:
-            while nxt is not None and abs(nxt.t - vis.t) <= abs(cur.t - vis.t):  # type: ignore[union-attr]
+            while cur is not None and nxt is not None and abs(nxt.t - vis.t) < abs(cur.t - vis.t):
                 cur, nxt = nxt, next(th_iter, None)
             if cur is None or abs(cur.t - vis.t) > self.tolerance:
                 got = "no thermal frame" if cur is None else f"nearest thermal t={cur.t:.3f} s"

@@ -41,12 +41,15 @@ __all__ = [
 @dataclass(frozen=True, eq=False)
 class HomographyFit:
     """A fitted H (visible → IR, ``H[2, 2] = 1``), its inlier mask and per-point transfer errors
-    in the target plane (px)."""
+    in the target plane (px); ``src``/``dst`` the points used when the fit found them itself
+    (pattern)."""
 
     H: np.ndarray
     inliers: np.ndarray
     errors: np.ndarray
     method: str
+    src: np.ndarray | None = None
+    dst: np.ndarray | None = None
 
     @property
     def rms(self) -> float:
@@ -196,12 +199,16 @@ def fit_homography_ransac(
 
 def find_pattern(image: np.ndarray, pattern: tuple[int, int], name: str = "image") -> np.ndarray:
     """Inner chessboard corners (N×2, OpenCV's row order) of a pattern of ``pattern = (cols,
-    rows)`` inner corners; tries the image and its inverse (heated boards look inverted in IR).
+    rows)`` inner corners: ``cv2.findChessboardCorners`` (+ sub-pixel refinement), then
+    ``cv2.findChessboardCornersSB``, on the image and its inverse (heated boards look inverted in
+    IR); images under 480 px are upsampled ×2 until they are not.
     Raises InputError when the pattern is not found."""
     gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
     if gray.dtype != np.uint8:
         gray = cv2.normalize(gray, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    sb_flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
     for img in (gray, 255 - gray):
         scale = 1
         work = img
@@ -210,9 +217,11 @@ def find_pattern(image: np.ndarray, pattern: tuple[int, int], name: str = "image
             scale *= 2
         ok, corners = cv2.findChessboardCorners(work, pattern, flags=flags)
         if ok:
-            crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
             corners = cv2.cornerSubPix(work, corners, (5, 5), (-1, -1), crit)
-            return corners.reshape(-1, 2).astype(np.float64) / scale
+        else:
+            ok, corners = cv2.findChessboardCornersSB(work, pattern, flags=sb_flags)
+        if ok:
+            return (corners.reshape(-1, 2).astype(np.float64) + 0.5) / scale - 0.5
     raise InputError(name, f"chessboard of {pattern[0]}×{pattern[1]} inner corners not found")
 
 
@@ -227,6 +236,6 @@ def fit_homography_pattern(visible: np.ndarray, thermal: np.ndarray,
         h = fit_homography_dlt(pv, cand)
         err = transfer_errors(h, pv, cand)
         if best is None or err.mean() < best.errors.mean():
-            best = HomographyFit(h, np.ones(len(pv), bool), err, "pattern")
+            best = HomographyFit(h, np.ones(len(pv), bool), err, "pattern", pv, cand)
     assert best is not None
     return best
