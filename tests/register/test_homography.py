@@ -1,0 +1,186 @@
+"""Registration (55)–(56): DLT and RANSAC known answers, rotation homography, pattern pairs,
+calibration files, bad input, and the real checkerboard pairs."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from firesight.cli import main
+from firesight.errors import ConfigError, InputError
+from firesight.ir.evaluate import evaluate_registration
+from firesight.register.calibration import Calibration, load_calibration, save_calibration
+from firesight.register.homography import (
+    apply_homography,
+    fit_homography_dlt,
+    fit_homography_pattern,
+    fit_homography_ransac,
+    homography_from_rotation,
+    transfer_errors,
+)
+from tests.conftest import require_data
+
+H_TRUE = np.array([[0.09, -0.006, -12.0], [0.003, 0.1, -11.0], [-7e-5, -8e-5, 1.0]])
+
+
+def grid(n: int = 9, m: int = 6) -> np.ndarray:
+    xs, ys = np.meshgrid(np.linspace(800, 1500, n), np.linspace(200, 600, m))
+    return np.stack([xs.ravel(), ys.ravel()], 1)
+
+
+def test_dlt_recovers_known_h_from_exact_points():
+    src = grid()
+    dst = apply_homography(H_TRUE, src)
+    h = fit_homography_dlt(src, dst)
+    np.testing.assert_allclose(h, H_TRUE, rtol=1e-7, atol=1e-10)
+    four = fit_homography_dlt(src[[0, 8, 45, 53]], dst[[0, 8, 45, 53]])  # the minimal case
+    np.testing.assert_allclose(four, H_TRUE, rtol=1e-6, atol=1e-9)
+
+
+def test_dlt_with_noise_matches_opencv(rng):
+    src = grid()
+    dst = apply_homography(H_TRUE, src) + rng.normal(0, 0.3, (len(src), 2))
+    h = fit_homography_dlt(src, dst)
+    ref, _ = cv2.findHomography(src, dst, 0)
+    dense = np.stack(np.meshgrid(np.linspace(800, 1500, 20), np.linspace(200, 600, 20)),
+                     -1).reshape(-1, 2)
+    truth = apply_homography(H_TRUE, dense)
+    err = np.linalg.norm(apply_homography(h, dense) - truth, axis=1)
+    err_cv = np.linalg.norm(apply_homography(ref, dense) - truth, axis=1)
+    assert err.mean() < 0.2 and err.max() < 0.6
+    assert err.mean() < 1.2 * err_cv.mean() + 0.01
+
+
+def test_ransac_with_outliers(rng):
+    src = grid()
+    dst = apply_homography(H_TRUE, src) + rng.normal(0, 0.2, (len(src), 2))
+    bad = rng.choice(len(src), 15, replace=False)
+    dst[bad] += rng.uniform(5, 30, (15, 2)) * rng.choice([-1, 1], (15, 2))
+    fit = fit_homography_ransac(src, dst, threshold=1.5)
+    assert not fit.inliers[bad].any()
+    assert fit.inliers.sum() == len(src) - 15
+    good = np.setdiff1d(np.arange(len(src)), bad)
+    assert transfer_errors(fit.H, src[good], apply_homography(H_TRUE, src[good])).max() < 0.5
+    plain = fit_homography_dlt(src, dst)  # least squares is pulled away by the outliers
+    assert transfer_errors(plain, src[good], apply_homography(H_TRUE, src[good])).mean() > 1.0
+
+
+def test_homography_from_rotation_maps_rays():
+    w_vis = np.array([[1400.0, 0, 960], [0, 1400, 540], [0, 0, 1]])
+    w_ir = np.array([[150.0, 0, 80], [0, 150, 60], [0, 0, 1]])
+    a = np.deg2rad(3.0)
+    r = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    h = homography_from_rotation(w_vis, w_ir, r)
+    rays = np.array([[0.1, -0.05, 1.0], [-0.2, 0.1, 1.0], [0.0, 0.0, 1.0]])
+    q_vis = (w_vis @ rays.T).T
+    q_ir = (w_ir @ r @ rays.T).T
+    np.testing.assert_allclose(apply_homography(h, q_vis[:, :2] / q_vis[:, 2:]),
+                               q_ir[:, :2] / q_ir[:, 2:], atol=1e-9)
+    with pytest.raises(InputError, match="rotation"):
+        homography_from_rotation(w_vis, w_ir, 2 * np.eye(3))
+
+
+def test_bad_correspondences():
+    src = grid()
+    dst = apply_homography(H_TRUE, src)
+    with pytest.raises(InputError, match="at least 4"):
+        fit_homography_dlt(src[:3], dst[:3])
+    line = np.stack([np.arange(6.0), 2 * np.arange(6.0) + 1], 1)
+    with pytest.raises(InputError, match="collinear"):
+        fit_homography_dlt(line, line)
+    three_collinear = np.array([[0, 0], [1, 1], [2, 2], [0, 5.0]])
+    with pytest.raises(InputError, match="degenerate"):
+        fit_homography_dlt(three_collinear, apply_homography(H_TRUE, three_collinear))
+    with pytest.raises(InputError, match="source points but"):
+        fit_homography_dlt(src, dst[:-1])
+    nan = src.copy()
+    nan[0, 0] = np.nan
+    with pytest.raises(InputError, match="NaN"):
+        fit_homography_ransac(nan, dst)
+
+
+def test_calibration_file_round_trip_and_size_check(tmp_path):
+    cal = Calibration(H_TRUE, (1920, 1080), (160, 120), "dlt", 54, 0.5)
+    p = tmp_path / "cal.toml"
+    save_calibration(p, cal)
+    back = load_calibration(p)
+    np.testing.assert_allclose(back.H, H_TRUE, rtol=1e-15)
+    assert back.visible_size == (1920, 1080) and back.thermal_size == (160, 120)
+    back.check_sizes((1080, 1920), (120, 160))
+    with pytest.raises(InputError, match="made for 1920x1080 visible frames, got 1280x720"):
+        back.check_sizes((720, 1280), (120, 160))
+    with pytest.raises(InputError, match="thermal"):
+        back.check_sizes((1080, 1920), (512, 640))
+    (tmp_path / "bad.toml").write_text("[homography]\nH = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n")
+    with pytest.raises(ConfigError, match="visible_size"):
+        load_calibration(tmp_path / "bad.toml")
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_calibration(tmp_path / "missing.toml")
+
+
+def chessboard(cols: int = 10, rows: int = 7, sq: int = 40, margin: int = 60) -> np.ndarray:
+    img = np.full((rows * sq + 2 * margin, cols * sq + 2 * margin), 255, np.uint8)
+    for r in range(rows):
+        for c in range(cols):
+            if (r + c) % 2 == 0:
+                img[margin + r * sq:margin + (r + 1) * sq, margin + c * sq:margin + (c + 1) * sq] = 0
+    return img
+
+
+def test_pattern_pair_recovers_h():
+    board = chessboard()
+    s = np.array([[1.2, 0.05, 80], [-0.03, 1.15, 60], [1e-5, 2e-5, 1.0]])
+    visible = cv2.warpPerspective(board, s, (800, 600), borderValue=255)
+    h_true = np.array([[0.3, 0.01, 5.0], [-0.005, 0.31, 4.0], [0, 0, 1.0]])
+    thermal = 255 - cv2.warpPerspective(visible, h_true, (260, 200), flags=cv2.INTER_AREA,
+                                        borderValue=255)  # heated board: inverted
+    fit = fit_homography_pattern(visible, thermal, (9, 6))
+    pts = np.array([[300.0, 250], [500, 300], [400, 420]])
+    np.testing.assert_allclose(apply_homography(fit.H, pts), apply_homography(h_true, pts),
+                               atol=0.5)
+    with pytest.raises(InputError, match="not found"):
+        fit_homography_pattern(np.full((200, 200), 128, np.uint8), thermal)
+
+
+def test_calibrate_cli_and_bad_points(tmp_path, capsys):
+    src = grid()
+    data = {"visible_px": src.tolist(), "thermal_px": apply_homography(H_TRUE, src).tolist()}
+    (tmp_path / "c.json").write_text(json.dumps(data))
+    out = tmp_path / "cal.toml"
+    code = main(["calibrate", str(tmp_path / "c.json"), "--out", str(out),
+                 "--visible-size", "1920x1080", "--thermal-size", "160x120"])
+    assert code == 0
+    assert "reprojection error, thermal plane: mean 0.000" in capsys.readouterr().out
+    np.testing.assert_allclose(load_calibration(out).H, H_TRUE, rtol=1e-6, atol=1e-10)
+    data = {"visible_px": src[:3].tolist(), "thermal_px": src[:3].tolist()}
+    (tmp_path / "few.json").write_text(json.dumps(data))
+    code = main(["calibrate", str(tmp_path / "few.json"), "--out", str(out),
+                 "--visible-size", "1920x1080", "--thermal-size", "160x120"])
+    assert code == 2 and "at least 4" in capsys.readouterr().err
+
+
+@pytest.mark.realdata
+def test_real_checkerboard_pairs():
+    root = require_data("registration")
+    pairs = sorted(p for p in root.iterdir() if (p / "correspondences.json").is_file())
+    assert pairs
+    for pair in pairs:
+        r = evaluate_registration(pair)
+        # README: a good fit leaves ≈ 3–6 px visible-plane error (the lens has distortion)
+        assert r["all_mean_vis_px"] < 7.0, pair.name
+        assert r["all_mean_ir_px"] < 1.0, pair.name
+        assert r["cv_ratio"] < 1.5, pair.name  # the issue's target
+
+
+@pytest.mark.realdata
+def test_real_calibrate_cli_reads_sizes_from_pair(tmp_path, capsys):
+    pair = require_data("registration", "fwi-checkerboard-01")
+    out = tmp_path / "cal.toml"
+    assert main(["calibrate", str(pair / "correspondences.json"), "--out", str(out)]) == 0
+    cal = load_calibration(out)
+    assert cal.visible_size == (1920, 1080) and cal.thermal_size == (160, 120)
+    assert cal.points == 54 and cal.rms_px < 1.0
+    assert "visible plane: mean" in capsys.readouterr().out
