@@ -126,7 +126,8 @@ def chessboard(cols: int = 10, rows: int = 7, sq: int = 40, margin: int = 60) ->
     for r in range(rows):
         for c in range(cols):
             if (r + c) % 2 == 0:
-                img[margin + r * sq:margin + (r + 1) * sq, margin + c * sq:margin + (c + 1) * sq] = 0
+                y, x = margin + r * sq, margin + c * sq
+                img[y:y + sq, x:x + sq] = 0
     return img
 
 
