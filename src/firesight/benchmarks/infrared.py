@@ -43,13 +43,20 @@ def thermal_frames(size: tuple[int, int], n: int, seed: int = 0) -> list[Frame]:
     return frames
 
 
-def _median_ms(fn, items) -> float:
-    times = []
+def _median_ms(fn, items) -> tuple[float, float]:
+    """Median wall and median process-CPU milliseconds per call (CPU time is less sensitive to
+    other processes sharing the core)."""
+    wall, cpu = [], []
     for it in items:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn(it)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)) * 1e3
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)) * 1e3, float(np.median(cpu)) * 1e3
+
+
+def _row(case: str, size: str, times: tuple[float, float]) -> Row:
+    return Row(case, size, times[0], f"cpu {times[1]:.2f} ms")
 
 
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
@@ -57,19 +64,19 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
     for h, w in sizes:
         fr = thermal_frames((h, w), frames + 1)
         size = f"{w}x{h}"
-        for rule in ("literal", "circular"):
-            for scope in ("frame", "blob"):
-                cfg = Config()
-                cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, rule=rule,
-                                                                      scope=scope))
-                det = make_detector("ir", cfg)
-                det.process(fr[0])
-                ms = _median_ms(det.process, fr[1:])
-                rows.append(Row(f"ir ({rule}, {scope})", size, ms))
+        variants = [{"rule": "literal", "scope": "frame"}, {"rule": "circular", "scope": "frame"},
+                    {"rule": "circular", "scope": "blob"}, {"decision": "blob"}]
+        for var in variants:
+            cfg = Config()
+            cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **var))
+            det = make_detector("ir", cfg)
+            det.process(fr[0])
+            name = ", ".join(f"{k}={v}" for k, v in var.items())
+            rows.append(_row(f"ir ({name})", size, _median_ms(det.process, fr[1:])))
         pairs = list(zip(fr[:-1], fr[1:], strict=True))
-        rows.append(Row("lk dense (7 px, 1 level)", size,
-                        _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir), pairs)))
-        rows.append(Row("lk dense (7 px, 3 levels)", size,
-                        _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir, levels=3),
-                                   pairs)))
+        rows.append(_row("lk dense full frame (7 px)", size,
+                         _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir), pairs)))
+        rows.append(_row("lk dense full, 3 levels", size,
+                         _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir, levels=3),
+                                    pairs)))
     return rows

@@ -141,15 +141,28 @@ def solve_2x2(
 
 def _dense_level(i0: np.ndarray, i1: np.ndarray, window: int, weighting: Weighting,
                  min_eigenvalue: float, mask: np.ndarray | None = None) -> Flow:
-    sums = structure_sums(i0, i1, window, weighting)
     if mask is None:
-        return Flow(*solve_2x2(*sums, min_eigenvalue))
+        return Flow(*solve_2x2(*structure_sums(i0, i1, window, weighting), min_eigenvalue))
     u = np.zeros(i0.shape, np.float32)
     v = np.zeros(i0.shape, np.float32)
     valid = np.zeros(i0.shape, bool)
     lam = np.zeros(i0.shape, np.float32)
-    su, sv, sval, slam = solve_2x2(*(x[mask] for x in sums), min_eigenvalue)
-    u[mask], v[mask], valid[mask], lam[mask] = su, sv, sval, slam
+    x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
+    if w == 0 or h == 0:
+        return Flow(u, v, valid, lam)
+    # crop to the mask's box plus a margin covering the Sobel and window supports, so the
+    # sums inside the box equal the full-frame ones (border reflection only touches the margin)
+    m = window + 2
+    hh, ww = i0.shape
+    y0, y1, x0, x1 = max(0, y - m), min(hh, y + h + m), max(0, x - m), min(ww, x + w + m)
+    crop = np.s_[y0:y1, x0:x1]
+    sums = structure_sums(np.ascontiguousarray(i0[crop]), np.ascontiguousarray(i1[crop]),
+                          window, weighting)
+    sub = mask[crop]
+    su, sv, sval, slam = solve_2x2(*(s_[sub] for s_ in sums), min_eigenvalue)
+    for full, part in ((u, su), (v, sv), (valid, sval), (lam, slam)):
+        view = full[crop]
+        view[sub] = part
     return Flow(u, v, valid, lam)
 
 
@@ -187,9 +200,10 @@ def lucas_kanade_dense(
         Solves per level, each warping ``i1`` by the flow so far (1 = classic one-step LK; more
         remove the linearisation bias of larger motions).
     mask:
-        Optional bool H×W: solve (8) only there (the window sums are still filtered over the
-        whole frame, so values are identical); pixels outside are ``valid`` False. Used for the
-        single-level, single-iteration case (the IR hot pixels); ignored otherwise.
+        Optional bool H×W: solve (8) only there; pixels outside are ``valid`` False. The sums
+        are filtered over the mask's bounding box plus a margin wider than the filter supports,
+        so the values equal the full-frame ones. Used for the single-level, single-iteration
+        case (the IR hot pixels); ignored otherwise.
     """
     _check_params(window, weighting, min_eigenvalue, levels)
     a = _as_float(i0, "i0")

@@ -37,7 +37,7 @@ from ..ir.config import IRConfig
 from ..types import Blob, Frame, FrameResult
 from .hot import HotObjects, hot_objects
 from .motion_rule import MotionResult, incoherent_blobs, motion_rule
-from .thermal import ThermalImage, gray_to_rgb, palette_to_intensity, to_intensity
+from .thermal import ThermalImage, gray_to_rgb, to_intensity
 
 __all__ = ["IRDetector", "IRStages", "IRCore", "thermal_of_frame", "thermal_frame"]
 
@@ -47,11 +47,7 @@ def thermal_of_frame(frame: Frame, cfg: IRConfig) -> ThermalImage:
     if frame.ir is not None:
         return to_intensity(frame.ir, cfg.celsius_range, cfg.counts_range, cfg.palette,
                             name=f"frame {frame.name!r} ir")
-    img = frame.image
-    c0 = img[..., 0]
-    if np.array_equal(c0, img[..., 1]) and np.array_equal(c0, img[..., 2]):
-        return ThermalImage(np.ascontiguousarray(c0), None, "gray8")
-    return ThermalImage(palette_to_intensity(img, cfg.palette)[0], None, "colormap")
+    return to_intensity(frame.image, palette=cfg.palette, name=f"frame {frame.name!r}")
 
 
 def thermal_frame(frame: Frame, intensity: np.ndarray, always: bool = False) -> Frame:

@@ -178,7 +178,8 @@ def _pixel_scores(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
 
 
 def evaluate_uav(folder: Path, config: Config) -> dict[str, dict[str, float]] | None:
-    """Pixel scores of α against ``thermal_mask.png`` (None when the folder has no mask)."""
+    """Pixel scores of α against ``thermal_mask.png`` (None when the folder has no mask): from
+    the radiometric TIFF, and from the colour-mapped ``thermal.jpg`` inverted by palette."""
     mask_path = folder / "thermal_mask.png"
     if not mask_path.is_file():
         return None
@@ -187,8 +188,16 @@ def evaluate_uav(folder: Path, config: Config) -> dict[str, dict[str, float]] | 
     det = IRDetector(config, motion=False)
     res = det.process(Frame(gray_to_rgb(np.zeros(raw.shape, np.uint8)), 0, 0.0, folder.name,
                             folder.name, ir=raw))
-    return {"alpha": _pixel_scores(res.stages["hot"], truth),
-            "alpha+opening": _pixel_scores(res.mask, truth)}
+    out = {"alpha": _pixel_scores(res.stages["hot"], truth),
+           "alpha+opening": _pixel_scores(res.mask, truth),
+           }
+    jpg = folder / "thermal.jpg"
+    if jpg.is_file():  # the colour-mapped JPEG, inverted by palette (no temperatures)
+        cm = read_thermal(jpg, config.ir.palette)
+        r2 = IRDetector(config, motion=False).process(
+            Frame(gray_to_rgb(cm), 0, 0.0, folder.name, folder.name, ir=cm))
+        out["alpha_from_thermal_jpg"] = _pixel_scores(r2.stages["hot"], truth)
+    return out
 
 
 def evaluate_registration(pair: Path, folds: int = 6, seed: int = 0) -> dict[str, float]:

@@ -16,7 +16,8 @@ image A; the input kinds map to it as follows:
   pixel's colour is looked up in a palette (a 256-entry colour ramp, low → high) and A is the
   index of the nearest palette colour (Euclidean RGB distance, via a 32³ quantised lookup table).
   ``palette="auto"`` picks, per image, the palette of :data:`PALETTES` with the smallest mean
-  distance on a pixel sample. An RGB image whose three channels are equal is ``gray8``.
+  distance on a pixel sample. An RGB image whose channels are equal — or nearly: mean chroma
+  below :data:`GREY_CHROMA` grey levels, as decoded grey video is — is ``gray8`` (its luma).
 
 **Sources** — :class:`ThermalSource` reads a thermal video, a folder of thermal images (any of
 the kinds above, including 16-bit and float TIFF) or one image, and yields
@@ -47,6 +48,7 @@ __all__ = [
     "PALETTES",
     "ThermalImage",
     "to_intensity",
+    "is_grey",
     "palette_to_intensity",
     "palette_lut",
     "read_thermal",
@@ -139,6 +141,19 @@ def palette_to_intensity(rgb: np.ndarray, palette: str = "auto") -> tuple[np.nda
     return index[cells], palette
 
 
+GREY_CHROMA = 4.0
+"""Mean ``(|R − G| + |G − B|)/2`` (grey levels, on a pixel sample) below which an RGB thermal
+image counts as grey: decoded grey video carries small chroma noise from the codec."""
+
+
+def is_grey(rgb: np.ndarray) -> bool:
+    """True when a uint8 RGB image is (nearly) grey (see :data:`GREY_CHROMA`)."""
+    flat = rgb.reshape(-1, 3)
+    sample = flat[:: max(1, flat.shape[0] // 8192)].astype(np.int16)
+    chroma = (np.abs(sample[:, 0] - sample[:, 1]) + np.abs(sample[:, 1] - sample[:, 2])) / 2
+    return float(chroma.mean()) < GREY_CHROMA
+
+
 def to_intensity(
     array: np.ndarray,
     celsius_range: tuple[float, float] = (0.0, 500.0),
@@ -152,9 +167,11 @@ def to_intensity(
     if array.ndim == 3 and array.shape[2] == 3:
         if array.dtype != np.uint8:
             raise InputError(name, f"colour thermal images must be uint8, got {array.dtype}")
-        c0 = array[..., 0]
-        if np.array_equal(c0, array[..., 1]) and np.array_equal(c0, array[..., 2]):
-            return ThermalImage(np.ascontiguousarray(c0), None, "gray8")
+        if is_grey(array):
+            c0 = array[..., 0]
+            if np.array_equal(c0, array[..., 1]) and np.array_equal(c0, array[..., 2]):
+                return ThermalImage(np.ascontiguousarray(c0), None, "gray8")
+            return ThermalImage(cv2.cvtColor(array, cv2.COLOR_RGB2GRAY), None, "gray8")
         return ThermalImage(palette_to_intensity(array, palette)[0], None, "colormap")
     a = check_gray(array, name)
     if a.dtype == np.uint8:
