@@ -43,6 +43,7 @@ from ..detect.tracking import bbox_iou
 from ..io.sources import list_frames
 from ..types import Frame
 from .detector import IRDetector
+from .motion_rule import motion_rule
 from .thermal import gray_to_rgb, read_thermal
 
 __all__ = [
@@ -165,6 +166,39 @@ def evaluate_boxes_site(site: Path, config: Config, motion: bool,
     return out
 
 
+def blob_flow_statistics(site: Path, config: Config, max_frames: int | None = None
+                         ) -> list[tuple[int, float, float, float]]:
+    """Per labelled box and frame: ``(class, c_k, b_k, e_k)`` of the hot blob under the box —
+    the per-blob circular statistics (51), (53) of its LK flow (blobs more than 20× the box's
+    area, i.e. merged with terrain, are skipped). Shows whether fire blobs move more
+    incoherently than hot non-fire objects, the premise of the motion rule."""
+    from ..detect.pipeline import Stopwatch
+    from .detector import IRCore
+
+    rows = []
+    for files in _sequences(site).values():
+        core = IRCore(config.ir)
+        for k, path in enumerate(files[:max_frames]):
+            raw = read_thermal(path)
+            st = core(Frame(gray_to_rgb(raw), k, k / 25.0, path.stem, site.name, ir=raw),
+                      Stopwatch())
+            if st.flow is None:
+                continue
+            res = motion_rule(st.hot.alpha, st.flow, "circular", "blob")
+            h, w = raw.shape
+            for cls, (x, y, bw, bh) in read_yolo(site / "labels" / f"{path.stem}.txt", w, h):
+                under = res.labels[max(y, 0):y + bh, max(x, 0):x + bw]
+                under = under[under > 0]
+                if under.size == 0:
+                    continue
+                lab = int(np.bincount(under).argmax())
+                if res.stats.k[lab] < 2 or (res.labels == lab).sum() > 20 * bw * bh:
+                    continue
+                rows.append((cls, float(res.stats.c_k[lab]), float(res.stats.b_k[lab]),
+                             float(res.stats.e_k[lab])))
+    return rows
+
+
 def _pixel_scores(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
     tp = float((pred & truth).sum())
     fp = float((pred & ~truth).sum())
@@ -200,8 +234,15 @@ def evaluate_uav(folder: Path, config: Config) -> dict[str, dict[str, float]] | 
     return out
 
 
-def evaluate_registration(pair: Path, folds: int = 6, seed: int = 0) -> dict[str, float]:
-    """All-corner and cross-validated DLT errors of one registration pair (module docstring)."""
+def evaluate_registration(pair: Path, folds: int = 6, seed: int = 0,
+                          split: str = "random", row_length: int = 9) -> dict[str, float]:
+    """All-corner and cross-validated DLT errors of one registration pair (module docstring).
+
+    ``split="random"``: ``folds`` shuffled folds (interpolation: held-out corners lie between
+    training corners). ``split="rows"``: each fold is one board row of ``row_length`` corners
+    (the file's order), so the held-out corners lie outside or at the edge of the training set
+    (extrapolation, harder).
+    """
     from ..register.homography import fit_homography_dlt, transfer_errors
 
     data = json.loads((pair / "correspondences.json").read_text())
@@ -211,9 +252,15 @@ def evaluate_registration(pair: Path, folds: int = 6, seed: int = 0) -> dict[str
     e_ir = transfer_errors(h_all, vis, ir)
     e_vis = transfer_errors(np.linalg.inv(h_all), ir, vis)
     order = np.random.default_rng(seed).permutation(len(vis))
+    if split == "rows":
+        groups = [np.arange(i, min(i + row_length, len(vis)))
+                  for i in range(0, len(vis), row_length)]
+    elif split == "random":
+        groups = [order[f::folds] for f in range(folds)]
+    else:
+        raise ValueError(f"split must be 'random' or 'rows', got {split!r}")
     cv_ir, cv_vis = np.empty(len(vis)), np.empty(len(vis))
-    for f in range(folds):
-        test = order[f::folds]
+    for test in groups:
         train = np.setdiff1d(order, test)
         h = fit_homography_dlt(vis[train], ir[train])
         cv_ir[test] = transfer_errors(h, vis[test], ir[test])
@@ -269,6 +316,25 @@ def _cmd_boxes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_blobstats(args: argparse.Namespace) -> int:
+    cfg = _config(args)
+    rows = []
+    for site in args.sites:
+        rows += blob_flow_statistics(Path(site), cfg, args.max_frames)
+    arr = np.asarray(rows, np.float64).reshape(-1, 4)
+    for cls, name in ((1, "fire"), (0, "hot non-fire")):
+        a = arr[arr[:, 0] == cls]
+        if not len(a):
+            continue
+        print(json.dumps({"class": cls, "name": name, "blobs": len(a),
+                          "median_speed_c_k": round(float(np.median(a[:, 1])), 3),
+                          "median_dir_var_b_k": round(float(np.median(a[:, 2])), 3),
+                          "median_speed_var_e_k": round(float(np.median(a[:, 3])), 3),
+                          "frac_dir_var_ge_1": round(float((a[:, 2] >= 1).mean()), 3),
+                          "frac_speed_ge_0.2": round(float((a[:, 1] >= 0.2).mean()), 3)}))
+    return 0
+
+
 def _cmd_uav(args: argparse.Namespace) -> int:
     cfg = _config(args)
     floors = [float("-inf")] + [float(v) for v in args.floors]
@@ -286,11 +352,12 @@ def _cmd_uav(args: argparse.Namespace) -> int:
 def _cmd_registration(args: argparse.Namespace) -> int:
     ratios = []
     for pair in args.pairs:
-        r = evaluate_registration(Path(pair), args.folds)
+        r = evaluate_registration(Path(pair), args.folds, split=args.split)
         ratios.append(r["cv_ratio"])
         print(json.dumps({"pair": Path(pair).name, **{k: round(v, 3) if isinstance(v, float)
                                                       else v for k, v in r.items()}}))
-    print(json.dumps({"pairs": len(ratios), "mean_cv_ratio": round(float(np.mean(ratios)), 3),
+    print(json.dumps({"pairs": len(ratios), "split": args.split,
+                      "mean_cv_ratio": round(float(np.mean(ratios)), 3),
                       "max_cv_ratio": round(float(np.max(ratios)), 3)}))
     return 0
 
@@ -308,6 +375,12 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override an [ir] setting (repeatable), e.g. --set decision=blob")
     b.set_defaults(func=_cmd_boxes)
+    s2 = sub.add_parser("blobstats", help="thermal-boxes: LK statistics of fire vs hot blobs")
+    s2.add_argument("sites", nargs="+")
+    s2.add_argument("--config", type=Path)
+    s2.add_argument("--set", action="append", metavar="KEY=VALUE")
+    s2.add_argument("--max-frames", type=int)
+    s2.set_defaults(func=_cmd_blobstats)
     u = sub.add_parser("uav", help="uav-rgb-thermal: alpha pixel scores vs thermal_mask.png")
     u.add_argument("folders", nargs="+")
     u.add_argument("--config", type=Path)
@@ -317,6 +390,8 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("registration", help="registration pairs: all-corner vs cross-validated")
     r.add_argument("pairs", nargs="+")
     r.add_argument("--folds", type=int, default=6)
+    r.add_argument("--split", choices=["random", "rows"], default="random",
+                   help="random folds, or one board row (9 corners) per fold")
     r.set_defaults(func=_cmd_registration)
     args = p.parse_args(argv)
     return int(args.func(args))
