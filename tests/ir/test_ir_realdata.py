@@ -71,3 +71,17 @@ def test_cli_ir_on_raw16(tmp_path):
     masks = sorted((out / "masks").glob("*.png"))
     assert len(masks) == 4
     assert cv2.imread(str(masks[0]), cv2.IMREAD_GRAYSCALE).shape == (256, 320)
+
+
+def test_cli_ir_on_paired_source_reports_in_thermal_plane(tmp_path):
+    frames, _, blob = scene(n=4)
+    (tmp_path / "vis").mkdir()
+    (tmp_path / "th").mkdir()
+    for k, f in enumerate(frames):
+        cv2.imwrite(str(tmp_path / "vis" / f"{k:03d}.png"), np.zeros((300, 400, 3), np.uint8))
+        cv2.imwrite(str(tmp_path / "th" / f"{k:03d}.png"), f)
+    out = tmp_path / "out"
+    assert main(["detect", str(tmp_path / "vis"), "--ir", str(tmp_path / "th"), "--method", "ir",
+                 "--out", str(out), "--save-masks", "--no-progress", "--no-video"]) == 0
+    m = cv2.imread(str(out / "masks" / "003.png"), cv2.IMREAD_GRAYSCALE)
+    assert m.shape == frames[0].shape

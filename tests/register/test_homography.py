@@ -8,6 +8,8 @@ import json
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firesight.cli import main
 from firesight.errors import ConfigError, InputError
@@ -185,3 +187,20 @@ def test_real_calibrate_cli_reads_sizes_from_pair(tmp_path, capsys):
     assert cal.visible_size == (1920, 1080) and cal.thermal_size == (160, 120)
     assert cal.points == 54 and cal.rms_px < 1.0
     assert "visible plane: mean" in capsys.readouterr().out
+
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_dlt_property_random_homographies(seed):
+    rng = np.random.default_rng(seed)
+    h = np.eye(3) + rng.normal(0, [[0.2, 0.2, 20], [0.2, 0.2, 20], [1e-4, 1e-4, 0]])
+    src = rng.uniform(0, 640, (int(rng.integers(4, 40)), 2))
+    dst = apply_homography(h, src)
+    if not np.isfinite(dst).all() or np.abs(dst).max() > 1e5:
+        return  # a point mapped (near) to infinity: not a fair case
+    try:
+        fit = fit_homography_dlt(src, dst)
+    except InputError:
+        return  # a degenerate random draw is refused, which is correct
+    assert transfer_errors(fit, src, dst).max() < 1e-5 * max(1.0, np.abs(dst).max())
