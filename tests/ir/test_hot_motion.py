@@ -162,7 +162,8 @@ def test_blob_decision_keeps_flicker_drops_rigid_square():
     assert len(res.detections) == 1
     x, y, w, h = res.detections[0].bbox
     assert 120 < x + w / 2 < 170 and 40 < y + h / 2 < 80
-    assert res.detections[0].features["ir_speed"] > 0.2
+    feats = res.detections[0].features
+    assert feats["ir_speed"] > 0.2 and feats["ir_dir_var"] > 1.0 and feats["ir_flow_valid"] > 0.5
 
 
 def test_incoherent_blobs_rejects_static_and_rigid():

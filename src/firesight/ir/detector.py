@@ -20,8 +20,9 @@ Stages: ``hot`` (α), ``flow_valid`` (hot pixels with a valid flow), ``motion`` 
 (54)), ``opening``. Results are in the thermal image plane: when the thermal frame's size differs
 from ``Frame.image`` (a paired visible+IR source), the result's frame is the thermal frame shown
 as a grey RGB image, with the same index, time and name. Per-detection features: ``ir_speed``
-(mean LK speed, px/frame), ``ir_flow_valid`` (fraction of the blob with a valid flow) and, for °C
-input, ``temp_max_c``.
+(mean LK speed, px/frame), ``ir_flow_valid`` (fraction of the blob with a valid flow),
+``ir_dir_var`` and ``ir_speed_var`` (the statistics (51), (53) over the detection's valid-flow
+pixels, circular variant) and, for °C input, ``temp_max_c``.
 """
 
 from __future__ import annotations
@@ -140,8 +141,16 @@ def _features(st: IRStages):
         if st.flow is not None:
             valid = st.flow.valid[region]
             out["ir_flow_valid"] = float(valid.mean())
-            sp = np.hypot(st.flow.u[region], st.flow.v[region])[valid]
+            fu = st.flow.u[region][valid].astype(np.float64)
+            fv = st.flow.v[region][valid].astype(np.float64)
+            sp = np.hypot(fu, fv)
             out["ir_speed"] = float(sp.mean()) if sp.size else 0.0
+            if sp.size >= 2:  # (51), (53) over the detection, circular variant
+                d = np.arctan2(fv, fu)
+                a = np.arctan2(np.sin(d).sum(), np.cos(d).sum())
+                dev = np.pi - np.mod(np.pi - (d - a), 2 * np.pi)
+                out["ir_dir_var"] = float((dev * dev).sum() / (sp.size - 1))
+                out["ir_speed_var"] = float(sp.var(ddof=1))
         if st.thermal.temperature_c is not None:
             out["temp_max_c"] = float(st.thermal.temperature_c[region].max())
         return out
