@@ -185,3 +185,16 @@ def test_first_frame_has_no_motion_and_baseline_is_alpha():
     r = base.process(Frame(gray_to_rgb(frames[0]), 0, 0.0, "0", ir=frames[0]))
     assert r.stages["hot"][40:70, 30:60].all() and r.mask[41:69, 31:59].all()
     assert len(r.detections) == 2
+
+
+def test_celsius_frames_floor_and_temperature_feature():
+    t = np.full((60, 80), 25.0, np.float32)
+    t[5:15, 5:15] = 300.0
+    t[30:45, 40:60] = 450.0
+    t[50:55, 5:10] = 90.0  # warm but below the floor
+    cfg = _cfg(min_temperature_c=100.0)
+    res = IRDetector(cfg, motion=False).process(
+        Frame(gray_to_rgb(np.zeros((60, 80), np.uint8)), 0, 0.0, "t", ir=t))
+    temps = sorted(d.features["temp_max_c"] for d in res.detections)
+    assert temps == [300.0, 450.0]
+    assert not res.stages["hot"][50:55, 5:10].any()

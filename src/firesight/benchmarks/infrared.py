@@ -24,12 +24,19 @@ from . import Row
 __all__ = ["run", "thermal_frames"]
 
 
-def thermal_frames(size: tuple[int, int], n: int, seed: int = 0) -> list[Frame]:
-    """``n`` synthetic 8-bit thermal frames of ``size = (H, W)``."""
+def thermal_frames(size: tuple[int, int], n: int, seed: int = 0,
+                   spread: bool = False) -> list[Frame]:
+    """``n`` synthetic 8-bit thermal frames of ``size = (H, W)``. ``spread``: warm terrain
+    patches over the whole frame, so Otsu's hot class covers ≈ 20–30 % of it everywhere (the
+    worst case for the hot-pixel LK, as on 8-bit LWIR terrain)."""
     h, w = size
     rng = np.random.default_rng(seed)
     bg = cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), 6)
-    bg = (bg - bg.min()) / (bg.max() - bg.min()) * 120 + 20
+    bg = (bg - bg.min()) / (bg.max() - bg.min())
+    if spread:
+        bg = np.where(bg > 0.55, 150.0, 40.0) + 30 * bg
+    else:
+        bg = bg * 120 + 20
     yy, xx = np.mgrid[0:h, 0:w]
     frames = []
     for k in range(n):
@@ -73,6 +80,13 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
             det.process(fr[0])
             name = ", ".join(f"{k}={v}" for k, v in var.items())
             rows.append(_row(f"ir ({name})", size, _median_ms(det.process, fr[1:])))
+        spread = thermal_frames((h, w), frames + 1, spread=True)
+        det = make_detector("ir", Config())
+        det.process(spread[0])
+        hot = float(det.process(spread[1]).stages["hot"].mean())
+        wall, cpu = _median_ms(det.process, spread[2:])
+        rows.append(Row("ir (thesis), hot spread", size, wall,
+                        f"cpu {cpu:.2f} ms, hot class {hot:.0%} of the frame"))
         pairs = list(zip(fr[:-1], fr[1:], strict=True))
         rows.append(_row("lk dense full frame (7 px)", size,
                          _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir), pairs)))

@@ -27,20 +27,23 @@ pixels, circular variant) and, for °C input, ``temp_max_c``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import Config
+from ..detect.blobs import blob_labels
 from ..detect.pipeline import Detector, MaskTracker, Stopwatch
 from ..flow.lucas_kanade import Flow, lucas_kanade_dense
 from ..ir.config import IRConfig
-from ..types import Blob, Frame, FrameResult
+from ..types import Frame, FrameResult
 from .hot import HotObjects, hot_objects
 from .motion_rule import MotionResult, incoherent_blobs, motion_rule
 from .thermal import ThermalImage, gray_to_rgb, to_intensity
 
-__all__ = ["IRDetector", "IRStages", "IRCore", "thermal_of_frame", "thermal_frame"]
+__all__ = ["IRDetector", "IRStages", "IRCore", "thermal_of_frame", "thermal_frame",
+           "with_features"]
 
 
 def thermal_of_frame(frame: Frame, cfg: IRConfig) -> ThermalImage:
@@ -132,27 +135,52 @@ class IRDetector(Detector):
         stages = {"hot": st.hot.alpha, "motion": st.fire}
         if st.flow is not None:
             stages["flow_valid"] = st.hot.alpha & st.flow.valid
-        return self.tail(out_frame, st.fire, sw, stages, blob_features=_features(st))
+        res = self.tail(out_frame, st.fire, sw, stages)
+        if res.detections:
+            res = with_features(res, st, self.config.blobs.connectivity)
+        return res
 
 
-def _features(st: IRStages):
-    def features(_blob: Blob, region: np.ndarray) -> dict[str, float]:
-        out: dict[str, float] = {}
-        if st.flow is not None:
-            valid = st.flow.valid[region]
-            out["ir_flow_valid"] = float(valid.mean())
-            fu = st.flow.u[region][valid].astype(np.float64)
-            fv = st.flow.v[region][valid].astype(np.float64)
-            sp = np.hypot(fu, fv)
-            out["ir_speed"] = float(sp.mean()) if sp.size else 0.0
-            if sp.size >= 2:  # (51), (53) over the detection, circular variant
-                d = np.arctan2(fv, fu)
-                a = np.arctan2(np.sin(d).sum(), np.cos(d).sum())
-                dev = np.pi - np.mod(np.pi - (d - a), 2 * np.pi)
-                out["ir_dir_var"] = float((dev * dev).sum() / (sp.size - 1))
-                out["ir_speed_var"] = float(sp.var(ddof=1))
-        if st.thermal.temperature_c is not None:
-            out["temp_max_c"] = float(st.thermal.temperature_c[region].max())
-        return out
+def with_features(res: FrameResult, st: IRStages, connectivity: int = 8) -> FrameResult:
+    """``res`` with per-detection IR features (module docstring), computed for all detections at
+    once with ``np.bincount`` over the final mask's component labels."""
+    n, labels, stats, _ = blob_labels(res.mask, connectivity)
+    key = {(int(x), int(y), int(w), int(h), int(a)): k
+           for k, (x, y, w, h, a) in enumerate(stats) if k > 0}
+    feats: dict[str, np.ndarray] = {}
+    if st.flow is not None:
+        inside = labels > 0
+        lab = labels[inside]
+        area = np.bincount(lab, minlength=n).astype(np.float64)
+        ok = st.flow.valid[inside]
+        g = lab[ok]
+        fu = st.flow.u[inside][ok].astype(np.float64)
+        fv = st.flow.v[inside][ok].astype(np.float64)
+        sp = np.hypot(fu, fv)
+        k = np.bincount(g, minlength=n).astype(np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            feats["ir_flow_valid"] = k / area
+            c = np.bincount(g, sp, n) / k
+            feats["ir_speed"] = np.where(k > 0, c, 0.0)
+            d = np.arctan2(fv, fu)
+            a = np.arctan2(np.bincount(g, np.sin(d), n), np.bincount(g, np.cos(d), n))
+            dev = np.pi - np.mod(np.pi - (d - a[g]), 2 * np.pi)
+            feats["ir_dir_var"] = np.bincount(g, dev * dev, n) / (k - 1)  # (51), circular
+            feats["ir_speed_var"] = np.bincount(g, (sp - c[g]) ** 2, n) / (k - 1)  # (53)
+        for name in ("ir_dir_var", "ir_speed_var"):
+            feats[name] = np.where(k >= 2, feats[name], np.nan)
+    if st.thermal.temperature_c is not None:
+        from scipy import ndimage
 
-    return features
+        tmax = np.full(n, np.nan)
+        tmax[1:] = ndimage.maximum(st.thermal.temperature_c, labels, np.arange(1, n))
+        feats["temp_max_c"] = tmax
+    dets = []
+    for det in res.detections:
+        k = key.get((*det.bbox, det.area))
+        if k is None:
+            dets.append(det)
+            continue
+        extra = {name: float(v[k]) for name, v in feats.items() if np.isfinite(v[k])}
+        dets.append(dataclasses.replace(det, features={**det.features, **extra}))
+    return dataclasses.replace(res, detections=tuple(dets))

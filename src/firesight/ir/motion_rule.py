@@ -109,9 +109,10 @@ def motion_rule(
         raise InputError("scope", f"must be 'frame' or 'blob', got {scope!r}")
     sel = hot & flow.valid
     g = labels[sel]
-    fu = flow.u[sel].astype(np.float64)
-    fv = flow.v[sel].astype(np.float64)
-    d = np.mod(np.arctan2(fv, fu), _TWO_PI)
+    fu = flow.u[sel]
+    fv = flow.v[sel]
+    d = np.arctan2(fv, fu)  # float32 for speed; the statistics accumulate in float64
+    d[d < 0] += np.float32(_TWO_PI)  # (52): [0, 2π)
     s = np.hypot(fu, fv)
     k = np.bincount(g, minlength=n_groups).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
