@@ -158,11 +158,14 @@ def _dense_level(i0: np.ndarray, i1: np.ndarray, window: int, weighting: Weighti
     crop = np.s_[y0:y1, x0:x1]
     sums = structure_sums(np.ascontiguousarray(i0[crop]), np.ascontiguousarray(i1[crop]),
                           window, weighting)
-    sub = mask[crop]
-    su, sv, sval, slam = solve_2x2(*(s_[sub] for s_ in sums), min_eigenvalue)
+    idx = np.flatnonzero(mask[crop])
+    su, sv, sval, slam = solve_2x2(*(s_.ravel().take(idx) for s_ in sums), min_eigenvalue)
     for full, part in ((u, su), (v, sv), (valid, sval), (lam, slam)):
-        view = full[crop]
-        view[sub] = part
+        view = np.ascontiguousarray(full[crop]) if (x0, y0, x1, y1) != (0, 0, ww, hh) \
+            else full
+        view.ravel()[idx] = part
+        if view is not full:
+            full[crop] = view
     return Flow(u, v, valid, lam)
 
 

@@ -96,21 +96,20 @@ def motion_rule(
         raise InputError("flow", f"shape {flow.u.shape} differs from the hot mask's {hot.shape}")
     if variant not in ("literal", "circular"):
         raise InputError("variant", f"must be 'literal' or 'circular', got {variant!r}")
+    sel = np.flatnonzero(hot & flow.valid)
     if scope == "frame":
-        labels = hot.astype(np.int32) - 1  # -1 background, 0 = the frame's single group
         n_groups = 1
-        labels_out = hot.astype(np.int32)
+        labels_out = hot.view(np.uint8)  # 1 = the frame's single group of hot pixels
+        g = np.zeros(sel.size, np.intp)
     elif scope == "blob":
-        n_groups, lab = cv2.connectedComponents(hot.view(np.uint8), connectivity=connectivity,
-                                                ltype=cv2.CV_32S)
-        labels = lab
-        labels_out = lab
+        n_groups, labels_out = cv2.connectedComponents(hot.view(np.uint8),
+                                                       connectivity=connectivity,
+                                                       ltype=cv2.CV_32S)
+        g = labels_out.ravel().take(sel)
     else:
         raise InputError("scope", f"must be 'frame' or 'blob', got {scope!r}")
-    sel = hot & flow.valid
-    g = labels[sel]
-    fu = flow.u[sel]
-    fv = flow.v[sel]
+    fu = flow.u.ravel().take(sel)
+    fv = flow.v.ravel().take(sel)
     d = np.arctan2(fv, fu)  # float32 for speed; the statistics accumulate in float64
     d[d < 0] += np.float32(_TWO_PI)  # (52): [0, 2π)
     s = np.hypot(fu, fv)
@@ -132,7 +131,7 @@ def motion_rule(
         arr[~enough] = np.nan
     passed = enough[g] & (dev * dev > b[g]) & (sdev * sdev > e[g])
     fire = np.zeros_like(hot)
-    fire[sel] = passed
+    fire.ravel()[sel] = passed
     nfire = np.bincount(g, passed.astype(np.float64), n_groups)
     stats = MotionStats(k, a, b, c, e, nfire)
     return MotionResult(fire, stats, labels_out, scope, variant)
