@@ -112,6 +112,7 @@ def motion_rule(
     fv = flow.v.ravel().take(sel)
     d = np.arctan2(fv, fu)  # float32 for speed; the statistics accumulate in float64
     d[d < 0] += np.float32(_TWO_PI)  # (52): [0, 2π)
+    d[d >= _TWO_PI] = 0.0  # float32 rounding of −ε + 2π
     s = np.hypot(fu, fv)
     k = np.bincount(g, minlength=n_groups).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
