@@ -22,6 +22,7 @@ from typing import Any
 
 from .errors import ConfigError
 from .smoke.config import SmokeConfig
+from .ir.config import FusionConfig, IRConfig
 
 __all__ = [
     "Config",
@@ -86,6 +87,8 @@ class Config:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
     smoke: SmokeConfig = field(default_factory=SmokeConfig)
+    ir: IRConfig = field(default_factory=IRConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
 
 
 def _check_type(key: str, value: Any, annotation: Any) -> Any:

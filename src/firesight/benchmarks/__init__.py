@@ -28,5 +28,6 @@ class Row:
 SUITES: dict[str, str] = {
     "colour": "firesight.benchmarks.colour:run",
     "smoke": "firesight.benchmarks.smoke:run",
+    "ir": "firesight.benchmarks.infrared:run",
 }
 """Suite name → ``"module:function"``."""

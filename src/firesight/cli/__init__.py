@@ -16,7 +16,7 @@ from ..errors import FiresightError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ["detect", "demo", "bench", "methods", "train_smoke"]
+COMMANDS = ["detect", "demo", "bench", "methods", "train_smoke", "calibrate"]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 
 

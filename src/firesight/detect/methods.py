@@ -22,6 +22,8 @@ METHODS: dict[str, str] = {
     "smoke": "firesight.smoke.detector:SmokeDetector",
     "smoke-fixed": "firesight.smoke.detector:FixedSmokeDetector",
     "smoke-otsu": "firesight.smoke.detector:OtsuSmokeDetector",
+    "ir": "firesight.ir.detector:IRDetector",
+    "fusion": "firesight.detect.fusion:FusionDetector",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 

@@ -1,0 +1,96 @@
+"""Speed of the IR pipeline: method ``ir`` (Otsu → dense LK → motion rule → opening → blobs →
+tracking) on synthetic thermal frames, plus its stages alone.
+
+Frames: a smooth random background (≈ 20 % of pixels above Otsu's threshold, a realistic worst
+case seen on 8-bit LWIR terrain) with a flickering hot blob and a drifting hot square, as 8-bit
+intensity in ``Frame.ir``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import cv2
+import numpy as np
+
+from ..config import Config
+from ..detect.methods import make_detector
+from ..flow.lucas_kanade import lucas_kanade_dense
+from ..ir.thermal import gray_to_rgb
+from ..types import Frame
+from . import Row
+
+__all__ = ["run", "thermal_frames"]
+
+
+def thermal_frames(size: tuple[int, int], n: int, seed: int = 0,
+                   spread: bool = False) -> list[Frame]:
+    """``n`` synthetic 8-bit thermal frames of ``size = (H, W)``. ``spread``: warm terrain
+    patches over the whole frame, so Otsu's hot class covers ≈ 20–30 % of it everywhere (the
+    worst case for the hot-pixel LK, as on 8-bit LWIR terrain)."""
+    h, w = size
+    rng = np.random.default_rng(seed)
+    bg = cv2.GaussianBlur(rng.random((h, w)).astype(np.float32), (0, 0), 6)
+    bg = (bg - bg.min()) / (bg.max() - bg.min())
+    if spread:
+        bg = np.where(bg > 0.55, 150.0, 40.0) + 30 * bg
+    else:
+        bg = bg * 120 + 20
+    yy, xx = np.mgrid[0:h, 0:w]
+    frames = []
+    for k in range(n):
+        img = bg + rng.normal(0, 2, (h, w)).astype(np.float32)
+        r = 0.05 * min(h, w) * (1 + 0.3 * rng.random())
+        img[(xx - 0.6 * w) ** 2 + (yy - 0.5 * h) ** 2 < r * r] = 230 + 20 * rng.random()
+        x0 = int(0.1 * w + 2 * k) % (w - 40)
+        img[int(0.3 * h):int(0.3 * h) + 30, x0:x0 + 30] = 200
+        ir = np.clip(img, 0, 255).astype(np.uint8)
+        frames.append(Frame(gray_to_rgb(ir), k, k / 25.0, f"{k:06d}", "bench", ir=ir))
+    return frames
+
+
+def _median_ms(fn, items) -> tuple[float, float]:
+    """Median wall and median process-CPU milliseconds per call (CPU time is less sensitive to
+    other processes sharing the core)."""
+    wall, cpu = [], []
+    for it in items:
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn(it)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)) * 1e3, float(np.median(cpu)) * 1e3
+
+
+def _row(case: str, size: str, times: tuple[float, float]) -> Row:
+    return Row(case, size, times[0], f"cpu {times[1]:.2f} ms")
+
+
+def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
+    rows = []
+    for h, w in sizes:
+        fr = thermal_frames((h, w), frames + 1)
+        size = f"{w}x{h}"
+        variants = [{"rule": "literal", "scope": "frame"}, {"rule": "circular", "scope": "frame"},
+                    {"rule": "circular", "scope": "blob"}, {"decision": "blob"}]
+        for var in variants:
+            cfg = Config()
+            cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **var))
+            det = make_detector("ir", cfg)
+            det.process(fr[0])
+            name = ", ".join(f"{k}={v}" for k, v in var.items())
+            rows.append(_row(f"ir ({name})", size, _median_ms(det.process, fr[1:])))
+        spread = thermal_frames((h, w), frames + 1, spread=True)
+        det = make_detector("ir", Config())
+        det.process(spread[0])
+        hot = float(det.process(spread[1]).stages["hot"].mean())
+        wall, cpu = _median_ms(det.process, spread[2:])
+        rows.append(Row("ir (thesis), hot spread", size, wall,
+                        f"cpu {cpu:.2f} ms, hot class {hot:.0%} of the frame"))
+        pairs = list(zip(fr[:-1], fr[1:], strict=True))
+        rows.append(_row("lk dense full frame (7 px)", size,
+                         _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir), pairs)))
+        rows.append(_row("lk dense full, 3 levels", size,
+                         _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir, levels=3),
+                                    pairs)))
+    return rows
