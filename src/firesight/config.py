@@ -21,8 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
-from .smoke.config import SmokeConfig
 from .ir.config import FusionConfig, IRConfig
+from .smoke.config import SmokeConfig
 
 __all__ = [
     "Config",
