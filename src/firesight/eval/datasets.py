@@ -689,6 +689,8 @@ def _triplet_parts(folder: Path) -> dict[str, Path]:
 
 
 def _is_triplet(folder: Path) -> bool:
+    if (folder / "correspondences.json").is_file():
+        return False  # a registration pair
     parts = _triplet_parts(folder)
     return "rgb" in parts and ("thermal" in parts or "temperature" in parts)
 
@@ -897,16 +899,20 @@ def open_dataset(path: str | Path, target: str | None = None, max_depth: int = 6
             walk(s, depth + 1)
 
     walk(root, 0)
-    # root is a collection of datasets when some clip lies two or more levels below it
-    collection = any(len(f.relative_to(root).parts) >= 2 for f, _ in found)
+    # root is a collection of datasets when its clips lie under several of its sub-folders and
+    # some clip lies two or more levels below it (data/<dataset>/<clip>)
+    tops = {f.relative_to(root).parts[0] for f, _ in found if f != root}
+    collection = len(tops) > 1 and any(len(f.relative_to(root).parts) >= 2 for f, _ in found)
     for folder, layout in found:
         rel = folder.relative_to(root).parts
         if not rel:
             dataset, name = root.name, root.name
         elif len(rel) == 1:
             dataset, name = (rel[0] if collection else root.name), rel[0]
-        else:
+        elif collection:
             dataset, name = rel[0], "/".join(rel[1:])
+        else:
+            dataset, name = root.name, "/".join(rel)
         tgt = target or infer_target([*root.resolve().parts[-2:], *rel])
         ds.clips.extend(_make_clips(folder, layout, dataset, name, tgt))
     ds.clips.sort(key=lambda c: (c.dataset, _natural_key(Path(c.name))))

@@ -1,0 +1,131 @@
+"""The runner: Dask gives the serial result, failures are reported, crashed runs resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from firesight.cli import main
+from firesight.eval.datasets import open_dataset
+from firesight.eval.report import build_metrics
+from firesight.eval.runner import Task, plan_tasks, run_task, run_tasks
+from tests.eval import fixtures as fx
+
+METHODS = ["colour", "rule:rgb"]
+
+
+def strip_timing(doc: Any) -> Any:
+    """metrics.json without the parts that are timings by design (``speed``, ``run``)."""
+    if isinstance(doc, dict):
+        return {k: strip_timing(v) for k, v in doc.items() if k not in ("speed", "run")}
+    if isinstance(doc, list):
+        return [strip_timing(v) for v in doc]
+    return doc
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("data")
+    fx.visible_fire_video(root, clips=3, n=10)
+    fx.class_folders(root)
+    fx.furg(root, n=8)
+    return root
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as c:
+        yield c
+
+
+def test_two_worker_cluster_gives_the_serial_metrics(data: Path, tmp_path: Path,
+                                                     cluster) -> None:
+    common = [str(data), "--methods", ",".join(METHODS), "--no-progress"]
+    assert main(["eval", *common, "--out", str(tmp_path / "serial"), "--scheduler", "serial"]) == 0
+    assert main(["eval", *common, "--out", str(tmp_path / "dask"),
+                 "--scheduler", cluster.scheduler_address]) == 0
+    a = json.loads((tmp_path / "serial" / "metrics.json").read_text())
+    b = json.loads((tmp_path / "dask" / "metrics.json").read_text())
+    assert b["run"]["workers"] == 2 and b["run"]["computed"] == len(b["entries"])
+    assert len(a["entries"]) == 2 * 5            # 2 methods × (3 clips + class set + FURG)
+    assert strip_timing(a) == strip_timing(b)
+    for name in ("report.md", "report.html"):
+        assert (tmp_path / "dask" / name).stat().st_size > 1000
+
+
+def test_failed_task_is_retried_and_reported(data: Path, tmp_path: Path, cluster) -> None:
+    ds = open_dataset(data / "visible-fire-video")
+    tasks, _ = plan_tasks(ds.clips[:1], ["colour"])
+    bad = Task("no-such-method", ds.clips[1], "visible")
+    results, failures, _ = run_tasks([*tasks, bad], tmp_path, scheduler=cluster.scheduler_address,
+                                     retries=1, progress=False)
+    assert [r["clip"] for r in results] == [ds.clips[0].name]
+    assert len(failures) == 1 and failures[0].method == "no-such-method"
+    assert "unknown method" in failures[0].error
+    # a failed clip leaves no result file, so a rerun tries it again
+    assert not bad.result_path(tmp_path).exists()
+
+
+def test_serial_retry_then_success(data: Path, tmp_path: Path) -> None:
+    ds = open_dataset(data / "visible-fire-video")
+    tasks, _ = plan_tasks(ds.clips[:1], ["colour"])
+    calls = {"n": 0}
+
+    def flaky(task: Task) -> dict:
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("transient")
+        return run_task(task)
+
+    results, failures, _ = run_tasks(tasks, tmp_path, scheduler="serial", retries=2,
+                                     progress=False, task_fn=flaky)
+    assert calls["n"] == 2 and len(results) == 1 and not failures
+
+
+def test_interrupted_run_resumes_with_the_same_result(data: Path, tmp_path: Path) -> None:
+    ds = open_dataset(data)
+    tasks, _ = plan_tasks(ds.clips, METHODS)
+    assert len(tasks) == 10
+    full, _, _ = run_tasks(tasks, tmp_path / "full", scheduler="serial", progress=False)
+
+    done: list[str] = []
+
+    def crash_after_four(task: Task) -> dict:
+        if len(done) == 4:
+            raise KeyboardInterrupt  # the run dies here
+        done.append(task.key)
+        return run_task(task)
+
+    with pytest.raises(KeyboardInterrupt):
+        run_tasks(tasks, tmp_path / "crash", scheduler="serial", progress=False,
+                  task_fn=crash_after_four)
+    assert len(list((tmp_path / "crash").rglob("*.json"))) == 4
+    assert not list((tmp_path / "crash").rglob("*.tmp"))
+
+    recomputed: list[str] = []
+
+    def counting(task: Task) -> dict:
+        recomputed.append(task.key)
+        return run_task(task)
+
+    resumed, failures, info = run_tasks(tasks, tmp_path / "crash", scheduler="serial",
+                                        progress=False, task_fn=counting)
+    assert not failures and info["resumed"] == 4 and info["computed"] == 6
+    assert set(recomputed).isdisjoint(done) and len(recomputed) == 6
+    assert strip_timing(build_metrics(resumed)) == strip_timing(build_metrics(full))
+
+
+def test_changed_config_is_recomputed(data: Path, tmp_path: Path) -> None:
+    from firesight.config import Config, OpeningConfig
+
+    ds = open_dataset(data / "visible-fire-video")
+    t1, _ = plan_tasks(ds.clips[:1], ["colour"])
+    t2, _ = plan_tasks(ds.clips[:1], ["colour"], Config(opening=OpeningConfig(size=5)))
+    run_tasks(t1, tmp_path, scheduler="serial", progress=False)
+    _, _, info = run_tasks(t2, tmp_path, scheduler="serial", progress=False)
+    assert info["resumed"] == 0 and info["computed"] == 1
