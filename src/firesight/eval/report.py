@@ -135,7 +135,8 @@ def _plt():
 
 def _png(fig) -> bytes:  # noqa: ANN001
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=100)
     _plt().close(fig)
     return buf.getvalue()
 
@@ -238,25 +239,44 @@ def _bar_figures(entries: list[dict[str, Any]]) -> dict[str, bytes]:
 
 
 def _panel_figure(rows: list[tuple[str, dict[str, Any]]], title: str) -> bytes:
+    """Grid of panel tiles (rows = frames) with column heads, composed with OpenCV (PNG)."""
     import cv2
 
-    plt = _plt()
     heads = ["original", "colour result", "motion result", "tracking result"]
-    fig, axes = plt.subplots(len(rows), 4, figsize=(12, 2.6 * len(rows)), squeeze=False)
-    for r, (clip, panel) in enumerate(rows):
-        for c, b64 in enumerate(panel["tiles"]):
+    th, pad, head_h, label_w = 160, 6, 26, 150
+    grid_rows = []
+    for clip, panel in rows:
+        tiles = []
+        for b64 in panel["tiles"]:
             buf = np.frombuffer(base64.b64decode(b64), np.uint8)
             img = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-            ax = axes[r][c]
-            ax.imshow(img)
-            ax.set_xticks([])
-            ax.set_yticks([])
-            if r == 0:
-                ax.set_title(heads[c], fontsize=10)
-            if c == 0:
-                ax.set_ylabel(f"{clip}\n{panel['name']}", fontsize=7)
-    fig.suptitle(title, fontsize=11)
-    return _png(fig)
+            w = max(1, round(img.shape[1] * th / img.shape[0]))
+            tiles.append(cv2.resize(img, (w, th), interpolation=cv2.INTER_AREA))
+        label = np.full((th, label_w, 3), 255, np.uint8)
+        for k, text in enumerate((clip[:22], panel["name"][:22])):
+            cv2.putText(label, text, (4, th // 2 - 6 + 18 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.42,
+                        (30, 30, 30), 1, cv2.LINE_AA)
+        sep = np.full((th, pad, 3), 255, np.uint8)
+        parts = [label]
+        for t in tiles:
+            parts += [t, sep]
+        grid_rows.append((np.concatenate(parts, axis=1), [t.shape[1] for t in tiles]))
+    width = max(r.shape[1] for r, _ in grid_rows)
+    head = np.full((head_h * 2, width, 3), 255, np.uint8)
+    cv2.putText(head, title, (4, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    x = label_w
+    for name, w in zip(heads, grid_rows[0][1], strict=False):
+        cv2.putText(head, name, (x + 4, head_h + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+                    (0, 0, 0), 1, cv2.LINE_AA)
+        x += w + pad
+    out = [head]
+    for r, _ in grid_rows:
+        row = np.full((th + pad, width, 3), 255, np.uint8)
+        row[:th, : r.shape[1]] = r
+        out.append(row)
+    ok, png = cv2.imencode(".png", cv2.cvtColor(np.concatenate(out, axis=0), cv2.COLOR_RGB2BGR))
+    assert ok
+    return png.tobytes()
 
 
 def _panel_figures(results: list[dict[str, Any]]) -> dict[str, bytes]:
@@ -268,7 +288,7 @@ def _panel_figures(results: list[dict[str, Any]]) -> dict[str, bytes]:
     for (m, d), rows in sorted(groups.items()):
         rows = sorted(rows)[:: max(1, math.ceil(len(rows) / 3))][:3]
         out[f"panel-{slug(m)}-{slug(d)}"] = _panel_figure(
-            rows, f"{m} on {d}: original | colour | motion | tracking (cf. thesis Figs. 3.13–3.15)")
+            rows, f"{m} on {d}: original | colour | motion | tracking (cf. thesis Figs. 3.13-3.15)")
     return out
 
 
