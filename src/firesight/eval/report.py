@@ -164,15 +164,15 @@ def _pr_figures(results: list[dict[str, Any]], summary: list[dict[str, Any]]
         by_m: dict[str, list[dict[str, Any]]] = defaultdict(list)
         for r in rs:
             by_m[r["method"]].extend(r.get("frames_detail", []))
-        fig, ax = plt.subplots(figsize=(5.2, 4.0))
-        drawn = False
+        fig, ax = plt.subplots(figsize=(7.6, 4.2))
+        variables = set()
         for m, frames in sorted(by_m.items()):
             var, thr, p, r = _frame_pr(frames)
             if len(thr) < 2:
                 continue
-            ax.plot(r, p, marker=".", ms=3, lw=1.2, label=f"{m} ({var})")
-            drawn = True
-        if not drawn:
+            ax.plot(r, p, marker=".", ms=2, lw=1.2, label=m)
+            variables.add(var)
+        if not variables:
             plt.close(fig)
             continue
         ax.set_xlabel("recall (frames with fire detected)")
@@ -180,8 +180,9 @@ def _pr_figures(results: list[dict[str, Any]], summary: list[dict[str, Any]]
         ax.set_xlim(0, 1.02)
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-        ax.set_title(f"{d}: frame-level precision–recall")
-        ax.legend(fontsize=7, loc="lower left")
+        ax.set_title(f"{d}: frame-level PR, sweeping {' / '.join(sorted(variables))}",
+                     fontsize=10)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         figs[f"pr-frame-{slug(d)}"] = _png(fig)
     for s in summary:
         h = s.get("score_hist")
@@ -217,8 +218,8 @@ def _bar_figures(entries: list[dict[str, Any]]) -> dict[str, bytes]:
         names = {headline(e)[0] for e in es}
         metric = " / ".join(sorted(names))
         w = 0.8 / max(1, len(methods))
-        fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(clips) * max(1, len(methods)) / 3
-                                            + 3), 3.6))
+        fig, ax = plt.subplots(figsize=(min(12.0, max(5.0, 0.25 * len(clips) * len(methods)
+                                                      + 3)), 3.8))
         x = np.arange(len(clips))
         for k, m in enumerate(methods):
             vals = []
@@ -232,7 +233,7 @@ def _bar_figures(entries: list[dict[str, Any]]) -> dict[str, bytes]:
         ax.set_ylabel(metric)
         ax.set_ylim(0, 1)
         ax.set_title(f"{d}: {metric} per clip")
-        ax.legend(fontsize=6, ncol=min(4, len(methods)))
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         ax.grid(axis="y", alpha=0.3)
         figs[f"bars-{slug(d)}"] = _png(fig)
     return figs
@@ -333,6 +334,10 @@ def _columns(scoring: str, sequential: bool) -> list[tuple[str, Any]]:
     return cols
 
 
+_DIGITS = {"frames to alarm": 1, "false alarms/1000": 1, "frames/s": 1,
+           "false boxes/frame": 2}
+
+
 def _get(d: dict[str, Any], path: tuple[str, ...]) -> Any:
     for k in path:
         if not isinstance(d, dict) or k not in d:
@@ -355,7 +360,8 @@ def _summary_tables(doc: dict[str, Any]) -> list[tuple[str, list[str], list[list
             seq = any("alarm" in s for s in group)
             cols = _columns(scoring, seq)
             head = ["method", *(c for c, _ in cols)]
-            rows = [[s["method"], *(_f(_get(s, p)) for _, p in cols)] for s in group]
+            rows = [[s["method"], *(_f(_get(s, p), _DIGITS.get(c, 3)) for c, p in cols)]
+                    for s in group]
             extra = f" (plane: {group[0]['plane']}, target: {group[0]['target']}, " \
                     f"{group[0]['clips']} clips, {group[0]['labelled']} labelled frames)"
             tables.append((f"{d} — {scoring}-level{extra}", head, rows))
@@ -380,6 +386,13 @@ def _matrix(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
+def _run_line(run: dict[str, Any]) -> str:
+    if not run.get("computed"):
+        return f"all {run.get('resumed', 0)} clip results resumed from clips/"
+    return (f"{run['computed']} tasks computed on {run.get('workers', '?')} worker(s) "
+            f"({run.get('scheduler', '?')}), {run.get('resumed', 0)} resumed")
+
+
 def _clip_rows(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     head = ["method", "dataset", "clip", "metric", "value", "frame TPR", "frame FPR",
             "frames to alarm", "FA/1000", "labelled", "frames/s"]
@@ -391,6 +404,16 @@ def _clip_rows(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
                      _f(_get(e, ("alarm", "false_alarms_per_1000")), 1),
                      f"{e['labelled']}/{e['frames']}", _f(e["speed"]["fps"], 1)])
     return head, rows
+
+
+def _grouped_na(items: list[dict[str, str]]) -> list[str]:
+    """Not-applicable pairs as one line per (clip, reason) listing the methods."""
+    groups: dict[tuple[str, str], list[str]] = defaultdict(list)
+    for i in items:
+        method, _, clip = i["path"].partition(" × ")
+        groups[(clip, i["problem"])].append(method)
+    return [f"- {clip} — {reason}: {', '.join(ms)}"
+            for (clip, reason), ms in sorted(groups.items())]
 
 
 def _md_table(head: list[str], rows: list[list[str]]) -> str:
@@ -421,8 +444,8 @@ def _gallery(results: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, l
                             str(item["i"]))
                 slot[kind].append({**item, "clip": r["clip"], "name": name})
     for slot in out.values():
-        slot["best"] = sorted(slot["best"], key=lambda x: (-x["q"], x["clip"], x["i"]))[:4]
-        slot["worst"] = sorted(slot["worst"], key=lambda x: (x["q"], x["clip"], x["i"]))[:4]
+        slot["best"] = sorted(slot["best"], key=lambda x: (-x["q"], x["clip"], x["i"]))[:3]
+        slot["worst"] = sorted(slot["worst"], key=lambda x: (x["q"], x["clip"], x["i"]))[:3]
     return out
 
 
@@ -437,6 +460,28 @@ figure{display:inline-block;margin:.4em;vertical-align:top;text-align:center;fon
 figure img{max-width:100%;border:1px solid #ddd}.fig img{max-width:100%}
 .small{font-size:.85em;color:#555}details{margin:.5em 0}code{background:#f4f4f4;padding:0 .2em}
 """
+
+
+def _b64jpg(png: bytes) -> str:
+    import cv2
+
+    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
+    assert ok
+    return "data:image/jpeg;base64," + base64.b64encode(buf.tobytes()).decode("ascii")
+
+
+def _html_panels(results: list[dict[str, Any]], figs: dict[str, bytes]) -> list[str]:
+    """Panel figure names for the HTML: per method, its first video dataset (else any)."""
+    chosen: dict[str, tuple[bool, str]] = {}
+    for r in results:
+        name = f"panel-{slug(r['method'])}-{slug(r['dataset'])}"
+        if name not in figs:
+            continue
+        cand = (not r["sequential"], name)
+        if r["method"] not in chosen or cand < chosen[r["method"]]:
+            chosen[r["method"]] = cand
+    return [n for _, (_, n) in sorted(chosen.items())]
 
 
 def _b64png(data: bytes) -> str:
@@ -469,9 +514,7 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
     if command:
         md += ["Command:", "", "```", command, "```", ""]
     md += [f"Methods: {', '.join(doc['methods'])}. firesight {doc['firesight']}, harness "
-           f"{doc['harness']}. Run: {run.get('computed', 0)} tasks computed, "
-           f"{run.get('resumed', 0)} resumed, {run.get('workers', '?')} workers "
-           f"({run.get('scheduler', '?')}).", "",
+           f"{doc['harness']}. Run: {_run_line(run)}.", "",
            "Frame-level: a frame counts as *detected* when the method reports at least one "
            "detection of the target kind. Box hits: IoU ≥ 0.1 or detection centre inside the "
            "labelled box. Undefined values (zero denominators) are shown as –.", "",
@@ -486,8 +529,7 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
         md += ["## Failed tasks", ""] + [f"- {f['method']} on {f['dataset']}/{f['clip']}: "
                                          f"{f['error']}" for f in doc["failures"]] + [""]
     if doc["not_applicable"]:
-        md += ["## Not applicable", ""] + [f"- {i['path']}: {i['problem']}"
-                                           for i in doc["not_applicable"]] + [""]
+        md += ["## Not applicable", ""] + _grouped_na(doc["not_applicable"]) + [""]
     md += [f"## Dataset issues ({len(doc['issues'])})", ""]
     md += [f"- `{i['path']}`: {i['problem']}" for i in doc["issues"]] or ["none"]
     (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
@@ -501,8 +543,7 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
         h.append(f"<p>Command: <code>{e(command)}</code></p>")
     h.append(f"<p class='small'>Methods: {e(', '.join(doc['methods']))}. firesight "
              f"{e(str(doc['firesight']))}, harness {e(str(doc['harness']))}. "
-             f"{run.get('computed', 0)} tasks computed, {run.get('resumed', 0)} resumed, "
-             f"{e(str(run.get('workers', '?')))} workers ({e(str(run.get('scheduler', '?')))}). "
+             f"Run: {e(_run_line(run))}. "
              "A frame is <i>detected</i> when the method reports ≥ 1 detection of the target "
              "kind; a box is hit at IoU ≥ 0.1 or when a detection's centre lies inside it; "
              "– = undefined (zero denominator). Frames/s measures the detector's "
@@ -529,25 +570,28 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
               for n in bars]
     h.append("<details><summary>Per-clip table</summary>" + _html_table(chead, crows)
              + "</details>")
-    panels = [n for n in figs if n.startswith("panel-")]
+    panels = _html_panels(res, figs)
     if panels:
         h.append("<h2>Per-frame panels (thesis Figs. 3.13–3.15)</h2><p class='small'>original | "
                  "colour-layer mask | motion-layer mask | tracked result; a grey tile means the "
-                 "method has no such stage.</p>")
-        h += [f"<div class='fig'><img src='{_b64png(figs[n])}' alt='{e(n)}'></div>"
+                 "method has no such stage. One dataset per method here (videos first); "
+                 "<code>figures/panel-*.png</code> has every method × dataset.</p>")
+        h += [f"<div class='fig'><img src='{_b64jpg(figs[n])}' alt='{e(n)}'></div>"
               for n in panels]
     if gallery:
         h.append("<h2>Gallery: best and worst frames</h2><p class='small'>Red tint: predicted "
                  "mask; green: label outline/boxes; orange: detection boxes; yellow: labelled "
                  "non-target objects. Ranked by per-frame F1 (pixels), (hits − false boxes) / "
                  "labels (boxes), or correct/wrong (image labels).</p>")
-        for (m, d), g in sorted(gallery.items()):
-            h.append(f"<h3>{e(m)} on {e(d)}</h3>")
+        for k, ((m, d), g) in enumerate(sorted(gallery.items())):
+            h.append(f"<details{' open' if k == 0 else ''}><summary><b>{e(m)} on {e(d)}</b>"
+                     "</summary>")
             for kind in ("best", "worst"):
                 for it in g[kind]:
                     h.append(f"<figure><img src='data:image/jpeg;base64,{it['jpg']}'>"
                              f"<figcaption>{kind}: {e(it['clip'])} {e(it['name'])} "
                              f"(score {it['q']:.2f})</figcaption></figure>")
+            h.append("</details>")
     if doc["not_applicable"]:
         h.append("<details><summary>Not applicable method × clip pairs "
                  f"({len(doc['not_applicable'])})</summary><ul>" + "".join(

@@ -75,6 +75,7 @@ def write_json_atomic(path: Path, data: Any) -> None:
             json.dump(data, f, indent=None, separators=(",", ":"), sort_keys=True)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

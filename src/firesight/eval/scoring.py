@@ -89,7 +89,7 @@ def _thumb(img: np.ndarray, width: int = THUMB_W) -> np.ndarray:
 
 def _jpeg_b64(rgb: np.ndarray) -> str:
     ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_JPEG_QUALITY, 85])
+                           [cv2.IMWRITE_JPEG_QUALITY, 80])
     assert ok
     return base64.b64encode(buf.tobytes()).decode("ascii")
 
