@@ -164,20 +164,31 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
     return tasks, skipped
 
 
-def run_task(task: Task) -> dict[str, Any]:
-    """Evaluate one task (the function Dask workers run); returns the JSON-ready result."""
+PROGRESS_TOPIC = "firesight-eval-progress"
+
+
+def run_task(task: Task, progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Evaluate one task (the function Dask workers run); returns the JSON-ready result.
+
+    On a Dask worker, progress is published as events on :data:`PROGRESS_TOPIC`
+    (``{"key", "n"}``) for the client's progress bar; in-process, ``progress(n)`` is called.
+    """
     try:
         from distributed import get_worker
 
-        get_worker()
+        worker = get_worker()
         import cv2
 
         cv2.setNumThreads(1)  # one core per worker process: no oversubscription
+
+        def progress(n: int) -> None:  # noqa: F811 - the worker's reporter
+            worker.log_event(PROGRESS_TOPIC, {"key": task.key, "n": n})
     except (ImportError, ValueError):
         pass
     from .scoring import evaluate_clip
 
-    res = evaluate_clip(task.method, task.clip, task.config, task.plane, task.max_frames)
+    res = evaluate_clip(task.method, task.clip, task.config, task.plane, task.max_frames,
+                        progress=progress)
     res["key"] = task.key
     return res
 
@@ -281,19 +292,26 @@ def run_tasks(
     bar = _Progress(sum(_frames_of(tasks[i]) for i in todo), progress and bool(todo),
                     "eval")
     t0 = time.perf_counter()
+    shown: dict[str, int] = {}   # frames shown on the bar per task key (live + final)
+
+    def advance(key: str, n: int, total: int, note: str = "") -> None:
+        done = shown.get(key, 0)
+        step = max(0, min(n, total - done))
+        shown[key] = done + step
+        bar.update(step, note)
 
     def store(i: int, res: dict[str, Any]) -> None:
         write_json_atomic(tasks[i].result_path(out), res)
         results[i] = res
         info["computed"] += 1
-        bar.update(_frames_of(tasks[i]), tasks[i].label)
+        advance(tasks[i].key, _frames_of(tasks[i]), _frames_of(tasks[i]), tasks[i].label)
 
     def fail(i: int, exc: BaseException) -> None:
         t = tasks[i]
         msg = f"{type(exc).__name__}: {exc}"
         log.error("task failed: %s: %s", t.label, msg)
         failures.append(Failure(t.method, t.clip.dataset, t.clip.name, msg))
-        bar.update(_frames_of(t), f"FAILED {t.label}")
+        advance(t.key, _frames_of(t), _frames_of(t), f"FAILED {t.label}")
 
     try:
         if not todo:
@@ -301,9 +319,13 @@ def run_tasks(
         elif scheduler == "serial":
             info["workers"] = 1
             for i in todo:
+                key, total = tasks[i].key, _frames_of(tasks[i])
                 for attempt in range(retries + 1):
                     try:
-                        res = task_fn(tasks[i])
+                        if task_fn is run_task:
+                            res = run_task(tasks[i], lambda n, k=key, t=total: advance(k, n, t))
+                        else:
+                            res = task_fn(tasks[i])
                     except (KeyboardInterrupt, SystemExit):
                         raise
                     except Exception as exc:  # noqa: BLE001 - reported, never dropped
@@ -316,7 +338,18 @@ def run_tasks(
             from distributed import as_completed
 
             client = open_client(scheduler, workers)
+            totals = {tasks[i].key: _frames_of(tasks[i]) for i in todo}
+
+            def on_progress(event: tuple[float, dict[str, Any]]) -> None:
+                msg = event[1]
+                if msg.get("key") in totals:
+                    advance(msg["key"], int(msg.get("n", 0)), totals[msg["key"]])
+
             try:
+                try:
+                    client.subscribe_topic(PROGRESS_TOPIC, on_progress)
+                except (AttributeError, TypeError):  # pragma: no cover - old distributed
+                    pass
                 info["workers"] = len(client.scheduler_info().get("workers", {}))
                 futs = {}
                 for i in todo:

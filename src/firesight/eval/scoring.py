@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import base64
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +44,7 @@ PANEL_STAGES = ("colour", "motion")
 """Stage masks shown between the original and the tracking result (thesis Figs. 3.13–3.15)."""
 
 GALLERY_K = 2
+PROGRESS_EVERY = 25
 THUMB_W = 320
 
 
@@ -165,8 +167,13 @@ def _frame_for(sample: Sample, clip: Clip) -> Frame:
 
 def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
                   plane: Plane = "visible", max_frames: int | None = None,
-                  images: bool = True) -> dict[str, Any]:
-    """Run ``method`` over ``clip`` in ``plane`` and return its scores, frames and thumbnails."""
+                  images: bool = True,
+                  progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Run ``method`` over ``clip`` in ``plane`` and return its scores, frames and thumbnails.
+
+    ``progress(n)`` is called with the number of frames done since its previous call (every
+    ``PROGRESS_EVERY`` frames), for live progress bars.
+    """
     config = config or Config()
     det = make_detector(method, config)
     target = clip.target
@@ -217,6 +224,8 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
                     dm = M.match_boxes([d.bbox for d in dets], lab.distractors)
                     rec["distractor"] = [dm.labels, dm.hits]
         frames.append(rec)
+        if progress is not None and len(frames) % PROGRESS_EVERY == 0:
+            progress(PROGRESS_EVERY)
         if images:
             q = _frame_quality(rec)
             if q is not None:
