@@ -54,15 +54,19 @@ def test_pixel_metrics_match_an_independent_computation(tmp_path: Path) -> None:
     fx.frame_mask_clip(clip_dir, n=10)
     out = tmp_path / "out"
     assert main(["eval", str(tmp_path / "vid"), "--methods", "colour", "--out", str(out),
-                 "--scheduler", "serial", "--no-progress"]) == 0
+                 "--scheduler", "serial", "--no-progress", "--save-masks"]) == 0
     entry = json.loads((out / "metrics.json").read_text())["entries"][0]
     det = tmp_path / "det"
     assert main(["detect", str(clip_dir / "frames"), "--out", str(det), "--method", "colour",
                  "--save-masks", "--no-video", "--no-progress"]) == 0
+    saved = out / "masks" / "colour" / "vid" / "c1"
+    assert sorted(p.name for p in saved.iterdir()) == sorted(
+        p.name for p in (clip_dir / "masks").iterdir())
     tp = fp = fn = tn = 0
     f1s = []
     for m in sorted((clip_dir / "masks").iterdir()):
         p = read_mask(det / "masks" / m.name)
+        assert np.array_equal(p, read_mask(saved / m.name))   # eval's masks = detect's
         g = read_mask(m)
         a, b, c = int((p & g).sum()), int((p & ~g).sum()), int((~p & g).sum())
         d = p.size - a - b - c

@@ -36,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--target", choices=["fire", "smoke"],
                    help="what the labels mark (default: guessed from folder names)")
     p.add_argument("--max-frames", type=int, help="score at most this many items per clip")
+    p.add_argument("--save-masks", action="store_true",
+                   help="also write every predicted mask to DIR/masks/<method>/<dataset>/<clip>/"
+                   "<item>.png (255 = detected); workers must share DIR")
     p.add_argument("--retries", type=int, default=2, help="retries of a failed task (default 2)")
     p.add_argument("--no-resume", action="store_true",
                    help="recompute every clip even when DIR/clips/ has its result")
@@ -59,7 +62,8 @@ def evaluate(args: argparse.Namespace) -> int:
         for i in ds.issues:
             print(f"  {i}", file=sys.stderr)
         raise InputError(str(args.dataset), "no labelled clips found in a known layout")
-    tasks, not_applicable = plan_tasks(ds.clips, methods, config, args.max_frames)
+    tasks, not_applicable = plan_tasks(ds.clips, methods, config, args.max_frames,
+                                       args.out if args.save_masks else None)
     n_frames = sum(len(c) for c in ds.clips)
     print(f"{args.dataset}: {len(ds.clips)} clips ({n_frames} items) in "
           f"{len(ds.datasets())} dataset(s); {len(ds.issues)} issues; "

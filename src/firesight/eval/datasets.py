@@ -733,8 +733,8 @@ class TripletClip(Clip):
                 temp = read_raw(parts["temperature"]) if "temperature" in parts else None
                 view = read_image(parts["thermal"]) if "thermal" in parts else grey_to_rgb(temp)
             except FiresightError as exc:
-                self._issue(exc.args[0] if exc.args else name, f"unreadable ({exc}); skipped",
-                            read=True)
+                where = getattr(exc, "source", None) or getattr(exc, "name", None) or name
+                self._issue(where, f"unreadable ({exc}); skipped", read=True)
                 continue
             th_shape = view.shape[:2]
             if temp is not None and temp.shape[:2] != th_shape:

@@ -91,6 +91,8 @@ class Task:
     plane: Plane
     config: Config = field(default_factory=Config)
     max_frames: int | None = None
+    #: Where to write the predicted masks (``None``: not written).
+    mask_dir: str | None = None
 
     @property
     def key(self) -> str:
@@ -98,6 +100,8 @@ class Task:
         ident = {"method": self.method, "config": config_to_toml(self.config),
                  "clip": self.clip.describe(), "plane": self.plane,
                  "max_frames": self.max_frames, "harness": HARNESS_VERSION}
+        if self.mask_dir is not None:
+            ident["masks"] = True
         return hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
     @property
@@ -107,6 +111,11 @@ class Task:
     def result_path(self, out: Path) -> Path:
         return (Path(out) / "clips" / slug(self.method) / slug(self.clip.dataset)
                 / f"{slug(self.clip.name)}.json")
+
+    def masks_path(self, out: Path) -> Path:
+        """``OUT/masks/<method>/<dataset>/<clip>/`` (absolute, for workers)."""
+        return (Path(out).resolve() / "masks" / slug(self.method) / slug(self.clip.dataset)
+                / slug(self.clip.name))
 
 
 @dataclass(frozen=True)
@@ -124,12 +133,14 @@ class Failure:
 
 
 def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | None = None,
-               max_frames: int | None = None) -> tuple[list[Task], list[Issue]]:
+               max_frames: int | None = None, masks_out: Path | None = None,
+               ) -> tuple[list[Task], list[Issue]]:
     """Tasks for every applicable method × clip, and why the other pairs were left out.
 
     A method applies to a clip when its detection kind equals the clip's target (fire/smoke) and
     the clip has the plane the method reads (thermal methods need thermal images; fusion
-    methods need both).
+    methods need both). With ``masks_out`` the tasks also write their predicted masks to
+    ``masks_out/masks/<method>/<dataset>/<clip>/``.
     """
     from ..detect.methods import make_detector
     from .scoring import method_profile
@@ -160,7 +171,10 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
             if len(c) == 0:
                 skipped.append(Issue(f"{m} × {c.key}", "clip has no readable items"))
                 continue
-            tasks.append(Task(m, c, plane, config, max_frames))
+            t = Task(m, c, plane, config, max_frames)
+            if masks_out is not None:
+                t = Task(m, c, plane, config, max_frames, str(t.masks_path(masks_out)))
+            tasks.append(t)
     return tasks, skipped
 
 
@@ -188,7 +202,7 @@ def run_task(task: Task, progress: Callable[[int], None] | None = None) -> dict[
     from .scoring import evaluate_clip
 
     res = evaluate_clip(task.method, task.clip, task.config, task.plane, task.max_frames,
-                        progress=progress)
+                        progress=progress, mask_dir=task.mask_dir)
     res["key"] = task.key
     return res
 

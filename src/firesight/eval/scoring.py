@@ -18,9 +18,12 @@ target kind; alarm metrics use ``FrameResult.alarm``.
 from __future__ import annotations
 
 import base64
+import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -30,6 +33,7 @@ from ..config import Config
 from ..detect.methods import make_detector
 from ..detect.pipeline import Detector
 from ..io.draw import annotate
+from ..io.sinks import write_png
 from ..types import Frame, FrameResult
 from . import metrics as M
 from .datasets import Clip, Plane, Sample
@@ -168,8 +172,12 @@ def _frame_for(sample: Sample, clip: Clip) -> Frame:
 def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
                   plane: Plane = "visible", max_frames: int | None = None,
                   images: bool = True,
-                  progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+                  progress: Callable[[int], None] | None = None,
+                  mask_dir: str | Path | None = None) -> dict[str, Any]:
     """Run ``method`` over ``clip`` in ``plane`` and return its scores, frames and thumbnails.
+
+    With ``mask_dir``, every predicted mask is also written as ``<mask_dir>/<item>.png``
+    (255 = detected), into ``<mask_dir>.partial`` first and renamed when the clip is done.
 
     ``progress(n)`` is called with the number of frames done since its previous call (every
     ``PROGRESS_EVERY`` frames), for live progress bars.
@@ -187,6 +195,12 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
     worst: list[tuple[float, int, str]] = []
     panel: dict[str, Any] | None = None
     panel_from = n_len // 2
+    part = None
+    if mask_dir is not None:
+        part = Path(f"{mask_dir}.partial")
+        if part.exists():
+            shutil.rmtree(part)
+        part.mkdir(parents=True)
     for sample in clip.samples(plane):
         if max_frames is not None and len(frames) >= max_frames:
             break
@@ -197,6 +211,10 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
         result = det.process(frame)
         seconds += time.perf_counter() - t0
         dets = [d for d in result.detections if d.kind == target]
+        if part is not None:
+            p = part / f"{sample.name}.png"
+            p.parent.mkdir(parents=True, exist_ok=True)
+            write_png(p, result.mask.astype(np.uint8) * 255)
         lab = sample.label
         rec: dict[str, Any] = {
             "i": sample.index, "name": sample.name,
@@ -242,6 +260,11 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
             if panel is None and result.stages and len(frames) - 1 >= panel_from and \
                     (lab is None or lab.fire or len(frames) >= n_len):
                 panel = {"i": sample.index, "name": sample.name, "tiles": panel_tiles(result)}
+    if part is not None and mask_dir is not None:
+        final = Path(mask_dir)
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(part, final)
     out = summarise(frames, clip.sequential)
     out.update({
         "method": method, "dataset": clip.dataset, "clip": clip.name, "layout": clip.layout,
