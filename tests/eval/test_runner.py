@@ -58,12 +58,14 @@ def test_two_worker_cluster_gives_the_serial_metrics(data: Path, tmp_path: Path,
         assert (tmp_path / "dask" / name).stat().st_size > 1000
 
 
-def test_failed_task_is_retried_and_reported(data: Path, tmp_path: Path, cluster) -> None:
+def test_failed_task_is_retried_and_reported(data: Path, tmp_path: Path) -> None:
+    """On the default in-process local cluster (two workers here)."""
     ds = open_dataset(data / "visible-fire-video")
     tasks, _ = plan_tasks(ds.clips[:1], ["colour"])
     bad = Task("no-such-method", ds.clips[1], "visible")
-    results, failures, _ = run_tasks([*tasks, bad], tmp_path, scheduler=cluster.scheduler_address,
-                                     retries=1, progress=False)
+    results, failures, info = run_tasks([*tasks, bad], tmp_path, workers=2, retries=1,
+                                        progress=False)
+    assert info["workers"] == 2 and info["scheduler"] == "local"
     assert [r["clip"] for r in results] == [ds.clips[0].name]
     assert len(failures) == 1 and failures[0].method == "no-such-method"
     assert "unknown method" in failures[0].error

@@ -369,8 +369,10 @@ def _summary_tables(doc: dict[str, Any]) -> list[tuple[str, list[str], list[list
 
 
 def _matrix(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
-    datasets = sorted({s["dataset"] for s in doc["summary"]})
-    methods = sorted({s["method"] for s in doc["summary"]})
+    na = [i["path"].partition(" × ") for i in doc.get("not_applicable", [])]
+    datasets = sorted({s["dataset"] for s in doc["summary"]}
+                      | {clip.split("/", 1)[0] for _, _, clip in na})
+    methods = sorted({s["method"] for s in doc["summary"]} | {m for m, _, _ in na})
     head = ["method", *datasets]
     rows = []
     for m in methods:
