@@ -131,3 +131,18 @@ def test_changed_config_is_recomputed(data: Path, tmp_path: Path) -> None:
     run_tasks(t1, tmp_path, scheduler="serial", progress=False)
     _, _, info = run_tasks(t2, tmp_path, scheduler="serial", progress=False)
     assert info["resumed"] == 0 and info["computed"] == 1
+
+
+def test_batch_on_the_cluster(data: Path, tmp_path: Path, cluster) -> None:
+    clips = data / "visible-fire-video"
+    out = tmp_path / "batch"
+    assert main(["batch", str(clips), "--out", str(out), "--scheduler",
+                 cluster.scheduler_address, "--no-progress"]) == 0
+    doc = json.loads((out / "batch.json").read_text())
+    assert [Path(i["out"]).name for i in doc["inputs"]] == ["clip-01", "clip-02", "clip-03"]
+    serial = tmp_path / "serial"
+    assert main(["batch", str(clips), "--out", str(serial), "--scheduler", "serial",
+                 "--no-progress"]) == 0
+    for name in ("clip-01", "clip-02", "clip-03"):
+        assert (out / name / "detections.jsonl").read_text() == \
+            (serial / name / "detections.jsonl").read_text()

@@ -362,8 +362,9 @@ def _summary_tables(doc: dict[str, Any]) -> list[tuple[str, list[str], list[list
             head = ["method", *(c for c, _ in cols)]
             rows = [[s["method"], *(_f(_get(s, p), _DIGITS.get(c, 3)) for c, p in cols)]
                     for s in group]
+            n = group[0]["clips"]
             extra = f" (plane: {group[0]['plane']}, target: {group[0]['target']}, " \
-                    f"{group[0]['clips']} clips, {group[0]['labelled']} labelled frames)"
+                    f"{n} clip{'s' if n != 1 else ''}, {group[0]['labelled']} labelled frames)"
             tables.append((f"{d} — {scoring}-level{extra}", head, rows))
     return tables
 
@@ -451,6 +452,23 @@ def _gallery(results: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, l
     return out
 
 
+DEFINITIONS = [
+    "P, R, F1, IoU, MCC: pixel precision TP/(TP+FP), recall TP/(TP+FN), F1 2TP/(2TP+FP+FN), "
+    "IoU TP/(TP+FP+FN), Matthews (TP·TN−FP·FN)/√((TP+FP)(TP+FN)(TN+FP)(TN+FN)), pooled over "
+    "all pixels of all frames; '/frame' columns are means of per-frame values over the frames "
+    "where they are defined.",
+    "frame TPR / FPR: a frame is fire when its label has any fire and detected when the method "
+    "reports ≥ 1 detection of the target kind; TPR = TP/(TP+FN), FPR = FP/(FP+TN) over frames.",
+    "hit rate: labelled boxes hit by a detection (IoU ≥ 0.1 or detection centre inside) / "
+    "labelled boxes; false boxes/frame: detections hitting no labelled box / frames; "
+    "distractor hits: labelled non-target objects hit / such objects.",
+    "frames to alarm: frames from the first labelled fire frame to the first alarm at or after "
+    "it (mean over clips; 'missed clips' never alarmed); false alarms/1000: 1000 × alarm onsets "
+    "on frames labelled fire-free / fire-free frames.",
+    "frames/s: frames / seconds spent in the detector's process() (no reading, no scoring).",
+]
+"""The metric definitions printed in the reports."""
+
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:
 1250px;color:#222;line-height:1.4;padding:0 1em}
@@ -520,7 +538,8 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
            "Frame-level: a frame counts as *detected* when the method reports at least one "
            "detection of the target kind. Box hits: IoU ≥ 0.1 or detection centre inside the "
            "labelled box. Undefined values (zero denominators) are shown as –.", "",
-           "## Summary (methods × datasets)", "", _md_table(mhead, mrows), ""]
+           "## Summary (methods × datasets)", "", _md_table(mhead, mrows), "",
+           "Definitions:", "", *(f"- {d}" for d in DEFINITIONS), ""]
     for title, head, rows in tables:
         md += [f"### {title}", "", _md_table(head, rows), ""]
     md += ["## Figures", ""]
@@ -555,6 +574,8 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
             f"<li>{e(f['method'])} on {e(f['dataset'])}/{e(f['clip'])}: {e(f['error'])}</li>"
             for f in doc["failures"]) + "</ul>")
     h.append("<h2>Summary: methods × datasets</h2>" + _html_table(mhead, mrows))
+    h.append("<details><summary>Definitions</summary><ul>"
+             + "".join(f"<li>{e(d)}</li>" for d in DEFINITIONS) + "</ul></details>")
     for title, head, rows in tables:
         h.append(f"<h3>{e(title)}</h3>" + _html_table(head, rows))
     pr = [n for n in figs if n.startswith("pr-")]
