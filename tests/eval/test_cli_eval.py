@@ -64,16 +64,20 @@ def test_pixel_metrics_match_an_independent_computation(tmp_path: Path) -> None:
         p.name for p in (clip_dir / "masks").iterdir())
     tp = fp = fn = tn = 0
     f1s = []
+    frames = {"tp": 0, "fp": 0, "fn": 0, "tn": 0}
     for m in sorted((clip_dir / "masks").iterdir()):
         p = read_mask(det / "masks" / m.name)
         assert np.array_equal(p, read_mask(saved / m.name))   # eval's masks = detect's
         g = read_mask(m)
+        key = ("t" if p.any() == g.any() else "f") + ("p" if p.any() else "n")
+        frames[key] += 1
         a, b, c = int((p & g).sum()), int((p & ~g).sum()), int((~p & g).sum())
         d = p.size - a - b - c
         tp, fp, fn, tn = tp + a, fp + b, fn + c, tn + d
         if a + b + c:
             f1s.append(2 * a / (2 * a + b + c))
     assert entry["pixel"]["counts"] == {"tp": tp, "fp": fp, "fn": fn, "tn": tn}
+    assert {k: entry["frame"][k] for k in frames} == frames
     assert entry["pixel"]["pooled"]["f1"] == pytest.approx(2 * tp / (2 * tp + fp + fn))
     assert entry["pixel"]["per_frame_mean"]["f1"] == pytest.approx(np.mean(f1s))
     assert entry["pixel"]["pooled"]["mcc"] == pytest.approx(

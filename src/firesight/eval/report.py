@@ -322,7 +322,8 @@ def _columns(scoring: str, sequential: bool) -> list[tuple[str, Any]]:
         cols += [("hit rate", ("box", "hit_rate")),
                  ("false boxes/frame", ("box", "false_boxes_per_frame")),
                  ("distractor hits", ("box", "distractor_hit_rate"))]
-    cols += [("frame TPR", ("frame", "tpr")), ("frame FPR", ("frame", "fpr"))]
+    cols += [("frame TPR", ("frame", "tpr")), ("frame FPR", ("frame", "fpr")),
+             ("det TPR", ("frame_detections", "tpr")), ("det FPR", ("frame_detections", "fpr"))]
     if scoring == "image":
         cols += [("TP", ("frame", "tp")), ("FP", ("frame", "fp")), ("FN", ("frame", "fn")),
                  ("TN", ("frame", "tn")), ("accuracy", ("frame", "accuracy"))]
@@ -457,8 +458,9 @@ DEFINITIONS = [
     "IoU TP/(TP+FP+FN), Matthews (TP·TN−FP·FN)/√((TP+FP)(TP+FN)(TN+FP)(TN+FN)), pooled over "
     "all pixels of all frames; '/frame' columns are means of per-frame values over the frames "
     "where they are defined.",
-    "frame TPR / FPR: a frame is fire when its label has any fire and detected when the method "
-    "reports ≥ 1 detection of the target kind; TPR = TP/(TP+FN), FPR = FP/(FP+TN) over frames.",
+    "frame TPR / FPR: a frame is fire when its label has any fire and detected when the method's "
+    "final mask has any pixel; TPR = TP/(TP+FN), FPR = FP/(FP+TN) over frames ('det TPR/FPR': "
+    "detected = ≥ 1 detection of the target kind).",
     "hit rate: labelled boxes hit by a detection (IoU ≥ 0.1 or detection centre inside) / "
     "labelled boxes; false boxes/frame: detections hitting no labelled box / frames; "
     "distractor hits: labelled non-target objects hit / such objects.",
@@ -535,9 +537,10 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
         md += ["Command:", "", "```", command, "```", ""]
     md += [f"Methods: {', '.join(doc['methods'])}. firesight {doc['firesight']}, harness "
            f"{doc['harness']}. Run: {_run_line(run)}.", "",
-           "Frame-level: a frame counts as *detected* when the method reports at least one "
-           "detection of the target kind. Box hits: IoU ≥ 0.1 or detection centre inside the "
-           "labelled box. Undefined values (zero denominators) are shown as –.", "",
+           "Frame-level: a frame counts as *detected* when the method's final mask has any "
+           "pixel (det TPR/FPR: at least one detection of the target kind). Box hits: IoU ≥ "
+           "0.1 or detection centre inside the labelled box. Undefined values (zero "
+           "denominators) are shown as –.", "",
            "## Summary (methods × datasets)", "", _md_table(mhead, mrows), "",
            "Definitions:", "", *(f"- {d}" for d in DEFINITIONS), ""]
     for title, head, rows in tables:
@@ -565,8 +568,9 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
     h.append(f"<p class='small'>Methods: {e(', '.join(doc['methods']))}. firesight "
              f"{e(str(doc['firesight']))}, harness {e(str(doc['harness']))}. "
              f"Run: {e(_run_line(run))}. "
-             "A frame is <i>detected</i> when the method reports ≥ 1 detection of the target "
-             "kind; a box is hit at IoU ≥ 0.1 or when a detection's centre lies inside it; "
+             "A frame is <i>detected</i> when the method's final mask has any pixel (det: ≥ 1 "
+             "detection of the target kind); a box is hit at IoU ≥ 0.1 or when a detection's "
+             "centre lies inside it; "
              "– = undefined (zero denominator). Frames/s measures the detector's "
              "<code>process</code> calls only, on a shared machine.</p>")
     if doc["failures"]:

@@ -49,7 +49,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-HARNESS_VERSION = "1"
+HARNESS_VERSION = "2"
 """Bump when scoring changes so stale per-clip results are recomputed."""
 
 

@@ -11,8 +11,11 @@ Scoring per layout (decided by the labels, in the plane the method reads):
 - boxes → box hit rate, false boxes per frame, distractor hits + frame level (+ alarms);
 - image labels, or labels in another plane than the method's → frame (image) level only.
 
-A frame is predicted "fire" when the method reports at least one detection of the dataset's
-target kind; alarm metrics use ``FrameResult.alarm``.
+Frame level (``frame``): a frame is predicted "fire" when the method's final mask
+(``FrameResult.mask``, what ``--save-masks`` writes) has any pixel set, and labelled "fire" when
+its label has any fire. ``frame_detections`` is the same with "predicted fire" = at least one
+detection of the dataset's target kind (after the method's blob/area filtering). Alarm metrics
+use ``FrameResult.alarm``.
 """
 
 from __future__ import annotations
@@ -219,7 +222,8 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
         rec: dict[str, Any] = {
             "i": sample.index, "name": sample.name,
             "label": None if lab is None else bool(lab.fire),
-            "pred": bool(dets), "alarm": bool(result.alarm), "n_det": len(dets),
+            "pred": bool(result.mask.any()), "pred_det": bool(dets),
+            "alarm": bool(result.alarm), "n_det": len(dets),
             "max_area": max((d.area for d in dets), default=0),
             "max_score": max((d.score for d in dets if d.score is not None), default=None),
         }
@@ -287,22 +291,28 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
 def summarise(frames: list[dict[str, Any]], sequential: bool) -> dict[str, Any]:
     """Metrics of a list of per-frame records (one clip, or several pooled).
 
-    Returns ``frames``/``labelled``/``fire_frames`` counts and the sections ``frame`` (always),
-    ``pixel`` and ``box`` (when those labels exist) and ``alarm`` (sequential clips).
+    Returns ``frames``/``labelled``/``fire_frames`` counts and the sections ``frame`` and
+    ``frame_detections`` (always), ``pixel`` and ``box`` (when those labels exist) and
+    ``alarm`` (sequential clips).
     """
     labelled = [f for f in frames if f["label"] is not None]
-    fc = M.Counts(
-        sum(1 for f in labelled if f["pred"] and f["label"]),
-        sum(1 for f in labelled if f["pred"] and not f["label"]),
-        sum(1 for f in labelled if not f["pred"] and f["label"]),
-        sum(1 for f in labelled if not f["pred"] and not f["label"]),
-    )
+
+    def frame_level(key: str) -> dict[str, Any]:
+        fc = M.Counts(
+            sum(1 for f in labelled if f[key] and f["label"]),
+            sum(1 for f in labelled if f[key] and not f["label"]),
+            sum(1 for f in labelled if not f[key] and f["label"]),
+            sum(1 for f in labelled if not f[key] and not f["label"]),
+        )
+        return {**fc.to_json(), "tpr": M.recall(fc), "fpr": M.fpr(fc),
+                "precision": M.precision(fc), "f1": M.f1_score(fc),
+                "accuracy": M.ratio(fc.tp + fc.tn, fc.total)}
+
     out: dict[str, Any] = {
         "frames": len(frames), "labelled": len(labelled),
         "fire_frames": sum(1 for f in labelled if f["label"]),
-        "frame": {**fc.to_json(), "tpr": M.recall(fc), "fpr": M.fpr(fc),
-                  "precision": M.precision(fc), "f1": M.f1_score(fc),
-                  "accuracy": M.ratio(fc.tp + fc.tn, fc.total)},
+        "frame": frame_level("pred"),
+        "frame_detections": frame_level("pred_det"),
     }
     px = [f["px"] for f in frames if "px" in f]
     if px:
