@@ -66,6 +66,10 @@ __all__ = [
     "NEGATIVE_CLASSES",
     "open_dataset",
     "detect_layout",
+    "infer_target",
+    "read_mask",
+    "read_raw",
+    "grey_to_rgb",
 ]
 
 log = logging.getLogger(__name__)

@@ -45,6 +45,11 @@ __all__ = [
     "slug",
     "default_workers",
     "open_client",
+    "close_client",
+    "load_done",
+    "BatchTask",
+    "run_batch_task",
+    "PROGRESS_TOPIC",
 ]
 
 log = logging.getLogger(__name__)

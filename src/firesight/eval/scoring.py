@@ -41,8 +41,8 @@ from ..types import Frame, FrameResult
 from . import metrics as M
 from .datasets import Clip, Plane, Sample
 
-__all__ = ["method_profile", "evaluate_clip", "summarise", "overlay", "SCORE_BINS",
-           "PANEL_STAGES"]
+__all__ = ["MethodProfile", "method_profile", "evaluate_clip", "summarise", "overlay",
+           "panel_tiles", "SCORE_BINS", "PANEL_STAGES"]
 
 SCORE_BINS = 100
 """Histogram bins of a per-pixel score map (``stages["score"]``) for pixel-level PR curves."""
