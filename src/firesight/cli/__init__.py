@@ -16,7 +16,7 @@ from ..errors import FiresightError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ["detect", "demo", "bench", "methods", "train_smoke", "calibrate"]
+COMMANDS = ["detect", "demo", "bench", "methods", "train_smoke", "calibrate", "eval", "batch"]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 
 
