@@ -53,6 +53,7 @@ class FusionDetector(Detector):
     ``config.fusion.calibration`` (a :class:`Calibration` object, e.g. in tests)."""
 
     name = "fusion"
+    modality = "fusion"
 
     def __init__(self, config: Config | None = None, calibration: Calibration | None = None):
         from .methods import make_detector

@@ -43,6 +43,9 @@ class Detector(ABC):
 
     #: The method's CLI name (``--method``).
     name: str = ""
+    #: What the method reads: ``"visible"`` (RGB frames), ``"thermal"`` (``Frame.ir`` or a
+    #: thermal image), ``"fusion"`` (both). The evaluation harness uses it to pick the data.
+    modality: str = "visible"
 
     @abstractmethod
     def process(self, frame: Frame) -> FrameResult:

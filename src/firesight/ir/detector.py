@@ -116,6 +116,7 @@ class IRDetector(Detector):
     """Method ``ir`` (module docstring); ``motion=False`` = Otsu-only baseline."""
 
     name = "ir"
+    modality = "thermal"
 
     def __init__(self, config: Config | None = None, motion: bool = True):
         self.config = config or Config()
