@@ -145,14 +145,27 @@ class MavlinkIngest:
         self.store = store
         self.georef = georef
         self.conn: Any = None
+        self._sock: Any = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._ctx: dict[tuple[int, int], _Context] = {}
         self.alarms = 0
         self.messages = 0
+        self.errors = 0
 
     def start(self) -> None:
-        self.conn = _connect(self.url, source_system=255, source_component=190)
+        if self.url.startswith("udpin:"):
+            # UDP: parse each datagram on its own, so a corrupt datagram (e.g. a start byte
+            # announcing 255 payload bytes) cannot swallow the next, valid ones.
+            import socket
+
+            host, port = self.url[len("udpin:"):].rsplit(":", 1)
+            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self._sock.bind((host, int(port)))
+            self._sock.settimeout(0.3)
+        else:
+            self.conn = _connect(self.url, source_system=255, source_component=190)
+            self.conn.mav.robust_parsing = True  # bad bytes are skipped, not raised
         self._thread = threading.Thread(target=self._run, name="mavlink-ingest", daemon=True)
         self._thread.start()
         log.warning("ingesting MAVLink from %s", self.url)
@@ -163,15 +176,46 @@ class MavlinkIngest:
             self._thread.join(timeout=5)
         if self.conn is not None:
             self.conn.close()
+        if self._sock is not None:
+            self._sock.close()
+
+    def _datagrams(self) -> list[Any]:
+        import socket
+
+        assert self._sock is not None
+        try:
+            data, _addr = self._sock.recvfrom(65535)
+        except (TimeoutError, socket.timeout):
+            return []
+        parser = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+        parser.robust_parsing = True
+        return [m for m in (parser.parse_buffer(data) or []) if m is not None]
 
     def _run(self) -> None:
         while not self._stop.is_set():
+            if self._sock is not None:
+                try:
+                    msgs = self._datagrams()
+                except Exception as exc:
+                    log.warning("MAVLink read error: %s", exc)
+                    self.errors += 1
+                    continue
+                for m in msgs:
+                    if m.get_type() == "BAD_DATA":
+                        self.errors += 1
+                        continue
+                    try:
+                        self.handle(m)
+                    except Exception:
+                        log.exception("MAVLink message %s not ingested", m.get_type())
+                continue
             try:
                 msg = self.conn.recv_match(blocking=True, timeout=0.3)
-            except (OSError, ValueError) as exc:  # a bad datagram must not stop the ingest
+            except Exception as exc:  # a bad datagram must not stop the ingest
                 log.warning("MAVLink read error: %s", exc)
+                self.errors += 1
                 continue
-            if msg is None:
+            if msg is None or msg.get_type() == "BAD_DATA":
                 continue
             try:
                 self.handle(msg)
