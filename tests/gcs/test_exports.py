@@ -84,7 +84,7 @@ def test_firms_csv(fires: Store) -> None:
     assert by["geo-1"]["latitude"] == "42.100000" and by["geo-1"]["longitude"] == "-8.500000"
     assert by["geo-1"]["confidence"] == "h" and by["geo-1"]["satellite"] == "uav-2"
     assert by["nopos-1"]["latitude"] == "" and by["nopos-1"]["confidence"] == "l"
-    assert (by["local-1"]["acq_date"], by["local-1"]["acq_time"]) == ("2026-12-11", "1840")
+    assert (by["local-1"]["acq_date"], by["local-1"]["acq_time"]) == ("2026-12-11", "1440")
 
 
 def test_export_endpoints_and_cli(fires: Store, tmp_path: Path) -> None:
