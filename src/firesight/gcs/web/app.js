@@ -210,7 +210,7 @@ function refreshSoon(alsoDetail) {
   if (pending) return;
   pending = setTimeout(async () => {
     pending = null;
-    await loadAlarms().catch(() => {});
+    await Promise.all([loadAlarms().catch(() => {}), loadTracks().catch(() => {})]);
     if (alsoDetail && state.selected) showAlarm(state.selected);
   }, 250);
 }
