@@ -35,6 +35,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "live streams)")
     p.add_argument("--max-frames", type=int, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--gcs", metavar="URL",
+                   help="post one alarm per newly alarmed track (with evidence) to this ground "
+                   "station, through a durable outbox")
+    p.add_argument("--token", help="ground-station upload token (with --gcs)")
+    p.add_argument("--uav-id", help="vehicle id in the alarms (default: host name)")
+    p.add_argument("--outbox", type=Path,
+                   help="outbox file for --gcs (default: OUT/gcs-outbox.sqlite)")
+    p.add_argument("--gcs-wait", type=float, default=15.0, metavar="S",
+                   help="at the end, wait up to S seconds for the ground station to acknowledge "
+                   "queued alarms (the rest stay in the outbox for the next run); default 15")
     p.set_defaults(func=detect)
 
 
@@ -49,6 +59,14 @@ def detect(args: argparse.Namespace) -> int:
         sinks.append(MaskSink(out / "masks"))
     if not args.no_video:
         sinks.append(VideoSink(out / "annotated.mp4", fps=source.fps))
+    if args.gcs:
+        from ..errors import InputError
+        from ..gcs.sink import gcs_sink
+
+        if not args.token:
+            raise InputError("--token", "--gcs needs an upload token")
+        sinks.append(gcs_sink(args.gcs, args.token, args.outbox or out / "gcs-outbox.sqlite",
+                              args.uav_id, config.alarm.min_area, args.gcs_wait))
     summary = run_detection(source, detector, sinks, progress=not args.no_progress,
                             max_frames=args.max_frames)
     print(summary.line())

@@ -180,12 +180,11 @@ class MavlinkIngest:
             self._sock.close()
 
     def _datagrams(self) -> list[Any]:
-        import socket
 
         assert self._sock is not None
         try:
             data, _addr = self._sock.recvfrom(65535)
-        except (TimeoutError, socket.timeout):
+        except TimeoutError:
             return []
         parser = mav.MAVLink(None, srcSystem=255, srcComponent=190)
         parser.robust_parsing = True

@@ -1,0 +1,75 @@
+"""``firesight detect --gcs URL --token T`` end to end: a synthetic fire clip → one alarm per
+alarmed track on a real ground-station process, with its evidence image."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from firesight.cli import main
+from firesight.gcs.sink import AlarmSink, evidence_image
+from firesight.gcs.store import Store
+from firesight.io.sinks import write_png
+from firesight.synth import render_clip
+from firesight.types import Detection
+
+from .conftest import LiveServer
+
+
+def test_detect_posts_alarms(server: LiveServer, tmp_path: Path) -> None:
+    clip = render_clip(n_frames=30, size=(96, 160), fire_start=2)
+    folder = tmp_path / "clip"
+    folder.mkdir()
+    for k, img in enumerate(clip.frames):
+        write_png(folder / f"{k + 1:04d}.png", img)
+    out = tmp_path / "out"
+    code = main(["detect", str(folder), "--out", str(out), "--no-video", "--no-progress",
+                 "--gcs", server.url, "--token", server.uav, "--uav-id", "uav-sim"])
+    assert code == 0
+    s = Store(server.db)
+    alarms = s.list_alarms()
+    assert alarms, "the synthetic fire raised no alarm at the ground station"
+    ids = [a["alarm_id"] for a in alarms]
+    assert len(ids) == len(set(ids))
+    assert len({a["track_id"] for a in alarms}) == len(alarms)  # one alarm per track
+    a = s.get_alarm(ids[0])
+    s.close()
+    assert a is not None and a["uav_id"] == "uav-sim" and len(a["images"]) == 1
+    assert (a["images"][0]["width"], a["images"][0]["height"]) == (160, 96)
+    x, y, w, h = a["detections"][0]["bbox"]
+    assert x + w <= 160 and y + h <= 96
+    # the fire region of the truth mask overlaps the reported box
+    truth = clip.masks[-1]
+    assert truth[y:y + h, x:x + w].any()
+    # a rerun without the server: the alarms stay queued in the outbox (not lost)
+    server.stop()
+    code = main(["detect", str(folder), "--out", str(tmp_path / "out2"), "--no-video",
+                 "--no-progress", "--gcs", server.url, "--token", server.uav, "--gcs-wait", "1"])
+    assert code == 0
+    import sqlite3
+
+    con = sqlite3.connect(tmp_path / "out2" / "gcs-outbox.sqlite")
+    assert con.execute("SELECT COUNT(*) FROM items").fetchone()[0] == len(ids)
+    con.close()
+
+
+def test_sink_one_alarm_per_new_track_and_scaled_evidence() -> None:
+    sent = []
+    sink = AlarmSink(sent.append, uav_id="u1")
+    from firesight.types import Frame, FrameResult
+
+    img = np.zeros((720, 1280, 3), np.uint8)
+    frame = Frame(img, 0, 0.0, "0000")
+    d1 = Detection("fire", 1, (640, 360, 100, 50), 5000)
+    d2 = Detection("fire", 2, (0, 0, 10, 10), 100)
+    mask = np.zeros((720, 1280), bool)
+    sink.write(FrameResult(frame, mask, (d1,), alarm=False))
+    assert sent == []
+    sink.write(FrameResult(frame, mask, (d1,), alarm=True))
+    sink.write(FrameResult(frame, mask, (d1, d2), alarm=True))
+    assert [a.track_id for a in sent] == [1, 2]
+    assert sent[0].evidence[0].shape == (360, 640, 3)
+    assert sent[0].detections[0].bbox == (320, 180, 50, 25)
+    small, dets = evidence_image(img[:100, :200], (d2,))
+    assert small.shape == (100, 200, 3) and dets == (d2,)
