@@ -47,7 +47,7 @@ def test_round_trip_udp(store: Store, georef: GeoRef | None) -> None:
     ing.start()
     em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=7, georef=GeoRef(42.0, -8.0))
     try:
-        em.heartbeat()
+        em.start_heartbeat(0.1)
         cand = Alarm("ignored", "uav-7", 1.0, state="candidate", track_id=12,
                      position=(120.5, -40.25), position_sigma=4.5)
         em.send(cand, evidence_url="http://127.0.0.1:8600/evidence/12.jpg",
@@ -71,6 +71,7 @@ def test_round_trip_udp(store: Store, georef: GeoRef | None) -> None:
         assert _wait(lambda: store.get_alarm("mav-7-191-T12")["uav_state"] == "confirmed")
         assert store.count_alarms() == 1
         assert len(store.get_alarm("mav-7-191-T12")["history"]) == 2  # type: ignore[index]
+        assert ing.heartbeats.get(7, 0) >= 1  # the onboard computer's HEARTBEAT arrived
     finally:
         em.close()
         ing.stop()

@@ -79,6 +79,19 @@ class MavlinkEmitter:
                              baud=baud)
         self.georef = georef
         self.t0 = time.monotonic()
+        self._hb_stop = threading.Event()
+        self._hb: threading.Thread | None = None
+
+    def start_heartbeat(self, interval_s: float = 1.0) -> None:
+        """Send HEARTBEAT every ``interval_s`` seconds from a background thread (MAVLink
+        peers consider a component gone after a few missed heartbeats)."""
+        def beat() -> None:
+            while not self._hb_stop.is_set():
+                self.heartbeat()
+                self._hb_stop.wait(interval_s)
+
+        self._hb = threading.Thread(target=beat, name="mavlink-heartbeat", daemon=True)
+        self._hb.start()
 
     def _boot_ms(self) -> int:
         return int((time.monotonic() - self.t0) * 1000) & 0xFFFFFFFF
@@ -127,6 +140,9 @@ class MavlinkEmitter:
     __call__ = send
 
     def close(self) -> None:
+        self._hb_stop.set()
+        if self._hb is not None:
+            self._hb.join(timeout=5)
         self.conn.close()
 
 
@@ -152,6 +168,8 @@ class MavlinkIngest:
         self.alarms = 0
         self.messages = 0
         self.errors = 0
+        self.heartbeats: dict[int, int] = {}
+        self.last_seen: dict[int, float] = {}
 
     def start(self) -> None:
         if self.url.startswith("udpin:"):
@@ -234,7 +252,10 @@ class MavlinkIngest:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         uav = f"mav-{src[0]}"
         ctx = self._ctx.setdefault(src, _Context())
-        if typ == "STATUSTEXT":
+        if typ == "HEARTBEAT":
+            self.heartbeats[src[0]] = self.heartbeats.get(src[0], 0) + 1
+            self.last_seen[src[0]] = time.time()
+        elif typ == "STATUSTEXT":
             parsed = parse_status_text(msg.text)
             if parsed is not None:
                 ctx.kind, ctx.state, ctx.track = parsed
