@@ -109,7 +109,8 @@ async function showAlarm(id) {
     for (const d of a.detections.filter((d) => (d.image_index || 0) === k)) {
       const [x, y, w, h] = d.bbox;
       over.append(svg("rect", { x, y, width: w, height: h, class: "det" }));
-      const t = svg("text", { x, y: Math.max(10, y - 2) });
+      const fs = Math.max(6, Math.round(im.width / 45));
+      const t = svg("text", { x, y: Math.max(fs, y - 2), "font-size": fs });
       t.textContent = `${d.kind} #${d.track_id}` + (d.score != null ? ` ${d.score.toFixed(2)}` : "");
       over.append(t);
     }
@@ -171,6 +172,10 @@ function drawMap() {
   if (!all.length) { const t = svg("text", { x: W / 2 - 60, y: H / 2 }); t.textContent = "no positions yet"; m.append(t); return; }
   let [x0, x1, y0, y1] = [Infinity, -Infinity, Infinity, -Infinity];
   for (const [x, y] of all) { x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y); }
+  for (const { a, p } of fires) {  // keep the uncertainty circles in view
+    const r = geoOnly ? 0 : a.position_sigma || 0;
+    x0 = Math.min(x0, p[0] - r); x1 = Math.max(x1, p[0] + r); y0 = Math.min(y0, p[1] - r); y1 = Math.max(y1, p[1] + r);
+  }
   const span = Math.max(x1 - x0, y1 - y0, 20);
   const s = Math.min((W - 2 * pad) / span, (H - 2 * pad) / span);
   const cx = (x0 + x1) / 2, cy = (y0 + y1) / 2;
