@@ -307,7 +307,10 @@ class GcsClient:
                 if self._stop.is_set():
                     return
                 if not self._deliver(item):
-                    break  # the link is down: wait for the back-off before the next round
+                    # the link (or server) is down: back off as a whole, not item by item
+                    self._stop.wait(self._backoff(self._link_failures - 1))
+                    break
+                self._link_failures = 0
 
     def _deliver(self, item: QueuedItem) -> bool:
         """Try one item; False when the link (not the item) failed."""
