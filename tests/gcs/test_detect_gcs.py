@@ -73,3 +73,40 @@ def test_sink_one_alarm_per_new_track_and_scaled_evidence() -> None:
     assert sent[0].detections[0].bbox == (320, 180, 50, 25)
     small, dets = evidence_image(img[:100, :200], (d2,))
     assert small.shape == (100, 200, 3) and dets == (d2,)
+
+
+def test_detect_announces_over_mavlink(tmp_path: Path, store: Store) -> None:
+    import socket
+
+    from firesight.gcs.mavlink import MavlinkIngest
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store)
+    ing.start()
+    try:
+        clip = render_clip(n_frames=30, size=(96, 160), fire_start=2)
+        folder = tmp_path / "clip"
+        folder.mkdir()
+        for k, img in enumerate(clip.frames):
+            write_png(folder / f"{k + 1:04d}.png", img)
+        code = main(["detect", str(folder), "--out", str(tmp_path / "out"), "--no-video",
+                     "--no-progress", "--mavlink", f"udpout:127.0.0.1:{port}"])
+        assert code == 0
+        import time
+
+        end = time.monotonic() + 10
+        while not ing.heartbeats and time.monotonic() < end:
+            time.sleep(0.05)
+        assert ing.heartbeats  # HEARTBEAT of the onboard computer arrived
+        # no camera pose in a plain video: no position for the camera messages, but the
+        # STATUSTEXT alone raises the alarm at the station
+        end = time.monotonic() + 10
+        while store.count_alarms() == 0 and time.monotonic() < end:
+            time.sleep(0.05)
+        alarms = store.list_alarms()
+        assert alarms and all(a["position"] is None for a in alarms)
+        assert alarms[0]["alarm_id"].startswith("mav-1-191-T")
+    finally:
+        ing.stop()

@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gcs-wait", type=float, default=15.0, metavar="S",
                    help="at the end, wait up to S seconds for the ground station to acknowledge "
                    "queued alarms (the rest stay in the outbox for the next run); default 15")
+    p.add_argument("--mavlink", metavar="URL",
+                   help="also announce alarms as MAVLink (STATUSTEXT, CAMERA_TRACKING_GEO_STATUS, "
+                   "CAMERA_IMAGE_CAPTURED, HEARTBEAT), e.g. udpout:127.0.0.1:14550")
     p.set_defaults(func=detect)
 
 
@@ -67,6 +70,14 @@ def detect(args: argparse.Namespace) -> int:
             raise InputError("--token", "--gcs needs an upload token")
         sinks.append(gcs_sink(args.gcs, args.token, args.outbox or out / "gcs-outbox.sqlite",
                               args.uav_id, config.alarm.min_area, args.gcs_wait))
+    if args.mavlink:
+        from ..gcs.mavlink import MavlinkEmitter
+        from ..gcs.sink import AlarmSink
+
+        emitter = MavlinkEmitter(args.mavlink)
+        emitter.start_heartbeat()
+        sinks.append(AlarmSink(emitter, args.uav_id, config.alarm.min_area,
+                               on_close=emitter.close))
     summary = run_detection(source, detector, sinks, progress=not args.no_progress,
                             max_frames=args.max_frames)
     print(summary.line())

@@ -13,7 +13,8 @@ plus ``HEARTBEAT`` (``MAV_TYPE_ONBOARD_CONTROLLER``) from :meth:`MavlinkEmitter.
 
 Ground side, :class:`MavlinkIngest` (``firesight gcs serve --mavlink udpin:…``) turns the same
 stream into alarms ``mav-<sys>-<comp>-T<track>`` in the store (a candidate later confirmed updates
-the same alarm), and ``GLOBAL_POSITION_INT`` from an autopilot into the UAV's track on the map.
+the same alarm; a STATUSTEXT alone already raises it, without a position), and
+``GLOBAL_POSITION_INT`` from an autopilot into the UAV's track on the map.
 Local ``(east, north)`` positions are converted to lat/lon with a :class:`~.geo.GeoRef` origin on
 the UAV and back on the ground when the station has the same origin.
 """
@@ -261,6 +262,7 @@ class MavlinkIngest:
                 ctx.kind, ctx.state, ctx.track = parsed
                 if msg.severity <= mav.MAV_SEVERITY_ALERT:
                     ctx.state = "confirmed"
+                self._upsert(src, uav, ctx)  # an alarm even before (or without) a position
         elif typ == "CAMERA_TRACKING_GEO_STATUS":
             if not msg.tracking_status & mav.CAMERA_TRACKING_STATUS_FLAGS_ACTIVE:
                 return

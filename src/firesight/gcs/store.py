@@ -429,31 +429,35 @@ class Store:
             if not created:
                 lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
                 row = c.execute(text(
-                    "SELECT uav_id, t, uav_state, x, y, sigma, message, detections, evidence_urls "
-                    f"FROM alarms WHERE alarm_id = :id{lock}"), {"id": a.alarm_id}).first()
+                    "SELECT uav_id, t, uav_state, x, y, sigma, message, detections, evidence_urls, "
+                    f"geo FROM alarms WHERE alarm_id = :id{lock}"), {"id": a.alarm_id}).first()
                 if row is None:  # pragma: no cover - the insert just conflicted
                     raise StoreError("alarm vanished during update")
                 if row[0] != a.uav_id:
                     raise Conflict(f"alarm id {a.alarm_id!r} belongs to another UAV")
                 state = "confirmed" if "confirmed" in (row[2], a.uav_state) else "candidate"
                 newer = a.t >= row[1]
+                take = pos is not None and (newer or row[3] is None)  # position from upload
                 upd = {
                     "t": max(a.t, row[1]), "s": state,
-                    "x": params["x"] if newer and pos else row[3],
-                    "y": params["y"] if newer and pos else row[4],
-                    "sg": a.position_sigma if newer and pos else row[5],
+                    "x": params["x"] if take else row[3],
+                    "y": params["y"] if take else row[4],
+                    "sg": a.position_sigma if take else row[5],
+                    "g": int(a.geo) if take else row[9],
                     "m": a.message if newer and a.message else row[6],
                     "d": params["d"] if newer and a.detections else row[7],
                     "eu": json.dumps(sorted(set(json.loads(row[8])) | set(a.evidence_urls))),
                 }
                 old = {"t": row[1], "s": row[2], "x": row[3], "y": row[4], "sg": row[5],
-                       "m": row[6], "d": row[7], "eu": json.dumps(sorted(json.loads(row[8])))}
+                       "g": row[9], "m": row[6], "d": row[7],
+                       "eu": json.dumps(sorted(json.loads(row[8])))}
                 if upd != old:
                     changed = True
                     c.execute(text(
                         "UPDATE alarms SET t = :t, uav_state = :s, x = :x, y = :y, sigma = :sg, "
-                        "message = :m, detections = :d, evidence_urls = :eu, updated_at = :now "
-                        "WHERE alarm_id = :id"), {**upd, "now": now, "id": a.alarm_id})
+                        "geo = :g, message = :m, detections = :d, evidence_urls = :eu, "
+                        "updated_at = :now WHERE alarm_id = :id"),
+                        {**upd, "now": now, "id": a.alarm_id})
             if pos is not None:
                 r = c.execute(text("INSERT INTO alarm_positions VALUES (:id, :t, :x, :y, :sg) "
                                    "ON CONFLICT (alarm_id, t) DO NOTHING"),
