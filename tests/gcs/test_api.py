@@ -222,3 +222,37 @@ def test_events_stream_live(server: LiveServer) -> None:
     th.join(10)
     assert got and got[0]["alarm_id"] == "live-1" and got[0]["created"] is True
     assert time.perf_counter() - t0 < 5
+
+
+def test_really_full_disk(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Images on a 64 KiB tmpfs (mounted when the suite runs as root): uploads fill it, then a
+    clear 507 with no partial file left, and the database stays usable."""
+    import os
+    import subprocess
+
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs",
+                                            str(mnt)], capture_output=True).returncode != 0:
+        pytest.skip("needs root and mount to make a small tmpfs")
+    try:
+        store = Store(tmp_path / "g.db", image_dir=mnt)
+        client, api = make_api(store)
+        with client:
+            codes = [_put(api, jpeg(k, 64, 96)).status_code for k in range(40)]
+            assert 201 in codes and codes[-1] == 507, codes
+            first_full = codes.index(507)
+            assert all(c == 507 for c in codes[first_full:])
+            r = _put(api, jpeg(99, 64, 96))
+            assert r.status_code == 507 and "full" in r.json()["detail"]
+            assert list(mnt.rglob("*.tmp")) == []
+            stored = [p for p in mnt.rglob("*") if p.is_file()]
+            with store.engine.connect() as c:
+                assert c.exec_driver_sql("SELECT COUNT(*) FROM images").scalar() == len(stored)
+            for p in stored:  # every stored file is complete: its name is its hash
+                assert hashlib.sha256(p.read_bytes()).hexdigest() == p.parent.name + p.name
+            assert client.post("/api/v1/alarms", json=_alarm(), headers=api.h(api.uav)) \
+                .status_code == 201
+        store.close()
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)

@@ -100,3 +100,20 @@ def test_wrong_token_is_retried_until_fixed_refusal_is_set_aside(server: LiveSer
     assert [a for a, _ in good.outbox.dead_items()] == ["bad id!"]
     good.close()
     assert sorted(_db_ids(server.db)) == ["f-00001", "f-00002"]
+
+
+def test_non_finite_numbers_do_not_cost_the_alarm(server: LiveServer, tmp_path: Path) -> None:
+    nan, inf = float("nan"), float("inf")
+    det = Detection("fire", 1, (1, 1, 5, 5), 25, None, (nan, 2.0), {"f1": nan, "f2": 0.5},
+                    (inf, 1.0), 3.0)
+    alarm = Alarm("nan-1", "uav-9", 1.0, track_id=1, position=(nan, 1.0), position_sigma=inf,
+                  detections=(det,), evidence=(np.zeros((8, 8, 3), np.uint8),))
+    c = GcsClient(server.url, server.uav, tmp_path / "uav.outbox")
+    c.send(alarm)
+    assert c.flush(20) and c.outbox.dead_items() == []
+    c.close()
+    s = Store(server.db)
+    a = s.get_alarm("nan-1")
+    s.close()
+    assert a is not None and a["position"] is None
+    assert a["detections"][0]["features"] == {"f2": 0.5}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import random
 import sqlite3
 import threading
@@ -172,19 +173,36 @@ def alarm_payload(alarm: Alarm, uav_position: tuple[float, ...] | None = None,
         shas.append(sha)
     per_image = len(alarm.detections) == len(alarm.evidence) and len(alarm.evidence) > 1
     dets = []
-    for k, d in enumerate(alarm.detections):
+    for k, d in enumerate(alarm.detections[:64]):
         j = d.to_json()
         j["centroid"] = [float(d.centroid[0]), float(d.centroid[1])]
         j["image_index"] = k if per_image else 0
         if j.get("score") is None:
             j.pop("score", None)
+        # the server refuses non-finite numbers: a NaN feature must not cost the whole alarm
+        feats = {str(n)[:64]: v for n, v in j.get("features", {}).items() if math.isfinite(v)}
+        j["features"] = dict(list(feats.items())[:32])
+        if j.get("position") is not None and not all(map(math.isfinite, j["position"])):
+            j.pop("position")
+            j.pop("position_sigma", None)
+        if j.get("position_sigma") is not None and not math.isfinite(j["position_sigma"]):
+            j["position_sigma"] = None
+        if not all(map(math.isfinite, j["centroid"])):
+            j.pop("centroid")
         dets.append(j)
     state = "confirmed" if alarm.state == "confirmed" else "candidate"
+    pos = alarm.position
+    if pos is not None and not all(math.isfinite(float(v)) for v in pos):
+        pos = None
+    sigma = alarm.position_sigma
+    if sigma is not None and not math.isfinite(float(sigma)):
+        sigma = None
     payload: dict[str, Any] = {
         "alarm_id": alarm.alarm_id, "uav_id": alarm.uav_id, "t": float(alarm.t),
         "kind": alarm.kind, "state": state, "track_id": alarm.track_id,
-        "position": None if alarm.position is None else [float(v) for v in alarm.position],
-        "position_sigma": alarm.position_sigma, "geo": bool(alarm.geo), "detections": dets,
+        "position": None if pos is None else [float(v) for v in pos],
+        "position_sigma": None if sigma is None else float(sigma), "geo": bool(alarm.geo),
+        "detections": dets,
         "images": shas, "message": alarm.message[:500],
     }
     if uav_position is not None:
