@@ -256,3 +256,21 @@ def test_really_full_disk(tmp_path) -> None:  # type: ignore[no-untyped-def]
         store.close()
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_huge_json_body_refused(api: Api) -> None:
+    big = {"alarm_id": "big", "uav_id": "u", "t": 1.0, "message": "x" * (2 * 1024 * 1024)}
+    r = api.client.post("/api/v1/alarms", json=big, headers=api.h(api.uav))  # type: ignore[attr-defined]
+    assert r.status_code == 413
+
+    def chunks():  # type: ignore[no-untyped-def]
+        for _ in range(40):
+            yield b"x" * 65536
+
+    r = api.client.post("/api/v1/alarms", content=chunks(),  # type: ignore[attr-defined]
+                        headers={**api.h(api.uav), "Content-Type": "application/json"})
+    assert r.status_code == 413
+    r = api.client.post("/api/v1/alarms", content=iter([json.dumps(_alarm()).encode()]),  # type: ignore[attr-defined]
+                        headers={**api.h(api.uav), "Content-Type": "application/json"})
+    assert r.status_code == 201  # a small chunked body is replayed intact
+    assert api.store.count_alarms() == 1

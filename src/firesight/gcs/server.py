@@ -253,6 +253,50 @@ class EventHub:
         return len(self._clients)
 
 
+class BodyLimit:
+    """ASGI middleware: request bodies other than image uploads are capped at ``limit`` bytes
+    (413), whether the length is declared or the body is streamed in chunks."""
+
+    def __init__(self, app: Any, limit: int = 1024 * 1024, exempt: str = "/api/v1/images/"):
+        self.app, self.limit, self.exempt = app, limit, exempt
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or scope["path"].startswith(self.exempt):
+            return await self.app(scope, receive, send)
+        headers = dict(scope.get("headers") or [])
+        declared = headers.get(b"content-length")
+        if declared is not None:
+            if not declared.isdigit() or int(declared) > self.limit:
+                return await _too_large(send, self.limit)
+            return await self.app(scope, receive, send)
+        if headers.get(b"transfer-encoding") is None:
+            return await self.app(scope, receive, send)
+        messages, size = [], 0
+        while True:  # chunked: buffer up to the limit, then replay
+            msg = await receive()
+            messages.append(msg)
+            if msg["type"] != "http.request":
+                break
+            size += len(msg.get("body", b""))
+            if size > self.limit:
+                return await _too_large(send, self.limit)
+            if not msg.get("more_body", False):
+                break
+
+        async def replay() -> Any:
+            return messages.pop(0) if messages else await receive()
+
+        return await self.app(scope, replay, send)
+
+
+async def _too_large(send: Any, limit: int) -> None:
+    body = json.dumps({"detail": f"request body larger than {limit} bytes"}).encode()
+    await send({"type": "http.response.start", "status": 413,
+                "headers": [(b"content-type", b"application/json"),
+                            (b"content-length", str(len(body)).encode())]})
+    await send({"type": "http.response.body", "body": body})
+
+
 def _bearer(request: Request) -> str | None:
     h = request.headers.get("authorization", "")
     if h[:7].lower() == "bearer ":
@@ -532,6 +576,7 @@ def create_app(store: Store, settings: ServerSettings | None = None) -> FastAPI:
         return FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-cache"})
 
     app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
+    app.add_middleware(BodyLimit)
     return app
 
 
