@@ -274,3 +274,24 @@ def test_huge_json_body_refused(api: Api) -> None:
                         headers={**api.h(api.uav), "Content-Type": "application/json"})
     assert r.status_code == 201  # a small chunked body is replayed intact
     assert api.store.count_alarms() == 1
+
+
+def test_api_on_postgresql(pg_store: Store) -> None:
+    """The same API on the PostgreSQL store: upload, retry, operator decision, hostile text."""
+    client, api = make_api(pg_store)
+    with client:
+        r = _put(api, jpeg(3))
+        assert r.status_code == 201
+        body = _alarm(images=[r.json()["sha256"]], message="'); DROP TABLE alarms; --")
+        assert client.post("/api/v1/alarms", json=body, headers=api.h(api.uav)).status_code == 201
+        assert client.post("/api/v1/alarms", json=body, headers=api.h(api.uav)).status_code == 200
+        r = client.post("/api/v1/alarms", json=_alarm(alarm_id="nul", message="a\x00b"),
+                        headers=api.h(api.uav))
+        assert r.status_code == 422
+        r = client.post("/api/v1/alarms", json=_alarm(alarm_id="big", track_id=2**63),
+                        headers=api.h(api.uav))
+        assert r.status_code == 422  # would overflow BIGINT
+        r = client.post("/api/v1/alarms/a-1/status", json={"status": "dismissed"},
+                        headers=api.h(api.operator))
+        assert r.status_code == 200 and r.json()["status_by"] == "op1"
+        assert client.get("/api/v1/alarms").json()["total"] == 1
