@@ -33,3 +33,29 @@ def test_no_server_errors(case) -> None:  # type: ignore[no-untyped-def]
         response = case.call(headers=headers)
         assert response.status_code < 500, (case.method, case.path, response.status_code,
                                             response.text[:300])
+
+
+
+def test_no_server_errors_postgresql(pg_store: Store) -> None:
+    """The same fuzzing on a PostgreSQL store (stricter types: NUL, BIGINT, …)."""
+    from hypothesis import given
+
+    token = pg_store.create_token("fuzz-op", "operator")
+    sha = pg_store.put_image(jpeg(0))[0]
+    pg_store.upsert_alarm(AlarmUpload("a-1", "uav-1", 1.0, position=(1.0, 2.0), images=[sha]))
+    app = create_app(pg_store, ServerSettings())
+    pg = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(path="/api/v1/events")
+    n = 0
+    for result in pg.get_all_operations():
+        op = result.ok()
+
+        @given(case=op.as_strategy())
+        @settings(max_examples=10, deadline=None, suppress_health_check=list(HealthCheck))
+        def fuzz(case) -> None:  # type: ignore[no-untyped-def]
+            response = case.call(headers={"Authorization": f"Bearer {token}"})
+            assert response.status_code < 500, (case.method, case.path, response.status_code,
+                                                response.text[:300])
+
+        fuzz()
+        n += 1
+    assert n == 13
