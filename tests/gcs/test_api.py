@@ -247,8 +247,7 @@ def test_really_full_disk(tmp_path) -> None:  # type: ignore[no-untyped-def]
             assert r.status_code == 507 and "full" in r.json()["detail"]
             assert list(mnt.rglob("*.tmp")) == []
             stored = [p for p in mnt.rglob("*") if p.is_file()]
-            with store.engine.connect() as c:
-                assert c.exec_driver_sql("SELECT COUNT(*) FROM images").scalar() == len(stored)
+            assert len(stored) == codes.count(201)
             for p in stored:  # every stored file is complete: its name is its hash
                 assert hashlib.sha256(p.read_bytes()).hexdigest() == p.parent.name + p.name
             assert client.post("/api/v1/alarms", json=_alarm(), headers=api.h(api.uav)) \

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["ImageInfo", "check_image", "encode_jpeg", "MAX_PIXELS"]
+__all__ = ["ImageInfo", "check_image", "image_header", "encode_jpeg", "thumbnail", "MAX_PIXELS"]
 
 MAX_PIXELS = 40_000_000
 """Largest accepted image in pixels (e.g. 8000 × 5000)."""
@@ -60,6 +60,15 @@ def _jpeg_size(data: bytes) -> tuple[int, int]:
             return w, h
         i += 2 + length
     raise InputError("image", "JPEG without a frame header")
+
+
+def image_header(data: bytes) -> ImageInfo:
+    """MIME type and size from the header alone (no decoding), or InputError."""
+    if data.startswith(_PNG):
+        return ImageInfo("image/png", *_png_size(data))
+    if data.startswith(b"\xff\xd8\xff"):
+        return ImageInfo("image/jpeg", *_jpeg_size(data))
+    raise InputError("image", "not a PNG or JPEG file")
 
 
 def check_image(data: bytes, max_pixels: int = MAX_PIXELS) -> ImageInfo:

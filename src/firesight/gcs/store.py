@@ -34,7 +34,7 @@ from sqlalchemy import create_engine, event, text
 from sqlalchemy.engine import Connection, Engine
 
 from ..errors import FiresightError, InputError
-from .images import MAX_PIXELS, ImageInfo, check_image
+from .images import MAX_PIXELS, ImageInfo, check_image, image_header
 
 __all__ = [
     "Store", "AlarmUpload", "TokenInfo", "StoreError", "StoreFull", "NotFound", "Conflict",
@@ -363,11 +363,8 @@ class Store:
         created = not path.exists()
         if created:
             self._write_file(path, data)
-        with self._write() as c:
-            c.execute(text("INSERT INTO images VALUES (:s, :m, :w, :h, :n, :t) "
-                           "ON CONFLICT (sha256) DO NOTHING"),
-                      {"s": sha, "m": info.mime, "w": info.width, "h": info.height,
-                       "n": len(data), "t": time.time()})
+        # The ``images`` row is added by the alarm that references it (one commit per alarm,
+        # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
         return sha, info, created
 
     def _write_file(self, path: Path, data: bytes) -> None:
@@ -385,14 +382,31 @@ class Store:
                 raise StoreFull(f"image store {self.image_dir} is full: {exc.strerror}") from exc
             raise StoreError(f"cannot write image: {exc}") from exc
 
+    def _file_info(self, sha256: str) -> dict[str, Any] | None:
+        """Metadata of an uploaded image file from its header (it was verified on upload)."""
+        path = self.image_path(sha256)
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(65536)
+            size = path.stat().st_size
+        except FileNotFoundError:
+            return None
+        try:
+            info = image_header(head)
+        except InputError:
+            return None
+        return {"sha256": sha256, "mime": info.mime, "width": info.width,
+                "height": info.height, "size": size}
+
     def image_info(self, sha256: str) -> dict[str, Any] | None:
-        """The stored metadata of one image, or ``None``."""
+        """The metadata of one stored image, or ``None``."""
         valid_sha256(sha256)
         with self.engine.connect() as c:
             r = c.execute(text("SELECT mime, width, height, size FROM images WHERE sha256 = :s"),
                           {"s": sha256}).first()
-        return None if r is None else {"sha256": sha256, "mime": r[0], "width": r[1],
-                                       "height": r[2], "size": r[3]}
+        if r is None:
+            return self._file_info(sha256)
+        return {"sha256": sha256, "mime": r[0], "width": r[1], "height": r[2], "size": r[3]}
 
     # --- alarms ----------------------------------------------------------------------------
 
@@ -408,10 +422,20 @@ class Store:
         pos = a.position
         with self._write() as c:
             if a.images:
-                n = c.execute(text("SELECT COUNT(*) FROM images WHERE sha256 IN :shas").bindparams(
-                    _expanding("shas")), {"shas": list(set(a.images))}).scalar()
-                if int(n or 0) != len(set(a.images)):
-                    raise NotFound("an evidence image of this alarm was not uploaded first")
+                shas = sorted(set(a.images))
+                known = {r[0] for r in c.execute(text(
+                    "SELECT sha256 FROM images WHERE sha256 IN :shas").bindparams(
+                    _expanding("shas")), {"shas": shas})}
+                for sha in shas:
+                    if sha in known:
+                        continue
+                    info = self._file_info(sha)
+                    if info is None:
+                        raise NotFound("an evidence image of this alarm was not uploaded first")
+                    c.execute(text("INSERT INTO images VALUES (:s, :m, :w, :h, :n, :t) "
+                                   "ON CONFLICT (sha256) DO NOTHING"),
+                              {"s": sha, "m": info["mime"], "w": info["width"],
+                               "h": info["height"], "n": info["size"], "t": now})
             params = {
                 "id": a.alarm_id, "u": a.uav_id, "t": a.t, "k": a.kind, "s": a.uav_state,
                 "tr": a.track_id, "x": pos[0] if pos else None, "y": pos[1] if pos else None,
