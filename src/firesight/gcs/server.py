@@ -460,7 +460,8 @@ def create_app(store: Store, settings: ServerSettings | None = None) -> FastAPI:
         path = store.image_path(sha256)
         if info is None or not path.is_file():
             raise NotFound("no such image")
-        headers = {"Cache-Control": "public, max-age=31536000, immutable"}
+        headers = {"Cache-Control": "public, max-age=31536000, immutable",
+                   "X-Content-Type-Options": "nosniff"}
         if thumb:
             from .images import thumbnail
 
@@ -573,7 +574,10 @@ def create_app(store: Store, settings: ServerSettings | None = None) -> FastAPI:
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:
-        return FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-cache"})
+        return FileResponse(WEB_DIR / "index.html", headers={
+            "Cache-Control": "no-cache", "X-Content-Type-Options": "nosniff",
+            "Content-Security-Policy": "default-src 'self'; img-src 'self' data:; "
+            "object-src 'none'; base-uri 'none'; frame-ancestors 'none'"})
 
     app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
     app.add_middleware(BodyLimit)

@@ -17,7 +17,7 @@ import numpy as np
 from ..io.sinks import Sink
 from ..types import Alarm, Detection, FrameResult
 
-__all__ = ["AlarmSink", "evidence_image"]
+__all__ = ["AlarmSink", "evidence_image", "gcs_sink"]
 
 log = logging.getLogger(__name__)
 
