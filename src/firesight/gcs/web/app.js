@@ -229,6 +229,10 @@ function connect() {
   es.onerror = () => { $("#live").textContent = "reconnecting…"; $("#live").className = "live off"; };
 }
 
+// a slow poll as well: covers changes made by other stations sharing a PostgreSQL store, whose
+// events this server does not see
+setInterval(() => refreshSoon(true), 15000);
+
 whoami();
 loadAlarms().then(route).catch((e) => { $("#empty").textContent = String(e); });
 loadTracks().catch(() => {});
