@@ -109,7 +109,7 @@ async function showAlarm(id) {
     for (const d of a.detections.filter((d) => (d.image_index || 0) === k)) {
       const [x, y, w, h] = d.bbox;
       over.append(svg("rect", { x, y, width: w, height: h, class: "det" }));
-      const fs = Math.max(6, Math.round(im.width / 45));
+      const fs = (12 * im.width) / 480;  // ≈ 12 px on screen (the image shows 480 px wide)
       const t = svg("text", { x, y: Math.max(fs, y - 2), "font-size": fs });
       t.textContent = `${d.kind} #${d.track_id}` + (d.score != null ? ` ${d.score.toFixed(2)}` : "");
       over.append(t);
