@@ -16,7 +16,10 @@ from ..errors import FiresightError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ["detect", "demo", "bench", "methods", "train_smoke", "calibrate", "eval", "batch"]
+COMMANDS = [
+    "detect", "demo", "eval", "batch", "gcs", "calibrate", "train_smoke", "bench",
+    "methods",
+]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 
 

@@ -47,6 +47,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="pair visible and thermal frames by index (default; lengths must match) "
                    "or by nearest time stamp")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--gcs", metavar="URL",
+                   help="post one alarm per newly alarmed track (with evidence) to this ground "
+                   "station, through a durable outbox")
+    p.add_argument("--token", help="ground-station upload token (with --gcs)")
+    p.add_argument("--uav-id", help="vehicle id in the alarms (default: host name)")
+    p.add_argument("--outbox", type=Path,
+                   help="outbox file for --gcs (default: OUT/gcs-outbox.sqlite)")
+    p.add_argument("--gcs-wait", type=float, default=15.0, metavar="S",
+                   help="at the end, wait up to S seconds for the ground station to acknowledge "
+                   "queued alarms (the rest stay in the outbox for the next run); default 15")
+    p.add_argument("--mavlink", metavar="URL",
+                   help="also announce alarms as MAVLink (STATUSTEXT, CAMERA_TRACKING_GEO_STATUS, "
+                   "CAMERA_IMAGE_CAPTURED, HEARTBEAT), e.g. udpout:127.0.0.1:14550")
     p.set_defaults(func=detect)
 
 
@@ -64,6 +77,22 @@ def detect(args: argparse.Namespace) -> int:
         sinks.append(MaskSink(out / "masks"))
     if not args.no_video:
         sinks.append(VideoSink(out / "annotated.mp4", fps=source.fps))
+    if args.gcs:
+        from ..errors import InputError
+        from ..gcs.sink import gcs_sink
+
+        if not args.token:
+            raise InputError("--token", "--gcs needs an upload token")
+        sinks.append(gcs_sink(args.gcs, args.token, args.outbox or out / "gcs-outbox.sqlite",
+                              args.uav_id, config.alarm.min_area, args.gcs_wait))
+    if args.mavlink:
+        from ..gcs.mavlink import MavlinkEmitter
+        from ..gcs.sink import AlarmSink
+
+        emitter = MavlinkEmitter(args.mavlink)
+        emitter.start_heartbeat()
+        sinks.append(AlarmSink(emitter, args.uav_id, config.alarm.min_area,
+                               on_close=emitter.close))
     summary = run_detection(source, detector, sinks, progress=not args.no_progress,
                             max_frames=args.max_frames)
     print(summary.line())
