@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .flow.motion_config import MotionConfig
 
 __all__ = [
     "Config",
@@ -84,6 +85,7 @@ class Config:
     blobs: BlobConfig = field(default_factory=BlobConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
 
 
 def _check_type(key: str, value: Any, annotation: Any) -> Any:

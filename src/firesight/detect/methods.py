@@ -19,6 +19,8 @@ __all__ = ["METHODS", "make_detector", "method_names", "register_method"]
 
 METHODS: dict[str, str] = {
     "colour": "firesight.detect.visible:ColourDetector",
+    "visible": "firesight.detect.two_layer:visible",
+    "visible-plus": "firesight.detect.two_layer:visible_plus",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 

@@ -1,0 +1,138 @@
+"""The motion rule (spec §4, eqs. (20), (24)): fire moves unlike the camera.
+
+- ``f_α`` — the camera's apparent motion direction: the circular mean of the Horn–Schunck flow's
+  orientation over the frame (:func:`camera_orientation`; magnitude-weighted — the angle of the
+  mean flow vector — or of unit vectors).
+- ``f_OMT`` — the orientation of the OMT flow at each pixel.
+- ``Δf = |f_α − f_OMT|`` wrapped to [0, π] (:func:`angle_difference`).
+- ``P_FM = Δf > f̄`` on the essential pixels of (20) (:func:`motion_rule`): pixels whose OMT flow
+  is negligible (``‖u‖ ≤ c·max ‖u‖``) are not fire-moving.
+
+:func:`motion_rule_gated` is this project's variant (``decision = "gated"``, method
+``visible-plus``): when the camera is (nearly) still, f_α is the direction of noise, so instead of
+the angle test a pixel is fire-moving iff its OMT flow is essential and faster than
+``min_speed``; when the camera moves, it is the thesis rule.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..flow.motion_config import MotionConfig
+from ..flow.omt_features import essential_pixels
+
+__all__ = [
+    "MotionConfig",
+    "MotionRuleResult",
+    "pyramid_level",
+    "camera_orientation",
+    "camera_flow",
+    "angle_difference",
+    "motion_rule",
+    "motion_rule_gated",
+]
+
+
+def pyramid_level(shape: tuple[int, int], max_side: int) -> int:
+    """The first pyramid level (halvings) at which ``max(shape)`` is at most ``max_side``."""
+    if max_side < 1:
+        raise InputError("max_side", f"must be positive, got {max_side}")
+    side = max(shape)
+    level = 0
+    while side > max_side and min(shape) >= 2 ** (level + 3):
+        side = (side + 1) // 2
+        level += 1
+    return level
+
+
+def camera_flow(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """The mean flow vector ``(ū, v̄)`` over the frame (float64 accumulation)."""
+    return float(u.mean(dtype=np.float64)), float(v.mean(dtype=np.float64))
+
+
+def camera_orientation(u: np.ndarray, v: np.ndarray, weighting: str = "magnitude") -> float:
+    """``f_α`` in radians (−π, π]: circular mean of the flow orientation over the frame.
+
+    ``"magnitude"``: each vector weighs its length, i.e. the angle of the mean vector;
+    ``"unit"``: the angle of the mean unit vector (zero vectors are left out). A zero flow gives 0.
+    """
+    if u.shape != v.shape:
+        raise InputError("v", f"shape {v.shape} differs from u's {u.shape}")
+    if weighting == "magnitude":
+        mu, mv = camera_flow(u, v)
+    elif weighting == "unit":
+        mag = np.hypot(u, v)
+        nz = mag > 0
+        if not nz.any():
+            return 0.0
+        mu = float((u[nz] / mag[nz]).sum(dtype=np.float64))
+        mv = float((v[nz] / mag[nz]).sum(dtype=np.float64))
+    else:
+        raise InputError("weighting", f"must be 'magnitude' or 'unit', got {weighting!r}")
+    if mu == 0.0 and mv == 0.0:
+        return 0.0
+    return math.atan2(mv, mu)
+
+
+def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
+    """``|a − b|`` of two angles (radians), wrapped to [0, π]."""
+    d = np.abs(np.asarray(a, np.float32) - np.asarray(b, np.float32)) % np.float32(2 * np.pi)
+    return np.minimum(d, np.float32(2 * np.pi) - d)
+
+
+@dataclass(frozen=True, eq=False)
+class MotionRuleResult:
+    """``mask`` = P_FM (bool), ``delta_f`` = Δf (float32, radians), ``essential`` = Ω_e (20)."""
+
+    mask: np.ndarray
+    delta_f: np.ndarray
+    essential: np.ndarray
+
+
+def motion_rule(
+    u: np.ndarray,
+    v: np.ndarray,
+    f_alpha: float,
+    f_bar: float = math.pi / 4,
+    c: float = 0.1,
+    region: np.ndarray | None = None,
+) -> MotionRuleResult:
+    """The thesis's rule (24): ``P_FM = (Δf > f̄) ∧ Ω_e`` with Ω_e the essential pixels (20).
+
+    ``u, v`` is the OMT flow; ``region`` (bool) limits Ω (default: the whole array).
+    """
+    if not 0.0 <= f_bar <= math.pi:
+        raise InputError("f_bar", f"must be in [0, π], got {f_bar}")
+    ess = essential_pixels(u, v, region, c)
+    delta = angle_difference(f_alpha, np.arctan2(v, u))
+    return MotionRuleResult(ess & (delta > f_bar), delta, ess)
+
+
+def motion_rule_gated(
+    u: np.ndarray,
+    v: np.ndarray,
+    camera: tuple[float, float],
+    f_bar: float = math.pi / 4,
+    c: float = 0.1,
+    min_speed: float = 0.05,
+    region: np.ndarray | None = None,
+    weighting_angle: float | None = None,
+) -> MotionRuleResult:
+    """Variant of (24) that stays meaningful for a still camera (``decision = "gated"``).
+
+    ``camera`` is the mean HS flow vector (px/frame). If its length is below ``min_speed`` the
+    camera is taken as still and ``P_FM = Ω_e ∧ (‖u_OMT‖ > min_speed)``; otherwise it is the
+    thesis rule with ``f_α = weighting_angle`` (default: the angle of ``camera``).
+    """
+    cu, cv_ = camera
+    f_alpha = math.atan2(cv_, cu) if weighting_angle is None else weighting_angle
+    if math.hypot(cu, cv_) >= min_speed:
+        return motion_rule(u, v, f_alpha, f_bar, c, region)
+    ess = essential_pixels(u, v, region, c)
+    delta = angle_difference(f_alpha, np.arctan2(v, u))
+    moving = np.hypot(u, v) > min_speed
+    return MotionRuleResult(ess & moving, delta, ess)

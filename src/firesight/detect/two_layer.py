@@ -1,0 +1,245 @@
+"""The two-layer visible detector (spec §2–§4): flame colour ∧ fire motion.
+
+Per frame::
+
+    P_FC  colour rule (config.colour.rule, default lab-thesis (11)–(12))         stage "colour"
+    HS    Horn–Schunck (5)–(7) on a coarse pyramid level, warm-started → f_α      stage "flow_hs"
+    I     generalised mass (18)–(19) on the OMT level                            stage "mass"
+    OMT   (17) by warm-started PCG on the crop around the dilated colour mask    stage "flow_omt"
+    P_FM  motion rule (24) (+ essential pixels (20)), upsampled                   stage "motion"
+    P_FC ∧ P_FM → opening (25) → blobs → tracking → alarm (MaskTracker)
+
+``FrameResult.stages`` holds ``"colour"``, ``"motion"``, ``"candidate"`` and ``"opening"``;
+``timings`` the seconds of every stage above plus ``opening``, ``blobs``, ``tracking``. Each
+detection carries ``f1``, ``f2`` (21)–(23) and ``delta_f`` (the mean Δf over the blob's essential
+pixels, radians) in ``features``.
+
+Defined behaviours:
+
+- **First frame of a source** (no previous frame, or after :meth:`reset`): there is no motion
+  evidence, so the motion mask is empty and the frame has no detections.
+- **Frame size change** within a source: :class:`~firesight.errors.InputError` naming the frame
+  (call :meth:`reset` between sources).
+- **Constant images / zero mass**: the flows are exactly 0, there are no essential pixels, the
+  motion mask is empty — never NaN.
+
+Two methods share this class: ``visible`` (the thesis's rule (24), ``decision = "thesis"``,
+per-pixel AND) and ``visible-plus`` (``decision = "gated"`` plus the region decision,
+:func:`plus_config`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+
+from ..color.rules import get_rule
+from ..config import Config
+from ..errors import InputError
+from ..flow.horn_schunck import horn_schunck_level
+from ..flow.omt import flame_mass, omt_flow
+from ..flow.omt_features import source_matching, transport_energy
+from ..types import Blob, Frame, FrameResult
+from .motion import (
+    MotionRuleResult,
+    camera_flow,
+    camera_orientation,
+    motion_rule,
+    motion_rule_gated,
+    pyramid_level,
+)
+from .pipeline import Detector, MaskTracker, Stopwatch
+
+__all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config"]
+
+
+def plus_config(config: Config | None = None) -> Config:
+    """``config`` with the ``visible-plus`` motion settings (gated rule + region decision)."""
+    config = config or Config()
+    motion = config.motion
+    if motion.decision == "thesis" and motion.region_fraction == 0.0:
+        motion = dataclasses.replace(motion, decision="gated", region_fraction=0.1)
+    return dataclasses.replace(config, motion=motion)
+
+
+class VisibleDetector(Detector):
+    """Colour rule ∧ motion rule → opening → blobs → tracking → alarm (spec §4)."""
+
+    name = "visible"
+
+    def __init__(self, config: Config | None = None, name: str = "visible"):
+        self.config = config or Config()
+        self.name = name
+        self.rule = get_rule(self.config.colour.rule)
+        self.tail = MaskTracker(self.config, "fire")
+        self.reset()
+
+    def reset(self) -> None:
+        self.tail.reset()
+        self._shape: tuple[int, int] | None = None
+        self._gray: np.ndarray | None = None
+        self._mass: np.ndarray | None = None
+        self._hs: tuple[np.ndarray, np.ndarray] | None = None
+        self._omt: tuple[np.ndarray, np.ndarray] | None = None
+        #: Diagnostics of the last frame (camera flow, f_α, CG iterations and residual).
+        self.last: dict[str, float] = {}
+
+    # -- per-frame stages ------------------------------------------------------------------
+
+    def _levels(self, shape: tuple[int, int]) -> tuple[int, int]:
+        m = self.config.motion
+        return pyramid_level(shape, m.hs_max_side), pyramid_level(shape, m.omt_max_side)
+
+    def _pyramid(self, image: np.ndarray, top: int) -> list[np.ndarray]:
+        levels = [image]
+        for _ in range(top):
+            levels.append(cv2.pyrDown(levels[-1]))
+        return levels
+
+    def process(self, frame: Frame) -> FrameResult:
+        sw = Stopwatch()
+        m = self.config.motion
+        img = frame.image
+        shape = frame.shape
+        if self._shape is not None and shape != self._shape:
+            raise InputError(
+                f"frame {frame.name!r}",
+                f"size {shape[1]}×{shape[0]} differs from the previous frame's "
+                f"{self._shape[1]}×{self._shape[0]} (reset() between sources)",
+            )
+        colour = self.rule(img)
+        sw.lap("colour")
+
+        l_hs, l_omt = self._levels(shape)
+        pyr = self._pyramid(img, max(l_hs, l_omt))
+        gray = cv2.cvtColor(pyr[l_hs], cv2.COLOR_RGB2GRAY).astype(np.float32) * np.float32(
+            1 / 255
+        )
+        first = self._gray is None
+        if first:
+            hs_u = hs_v = np.zeros_like(gray)
+        else:
+            warm = self._hs
+            hs_u, hs_v = horn_schunck_level(
+                self._gray, gray, m.hs_alpha, m.hs_iter,
+                None if warm is None else warm[0], None if warm is None else warm[1],
+            )
+        s_hs = np.float32(2.0 ** l_hs)
+        cam = camera_flow(hs_u * s_hs, hs_v * s_hs)
+        f_alpha = camera_orientation(hs_u, hs_v, m.camera_mean)
+        self._gray, self._hs = gray, (hs_u, hs_v)
+        sw.lap("flow_hs")
+
+        mass = flame_mass(pyr[l_omt], m.mass_hc, m.mass_a, m.mass_b)
+        sw.lap("mass")
+
+        hl, wl = mass.shape
+        s = 2 ** l_omt
+        U = np.zeros((hl, wl), np.float32)
+        V = np.zeros((hl, wl), np.float32)
+        motion_l = np.zeros((hl, wl), bool)
+        delta_l = np.zeros((hl, wl), np.float32)
+        ess_l = np.zeros((hl, wl), bool)
+        mbar = mass
+        region_l = self._omt_region(colour, (hl, wl), s)
+        iters, resid = 0, 0.0
+        if not first and region_l is not None and region_l.any():
+            ys, xs = np.nonzero(region_l)
+            y0, y1 = max(int(ys.min()) - 2, 0), min(int(ys.max()) + 3, hl)
+            x0, x1 = max(int(xs.min()) - 2, 0), min(int(xs.max()) + 3, wl)
+            if y1 - y0 >= 3 and x1 - x0 >= 3:
+                crop = (slice(y0, y1), slice(x0, x1))
+                m0, m1 = self._mass[crop], mass[crop]
+                prev_u, prev_v = self._omt if self._omt is not None else (None, None)
+                warm_u = None if prev_u is None else prev_u[crop]
+                warm_v = None if prev_v is None else prev_v[crop]
+                reg = region_l[crop] if m.omt_dilate > 0 else None
+                res = omt_flow(m0, m1, m.omt_alpha, m.omt_eps, m.omt_iter, m.omt_tol,
+                               warm_u, warm_v, reg)
+                iters, resid = res.iterations, res.residual
+                U[crop], V[crop] = res.u, res.v
+                mbar = 0.5 * (self._mass + mass)
+                sw.lap("flow_omt")
+                rr = self._rule(res.u * s, res.v * s, cam, f_alpha,
+                                reg if reg is not None else None)
+                motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
+        else:
+            sw.lap("flow_omt")
+        self._mass, self._omt = mass, (U, V)
+        self.last = {"camera_u": cam[0], "camera_v": cam[1], "f_alpha": f_alpha,
+                     "omt_iterations": float(iters), "omt_residual": float(resid),
+                     "hs_level": float(l_hs), "omt_level": float(l_omt)}
+
+        motion = cv2.resize(motion_l.view(np.uint8), (shape[1], shape[0]),
+                            interpolation=cv2.INTER_NEAREST).view(bool)
+        candidate = colour & motion
+        if m.region_fraction > 0:
+            candidate = self._region_decision(colour, candidate, m.region_fraction)
+        self._shape = shape
+        sw.lap("motion")
+
+        feats = _BlobFeatures(U * s, V * s, mbar, delta_l, ess_l, s, m.c, m.template_radius)
+        stages = {"colour": colour, "motion": motion, "candidate": candidate}
+        return self.tail(frame, candidate, sw, stages, blob_features=feats)
+
+    def _omt_region(self, colour: np.ndarray, shape_l: tuple[int, int], s: int) -> np.ndarray:
+        """The colour mask at the OMT level, dilated by ``omt_dilate`` full-resolution px."""
+        m = self.config.motion
+        hl, wl = shape_l
+        if m.omt_dilate == 0:
+            return np.ones(shape_l, bool)
+        small = cv2.resize(colour.view(np.uint8), (wl, hl), interpolation=cv2.INTER_AREA) > 0
+        r = max(1, int(np.ceil(m.omt_dilate / s)))
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        return cv2.dilate(small.view(np.uint8), k).view(bool)
+
+    def _rule(self, u, v, cam, f_alpha, region) -> MotionRuleResult:
+        m = self.config.motion
+        if m.decision == "gated":
+            return motion_rule_gated(u, v, cam, m.f_bar, m.c, m.min_speed, region, f_alpha)
+        return motion_rule(u, v, f_alpha, m.f_bar, m.c, region)
+
+    def _region_decision(self, colour: np.ndarray, candidate: np.ndarray, fraction: float):
+        """Keep each colour component whole iff ≥ ``fraction`` of it is fire-moving."""
+        n, labels = cv2.connectedComponents(colour.view(np.uint8), connectivity=8)
+        if n <= 1:
+            return candidate
+        flat = labels.ravel()
+        total = np.bincount(flat, minlength=n)
+        moving = np.bincount(flat, weights=candidate.ravel(), minlength=n)
+        keep = moving >= fraction * np.maximum(total, 1)
+        keep &= moving > 0
+        keep[0] = False
+        return keep[labels]
+
+
+class _BlobFeatures:
+    """Per-blob f1 (21), f2 (23) and mean Δf, from the OMT-level arrays of one frame."""
+
+    def __init__(self, u, v, mass, delta, essential, scale, c, radius):
+        self.u, self.v, self.mass, self.delta, self.ess = u, v, mass, delta, essential
+        self.scale, self.c, self.radius = scale, c, radius
+
+    def __call__(self, blob: Blob, region: np.ndarray) -> dict[str, float]:
+        ys, xs = np.nonzero(region)
+        h, w = self.u.shape
+        rl = np.zeros((h, w), bool)
+        rl[np.minimum(ys // self.scale, h - 1), np.minimum(xs // self.scale, w - 1)] = True
+        ess = rl & self.ess
+        return {
+            "f1": transport_energy(self.u, self.v, self.mass, rl, self.c),
+            "f2": source_matching(self.u, self.v, rl, max(1, self.radius)),
+            "delta_f": float(self.delta[ess].mean()) if ess.any() else 0.0,
+        }
+
+
+def visible(config: Config | None = None) -> VisibleDetector:
+    """Factory of method ``visible`` — the thesis's two-layer detector."""
+    return VisibleDetector(config, "visible")
+
+
+def visible_plus(config: Config | None = None) -> VisibleDetector:
+    """Factory of method ``visible-plus`` — gated motion rule + region decision."""
+    return VisibleDetector(plus_config(config), "visible-plus")

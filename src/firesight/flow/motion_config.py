@@ -1,0 +1,90 @@
+"""The ``[motion]`` configuration section: flows (spec §3) and the motion rule (spec §4).
+
+It lives here, outside :mod:`firesight.detect`, so :mod:`firesight.config` can import it without
+an import cycle. The thesis gives no values for α, f̄ or c; the defaults below are this project's
+choices (see ``docs/motion.md``), every one a parameter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["MotionConfig"]
+
+_DECISIONS = ("thesis", "gated")
+_CAMERA_MEANS = ("magnitude", "unit")
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Motion layer settings.
+
+    Horn–Schunck camera flow (5)–(7):
+        ``hs_max_side`` — the flow runs on the first pyramid level whose longer side is at most
+        this many pixels; ``hs_alpha`` (α, intensities in [0, 1]); ``hs_iter`` Jacobi sweeps per
+        frame, warm-started from the previous frame's flow.
+    OMT fire flow (13)–(19):
+        ``omt_max_side`` — pyramid level as for HS; ``omt_alpha`` (α of (15)); ``omt_eps`` (ε
+        added to Ī); ``omt_iter`` / ``omt_tol`` — CG iteration cap and relative residual;
+        ``omt_dilate`` — the OMT unknowns are restricted to the colour mask dilated by this many
+        full-resolution pixels (0 = the whole frame); ``mass_hc``, ``mass_a``, ``mass_b`` —
+        H_c, a, b of (18)–(19).
+    Motion rule (20), (24):
+        ``f_bar`` — threshold f̄ on Δf in radians; ``c`` — essential-pixel fraction of (20);
+        ``camera_mean`` — circular mean of the HS flow orientation weighted by ``"magnitude"``
+        or of ``"unit"`` vectors; ``template_radius`` — half size of the source template (22).
+    ``decision``:
+        ``"thesis"`` — (24) exactly: fire-moving iff Δf > f̄ (and essential, (20)).
+        ``"gated"`` — this project's variant (method ``visible-plus``): when the mean HS flow
+        vector is shorter than ``min_speed`` px/frame (a still camera, f_α is noise) a pixel is
+        fire-moving iff it is essential and its OMT flow is faster than ``min_speed``; otherwise
+        the thesis rule. See ``docs/motion.md`` for the measured gain.
+    ``region_fraction``:
+        > 0 enables the region decision (``visible-plus``): a connected component of the colour
+        mask is kept whole when at least this fraction of its pixels is fire-moving, dropped
+        otherwise (0 = the thesis's per-pixel AND).
+    """
+
+    hs_max_side: int = 100
+    hs_alpha: float = 0.01
+    hs_iter: int = 20
+    omt_max_side: int = 200
+    omt_alpha: float = 1e-3
+    omt_eps: float = 1e-3
+    omt_iter: int = 30
+    omt_tol: float = 1e-3
+    omt_dilate: int = 8
+    mass_hc: float = 0.083
+    mass_a: float = 100.0
+    mass_b: float = 0.11
+    f_bar: float = math.pi / 4
+    c: float = 0.1
+    camera_mean: str = "magnitude"
+    template_radius: int = 3
+    decision: str = "thesis"
+    min_speed: float = 0.05
+    region_fraction: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.decision not in _DECISIONS:
+            raise ValueError(f"motion.decision must be one of {_DECISIONS}, got {self.decision!r}")
+        if self.camera_mean not in _CAMERA_MEANS:
+            raise ValueError(
+                f"motion.camera_mean must be one of {_CAMERA_MEANS}, got {self.camera_mean!r}"
+            )
+        if not 0.0 <= self.c < 1.0:
+            raise ValueError(f"motion.c must be in [0, 1), got {self.c}")
+        if not 0.0 <= self.f_bar <= math.pi:
+            raise ValueError(f"motion.f_bar must be in [0, π], got {self.f_bar}")
+        for name in ("hs_max_side", "omt_max_side"):
+            if getattr(self, name) < 8:
+                raise ValueError(f"motion.{name} must be ≥ 8, got {getattr(self, name)}")
+        for name in ("hs_alpha", "omt_alpha", "omt_eps", "omt_tol"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"motion.{name} must be positive, got {getattr(self, name)}")
+        for name in ("hs_iter", "omt_iter", "omt_dilate", "template_radius"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"motion.{name} must be ≥ 0, got {getattr(self, name)}")
+        if not 0.0 <= self.region_fraction <= 1.0:
+            raise ValueError(f"motion.region_fraction must be in [0, 1], got {self.region_fraction}")
