@@ -27,5 +27,6 @@ class Row:
 
 SUITES: dict[str, str] = {
     "colour": "firesight.benchmarks.colour:run",
+    "motion": "firesight.benchmarks.motion:run",
 }
 """Suite name → ``"module:function"``."""

@@ -49,8 +49,12 @@ def pyramid_level(shape: tuple[int, int], max_side: int) -> int:
     return level
 
 
-def camera_flow(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """The mean flow vector ``(ū, v̄)`` over the frame (float64 accumulation)."""
+def camera_flow(u: np.ndarray, v: np.ndarray, estimate: str = "mean") -> tuple[float, float]:
+    """The camera's flow vector: the ``"mean"`` (float64) or the per-component ``"median"``."""
+    if estimate == "median":
+        return float(np.median(u)), float(np.median(v))
+    if estimate != "mean":
+        raise InputError("estimate", f"must be 'mean' or 'median', got {estimate!r}")
     return float(u.mean(dtype=np.float64)), float(v.mean(dtype=np.float64))
 
 
@@ -100,14 +104,16 @@ def motion_rule(
     f_bar: float = math.pi / 4,
     c: float = 0.1,
     region: np.ndarray | None = None,
+    quantile: float = 1.0,
 ) -> MotionRuleResult:
     """The thesis's rule (24): ``P_FM = (Δf > f̄) ∧ Ω_e`` with Ω_e the essential pixels (20).
 
-    ``u, v`` is the OMT flow; ``region`` (bool) limits Ω (default: the whole array).
+    ``u, v`` is the OMT flow; ``region`` (bool) limits Ω (default: the whole array);
+    ``quantile`` < 1 uses a robust max in (20) (see :func:`essential_pixels`).
     """
     if not 0.0 <= f_bar <= math.pi:
         raise InputError("f_bar", f"must be in [0, π], got {f_bar}")
-    ess = essential_pixels(u, v, region, c)
+    ess = essential_pixels(u, v, region, c, quantile)
     delta = angle_difference(f_alpha, np.arctan2(v, u))
     return MotionRuleResult(ess & (delta > f_bar), delta, ess)
 
@@ -121,6 +127,7 @@ def motion_rule_gated(
     min_speed: float = 0.05,
     region: np.ndarray | None = None,
     weighting_angle: float | None = None,
+    quantile: float = 1.0,
 ) -> MotionRuleResult:
     """Variant of (24) that stays meaningful for a still camera (``decision = "gated"``).
 
@@ -131,8 +138,8 @@ def motion_rule_gated(
     cu, cv_ = camera
     f_alpha = math.atan2(cv_, cu) if weighting_angle is None else weighting_angle
     if math.hypot(cu, cv_) >= min_speed:
-        return motion_rule(u, v, f_alpha, f_bar, c, region)
-    ess = essential_pixels(u, v, region, c)
+        return motion_rule(u, v, f_alpha, f_bar, c, region, quantile)
+    ess = essential_pixels(u, v, region, c, quantile)
     delta = angle_difference(f_alpha, np.arctan2(v, u))
     moving = np.hypot(u, v) > min_speed
     return MotionRuleResult(ess & moving, delta, ess)

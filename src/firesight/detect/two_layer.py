@@ -43,6 +43,7 @@ from ..flow.omt import flame_mass, omt_flow
 from ..flow.omt_features import source_matching, transport_energy
 from ..types import Blob, Frame, FrameResult
 from .motion import (
+    MotionConfig,
     MotionRuleResult,
     camera_flow,
     camera_orientation,
@@ -52,15 +53,19 @@ from .motion import (
 )
 from .pipeline import Detector, MaskTracker, Stopwatch
 
-__all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config"]
+PLUS = dict(decision="gated", camera_estimate="median", robust_max=0.95, memory=3,
+            motion_dilate=8, region_fraction=0.0)
+"""The ``[motion]`` settings of ``visible-plus`` (applied when the section is left at defaults)."""
+
+__all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config", "PLUS"]
 
 
 def plus_config(config: Config | None = None) -> Config:
     """``config`` with the ``visible-plus`` motion settings (gated rule + region decision)."""
     config = config or Config()
     motion = config.motion
-    if motion.decision == "thesis" and motion.region_fraction == 0.0:
-        motion = dataclasses.replace(motion, decision="gated", region_fraction=0.1)
+    if motion == MotionConfig():
+        motion = dataclasses.replace(motion, **PLUS)
     return dataclasses.replace(config, motion=motion)
 
 
@@ -83,6 +88,7 @@ class VisibleDetector(Detector):
         self._mass: np.ndarray | None = None
         self._hs: tuple[np.ndarray, np.ndarray] | None = None
         self._omt: tuple[np.ndarray, np.ndarray] | None = None
+        self._memory: list[np.ndarray] = []
         #: Diagnostics of the last frame (camera flow, f_α, CG iterations and residual).
         self.last: dict[str, float] = {}
 
@@ -127,7 +133,7 @@ class VisibleDetector(Detector):
                 None if warm is None else warm[0], None if warm is None else warm[1],
             )
         s_hs = np.float32(2.0 ** l_hs)
-        cam = camera_flow(hs_u * s_hs, hs_v * s_hs)
+        cam = camera_flow(hs_u * s_hs, hs_v * s_hs, m.camera_estimate)
         f_alpha = camera_orientation(hs_u, hs_v, m.camera_mean)
         self._gray, self._hs = gray, (hs_u, hs_v)
         sw.lap("flow_hs")
@@ -143,7 +149,7 @@ class VisibleDetector(Detector):
         delta_l = np.zeros((hl, wl), np.float32)
         ess_l = np.zeros((hl, wl), bool)
         mbar = mass
-        region_l = self._omt_region(colour, (hl, wl), s)
+        region_l, colour_l = self._omt_region(colour, (hl, wl), s)
         iters, resid = 0, 0.0
         if not first and region_l is not None and region_l.any():
             ys, xs = np.nonzero(region_l)
@@ -162,8 +168,7 @@ class VisibleDetector(Detector):
                 U[crop], V[crop] = res.u, res.v
                 mbar = 0.5 * (self._mass + mass)
                 sw.lap("flow_omt")
-                rr = self._rule(res.u * s, res.v * s, cam, f_alpha,
-                                reg if reg is not None else None)
+                rr = self._rule(res.u * s, res.v * s, cam, f_alpha, colour_l[crop])
                 motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
         else:
             sw.lap("flow_omt")
@@ -172,6 +177,7 @@ class VisibleDetector(Detector):
                      "omt_iterations": float(iters), "omt_residual": float(resid),
                      "hs_level": float(l_hs), "omt_level": float(l_omt)}
 
+        motion_l = self._postprocess_motion(motion_l, s)
         motion = cv2.resize(motion_l.view(np.uint8), (shape[1], shape[0]),
                             interpolation=cv2.INTER_NEAREST).view(bool)
         candidate = colour & motion
@@ -184,22 +190,36 @@ class VisibleDetector(Detector):
         stages = {"colour": colour, "motion": motion, "candidate": candidate}
         return self.tail(frame, candidate, sw, stages, blob_features=feats)
 
-    def _omt_region(self, colour: np.ndarray, shape_l: tuple[int, int], s: int) -> np.ndarray:
-        """The colour mask at the OMT level, dilated by ``omt_dilate`` full-resolution px."""
+    def _omt_region(
+        self, colour: np.ndarray, shape_l: tuple[int, int], s: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(domain, Ω)`` at the OMT level: the colour mask dilated by ``omt_dilate``
+        full-resolution px (the OMT unknowns) and the colour mask itself (Ω of (20))."""
         m = self.config.motion
         hl, wl = shape_l
-        if m.omt_dilate == 0:
-            return np.ones(shape_l, bool)
         small = cv2.resize(colour.view(np.uint8), (wl, hl), interpolation=cv2.INTER_AREA) > 0
-        r = max(1, int(np.ceil(m.omt_dilate / s)))
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        return cv2.dilate(small.view(np.uint8), k).view(bool)
+        if m.omt_dilate == 0:
+            return np.ones(shape_l, bool), small
+        return _dilate(small, m.omt_dilate, s), small
+
+    def _postprocess_motion(self, motion_l: np.ndarray, s: int) -> np.ndarray:
+        """``visible-plus``: OR over the last ``memory`` frames, then dilation."""
+        m = self.config.motion
+        if m.memory > 1:
+            self._memory.append(motion_l)
+            del self._memory[:-m.memory]
+            if all(x.shape == motion_l.shape for x in self._memory):
+                motion_l = np.logical_or.reduce(self._memory)
+        if m.motion_dilate > 0:
+            motion_l = _dilate(motion_l, m.motion_dilate, s)
+        return motion_l
 
     def _rule(self, u, v, cam, f_alpha, region) -> MotionRuleResult:
         m = self.config.motion
         if m.decision == "gated":
-            return motion_rule_gated(u, v, cam, m.f_bar, m.c, m.min_speed, region, f_alpha)
-        return motion_rule(u, v, f_alpha, m.f_bar, m.c, region)
+            return motion_rule_gated(u, v, cam, m.f_bar, m.c, m.min_speed, region, f_alpha,
+                                     m.robust_max)
+        return motion_rule(u, v, f_alpha, m.f_bar, m.c, region, m.robust_max)
 
     def _region_decision(self, colour: np.ndarray, candidate: np.ndarray, fraction: float):
         """Keep each colour component whole iff ≥ ``fraction`` of it is fire-moving."""
@@ -215,6 +235,13 @@ class VisibleDetector(Detector):
         return keep[labels]
 
 
+def _dilate(mask: np.ndarray, px: int, s: int) -> np.ndarray:
+    """Dilate a level mask by ``px`` full-resolution pixels (≥ 1 level pixel)."""
+    r = max(1, int(np.ceil(px / s)))
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    return cv2.dilate(mask.view(np.uint8), k).view(bool)
+
+
 class _BlobFeatures:
     """Per-blob f1 (21), f2 (23) and mean Δf, from the OMT-level arrays of one frame."""
 
@@ -223,15 +250,25 @@ class _BlobFeatures:
         self.scale, self.c, self.radius = scale, c, radius
 
     def __call__(self, blob: Blob, region: np.ndarray) -> dict[str, float]:
-        ys, xs = np.nonzero(region)
+        x, y, bw, bh = blob.bbox
+        ys, xs = np.nonzero(region[y:y + bh, x:x + bw])
+        sc = self.scale
         h, w = self.u.shape
-        rl = np.zeros((h, w), bool)
-        rl[np.minimum(ys // self.scale, h - 1), np.minimum(xs // self.scale, w - 1)] = True
-        ess = rl & self.ess
+        ly = np.minimum((ys + y) // sc, h - 1)
+        lx = np.minimum((xs + x) // sc, w - 1)
+        # The blob's box at the OMT level, padded by the template radius for f2.
+        r = max(1, self.radius)
+        y0, x0 = max(int(ly.min()) - r, 0), max(int(lx.min()) - r, 0)
+        y1, x1 = min(int(ly.max()) + r + 1, h), min(int(lx.max()) + r + 1, w)
+        box = (slice(y0, y1), slice(x0, x1))
+        rl = np.zeros((y1 - y0, x1 - x0), bool)
+        rl[ly - y0, lx - x0] = True
+        u, v = self.u[box], self.v[box]
+        ess = rl & self.ess[box]
         return {
-            "f1": transport_energy(self.u, self.v, self.mass, rl, self.c),
-            "f2": source_matching(self.u, self.v, rl, max(1, self.radius)),
-            "delta_f": float(self.delta[ess].mean()) if ess.any() else 0.0,
+            "f1": transport_energy(u, v, self.mass[box], rl, self.c),
+            "f2": source_matching(u, v, rl, r),
+            "delta_f": float(self.delta[box][ess].mean()) if ess.any() else 0.0,
         }
 
 

@@ -40,6 +40,11 @@ class MotionConfig:
         vector is shorter than ``min_speed`` px/frame (a still camera, f_α is noise) a pixel is
         fire-moving iff it is essential and its OMT flow is faster than ``min_speed``; otherwise
         the thesis rule. See ``docs/motion.md`` for the measured gain.
+    ``camera_estimate``, ``robust_max``, ``memory``, ``motion_dilate`` (``visible-plus``):
+        the camera flow vector used by the gate is the ``"mean"`` or ``"median"`` HS vector;
+        (20) uses the ``robust_max`` quantile of ‖u‖ instead of the max (1.0 = max); the motion
+        mask is the OR of the last ``memory`` frames' masks (1 = this frame only) dilated by
+        ``motion_dilate`` full-resolution px (0 = none).
     ``region_fraction``:
         > 0 enables the region decision (``visible-plus``): a connected component of the colour
         mask is kept whole when at least this fraction of its pixels is fire-moving, dropped
@@ -65,6 +70,10 @@ class MotionConfig:
     decision: str = "thesis"
     min_speed: float = 0.05
     region_fraction: float = 0.0
+    camera_estimate: str = "mean"
+    robust_max: float = 1.0
+    memory: int = 1
+    motion_dilate: int = 0
 
     def __post_init__(self) -> None:
         if self.decision not in _DECISIONS:
@@ -86,5 +95,11 @@ class MotionConfig:
         for name in ("hs_iter", "omt_iter", "omt_dilate", "template_radius"):
             if getattr(self, name) < 0:
                 raise ValueError(f"motion.{name} must be ≥ 0, got {getattr(self, name)}")
+        if self.camera_estimate not in ("mean", "median"):
+            raise ValueError(f"motion.camera_estimate must be mean|median, got {self.camera_estimate!r}")
+        if not 0.0 < self.robust_max <= 1.0:
+            raise ValueError(f"motion.robust_max must be in (0, 1], got {self.robust_max}")
+        if self.memory < 1 or self.motion_dilate < 0:
+            raise ValueError("motion.memory must be ≥ 1 and motion.motion_dilate ≥ 0")
         if not 0.0 <= self.region_fraction <= 1.0:
             raise ValueError(f"motion.region_fraction must be in [0, 1], got {self.region_fraction}")

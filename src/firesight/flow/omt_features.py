@@ -41,11 +41,14 @@ def _check_c(c: float) -> None:
 
 
 def essential_pixels(
-    u: np.ndarray, v: np.ndarray, region: np.ndarray | None = None, c: float = 0.1
+    u: np.ndarray, v: np.ndarray, region: np.ndarray | None = None, c: float = 0.1,
+    quantile: float = 1.0,
 ) -> np.ndarray:
     """Ω_e of (20): bool mask of pixels in ``region`` with ``‖u‖ > c·max_region ‖u‖``.
 
-    A zero flow has no essential pixels (the inequality is strict).
+    A zero flow has no essential pixels (the inequality is strict). ``quantile`` < 1 replaces
+    the max by that quantile of ‖u‖ over the region (robust to a few outlier vectors; not in the
+    thesis, used by ``visible-plus``).
     """
     _check_flow(u, v)
     _check_c(c)
@@ -58,7 +61,8 @@ def essential_pixels(
             raise InputError("region", f"shape {region.shape} differs from the flow {u.shape}")
     if not region.any():
         return np.zeros(u.shape, bool)
-    top = float(mag[region].max())
+    vals = mag[region]
+    top = float(vals.max()) if quantile >= 1.0 else float(np.quantile(vals, quantile))
     return region & (mag > c * top)
 
 
