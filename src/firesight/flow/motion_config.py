@@ -96,10 +96,14 @@ class MotionConfig:
             if getattr(self, name) < 0:
                 raise ValueError(f"motion.{name} must be ≥ 0, got {getattr(self, name)}")
         if self.camera_estimate not in ("mean", "median"):
-            raise ValueError(f"motion.camera_estimate must be mean|median, got {self.camera_estimate!r}")
+            raise ValueError(
+                f"motion.camera_estimate must be mean|median, got {self.camera_estimate!r}"
+            )
         if not 0.0 < self.robust_max <= 1.0:
             raise ValueError(f"motion.robust_max must be in (0, 1], got {self.robust_max}")
         if self.memory < 1 or self.motion_dilate < 0:
             raise ValueError("motion.memory must be ≥ 1 and motion.motion_dilate ≥ 0")
         if not 0.0 <= self.region_fraction <= 1.0:
-            raise ValueError(f"motion.region_fraction must be in [0, 1], got {self.region_fraction}")
+            raise ValueError(
+                f"motion.region_fraction must be in [0, 1], got {self.region_fraction}"
+            )

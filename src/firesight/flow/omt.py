@@ -146,7 +146,10 @@ def _diff_matrix(n: int) -> sp.csr_matrix:
 def omt_matrix(
     mass0: np.ndarray, mass1: np.ndarray, alpha: float = 0.05, eps: float = 1e-3
 ) -> tuple[sp.csc_matrix, np.ndarray]:
-    """The sparse system (17): ``(α Ī + AᵀA, Aᵀ b)`` in float64, unknowns ``[u.ravel(), v.ravel()]``."""
+    """The sparse system (17): ``(α Ī + AᵀA, Aᵀ b)`` in float64.
+
+    Unknowns are ``[u.ravel(), v.ravel()]``.
+    """
     _check_params(alpha, eps)
     m0, m1 = _check_masses(mass0, mass1)
     m0 = m0.astype(np.float64)
