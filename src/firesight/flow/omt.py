@@ -144,7 +144,7 @@ def _diff_matrix(n: int) -> sp.csr_matrix:
 
 
 def omt_matrix(
-    mass0: np.ndarray, mass1: np.ndarray, alpha: float = 0.05, eps: float = 1e-3
+    mass0: np.ndarray, mass1: np.ndarray, alpha: float = 1e-3, eps: float = 1e-3
 ) -> tuple[sp.csc_matrix, np.ndarray]:
     """The sparse system (17): ``(α Ī + AᵀA, Aᵀ b)`` in float64.
 
@@ -166,7 +166,7 @@ def omt_matrix(
 
 
 def omt_flow_reference(
-    mass0: np.ndarray, mass1: np.ndarray, alpha: float = 0.05, eps: float = 1e-3
+    mass0: np.ndarray, mass1: np.ndarray, alpha: float = 1e-3, eps: float = 1e-3
 ) -> tuple[np.ndarray, np.ndarray]:
     """OMT flow by a direct sparse solve of (17) — the reference (small images only)."""
     lhs, rhs = omt_matrix(mass0, mass1, alpha, eps)
@@ -199,7 +199,7 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
 def omt_flow(
     mass0: np.ndarray,
     mass1: np.ndarray,
-    alpha: float = 0.05,
+    alpha: float = 1e-3,
     eps: float = 1e-3,
     max_iter: int = 50,
     tol: float = 1e-3,
@@ -291,7 +291,7 @@ def omt_flow_pyramid(
     mass0: np.ndarray,
     mass1: np.ndarray,
     level: int = 1,
-    alpha: float = 0.05,
+    alpha: float = 1e-3,
     eps: float = 1e-3,
     max_iter: int = 50,
     tol: float = 1e-3,
