@@ -43,7 +43,7 @@ def pyramid_level(shape: tuple[int, int], max_side: int) -> int:
         raise InputError("max_side", f"must be positive, got {max_side}")
     side = max(shape)
     level = 0
-    while side > max_side and min(shape) >= 2 ** (level + 3):
+    while side > max_side and min(shape) >= 2 ** (level + 4):
         side = (side + 1) // 2
         level += 1
     return level

@@ -1,0 +1,118 @@
+"""Methods ``visible`` / ``visible-plus``: stages, defined edge cases, bad input, real data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from firesight.config import Config, config_from_dict
+from firesight.detect.methods import make_detector, method_names
+from firesight.detect.two_layer import VisibleDetector
+from firesight.errors import ConfigError, InputError
+from firesight.types import Frame
+
+from ..conftest import require_data
+from .motion_scene import render_scene
+
+
+def frames_of(images, source="test"):
+    return [Frame(img, k, k / 25, f"{k:04d}", source) for k, img in enumerate(images)]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return render_scene(n=8, pan=(1.5, 0.5))
+
+
+def test_registered_methods():
+    assert {"visible", "visible-plus"} <= set(method_names())
+    assert make_detector("visible").name == "visible"
+    assert make_detector("visible-plus").name == "visible-plus"
+
+
+def test_stages_timings_and_blob_features(scene):
+    det = make_detector("visible")
+    results = [det.process(f) for f in frames_of(scene.frames)]
+    first = results[0]
+    assert not first.stages["motion"].any() and not first.mask.any()   # no previous frame
+    assert first.detections == ()
+    for r in results:
+        assert set(r.stages) >= {"colour", "motion", "candidate", "opening"}
+        assert all(m.dtype == bool and m.shape == r.frame.shape for m in r.stages.values())
+        assert set(r.timings) >= {"colour", "flow_hs", "mass", "flow_omt", "motion", "opening",
+                                  "blobs", "tracking"}
+        np.testing.assert_array_equal(r.stages["candidate"],
+                                      r.stages["colour"] & r.stages["motion"])
+    dets = [d for r in results[1:] for d in r.detections]
+    assert dets, "the flickering patch is detected"
+    for d in dets:
+        assert {"f1", "f2", "delta_f"} <= set(d.features)
+        assert all(np.isfinite(v) for v in d.features.values())
+        assert 0 <= d.features["delta_f"] <= np.pi
+    # The detections lie on the flickering patch, not on the rigid one.
+    hit = [r.mask & f for r, f in zip(results[1:], scene.flicker[1:], strict=True)]
+    rigid = [r.mask & g for r, g in zip(results[1:], scene.rigid[1:], strict=True)]
+    assert sum(int(h.sum()) for h in hit) > 20 * max(1, sum(int(g.sum()) for g in rigid))
+
+
+def test_constant_images_give_empty_masks_not_nan():
+    det = VisibleDetector()
+    for img in [np.zeros((64, 96, 3), np.uint8), np.full((64, 96, 3), 200, np.uint8),
+                np.full((64, 96, 3), (255, 140, 0), np.uint8)] * 2:
+        r = det.process(Frame(img, 0, 0.0, "c"))
+        assert not r.stages["motion"].any()
+        assert all(np.isfinite(v) for v in det.last.values())
+
+
+def test_frames_of_different_size_raise_and_reset_recovers(scene):
+    det = VisibleDetector()
+    det.process(frames_of(scene.frames)[0])
+    small = cv2.resize(scene.frames[1], (100, 64))
+    with pytest.raises(InputError, match="differs from the previous frame"):
+        det.process(Frame(small, 1, 0.04, "0001"))
+    det.reset()
+    assert not det.process(Frame(small, 0, 0.0, "0000")).mask.any()   # a new first frame
+
+
+def test_single_frame_source_has_no_detections(scene):
+    r = make_detector("visible-plus").process(frames_of(scene.frames[:1])[0])
+    assert not r.mask.any() and not r.alarm
+
+
+def test_motion_config_section():
+    cfg = config_from_dict({"motion": {"f_bar": 1.0, "c": 0.2, "decision": "gated"}})
+    assert cfg.motion.f_bar == 1.0 and cfg.motion.decision == "gated"
+    with pytest.raises(ConfigError, match="motion"):
+        config_from_dict({"motion": {"decision": "magic"}})
+    with pytest.raises(ConfigError, match="motion.nope"):
+        config_from_dict({"motion": {"nope": 1}})
+    assert Config().motion.decision == "thesis"
+
+
+def _clip(name: str, n: int):
+    folder = require_data("visible-fire-video", name)
+    frames = sorted((folder / "frames").glob("*.jpg"))[:n]
+    imgs = [cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in frames]
+    masks = [cv2.imread(str(Path(folder, "masks", f.stem + ".png")), 0) > 127 for f in frames]
+    return imgs, masks
+
+
+def _precision(method: str, imgs, masks) -> float:
+    det = make_detector(method)
+    tp = fp = 0
+    for f, gt in zip(frames_of(imgs, "real"), masks, strict=True):
+        m = det.process(f).mask
+        tp += int((m & gt).sum())
+        fp += int((m & ~gt).sum())
+    return tp / max(tp + fp, 1)
+
+
+@pytest.mark.realdata
+def test_visible_beats_the_colour_rule_precision_on_a_real_clip():
+    imgs, masks = _clip("visifire-02-controlled2", 40)
+    p_rule = _precision("rule:lab-thesis", imgs, masks)
+    p_vis = _precision("visible", imgs, masks)
+    assert p_vis > p_rule + 0.05
