@@ -52,7 +52,7 @@ def render_scene(n=8, size=(128, 200), pan=(1.5, 0.5), seed=0, flicker=True) -> 
         img = img * (1 - fa[..., None]) + ORANGE * fa[..., None]
         dx, dy = pan[0] * k, pan[1] * k
         m = np.float32([[1, 0, pad + dx], [0, 1, pad + dy]])
-        warp = lambda a, f=cv2.INTER_LINEAR: cv2.warpAffine(  # noqa: E731
+        warp = lambda a, m=m, f=cv2.INTER_LINEAR: cv2.warpAffine(  # noqa: E731
             a, m, (w, h), flags=f | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
         frames.append((np.clip(warp(img), 0, 1) * 255).astype(np.uint8))
         rigid.append(warp(rigid_a) > 0.3)
