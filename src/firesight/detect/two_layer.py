@@ -203,8 +203,23 @@ class VisibleDetector(Detector):
         return _dilate(small, m.omt_dilate, s), small
 
     def _postprocess_motion(self, motion_l: np.ndarray, s: int) -> np.ndarray:
-        """``visible-plus``: OR over the last ``memory`` frames, then dilation."""
+        """``visible-plus``: spatio-temporal support of the motion evidence.
+
+        With ``motion_density`` > 0: the fraction of fire-moving pixels in a window of radius
+        ``motion_dilate`` px, averaged over the last ``memory`` frames, must reach
+        ``motion_density``. Otherwise: OR over the last ``memory`` frames, then dilation by
+        ``motion_dilate`` px.
+        """
         m = self.config.motion
+        if m.motion_density > 0:
+            r = max(1, int(np.ceil(max(m.motion_dilate, 1) / s)))
+            dens = cv2.boxFilter(motion_l.astype(np.float32), -1, (2 * r + 1, 2 * r + 1),
+                                 borderType=cv2.BORDER_CONSTANT)
+            self._memory.append(dens)
+            del self._memory[:-m.memory]
+            if any(x.shape != dens.shape for x in self._memory):
+                self._memory = [dens]
+            return (sum(self._memory) / len(self._memory)) >= m.motion_density
         if m.memory > 1:
             self._memory.append(motion_l)
             del self._memory[:-m.memory]

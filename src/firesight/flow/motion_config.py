@@ -44,7 +44,9 @@ class MotionConfig:
         the camera flow vector used by the gate is the ``"mean"`` or ``"median"`` HS vector;
         (20) uses the ``robust_max`` quantile of ‖u‖ instead of the max (1.0 = max); the motion
         mask is the OR of the last ``memory`` frames' masks (1 = this frame only) dilated by
-        ``motion_dilate`` full-resolution px (0 = none).
+        ``motion_dilate`` full-resolution px (0 = none). With ``motion_density`` > 0 instead:
+        a pixel is fire-moving iff the fraction of fire-moving pixels within ``motion_dilate`` px,
+        averaged over the last ``memory`` frames, is at least ``motion_density``.
     ``region_fraction``:
         > 0 enables the region decision (``visible-plus``): a connected component of the colour
         mask is kept whole when at least this fraction of its pixels is fire-moving, dropped
@@ -74,6 +76,7 @@ class MotionConfig:
     robust_max: float = 1.0
     memory: int = 1
     motion_dilate: int = 0
+    motion_density: float = 0.0
 
     def __post_init__(self) -> None:
         if self.decision not in _DECISIONS:
@@ -103,6 +106,8 @@ class MotionConfig:
             raise ValueError(f"motion.robust_max must be in (0, 1], got {self.robust_max}")
         if self.memory < 1 or self.motion_dilate < 0:
             raise ValueError("motion.memory must be ≥ 1 and motion.motion_dilate ≥ 0")
+        if not 0.0 <= self.motion_density <= 1.0:
+            raise ValueError(f"motion.motion_density must be in [0, 1], got {self.motion_density}")
         if not 0.0 <= self.region_fraction <= 1.0:
             raise ValueError(
                 f"motion.region_fraction must be in [0, 1], got {self.region_fraction}"
