@@ -116,3 +116,23 @@ def test_visible_beats_the_colour_rule_precision_on_a_real_clip():
     p_rule = _precision("rule:lab-thesis", imgs, masks)
     p_vis = _precision("visible", imgs, masks)
     assert p_vis > p_rule + 0.05
+
+
+@pytest.mark.parametrize("method, pan", [
+    ("visible", (1.5, 0.5)),
+    ("visible-plus", (1.5, 0.5)),
+    # A still camera: f_α is the direction of noise, the thesis rule (24) keeps only a random
+    # part of the fire (see docs/motion.md); the gated rule of visible-plus handles it.
+    ("visible-plus", (0.0, 0.0)),
+])
+def test_methods_reject_the_rigid_patch_and_keep_the_flickering_one(method, pan):
+    scene = render_scene(n=7, pan=pan)
+    det = make_detector(method)
+    rigid = flick = 0
+    for f, r_mask, f_mask in zip(frames_of(scene.frames), scene.rigid, scene.flicker,
+                                 strict=True):
+        m = det.process(f).mask
+        rigid += int((m & r_mask).sum())
+        flick += int((m & f_mask).sum())
+    assert flick > 200
+    assert rigid <= 0.02 * flick

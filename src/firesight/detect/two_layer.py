@@ -54,7 +54,7 @@ from .motion import (
 from .pipeline import Detector, MaskTracker, Stopwatch
 
 PLUS = dict(decision="gated", camera_estimate="median", robust_max=0.95, memory=3,
-            motion_dilate=8, region_fraction=0.0)
+            motion_dilate=8, motion_density=0.2, region_fraction=0.15)
 """The ``[motion]`` settings of ``visible-plus`` (applied when the section is left at defaults)."""
 
 __all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config", "PLUS"]
