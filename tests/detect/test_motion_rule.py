@@ -113,3 +113,26 @@ def test_rule_with_static_camera_and_rigid_copy_has_no_motion():
     r = omt_flow(m0, m1)
     assert r.iterations == 0
     assert not motion_rule(r.u, r.v, 0.0).mask.any()
+
+
+def test_affine_camera_fit_and_compensation():
+    from firesight.detect.motion import compensate, fit_affine_flow
+
+    h, w, s = 30, 40, 4.0
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    X, Y = (x + 0.5) * s - 0.5, (y + 0.5) * s - 0.5                 # full-resolution centres
+    a = np.array([[0.01, -0.02, 1.5], [0.015, 0.005, -0.7]])       # zoom/rotation + pan
+    u = a[0, 0] * X + a[0, 1] * Y + a[0, 2]
+    v = a[1, 0] * X + a[1, 1] * Y + a[1, 2]
+    u[5:9, 5:9] += 6.0                                             # a "fire" moving on its own
+    fit = fit_affine_flow(u.astype(np.float32), v.astype(np.float32), s)
+    np.testing.assert_allclose(fit, a, atol=1e-4)
+    # Compensating a translated texture by a pure pan brings it back.
+    from firesight.synth import forest_floor
+
+    tex = forest_floor(64, 96, 2).mean(axis=2).astype(np.float32) / 255
+    pan = np.array([[0.0, 0.0, 4.0], [0.0, 0.0, 2.0]])             # full-res px, level s = 2
+    shifted = np.roll(np.roll(tex, 1, axis=0), 2, axis=1)          # content moved by (2, 1)
+    back = compensate(tex, pan, scale=2.0)
+    inner = (slice(4, -4), slice(4, -4))
+    np.testing.assert_allclose(back[inner], shifted[inner], atol=1e-5)

@@ -46,8 +46,9 @@ def _time_detector(det: VisibleDetector, frames: list[Frame]) -> tuple[float, di
 def omt_comparison(size: tuple[int, int] = (180, 320), n: int = 4) -> tuple[float, float, float]:
     """``(reference s/frame, fast s/frame, max relative flow difference)`` over ``n`` frame pairs.
 
-    The fast solver runs warm-started along the sequence with ``tol = 3e-4`` (its production
-    setting in the pipeline is looser); the difference is ``‖u_fast − u_ref‖ / ‖u_ref‖``.
+    The fast solver runs warm-started along the sequence to ``tol = 1e-3`` (the config default;
+    the pipeline also caps the iterations at ``omt_iter``); the difference is
+    ``‖u_fast − u_ref‖ / ‖u_ref‖``. Both solve (17) with the default α = 1e-3, ε = 1e-3.
     """
     clip = render_clip(n_frames=n + 1, size=size, fire_start=0, pan_px_per_frame=0.7)
     masses = [flame_mass(f) for f in clip.frames]
@@ -58,7 +59,7 @@ def omt_comparison(size: tuple[int, int] = (180, 320), n: int = 4) -> tuple[floa
         ur, vr = omt_flow_reference(masses[k], masses[k + 1])
         t_ref.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        r = omt_flow(masses[k], masses[k + 1], max_iter=1000, tol=3e-4, u0=warm[0], v0=warm[1])
+        r = omt_flow(masses[k], masses[k + 1], max_iter=1000, tol=1e-3, u0=warm[0], v0=warm[1])
         t_fast.append(time.perf_counter() - t0)
         warm = (r.u, r.v)
         num = np.sqrt(((r.u - ur) ** 2 + (r.v - vr) ** 2).sum(dtype=np.float64))

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..errors import InputError
@@ -34,6 +35,8 @@ __all__ = [
     "angle_difference",
     "motion_rule",
     "motion_rule_gated",
+    "fit_affine_flow",
+    "compensate",
 ]
 
 
@@ -143,3 +146,48 @@ def motion_rule_gated(
     delta = angle_difference(f_alpha, np.arctan2(v, u))
     moving = np.hypot(u, v) > min_speed
     return MotionRuleResult(ess & moving, delta, ess)
+
+
+def fit_affine_flow(u: np.ndarray, v: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """Least-squares affine camera flow ``(u, v) = A·(x, y) + c`` of a (coarse) flow field.
+
+    ``u, v`` are given on a grid ``scale`` times coarser than the target resolution, in target
+    pixels per frame; returns the 2×3 matrix ``[A | c]`` in target pixel coordinates. One
+    re-weighting pass drops the vectors with the largest residuals (beyond 2.5× the median),
+    so a fire or another moving object does not drag the camera model.
+    """
+    if u.shape != v.shape:
+        raise InputError("v", f"shape {v.shape} differs from u's {u.shape}")
+    h, w = u.shape
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    x = (x.ravel() + 0.5) * scale - 0.5
+    y = (y.ravel() + 0.5) * scale - 0.5
+    design = np.stack([x, y, np.ones_like(x)], 1)
+    target = np.stack([u.ravel(), v.ravel()], 1).astype(np.float64)
+    keep = np.ones(len(x), bool)
+    coef = np.zeros((3, 2))
+    for _ in range(2):
+        coef, *_ = np.linalg.lstsq(design[keep], target[keep], rcond=None)
+        res = np.hypot(*(design @ coef - target).T)
+        med = float(np.median(res))
+        keep = res <= max(2.5 * med, 1e-6)
+        if keep.sum() < 3:
+            break
+    return coef.T.copy()
+
+
+def compensate(previous: np.ndarray, affine: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """``previous`` warped by the affine camera flow so it aligns with the current frame.
+
+    ``affine`` is the 2×3 ``[A | c]`` of :func:`fit_affine_flow` in full-resolution pixels;
+    ``previous`` is on a grid ``scale`` times coarser. The current frame sees the scene point
+    of ``x − u(x)`` in the previous one, so the result samples ``previous`` there (bilinear,
+    edges replicated).
+    """
+    a = np.asarray(affine, np.float64)
+    lin = a[:, :2]
+    off = a[:, 2] / scale + lin @ np.full(2, 0.5 - 0.5 / scale)
+    m = np.hstack([np.eye(2) - lin, -off[:, None]])
+    h, w = previous.shape[:2]
+    return cv2.warpAffine(previous, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REPLICATE)

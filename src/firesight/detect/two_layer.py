@@ -47,13 +47,15 @@ from .motion import (
     MotionRuleResult,
     camera_flow,
     camera_orientation,
+    compensate,
+    fit_affine_flow,
     motion_rule,
     motion_rule_gated,
     pyramid_level,
 )
 from .pipeline import Detector, MaskTracker, Stopwatch
 
-PLUS = dict(decision="gated", camera_estimate="median", robust_max=0.95, memory=3,
+PLUS = dict(decision="compensated", camera_estimate="median", robust_max=0.95, memory=3,
             motion_dilate=8, motion_density=0.2, region_fraction=0.15)
 """The ``[motion]`` settings of ``visible-plus`` (applied when the section is left at defaults)."""
 
@@ -136,6 +138,9 @@ class VisibleDetector(Detector):
         cam = camera_flow(hs_u * s_hs, hs_v * s_hs, m.camera_estimate)
         f_alpha = camera_orientation(hs_u, hs_v, m.camera_mean)
         self._gray, self._hs = gray, (hs_u, hs_v)
+        affine = None
+        if m.decision == "compensated" and not first:
+            affine = fit_affine_flow(hs_u * s_hs, hs_v * s_hs, float(s_hs))
         sw.lap("flow_hs")
 
         mass = flame_mass(pyr[l_omt], m.mass_hc, m.mass_a, m.mass_b)
@@ -157,7 +162,10 @@ class VisibleDetector(Detector):
             x0, x1 = max(int(xs.min()) - 2, 0), min(int(xs.max()) + 3, wl)
             if y1 - y0 >= 3 and x1 - x0 >= 3:
                 crop = (slice(y0, y1), slice(x0, x1))
-                m0, m1 = self._mass[crop], mass[crop]
+                prev_mass = self._mass
+                if affine is not None:
+                    prev_mass = compensate(prev_mass, affine, float(s))
+                m0, m1 = prev_mass[crop], mass[crop]
                 prev_u, prev_v = self._omt if self._omt is not None else (None, None)
                 warm_u = None if prev_u is None else prev_u[crop]
                 warm_v = None if prev_v is None else prev_v[crop]
@@ -166,7 +174,7 @@ class VisibleDetector(Detector):
                                warm_u, warm_v, reg)
                 iters, resid = res.iterations, res.residual
                 U[crop], V[crop] = res.u, res.v
-                mbar = 0.5 * (self._mass + mass)
+                mbar = 0.5 * (prev_mass + mass)
                 sw.lap("flow_omt")
                 rr = self._rule(res.u * s, res.v * s, cam, f_alpha, colour_l[crop])
                 motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
@@ -231,6 +239,10 @@ class VisibleDetector(Detector):
 
     def _rule(self, u, v, cam, f_alpha, region) -> MotionRuleResult:
         m = self.config.motion
+        if m.decision == "compensated":
+            # The camera's motion is removed from the previous frame: only residual motion.
+            return motion_rule_gated(u, v, (0.0, 0.0), m.f_bar, m.c, m.min_speed, region,
+                                     f_alpha, m.robust_max)
         if m.decision == "gated":
             return motion_rule_gated(u, v, cam, m.f_bar, m.c, m.min_speed, region, f_alpha,
                                      m.robust_max)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 __all__ = ["MotionConfig"]
 
-_DECISIONS = ("thesis", "gated")
+_DECISIONS = ("thesis", "gated", "compensated")
 _CAMERA_MEANS = ("magnitude", "unit")
 
 
@@ -40,6 +40,9 @@ class MotionConfig:
         vector is shorter than ``min_speed`` px/frame (a still camera, f_α is noise) a pixel is
         fire-moving iff it is essential and its OMT flow is faster than ``min_speed``; otherwise
         the thesis rule. See ``docs/motion.md`` for the measured gain.
+        ``"compensated"`` — an affine camera model fitted to the HS flow is removed from the
+        previous frame's mass before the OMT flow; a pixel is then fire-moving iff it is
+        essential and its residual OMT flow is faster than ``min_speed``.
     ``camera_estimate``, ``robust_max``, ``memory``, ``motion_dilate`` (``visible-plus``):
         the camera flow vector used by the gate is the ``"mean"`` or ``"median"`` HS vector;
         (20) uses the ``robust_max`` quantile of ‖u‖ instead of the max (1.0 = max); the motion
