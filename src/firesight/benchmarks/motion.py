@@ -46,22 +46,21 @@ def _time_detector(det: VisibleDetector, frames: list[Frame]) -> tuple[float, di
 def omt_comparison(size: tuple[int, int] = (180, 320), n: int = 4) -> tuple[float, float, float]:
     """``(reference s/frame, fast s/frame, max relative flow difference)`` over ``n`` frame pairs.
 
-    The fast solver runs warm-started along the sequence to ``tol = 1e-3`` (the config default;
-    the pipeline also caps the iterations at ``omt_iter``); the difference is
-    ``‖u_fast − u_ref‖ / ‖u_ref‖``. Both solve (17) with the default α = 1e-3, ε = 1e-3.
+    The fast solver runs to ``tol = 3e-4`` from a cold start (on this flickering clip a warm
+    start from the previous frame's flow costs ~10 % *more* iterations: the fire's flow changes
+    at random from frame to frame; the pipeline caps the iterations at ``omt_iter`` instead).
+    The difference is ``‖u_fast − u_ref‖ / ‖u_ref‖``; both solve (17) with α = 1e-3, ε = 1e-3.
     """
     clip = render_clip(n_frames=n + 1, size=size, fire_start=0, pan_px_per_frame=0.7)
     masses = [flame_mass(f) for f in clip.frames]
     t_ref, t_fast, diffs = [], [], []
-    warm = (None, None)
     for k in range(n):
         t0 = time.perf_counter()
         ur, vr = omt_flow_reference(masses[k], masses[k + 1])
         t_ref.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        r = omt_flow(masses[k], masses[k + 1], max_iter=1000, tol=1e-3, u0=warm[0], v0=warm[1])
+        r = omt_flow(masses[k], masses[k + 1], max_iter=1000, tol=3e-4)
         t_fast.append(time.perf_counter() - t0)
-        warm = (r.u, r.v)
         num = np.sqrt(((r.u - ur) ** 2 + (r.v - vr) ** 2).sum(dtype=np.float64))
         den = np.sqrt((ur.astype(np.float64) ** 2 + vr ** 2).sum())
         diffs.append(float(num / max(den, 1e-12)))
@@ -82,6 +81,6 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
         rows.append(Row("visible-plus", tag, total_p * 1e3, "whole pipeline"))
     t_ref, t_fast, diff = omt_comparison()
     rows.append(Row("omt reference (spsolve)", "320x180", t_ref * 1e3))
-    rows.append(Row("omt fast (PCG, warm)", "320x180", t_fast * 1e3,
+    rows.append(Row("omt fast (PCG, tol 3e-4)", "320x180", t_fast * 1e3,
                     f"{t_ref / t_fast:.0f}x faster, rel. flow diff {100 * diff:.2f} %"))
     return rows

@@ -24,8 +24,9 @@ Defined behaviours:
   motion mask is empty — never NaN.
 
 Two methods share this class: ``visible`` (the thesis's rule (24), ``decision = "thesis"``,
-per-pixel AND) and ``visible-plus`` (``decision = "gated"`` plus the region decision,
-:func:`plus_config`).
+per-pixel AND) and ``visible-plus`` (:data:`PLUS`: affine camera-motion compensation before the
+OMT flow, a residual-speed rule, spatio-temporal support and the region decision; see
+``docs/motion.md``).
 """
 
 from __future__ import annotations
@@ -63,7 +64,11 @@ __all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config", "PLUS"]
 
 
 def plus_config(config: Config | None = None) -> Config:
-    """``config`` with the ``visible-plus`` motion settings (gated rule + region decision)."""
+    """``config`` with the ``visible-plus`` motion settings :data:`PLUS`.
+
+    Applied only when ``config.motion`` is at its defaults, so a user's ``[motion]`` section is
+    respected as given.
+    """
     config = config or Config()
     motion = config.motion
     if motion == MotionConfig():
@@ -156,7 +161,7 @@ class VisibleDetector(Detector):
         mbar = mass
         region_l, colour_l = self._omt_region(colour, (hl, wl), s)
         iters, resid = 0, 0.0
-        if not first and region_l is not None and region_l.any():
+        if not first and region_l.any():
             ys, xs = np.nonzero(region_l)
             y0, y1 = max(int(ys.min()) - 2, 0), min(int(ys.max()) + 3, hl)
             x0, x1 = max(int(xs.min()) - 2, 0), min(int(xs.max()) + 3, wl)
@@ -305,5 +310,5 @@ def visible(config: Config | None = None) -> VisibleDetector:
 
 
 def visible_plus(config: Config | None = None) -> VisibleDetector:
-    """Factory of method ``visible-plus`` — gated motion rule + region decision."""
+    """Factory of method ``visible-plus`` — camera-compensated motion rule (:data:`PLUS`)."""
     return VisibleDetector(plus_config(config), "visible-plus")

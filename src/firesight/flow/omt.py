@@ -220,71 +220,77 @@ def omt_flow(
     m0, m1 = _check_masses(mass0, mass1)
     shape = m0.shape
     mbar = 0.5 * (m0 + m1) + np.float32(eps)
-    matvec = omt_operator(mbar, alpha)
-    bu, bv = omt_rhs(m0, m1, mbar)
-    du, dv = _diagonal(mbar, alpha)
-    pu, pv = 1.0 / du, 1.0 / dv
+    # Planar (2, H, W) arrays: one pass per vector operation for both flow components.
+    mb2 = np.stack([mbar, mbar])
+    b = np.stack(omt_rhs(m0, m1, mbar))
+    pre = 1.0 / np.stack(_diagonal(mbar, alpha))
+    keep = None
     if region is not None:
         check_mask(region, "region")
         if region.shape != shape:
             raise InputError("region", f"shape {region.shape} differs from the mass {shape}")
-        keep = region.astype(np.float32)
-        bu *= keep
-        bv *= keep
-        pu *= keep
-        pv *= keep
-    else:
-        keep = None
+        keep = np.stack([region, region]).astype(np.float32)
+        b *= keep
+        pre *= keep
+    a = np.float32(alpha)
+    div = np.empty(shape, np.float32)
+    tmp = np.empty_like(b)
+    grad = np.empty_like(b)
+
+    def matvec(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        np.multiply(mb2, x, out=tmp)
+        cv2.filter2D(tmp[0], -1, _DX, dst=div, borderType=_BORDER)
+        np.add(div, cv2.filter2D(tmp[1], -1, _DY, borderType=_BORDER), out=div)
+        cv2.filter2D(div, -1, _DX, dst=grad[0], borderType=_BORDER)
+        cv2.filter2D(div, -1, _DY, dst=grad[1], borderType=_BORDER)
+        np.multiply(x, a, out=out)
+        np.subtract(out, grad, out=out)
+        np.multiply(out, mb2, out=out)
+        if keep is not None:
+            np.multiply(out, keep, out=out)
+        return out
 
     def start(w: np.ndarray | None, name: str) -> np.ndarray:
         if w is None:
             return np.zeros(shape, np.float32)
         if not isinstance(w, np.ndarray) or w.shape != shape:
             raise InputError(name, f"warm start must have shape {shape}")
-        out = w.astype(np.float32, copy=True)
-        return out if keep is None else out * keep
+        return w.astype(np.float32)
 
-    u, v = start(u0, "u0"), start(v0, "v0")
-    bnorm = np.sqrt(_dot(bu, bu) + _dot(bv, bv))
+    x = np.stack([start(u0, "u0"), start(v0, "v0")])
+    if keep is not None:
+        x *= keep
+    bnorm = np.sqrt(_dot(b, b))
     if bnorm == 0.0:
         z = np.zeros(shape, np.float32)
         return OmtResult(z, z.copy(), 0, 0.0, True)
-    if u0 is None and v0 is None:
-        ru, rv = bu.copy(), bv.copy()
-    else:
-        au, av = matvec(u, v)
-        ru, rv = bu - au, bv - av
-        if keep is not None:
-            ru *= keep
-            rv *= keep
-    zu, zv = pu * ru, pv * rv
-    qu, qv = zu.copy(), zv.copy()
-    rz = _dot(ru, zu) + _dot(rv, zv)
-    rnorm = np.sqrt(_dot(ru, ru) + _dot(rv, rv))
+    ap = np.empty_like(b)
+    r = b - matvec(x, ap) if (u0 is not None or v0 is not None) else b.copy()
+    z = pre * r
+    q = z.copy()
+    rz = _dot(r, z)
+    rnorm = np.sqrt(_dot(r, r))
     k = 0
     while k < max_iter and rnorm > tol * bnorm:
-        au, av = matvec(qu, qv)
-        if keep is not None:
-            au *= keep
-            av *= keep
-        pap = _dot(qu, au) + _dot(qv, av)
+        matvec(q, ap)
+        pap = _dot(q, ap)
         if pap <= 0.0:
             break
         step = np.float32(rz / pap)
-        u += step * qu
-        v += step * qv
-        ru -= step * au
-        rv -= step * av
+        np.multiply(q, step, out=tmp)
+        x += tmp
+        np.multiply(ap, step, out=tmp)
+        r -= tmp
         k += 1
-        rnorm = np.sqrt(_dot(ru, ru) + _dot(rv, rv))
-        zu, zv = pu * ru, pv * rv
-        rz_new = _dot(ru, zu) + _dot(rv, zv)
+        rnorm = np.sqrt(_dot(r, r))
+        np.multiply(pre, r, out=z)
+        rz_new = _dot(r, z)
         beta = np.float32(rz_new / rz) if rz > 0 else np.float32(0)
         rz = rz_new
-        qu = zu + beta * qu
-        qv = zv + beta * qv
+        q *= beta
+        q += z
     rel = float(rnorm / bnorm)
-    return OmtResult(u, v, k, rel, rel <= tol)
+    return OmtResult(x[0].copy(), x[1].copy(), k, rel, rel <= tol)
 
 
 def omt_flow_pyramid(
