@@ -9,6 +9,7 @@ from firesight.errors import InputError
 from firesight.flow.omt import (
     flame_mass,
     omt_flow,
+    omt_flow_dual,
     omt_flow_pyramid,
     omt_flow_reference,
     omt_matrix,
@@ -163,3 +164,36 @@ def test_bad_input(pair):
         omt_flow_reference(np.zeros((600, 600), np.float32), np.zeros((600, 600), np.float32))
     with pytest.raises(InputError, match="mass0"):
         omt_flow(np.full((4, 4), np.nan, np.float32), m0[:4, :4])
+
+
+def test_dual_solver_matches_reference_and_primal(pair):
+    rng = np.random.default_rng(7)
+    m0 = pair[0] + 0.6 * blob(H, W, 20, 45, 4) + 0.02 * rng.random((H, W), np.float32)
+    m1 = pair[1] + 0.7 * blob(H, W, 20.4, 45.2, 4.5) + 0.02 * rng.random((H, W), np.float32)
+    ref = omt_flow_reference(m0, m1)
+    d = omt_flow_dual(m0, m1, max_iter=2000, tol=1e-4)
+    assert d.converged and d.iterations > 0 and d.potential.shape == (H, W)
+    assert rel_diff((d.u, d.v), ref) < 0.01
+    assert d.residual < 1e-2                      # of the primal system (17)
+    # u = Dᵀμ: the dual flow is a discrete gradient field.
+    mu = d.potential
+    dx_mu = 0.5 * (np.pad(mu, ((0, 0), (0, 1)))[:, 1:] - np.pad(mu, ((0, 0), (1, 0)))[:, :-1])
+    np.testing.assert_allclose(d.u, -dx_mu, atol=1e-5)
+    # Restricted to a region, dual and primal solve the same restricted problem.
+    region = np.zeros((H, W), bool)
+    region[8:56, 10:70] = True
+    dr = omt_flow_dual(m0, m1, max_iter=3000, tol=1e-6, region=region)
+    pr = omt_flow(m0, m1, max_iter=3000, tol=1e-6, region=region)
+    assert not dr.u[~region].any()
+    assert rel_diff((dr.u, dr.v), (pr.u, pr.v)) < 0.01
+    # Warm start from the previous potential saves iterations.
+    again = omt_flow_dual(m0, m1, max_iter=2000, tol=1e-4, mu0=d.potential * 0.9)
+    assert again.iterations < d.iterations
+
+
+def test_dual_zero_mass_and_bad_input():
+    z = np.zeros((10, 12), np.float32)
+    r = omt_flow_dual(z, z)
+    assert r.iterations == 0 and not r.u.any() and np.isfinite(r.potential).all()
+    with pytest.raises(InputError, match="mu0"):
+        omt_flow_dual(z, z + 0.1 * np.eye(10, 12, dtype=np.float32), mu0=np.zeros((3, 3)))

@@ -5,7 +5,8 @@ Per frame::
     P_FC  colour rule (config.colour.rule, default lab-thesis (11)–(12))         stage "colour"
     HS    Horn–Schunck (5)–(7) on a coarse pyramid level, warm-started → f_α      stage "flow_hs"
     I     generalised mass (18)–(19) on the OMT level                            stage "mass"
-    OMT   (17) by warm-started PCG on the crop around the dilated colour mask    stage "flow_omt"
+    OMT   (17) by warm-started PCG (dual form) on the crop around the dilated
+          colour mask                                                            stage "flow_omt"
     P_FM  motion rule (24) (+ essential pixels (20)), upsampled                   stage "motion"
     P_FC ∧ P_FM → opening (25) → blobs → tracking → alarm (MaskTracker)
 
@@ -40,7 +41,7 @@ from ..color.rules import get_rule
 from ..config import Config
 from ..errors import InputError
 from ..flow.horn_schunck import horn_schunck_level
-from ..flow.omt import flame_mass, omt_flow
+from ..flow.omt import flame_mass, omt_flow, omt_flow_dual
 from ..flow.omt_features import source_matching, transport_energy
 from ..types import Blob, Frame, FrameResult
 from .motion import (
@@ -96,6 +97,7 @@ class VisibleDetector(Detector):
         self._hs: tuple[np.ndarray, np.ndarray] | None = None
         self._omt: tuple[np.ndarray, np.ndarray] | None = None
         self._memory: list[np.ndarray] = []
+        self._mu: np.ndarray | None = None
         #: Diagnostics of the last frame (camera flow, f_α, CG iterations and residual).
         self.last: dict[str, float] = {}
 
@@ -158,6 +160,7 @@ class VisibleDetector(Detector):
         motion_l = np.zeros((hl, wl), bool)
         delta_l = np.zeros((hl, wl), np.float32)
         ess_l = np.zeros((hl, wl), bool)
+        mu_l = np.zeros((hl, wl), np.float32)
         mbar = mass
         region_l, colour_l = self._omt_region(colour, (hl, wl), s)
         iters, resid = 0, 0.0
@@ -171,12 +174,18 @@ class VisibleDetector(Detector):
                 if affine is not None:
                     prev_mass = compensate(prev_mass, affine, float(s))
                 m0, m1 = prev_mass[crop], mass[crop]
-                prev_u, prev_v = self._omt if self._omt is not None else (None, None)
-                warm_u = None if prev_u is None else prev_u[crop]
-                warm_v = None if prev_v is None else prev_v[crop]
                 reg = region_l[crop] if m.omt_dilate > 0 else None
-                res = omt_flow(m0, m1, m.omt_alpha, m.omt_eps, m.omt_iter, m.omt_tol,
-                               warm_u, warm_v, reg)
+                if m.omt_solver == "dual":
+                    warm_mu = None if self._mu is None else self._mu[crop]
+                    res = omt_flow_dual(m0, m1, m.omt_alpha, m.omt_eps, m.omt_iter, m.omt_tol,
+                                        warm_mu, reg)
+                    mu_l[crop] = res.potential
+                else:
+                    prev_u, prev_v = self._omt if self._omt is not None else (None, None)
+                    warm_u = None if prev_u is None else prev_u[crop]
+                    warm_v = None if prev_v is None else prev_v[crop]
+                    res = omt_flow(m0, m1, m.omt_alpha, m.omt_eps, m.omt_iter, m.omt_tol,
+                                   warm_u, warm_v, reg)
                 iters, resid = res.iterations, res.residual
                 U[crop], V[crop] = res.u, res.v
                 mbar = 0.5 * (prev_mass + mass)
@@ -185,7 +194,7 @@ class VisibleDetector(Detector):
                 motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
         else:
             sw.lap("flow_omt")
-        self._mass, self._omt = mass, (U, V)
+        self._mass, self._omt, self._mu = mass, (U, V), mu_l
         self.last = {"camera_u": cam[0], "camera_v": cam[1], "f_alpha": f_alpha,
                      "omt_iterations": float(iters), "omt_residual": float(resid),
                      "hs_level": float(l_hs), "omt_level": float(l_omt)}

@@ -28,7 +28,10 @@ class MotionConfig:
         ``omt_max_side`` — pyramid level as for HS; ``omt_alpha`` (α of (15)); ``omt_eps`` (ε
         added to Ī); ``omt_iter`` / ``omt_tol`` — CG iteration cap and relative residual;
         ``omt_dilate`` — the OMT unknowns are restricted to the colour mask dilated by this many
-        full-resolution pixels (0 = the whole frame); ``mass_hc``, ``mass_a``, ``mass_b`` —
+        full-resolution pixels (0 = the whole frame); ``omt_solver`` — ``"dual"``
+        (:func:`~firesight.flow.omt.omt_flow_dual`, the same solution of (17) from an N-unknown
+        system) or ``"primal"`` (:func:`~firesight.flow.omt.omt_flow`, PCG on (17) itself);
+        ``mass_hc``, ``mass_a``, ``mass_b`` —
         H_c, a, b of (18)–(19).
     Motion rule (20), (24):
         ``f_bar`` — threshold f̄ on Δf in radians; ``c`` — essential-pixel fraction of (20);
@@ -65,6 +68,7 @@ class MotionConfig:
     omt_iter: int = 30
     omt_tol: float = 1e-3
     omt_dilate: int = 8
+    omt_solver: str = "dual"
     mass_hc: float = 0.083
     mass_a: float = 100.0
     mass_b: float = 0.11
@@ -101,6 +105,8 @@ class MotionConfig:
         for name in ("hs_iter", "omt_iter", "omt_dilate", "template_radius"):
             if getattr(self, name) < 0:
                 raise ValueError(f"motion.{name} must be ≥ 0, got {getattr(self, name)}")
+        if self.omt_solver not in ("dual", "primal"):
+            raise ValueError(f"motion.omt_solver must be dual|primal, got {self.omt_solver!r}")
         if self.camera_estimate not in ("mean", "median"):
             raise ValueError(
                 f"motion.camera_estimate must be mean|median, got {self.camera_estimate!r}"

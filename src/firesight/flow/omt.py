@@ -46,6 +46,7 @@ __all__ = [
     "omt_matrix",
     "omt_flow_reference",
     "omt_flow",
+    "omt_flow_dual",
     "omt_flow_pyramid",
     "transport_residual",
 ]
@@ -183,6 +184,7 @@ class OmtResult:
     """The fast solver's output: flow ``(u, v)`` (float32 H×W, px/frame) and convergence data.
 
     ``residual`` is ``‖r‖/‖Aᵀb‖`` of (17) at exit (0 when the right-hand side is 0).
+    ``potential`` is the dual variable μ of :func:`omt_flow_dual` (``u = D_ᵀμ``), its warm start.
     """
 
     u: np.ndarray
@@ -190,6 +192,7 @@ class OmtResult:
     iterations: int
     residual: float
     converged: bool
+    potential: np.ndarray | None = None
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
@@ -291,6 +294,118 @@ def omt_flow(
         q += z
     rel = float(rnorm / bnorm)
     return OmtResult(x[0].copy(), x[1].copy(), k, rel, rel <= tol)
+
+
+_NEIGH_X = np.array([[0.25, 0.0, 0.25]], np.float32)
+_NEIGH_Y = _NEIGH_X.T.copy()
+
+
+def omt_flow_dual(
+    mass0: np.ndarray,
+    mass1: np.ndarray,
+    alpha: float = 1e-3,
+    eps: float = 1e-3,
+    max_iter: int = 200,
+    tol: float = 1e-3,
+    mu0: np.ndarray | None = None,
+    region: np.ndarray | None = None,
+) -> OmtResult:
+    """OMT flow (17) through its dual: half the unknowns, same solution.
+
+    With ``W = Ī`` (``Ī·1_region`` when restricted), the optimality condition of (16),
+    ``α Ī u + Ī Dᵀ(D Ī u − b) = 0``, gives ``u = Dᵀμ`` with ``μ = −(D Ī u − b)/α``, i.e.
+
+        ``(α I + D W Dᵀ) μ = b``,   ``u = 1_region · Dᵀ μ``,   ``D = [D_x, D_y]``,
+
+    one scalar SPD system (a weighted, wide-stencil Laplacian) instead of the 2N system (17); the
+    OMT velocity is a discrete gradient field, as transport theory says. Solved matrix-free by
+    Jacobi-preconditioned CG, stopping when the dual residual is ≤ ``tol·‖b‖``; ``mu0`` (the
+    previous call's ``potential``) warm-starts it. ``residual`` reports (17)'s relative residual.
+    """
+    _check_params(alpha, eps)
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise InputError("max_iter", f"must be a non-negative integer, got {max_iter}")
+    m0, m1 = _check_masses(mass0, mass1)
+    shape = m0.shape
+    mbar = 0.5 * (m0 + m1) + np.float32(eps)
+    weight = mbar
+    keep = None
+    if region is not None:
+        check_mask(region, "region")
+        if region.shape != shape:
+            raise InputError("region", f"shape {region.shape} differs from the mass {shape}")
+        keep = region.astype(np.float32)
+        weight = mbar * keep
+    a = np.float32(alpha)
+    b = (m0 - m1).astype(np.float32)
+    pre = 1.0 / (a + cv2.filter2D(weight, -1, _NEIGH_X, borderType=_BORDER)
+                 + cv2.filter2D(weight, -1, _NEIGH_Y, borderType=_BORDER))
+    gx = np.empty(shape, np.float32)
+    gy = np.empty(shape, np.float32)
+
+    def matvec(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        # (α I + D W Dᵀ) x with Dᵀ = −D: α x − D_x(W D_x x) − D_y(W D_y x).
+        cv2.filter2D(x, -1, _DX, dst=gx, borderType=_BORDER)
+        cv2.filter2D(x, -1, _DY, dst=gy, borderType=_BORDER)
+        np.multiply(gx, weight, out=gx)
+        np.multiply(gy, weight, out=gy)
+        np.multiply(x, a, out=out)
+        np.subtract(out, cv2.filter2D(gx, -1, _DX, borderType=_BORDER), out=out)
+        np.subtract(out, cv2.filter2D(gy, -1, _DY, borderType=_BORDER), out=out)
+        return out
+
+    bnorm = np.sqrt(_dot(b, b))
+    if bnorm == 0.0:
+        z = np.zeros(shape, np.float32)
+        return OmtResult(z, z.copy(), 0, 0.0, True, z.copy())
+    if mu0 is not None and (not isinstance(mu0, np.ndarray) or mu0.shape != shape):
+        raise InputError("mu0", f"warm start must have shape {shape}")
+    ap = np.empty(shape, np.float32)
+    tmp = np.empty(shape, np.float32)
+    if mu0 is None:
+        x = np.zeros(shape, np.float32)
+        r = b.copy()
+    else:
+        x = mu0.astype(np.float32)
+        r = b - matvec(x, ap)
+    z = pre * r
+    q = z.copy()
+    rz = _dot(r, z)
+    rnorm = np.sqrt(_dot(r, r))
+    k = 0
+    while k < max_iter and rnorm > tol * bnorm:
+        matvec(q, ap)
+        pap = _dot(q, ap)
+        if pap <= 0.0:
+            break
+        step = np.float32(rz / pap)
+        np.multiply(q, step, out=tmp)
+        x += tmp
+        np.multiply(ap, step, out=tmp)
+        r -= tmp
+        k += 1
+        rnorm = np.sqrt(_dot(r, r))
+        np.multiply(pre, r, out=z)
+        rz_new = _dot(r, z)
+        beta = np.float32(rz_new / rz) if rz > 0 else np.float32(0)
+        rz = rz_new
+        q *= beta
+        q += z
+    u = -cv2.filter2D(x, -1, _DX, borderType=_BORDER)
+    v = -cv2.filter2D(x, -1, _DY, borderType=_BORDER)
+    if keep is not None:
+        u *= keep
+        v *= keep
+    # Report the residual of the primal system (17) for the returned flow.
+    bu, bv = omt_rhs(m0, m1, mbar)
+    mu_, mv_ = omt_operator(mbar, alpha)(u, v)
+    ru, rv = bu - mu_, bv - mv_
+    if keep is not None:
+        ru *= keep
+        rv *= keep
+    pn = np.sqrt(_dot(bu, bu) + _dot(bv, bv))
+    rel = float(np.sqrt(_dot(ru, ru) + _dot(rv, rv)) / pn) if pn > 0 else 0.0
+    return OmtResult(u, v, k, rel, bool(rnorm <= tol * bnorm), x)
 
 
 def omt_flow_pyramid(
