@@ -264,16 +264,19 @@ class VisibleDetector(Detector):
 
     def _region_decision(self, colour: np.ndarray, candidate: np.ndarray, fraction: float):
         """Keep each colour component whole iff ≥ ``fraction`` of it is fire-moving."""
-        n, labels = cv2.connectedComponents(colour.view(np.uint8), connectivity=8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(colour.view(np.uint8),
+                                                               connectivity=8)
         if n <= 1:
             return candidate
-        flat = labels.ravel()
-        total = np.bincount(flat, minlength=n)
-        moving = np.bincount(flat, weights=candidate.ravel(), minlength=n)
-        keep = moving >= fraction * np.maximum(total, 1)
-        keep &= moving > 0
+        moving = np.bincount(labels[candidate], minlength=n)
+        keep = (moving >= fraction * stats[:, cv2.CC_STAT_AREA]) & (moving > 0)
         keep[0] = False
-        return keep[labels]
+        out = np.zeros_like(colour)
+        for lab in np.flatnonzero(keep):
+            x, y, w, h = stats[lab, :4]
+            box = (slice(y, y + h), slice(x, x + w))
+            out[box] |= labels[box] == lab
+        return out
 
 
 def _dilate(mask: np.ndarray, px: int, s: int) -> np.ndarray:
