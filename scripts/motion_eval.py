@@ -58,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.clips:
         clips = [c for c in clips if c.name in args.clips]
     totals = {m: [0, 0, 0] for m in args.methods}
+    precision: dict[str, list[float]] = {m: [] for m in args.methods}
     print("| clip | " + " | ".join(f"{m} P / R" for m in args.methods) + " |")
     print("|---|" + "---|" * len(args.methods))
     for clip in clips:
@@ -74,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
                 totals[m][i] += x
             p = tp / max(tp + fp, 1)
             r = tp / max(tp + fn, 1)
+            precision[m].append(p)
             cells.append(f"{p:.3f} / {r:.3f}")
         print(f"| {clip.name} | " + " | ".join(cells) + " |", flush=True)
     cells = []
@@ -83,6 +85,16 @@ def main(argv: list[str] | None = None) -> int:
         f1 = 2 * p * r / max(p + r, 1e-12)
         cells.append(f"{p:.3f} / {r:.3f} (F1 {f1:.3f})")
     print("| **all** | " + " | ".join(cells) + " |")
+    base = args.methods[0]
+    bt = totals[base]
+    base_recall = bt[0] / max(bt[0] + bt[2], 1)
+    cells = []
+    for m in args.methods:
+        better = sum(p > q for p, q in zip(precision[m], precision[base], strict=True))
+        tp, fp, fn = totals[m]
+        ratio = tp / max(tp + fn, 1) / max(base_recall, 1e-12)
+        cells.append(f"{better}/{len(clips)} clips more precise, recall ×{ratio:.2f}")
+    print(f"| vs {base} | " + " | ".join(cells) + " |")
     return 0
 
 
