@@ -136,3 +136,12 @@ def test_methods_reject_the_rigid_patch_and_keep_the_flickering_one(method, pan)
         flick += int((m & f_mask).sum())
     assert flick > 200
     assert rigid <= 0.02 * flick
+
+
+def test_plus_config_respects_user_keys():
+    from firesight.detect.two_layer import PLUS, plus_config
+
+    cfg = plus_config(config_from_dict({"motion": {"memory": 5, "f_bar": 1.2}}))
+    assert cfg.motion.memory == 5 and cfg.motion.f_bar == 1.2
+    assert cfg.motion.decision == PLUS["decision"]
+    assert make_detector("visible-plus").config.motion.motion_density == PLUS["motion_density"]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import time
 
-import cv2
 import numpy as np
 
 from ..config import Config
@@ -84,7 +83,6 @@ def omt_comparison(
 
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
     rows: list[Row] = []
-    cv2.setNumThreads(1)
     for h, w in sizes:
         fr = _frames((h, w), frames + 2)
         tag = f"{w}x{h}"

@@ -67,14 +67,14 @@ __all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config", "PLUS"]
 def plus_config(config: Config | None = None) -> Config:
     """``config`` with the ``visible-plus`` motion settings :data:`PLUS`.
 
-    Applied only when ``config.motion`` is at its defaults, so a user's ``[motion]`` section is
-    respected as given.
+    Each ``PLUS`` key replaces the ``[motion]`` value only where that value is still the
+    default, so keys a user's config changed are respected.
     """
     config = config or Config()
-    motion = config.motion
-    if motion == MotionConfig():
-        motion = dataclasses.replace(motion, **PLUS)
-    return dataclasses.replace(config, motion=motion)
+    default = MotionConfig()
+    changes = {k: v for k, v in PLUS.items()
+               if getattr(config.motion, k) == getattr(default, k)}
+    return dataclasses.replace(config, motion=dataclasses.replace(config.motion, **changes))
 
 
 class VisibleDetector(Detector):
