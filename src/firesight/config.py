@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .flow.motion_config import MotionConfig
 from .ir.config import FusionConfig, IRConfig
 from .smoke.config import SmokeConfig
 
@@ -86,6 +87,7 @@ class Config:
     blobs: BlobConfig = field(default_factory=BlobConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     alarm: AlarmConfig = field(default_factory=AlarmConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
     smoke: SmokeConfig = field(default_factory=SmokeConfig)
     ir: IRConfig = field(default_factory=IRConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)

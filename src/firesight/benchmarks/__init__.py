@@ -27,6 +27,7 @@ class Row:
 
 SUITES: dict[str, str] = {
     "colour": "firesight.benchmarks.colour:run",
+    "motion": "firesight.benchmarks.motion:run",
     "smoke": "firesight.benchmarks.smoke:run",
     "ir": "firesight.benchmarks.infrared:run",
 }
