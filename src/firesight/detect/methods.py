@@ -25,6 +25,7 @@ METHODS: dict[str, str] = {
     "smoke-fixed": "firesight.smoke.detector:FixedSmokeDetector",
     "smoke-otsu": "firesight.smoke.detector:OtsuSmokeDetector",
     "ir": "firesight.ir.detector:IRDetector",
+    "ir-otsu": "firesight.ir.detector:IROtsuDetector",
     "fusion": "firesight.detect.fusion:FusionDetector",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""

@@ -154,7 +154,11 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
     tasks: list[Task] = []
     skipped: list[Issue] = []
     for m in methods:
-        prof = method_profile(m, make_detector(m, config))
+        try:
+            prof = method_profile(m, make_detector(m, config))
+        except FiresightError as exc:  # e.g. fusion without a calibration file
+            skipped.append(Issue(f"{m} × all clips", f"method cannot run with this config: {exc}"))
+            continue
         for c in clips:
             if prof.kind != c.target:
                 skipped.append(Issue(f"{m} × {c.key}", f"method detects {prof.kind}, "

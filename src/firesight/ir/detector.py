@@ -42,7 +42,8 @@ from .hot import HotObjects, hot_objects
 from .motion_rule import MotionResult, incoherent_blobs, motion_rule
 from .thermal import ThermalImage, gray_to_rgb, to_intensity
 
-__all__ = ["IRDetector", "IRStages", "IRCore", "thermal_of_frame", "thermal_frame",
+__all__ = ["IRDetector", "IROtsuDetector",
+           "IRStages", "IRCore", "thermal_of_frame", "thermal_frame",
            "with_features"]
 
 
@@ -140,6 +141,15 @@ class IRDetector(Detector):
         if res.detections:
             res = with_features(res, st, self.config.blobs.connectivity)
         return res
+
+
+def IROtsuDetector(config: Config | None = None) -> IRDetector:  # noqa: N802 - a factory
+    """Method ``ir-otsu``: hot objects (44)–(50) → opening → blobs → tracking, no motion rule.
+
+    The thesis's first IR stage on its own; the baseline the LK rule (51)–(54) is measured
+    against, and the IR method that works on single still images.
+    """
+    return IRDetector(config, motion=False)
 
 
 def with_features(res: FrameResult, st: IRStages, connectivity: int = 8) -> FrameResult:
