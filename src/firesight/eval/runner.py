@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config, config_to_toml
-from ..errors import FiresightError, InputError
+from ..errors import FiresightError, InputError, MethodError
 from .datasets import Clip, Issue, Plane
 
 __all__ = [
@@ -156,6 +156,8 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
     for m in methods:
         try:
             prof = method_profile(m, make_detector(m, config))
+        except MethodError:
+            raise  # an unknown name is the user's mistake, not an inapplicable method
         except FiresightError as exc:  # e.g. fusion without a calibration file
             skipped.append(Issue(f"{m} × all clips", f"method cannot run with this config: {exc}"))
             continue
