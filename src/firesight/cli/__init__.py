@@ -16,7 +16,7 @@ from ..errors import FiresightError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ["detect", "demo", "bench", "methods"]
+COMMANDS = ["detect", "demo", "bench", "methods", "simulate"]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 
 
