@@ -8,7 +8,8 @@
   distance) and hover ``hover_time`` seconds at each (default three 6-s hovers, as in the lab
   experiment). A view is positive when a detection near the candidate is seen in at least
   ``view_min_fraction`` of its hover frames and — the option ``flicker_min`` > 0 — its ground area
-  varies (coefficient of variation ≥ ``flicker_min``), as a flame does and a red roof does not.
+  varies (coefficient of variation ≥ ``flicker_min`` over the frames where the blob does not
+  touch the image border), as a flame does and a red roof does not.
   A negative view rejects at once when every view is required.
 - ``observe`` (confirmed): raise the alarm (evidence images, fused position) to every alarm sink,
   hover over the fire for ``observe_time`` seconds, then resume the search (or, with
@@ -49,6 +50,7 @@ class MissionParams:
     margin: float = -1.0
     takeoff_speed: float = 0.5
     transit_speed: float = 0.5
+    accel: float = 0.5
     n_views: int = 3
     hover_time: float = 6.0
     settle_time: float = 1.0
@@ -69,7 +71,7 @@ class MissionParams:
     uav_id: str = "uav-1"
 
     def __post_init__(self) -> None:
-        for name in ("altitude", "speed", "spacing", "takeoff_speed", "transit_speed",
+        for name in ("altitude", "speed", "spacing", "takeoff_speed", "transit_speed", "accel",
                      "hover_time", "gate", "reject_radius", "arrive_tol"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -106,26 +108,51 @@ class Sighting:
     detection: Detection
     geo: GeoEstimate
     area_m2: float
+    clipped: bool = False
+    """True when the blob touches the image border (its area is then not the object's)."""
 
 
 class Leg:
-    """Straight flight from ``a`` to ``b`` at ``speed`` starting at ``t0``."""
+    """Straight flight from ``a`` to ``b`` with a trapezoidal speed profile: accelerate at
+    ``accel`` to ``speed``, cruise, decelerate to rest at ``b`` (so hovers start without a
+    braking jerk); position, velocity and acceleration feed-forward for the controller."""
 
-    def __init__(self, a: Sequence[float], b: Sequence[float], speed: float, t0: float):
+    def __init__(self, a: Sequence[float], b: Sequence[float], speed: float, t0: float,
+                 accel: float = 0.5):
         self.a = np.asarray(a, float)
         self.b = np.asarray(b, float)
         d = self.b - self.a
         self.length = float(np.linalg.norm(d))
         self.u = d / self.length if self.length > 0 else np.zeros(3)
+        self.accel = accel
+        if self.length * accel < speed * speed:  # triangular profile
+            self.v_peak = math.sqrt(self.length * accel)
+            self.t_acc = self.v_peak / accel
+            self.t_cruise = 0.0
+        else:
+            self.v_peak = speed
+            self.t_acc = speed / accel
+            self.t_cruise = (self.length - speed * speed / accel) / speed
         self.speed = speed
         self.t0 = t0
-        self.t_end = t0 + self.length / speed
+        self.t_end = t0 + 2 * self.t_acc + self.t_cruise
 
     def reference(self, t: float) -> Reference:
-        if t >= self.t_end:
+        tau = t - self.t0
+        if tau >= self.t_end - self.t0:
             return Reference(tuple(self.b))  # type: ignore[arg-type]
-        p = self.a + self.u * self.speed * max(0.0, t - self.t0)
-        return Reference(tuple(p), tuple(self.u * self.speed))  # type: ignore[arg-type]
+        a, vp, ta, tc = self.accel, self.v_peak, self.t_acc, self.t_cruise
+        if tau <= 0:
+            s, v, acc = 0.0, 0.0, 0.0
+        elif tau < ta:
+            s, v, acc = 0.5 * a * tau * tau, a * tau, a
+        elif tau < ta + tc:
+            s, v, acc = 0.5 * a * ta * ta + vp * (tau - ta), vp, 0.0
+        else:
+            r = 2 * ta + tc - tau
+            s, v, acc = self.length - 0.5 * a * r * r, a * r, -a
+        u = self.u
+        return Reference(tuple(self.a + u * s), tuple(u * v), tuple(u * acc))  # type: ignore
 
 
 @dataclass
@@ -165,7 +192,7 @@ class Mission:
         self.confirmed: list[tuple[float, float]] = []
         self._streak: dict[int, int] = {}
         self._leg = Leg(self.home, (self.home[0], self.home[1], path.waypoints[0][2]),
-                        self.p.takeoff_speed, 0.0)
+                        self.p.takeoff_speed, 0.0, self.p.accel)
         self._t = 0.0
         self._pos: tuple[float, ...] = tuple(float(v) for v in self.home)
         self._phase = ""
@@ -228,7 +255,7 @@ class Mission:
                     self._resume(t, position)
                 else:
                     self._leg = Leg(position, (self.home[0], self.home[1], position[2]),
-                                    self.p.transit_speed, t)
+                                    self.p.transit_speed, t, self.p.accel)
                     self._set_state("return")
             return self._leg.reference(t)
         return self._leg.reference(t)  # return / done
@@ -236,7 +263,8 @@ class Mission:
     def _finish(self, t: float) -> None:
         if self.p.return_home:
             end = self.path.waypoints[-1]
-            self._leg = Leg(end, (self.home[0], self.home[1], end[2]), self.p.transit_speed, t)
+            self._leg = Leg(end, (self.home[0], self.home[1], end[2]), self.p.transit_speed, t,
+                            self.p.accel)
             self._set_state("return")
         else:
             self._leg = Leg(self.path.waypoints[-1], self.path.waypoints[-1], 1.0, t)
@@ -245,7 +273,7 @@ class Mission:
     def _resume(self, t: float, position: Sequence[float]) -> None:
         self.s = self.resume_s
         p, _ = self.path.sample(self.s)
-        self._leg = Leg(position, p, self.p.transit_speed, t)
+        self._leg = Leg(position, p, self.p.transit_speed, t, self.p.accel)
         self._phase = "rejoin"
         self._streak.clear()
         self._set_state("search", waypoint=self.waypoint_index, s=round(self.s, 3))
@@ -271,7 +299,7 @@ class Mission:
             for a in angles
         ]
         self._view_k = 0
-        self._leg = Leg(position, self._views[0].target, self.p.transit_speed, t)
+        self._leg = Leg(position, self._views[0].target, self.p.transit_speed, t, self.p.accel)
         self._phase = "transit"
         self._set_state("confirm", candidate=cand.to_json(), waypoint=self.waypoint_index,
                         s=round(self.s, 3))
@@ -297,7 +325,7 @@ class Mission:
         p = self.p
         view = self._views[self._view_k]
         frac = view.matched / view.frames if view.frames else 0.0
-        cv = float(np.std(view.areas) / np.mean(view.areas)) if len(view.areas) > 1 else 0.0
+        cv = float(np.std(view.areas) / np.mean(view.areas)) if len(view.areas) > 2 else 0.0
         view.positive = frac >= p.view_min_fraction and (p.flicker_min <= 0 or cv >= p.flicker_min)
         if view.geos:
             est = _view_mean(view.geos)
@@ -321,7 +349,7 @@ class Mission:
             for v in self._views[self._view_k:]:
                 v.target = np.array([c.x + p.view_radius * math.cos(v.bearing),
                                      c.y + p.view_radius * math.sin(v.bearing), v.target[2]])
-        self._leg = Leg(position, nxt.target, p.transit_speed, t)
+        self._leg = Leg(position, nxt.target, p.transit_speed, t, self.p.accel)
         self._phase = "transit"
 
     def _reject(self, t: float, position: Sequence[float]) -> None:
@@ -354,7 +382,7 @@ class Mission:
             sink(alarm)
         self.candidate = None
         z = self.p.confirm_z
-        self._leg = Leg(position, (est.x, est.y, z), self.p.transit_speed, t)
+        self._leg = Leg(position, (est.x, est.y, z), self.p.transit_speed, t, self.p.accel)
         self._phase_t = t
         self._set_state("observe", position=[round(est.x, 4), round(est.y, 4)])
 
@@ -392,7 +420,8 @@ class Mission:
             if near:
                 best = min(near, key=lambda s: math.hypot(s.geo.x - c.x, s.geo.y - c.y))
                 view.matched += 1
-                view.areas.append(best.area_m2)
+                if not best.clipped:
+                    view.areas.append(best.area_m2)
                 view.geos.append(best.geo)
                 det = best.detection
                 view.detections.append(det)

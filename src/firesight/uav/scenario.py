@@ -23,7 +23,7 @@ Example (every section and key optional except ``[field]``; see ``scenarios/*.to
     smoke = false
 
     [[distractors]]
-    kind = "roof"             # "roof" | "autumn_tree"
+    kind = "roof"             # "roof" | "autumn_tree" | "tarp"
     x = 30.0
     y = 60.0
     size = 10.0

@@ -8,7 +8,8 @@ rendered per frame and warped into the image region they cover:
   incommensurate sines + per-frame jitter), whose outline moves irregularly (angular harmonics
   with drifting phases) and whose centre wanders; white-yellow core → orange → red rim.
 - **smoke**: puffs emitted from the fire every 0.5 s that drift with the wind, grow and fade.
-- **distractors**: fire-coloured but static objects — red roofs and autumn trees.
+- **distractors**: fire-coloured but static objects — red roofs, autumn trees and bright orange
+  tarpaulins.
 - **IR** (optional): warm distractors and roads, cool canopy, the fire saturating (255).
 
 All randomness comes from ``seed``: the same scene and times render the same frames.
@@ -26,7 +27,7 @@ from .camera import Camera, Pose, raster_affine
 
 __all__ = ["Field", "Fire", "Distractor", "Scene", "DISTRACTOR_KINDS", "GROUNDS"]
 
-DISTRACTOR_KINDS = ("roof", "autumn_tree")
+DISTRACTOR_KINDS = ("roof", "autumn_tree", "tarp")
 GROUNDS = ("forest", "lab")
 
 
@@ -226,6 +227,10 @@ class Scene:
                 cv2.circle(self.rgb, (int(c[0] - r / 4), int(c[1] - r / 4)), max(1, r // 2), hl,
                            -1, cv2.LINE_AA)
                 cv2.circle(self.ir, c, r, 75, -1, cv2.LINE_AA)
+            elif d.kind == "tarp":
+                box = cv2.boxPoints((c, (d.size * s, 0.7 * d.size * s), -d.angle))
+                cv2.fillConvexPoly(self.rgb, box.astype(np.int32), (255, 175, 40), cv2.LINE_AA)
+                cv2.fillConvexPoly(self.ir, box.astype(np.int32), 120, cv2.LINE_AA)
 
     # ----------------------------------------------------------------- animation
     def _fire_patch(self, k: int, t: float, n: int = 128) -> tuple[np.ndarray, float, float,

@@ -126,7 +126,9 @@ class Simulator:
                 continue
             det = dataclasses.replace(det, position=(geo.x, geo.y), position_sigma=geo.sigma)
             dets.append(det)
-            out.append(Sighting(det, geo, det.area * px_area))
+            x, y, w, h = det.bbox
+            clipped = x <= 0 or y <= 0 or x + w >= cam.params.width or y + h >= cam.params.height
+            out.append(Sighting(det, geo, det.area * px_area, clipped))
         object.__setattr__(result, "detections", tuple(dets))
         return out
 

@@ -1,0 +1,157 @@
+"""End-to-end: short scenarios flown with the real detector in the loop, and the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from firesight.cli import main
+from firesight.errors import MethodError
+from firesight.types import Alarm
+from firesight.uav.camera import Camera, Pose
+from firesight.uav.scenario import load_scenario
+from firesight.uav.scene import Distractor, Field, Fire, Scene
+from firesight.uav.sim import Simulator
+
+SMALL = """
+name = "small"
+duration = 70.0
+seed = 2
+home = [0.0, 0.0]
+[field]
+width = 2.0
+height = 2.0
+ground = "lab"
+{objects}
+[camera]
+width = 376
+height = 291
+[mission]
+altitude = 1.5
+speed = 0.3
+spacing = 1.0
+hover_time = 2.0
+settle_time = 0.5
+observe_time = 1.0
+resume_after_observe = false
+gate = 0.4
+reject_radius = 0.4
+"""
+FIRE = "[[fires]]\nx = 1.2\ny = 1.1\nsize = 0.3\n"
+TARP = "[[distractors]]\nkind = \"tarp\"\nx = 1.2\ny = 1.1\nsize = 0.3\n"
+
+
+def scenario_file(tmp_path, objects):
+    p = tmp_path / "small.toml"
+    p.write_text(SMALL.format(objects=objects))
+    return p
+
+
+def test_short_fire_mission_detects_confirms_and_geolocates(tmp_path):
+    got: list[Alarm] = []
+    sc = load_scenario(scenario_file(tmp_path, FIRE))
+    res = Simulator(sc, alarm_sinks=[got.append]).run()
+    s = res.summary
+    assert s["alarms"] == 1 and s["false_alarms"] == 0, s
+    assert s["time_to_first_detection_s"] <= s["time_to_first_candidate_s"] \
+        < s["time_to_confirmation_s"]
+    assert s["geolocation_error_m"][0] < 0.2
+    assert s["hover_rms_m"] < 0.1
+    assert s["final_state"] == "done"
+    assert len(got) == 1 and len(got[0].evidence) == 3
+    kinds = [r["type"] for r in res.records]
+    assert kinds.index("candidate") < kinds.index("alarm")
+    dets = [r for r in res.records if r["type"] == "detection"]
+    assert dets and all("position" in d for r in dets for d in r["detections"])
+
+
+def test_static_distractor_is_rejected_and_raises_no_alarm(tmp_path):
+    sc = load_scenario(scenario_file(tmp_path, TARP))
+    res = Simulator(sc).run()
+    assert res.summary["alarms"] == 0
+    assert res.summary["rejected_candidates"] >= 1
+    assert res.summary["final_state"] == "done"
+
+
+def test_no_render_run_is_fast_and_follows_the_path(tmp_path):
+    sc = load_scenario(scenario_file(tmp_path, FIRE))
+    res = Simulator(sc, render=False).run()
+    s = res.summary
+    assert s["frames"] == 0 and s["alarms"] == 0 and s["final_state"] == "done"
+    assert s["search_tracking_rms_m"] < 0.05
+    # the path's corners were visited
+    xy = res.log[:, 1:3]
+    for w in res.path_waypoints:
+        assert np.min(np.hypot(*(xy - w[:2]).T)) < 0.05
+
+
+def test_unknown_method_is_a_method_error(tmp_path):
+    sc = load_scenario(scenario_file(tmp_path, FIRE))
+    with pytest.raises(MethodError):
+        Simulator(sc, method="no-such-method")
+
+
+def test_simulate_cli_writes_every_output(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["simulate", "--scenario", str(scenario_file(tmp_path, FIRE)), "--out",
+                 str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "geolocation error" in text and "trajectory:" in text
+    for name in ("trajectory.csv", "mission.jsonl", "summary.json", "onboard.mp4",
+                 "trajectory_3d.png", "trajectory_x.png", "trajectory_y.png"):
+        assert (out / name).stat().st_size > 0, name
+    rows = list(csv.DictReader(open(out / "trajectory.csv")))
+    assert {"t", "x", "x_ref", "state"} <= set(rows[0]) and rows[-1]["state"] == "done"
+    recs = [json.loads(x) for x in (out / "mission.jsonl").read_text().splitlines()]
+    alarm = [r for r in recs if r["type"] == "alarm"]
+    assert len(alarm) == 1 and len(alarm[0]["position"]) == 2
+    assert recs[-1]["type"] == "summary"
+    assert list((out / "alarms").glob("*_view*.png"))
+    import cv2
+
+    cap = cv2.VideoCapture(str(out / "onboard.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == recs[-1]["frames"]
+
+
+def test_simulate_cli_no_render_and_bad_scenario(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["simulate", "--scenario", "lab", "--out", str(out), "--no-render",
+                 "--no-plots", "--duration", "5"]) == 0
+    assert (out / "trajectory.csv").exists() and not (out / "onboard.mp4").exists()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SMALL.format(objects="[[fires]]\nx = 9.0\ny = 1.0\n"))
+    assert main(["simulate", "--scenario", str(bad), "--out", str(out)]) == 2
+    assert "fires[0].x" in capsys.readouterr().err
+
+
+def test_rendered_fire_lands_where_the_camera_model_projects_it():
+    scene = Scene(Field(0, 0, 4, 4), (Fire(2.0, 2.0, size=0.3),), ground="lab", noise=0.0)
+    cam = Camera()
+    pose = Pose(1.8, 2.1, 1.5, 0.02, -0.03, 0.4)
+    img, ir = scene.render(cam, pose, 1.0, ir=True)
+    fire = (img[..., 0] > 200) & (img[..., 2] < 150)  # flame colours on a grey floor
+    ys, xs = np.nonzero(fire)
+    uv, _ = cam.project(pose, [[2.0, 2.0, 0.0]])
+    # the flame wanders by up to 8 % of its size (2.4 cm ≈ 9 px here) plus jitter
+    assert abs(xs.mean() - uv[0, 0]) < 20 and abs(ys.mean() - uv[0, 1]) < 20
+    assert ir is not None and ir[fire].mean() > 200 and np.median(ir) < 120
+    # no fire before it starts
+    scene2 = Scene(Field(0, 0, 4, 4), (Fire(2.0, 2.0, start=5.0),), ground="lab", noise=0.0)
+    img2, _ = scene2.render(cam, pose, 1.0)
+    assert not ((img2[..., 0] > 200) & (img2[..., 2] < 150)).any()
+
+
+def test_scene_is_deterministic_and_distractors_are_warm_in_ir():
+    f = Field(0, 0, 60, 60)
+    d = (Distractor("roof", 30, 30, 10, 15),)
+    a = Scene(f, (), d, ground="forest", seed=4, px_per_m=10)
+    b = Scene(f, (), d, ground="forest", seed=4, px_per_m=10)
+    assert np.array_equal(a.rgb, b.rgb)
+    cam = Camera()
+    img, ir = a.render(cam, Pose(30, 30, 20), 0.0, ir=True)
+    c = ir[ir.shape[0] // 2, ir.shape[1] // 2]
+    assert c > 130 and np.median(ir) < 100
+    assert img[img.shape[0] // 2, img.shape[1] // 2, 0] > 140  # red roof below the vehicle
