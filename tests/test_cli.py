@@ -129,13 +129,20 @@ def test_corrupt_frame_mid_folder_keeps_earlier_outputs(tmp_path, capsys):
 
 
 def test_console_script_and_demo(tmp_path):
+    """``firesight demo`` flies the lab mission: the fire is detected, confirmed after the three
+    hovers and geolocated within 0.2 m (issue 7 targets)."""
     exe = Path(sys.executable).parent / "firesight"
     res = subprocess.run([str(exe), "demo", "--out", str(tmp_path / "d")], capture_output=True,
-                         text=True, timeout=300)
+                         text=True, timeout=600)
     assert res.returncode == 0, res.stderr
-    assert "detections:" in res.stdout
-    recs = read_records(tmp_path / "d" / "detections.jsonl")
-    assert len(recs) == 60 and any(r["alarm"] for r in recs)
+    assert "geolocation error" in res.stdout and "trajectory:" in res.stdout
+    summary = json.loads((tmp_path / "d" / "summary.json").read_text())
+    assert summary["alarms"] == 1 and summary["false_alarms"] == 0
+    assert summary["geolocation_error_m"][0] < 0.2
+    assert summary["hover_rms_m"] < 0.1
+    recs = [json.loads(x) for x in (tmp_path / "d" / "mission.jsonl").read_text().splitlines()]
+    assert sum(r["type"] == "hover" for r in recs) == 3
+    assert (tmp_path / "d" / "onboard.mp4").stat().st_size > 0
 
 
 @pytest.mark.realdata

@@ -29,6 +29,8 @@ ground = "lab"
 [camera]
 width = 376
 height = 291
+[sim]
+px_per_m = 150.0
 [mission]
 altitude = 1.5
 speed = 0.3
@@ -128,7 +130,8 @@ def test_simulate_cli_no_render_and_bad_scenario(tmp_path, capsys):
 
 
 def test_rendered_fire_lands_where_the_camera_model_projects_it():
-    scene = Scene(Field(0, 0, 4, 4), (Fire(2.0, 2.0, size=0.3),), ground="lab", noise=0.0)
+    scene = Scene(Field(0, 0, 4, 4), (Fire(2.0, 2.0, size=0.3),), ground="lab", noise=0.0,
+                  px_per_m=150)
     cam = Camera()
     pose = Pose(1.8, 2.1, 1.5, 0.02, -0.03, 0.4)
     img, ir = scene.render(cam, pose, 1.0, ir=True)
@@ -139,7 +142,8 @@ def test_rendered_fire_lands_where_the_camera_model_projects_it():
     assert abs(xs.mean() - uv[0, 0]) < 20 and abs(ys.mean() - uv[0, 1]) < 20
     assert ir is not None and ir[fire].mean() > 200 and np.median(ir) < 120
     # no fire before it starts
-    scene2 = Scene(Field(0, 0, 4, 4), (Fire(2.0, 2.0, start=5.0),), ground="lab", noise=0.0)
+    scene2 = Scene(Field(0, 0, 4, 4), (Fire(2.0, 2.0, start=5.0),), ground="lab", noise=0.0,
+                   px_per_m=150)
     img2, _ = scene2.render(cam, pose, 1.0)
     assert not ((img2[..., 0] > 200) & (img2[..., 2] < 150)).any()
 

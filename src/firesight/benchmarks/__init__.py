@@ -27,5 +27,6 @@ class Row:
 
 SUITES: dict[str, str] = {
     "colour": "firesight.benchmarks.colour:run",
+    "uav": "firesight.benchmarks.uav:run",
 }
 """Suite name → ``"module:function"``."""

@@ -331,7 +331,11 @@ class Scene:
         img = camera.render(self.rgb, self.affine, pose, border=(0, 0, 0))
         irimg = camera.render(self.ir, self.affine, pose, border=0) if ir else None
         for k in self.active_fires(t):
-            self._blend(camera, pose, img, irimg, *self._fire_patch(k, t), hot=True)
+            f = self.fires[k]
+            # patch resolution ≈ its size in the image (1.6 × diameter), within [24, 160] px
+            depth = max(0.1, camera.center(pose)[2])
+            n = int(np.clip(1.6 * f.diameter(t) * camera.K[0, 0] / depth, 24, 160))
+            self._blend(camera, pose, img, irimg, *self._fire_patch(k, t, n), hot=True)
         for k in self.active_fires(t):
             sp = self._smoke_patch(k, t)
             if sp is not None:
