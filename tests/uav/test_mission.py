@@ -105,7 +105,7 @@ def test_rejoin_flies_back_to_where_the_search_left_off():
             stop=lambda mm: mm.state == "search" and mm._phase == "rejoin")
     s_left = [e for e in events(m, "state") if e["state"] == "confirm"][0]["s"]
     target, _ = path.sample(s_left)
-    assert np.allclose(m._leg.b, target)
+    assert np.allclose(m._leg.b, target, atol=1e-3)  # the event rounds s to 1 mm
     assert m.waypoint_index == path.segment(s_left)
 
 

@@ -187,6 +187,7 @@ class Mission:
         self.alarms: list[Alarm] = []
         self.state = "takeoff"
         self.s = 0.0
+        self._v_path = 0.0
         self.resume_s = 0.0
         self.rejected: list[tuple[float, float]] = []
         self.confirmed: list[tuple[float, float]] = []
@@ -242,11 +243,22 @@ class Mission:
                 if t < self._leg.t_end:
                     return self._leg.reference(t)
                 self._phase = ""
-            self.s = min(self.s + self.path.speed * dt, self.path.length)
+            # speed along the path: ramp up at ``accel``, slow down into each corner so the
+            # vehicle can turn (v ≤ √(2·accel·d) with d the distance to the segment's end)
+            a = self.p.accel
+            d_end = self.path.segment_end(self.s) - self.s
+            v_old = self._v_path
+            v = min(self.path.speed, v_old + a * dt, math.sqrt(2.0 * a * max(d_end, 0.0))
+                    + 0.02 * self.path.speed)
+            self._v_path = v
+            self.s = min(self.s + v * dt, self.path.length)
             if self.s >= self.path.length:
                 self._finish(t)
-            p, v = self.path.sample(self.s)
-            return Reference(p, v)
+            p, u = self.path.sample(self.s)
+            k = v / self.path.speed
+            acc = (v - v_old) / dt / self.path.speed if dt > 0 else 0.0
+            return Reference(p, (u[0] * k, u[1] * k, u[2] * k),
+                             (u[0] * acc, u[1] * acc, u[2] * acc))
         if st == "confirm":
             return self._confirm_reference(t, position)
         if st == "observe":
@@ -275,6 +287,7 @@ class Mission:
         p, _ = self.path.sample(self.s)
         self._leg = Leg(position, p, self.p.transit_speed, t, self.p.accel)
         self._phase = "rejoin"
+        self._v_path = 0.0
         self._streak.clear()
         self._set_state("search", waypoint=self.waypoint_index, s=round(self.s, 3))
 

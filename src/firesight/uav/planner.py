@@ -56,6 +56,11 @@ class Path:
             return 0
         return min(max(bisect.bisect_right(cum, s) - 1, 0), len(cum) - 2)
 
+    def segment_end(self, s: float) -> float:
+        """Arc length at the end of the segment holding ``s``."""
+        cum = self._cum_list  # type: ignore[attr-defined]
+        return cum[min(self.segment(s) + 1, len(cum) - 1)]
+
     def sample(self, s: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Position and velocity (speed along the path; zero at the end) at arc length ``s``."""
         w = self._wp  # type: ignore[attr-defined]
