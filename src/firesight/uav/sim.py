@@ -108,7 +108,8 @@ class Simulator:
                         pose.pitch + sp.attitude_sigma * n[4], pose.yaw + sp.attitude_sigma * n[5])
         return pose
 
-    def _sightings(self, result: FrameResult, pose: Pose) -> list[Sighting]:
+    def _sightings(self, result: FrameResult, pose: Pose) -> tuple[FrameResult, list[Sighting]]:
+        """Geolocate every detection: the result with positions filled in, and the sightings."""
         sp = self.sc.sim
         cam = self.camera
         out = []
@@ -129,8 +130,7 @@ class Simulator:
             x, y, w, h = det.bbox
             clipped = x <= 0 or y <= 0 or x + w >= cam.params.width or y + h >= cam.params.height
             out.append(Sighting(det, geo, det.area * px_area, clipped))
-        object.__setattr__(result, "detections", tuple(dets))
-        return out
+        return dataclasses.replace(result, detections=tuple(dets)), out
 
     # ------------------------------------------------------------------ loop
     def run(self, progress: Callable[[float], None] | None = None) -> SimResult:
@@ -211,7 +211,7 @@ class Simulator:
         t0 = time.perf_counter()
         result = self.detector.process(frame)
         ms = (time.perf_counter() - t0) * 1e3
-        sightings = self._sightings(result, pose)
+        result, sightings = self._sightings(result, pose)
         annotated = self._overlay(result, sightings)
         self.mission.on_frame(t, sightings, annotated)
         fire_seen = False
