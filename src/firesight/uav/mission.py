@@ -196,6 +196,7 @@ class Mission:
                         self.p.takeoff_speed, 0.0, self.p.accel)
         self._t = 0.0
         self._pos: tuple[float, ...] = tuple(float(v) for v in self.home)
+        self._speed = 0.0
         self._phase = ""
         self._phase_t = 0.0
         self._last_obs = -1e9
@@ -232,7 +233,10 @@ class Mission:
         """The reference at time ``t`` given the vehicle ``position`` (advances the state)."""
         dt = max(0.0, t - self._t)
         self._t = t
-        self._pos = tuple(float(v) for v in position)
+        new = tuple(float(v) for v in position)
+        if dt > 0:
+            self._speed = math.dist(new, self._pos) / dt
+        self._pos = new
         st = self.state
         if st == "takeoff":
             if t >= self._leg.t_end and abs(position[2] - self._leg.b[2]) < self.p.arrive_tol:
@@ -319,13 +323,18 @@ class Mission:
 
     def _confirm_reference(self, t: float, position: Sequence[float]) -> Reference:
         view = self._views[self._view_k]
+        # arrived: the reference is at rest on the viewpoint, the vehicle within arrive_tol of it
+        # and slower than arrive_tol per second (it may still be braking from the search speed)
+        near = float(np.linalg.norm(np.asarray(position) - view.target)) < self.p.arrive_tol
+        still = near and self._speed < self.p.arrive_tol
         if self._phase == "transit":
-            near = float(np.linalg.norm(np.asarray(position) - view.target)) < self.p.arrive_tol
-            if t >= self._leg.t_end and near:
+            if t >= self._leg.t_end and still:
                 self._phase = "settle"
                 self._phase_t = t
         elif self._phase == "settle":
-            if t - self._phase_t >= self.p.settle_time:
+            if not still:
+                self._phase_t = t
+            elif t - self._phase_t >= self.p.settle_time:
                 self._phase = "hover"
                 self._phase_t = t
                 self._log("hover", view=self._view_k, target=[round(float(v), 3)
