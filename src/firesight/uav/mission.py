@@ -162,6 +162,7 @@ class _View:
     frames: int = 0
     matched: int = 0
     areas: list[float] = field(default_factory=list)
+    areas_clipped: list[float] = field(default_factory=list)
     geos: list[GeoEstimate] = field(default_factory=list)
     detections: list[Detection] = field(default_factory=list)
     evidence: np.ndarray | None = None
@@ -347,7 +348,10 @@ class Mission:
         p = self.p
         view = self._views[self._view_k]
         frac = view.matched / view.frames if view.frames else 0.0
-        cv = float(np.std(view.areas) / np.mean(view.areas)) if len(view.areas) > 2 else 0.0
+        # flicker over the unclipped frames; when fewer than 3 (a blob larger than the view, or
+        # always at the border) over all matched frames rather than not at all
+        areas = view.areas if len(view.areas) > 2 else view.areas + view.areas_clipped
+        cv = float(np.std(areas) / np.mean(areas)) if len(areas) > 2 else 0.0
         view.positive = frac >= p.view_min_fraction and (p.flicker_min <= 0 or cv >= p.flicker_min)
         if view.geos:
             est = _view_mean(view.geos)
@@ -442,8 +446,7 @@ class Mission:
             if near:
                 best = min(near, key=lambda s: math.hypot(s.geo.x - c.x, s.geo.y - c.y))
                 view.matched += 1
-                if not best.clipped:
-                    view.areas.append(best.area_m2)
+                (view.areas_clipped if best.clipped else view.areas).append(best.area_m2)
                 view.geos.append(best.geo)
                 det = best.detection
                 view.detections.append(det)
