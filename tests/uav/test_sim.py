@@ -159,3 +159,26 @@ def test_scene_is_deterministic_and_distractors_are_warm_in_ir():
     c = ir[ir.shape[0] // 2, ir.shape[1] // 2]
     assert c > 130 and np.median(ir) < 100
     assert img[img.shape[0] // 2, img.shape[1] // 2, 0] > 140  # red roof below the vehicle
+
+
+def test_any_registered_method_drives_the_loop(tmp_path):
+    """``--method visible`` works the same way once that method is registered."""
+    import dataclasses
+
+    from firesight.detect.methods import register_method
+    from firesight.detect.visible import ColourDetector
+
+    seen = []
+
+    class Spy(ColourDetector):
+        def process(self, frame):
+            seen.append(frame)
+            return super().process(frame)
+
+    register_method("uav-test-spy", Spy)
+    sc = dataclasses.replace(load_scenario(scenario_file(tmp_path, FIRE)), duration=2.0)
+    res = Simulator(sc, method="uav-test-spy").run()
+    assert res.summary["method"] == "uav-test-spy"
+    assert len(seen) == res.summary["frames"] == 26  # 2 s at 12.5 fps, from the first step
+    assert all(isinstance(f.pose, Pose) and f.image.shape == (291, 376, 3) for f in seen)
+    assert [f.index for f in seen] == list(range(26))
