@@ -27,6 +27,9 @@ class Row:
 
 SUITES: dict[str, str] = {
     "colour": "firesight.benchmarks.colour:run",
+    "motion": "firesight.benchmarks.motion:run",
+    "smoke": "firesight.benchmarks.smoke:run",
+    "ir": "firesight.benchmarks.infrared:run",
     "uav": "firesight.benchmarks.uav:run",
 }
 """Suite name → ``"module:function"``."""

@@ -16,7 +16,10 @@ from ..errors import FiresightError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ["detect", "demo", "bench", "methods", "simulate"]
+COMMANDS = [
+    "detect", "demo", "eval", "batch", "gcs", "calibrate", "train_smoke", "bench",
+    "methods", "simulate",
+]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 
 

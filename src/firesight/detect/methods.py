@@ -19,6 +19,14 @@ __all__ = ["METHODS", "make_detector", "method_names", "register_method"]
 
 METHODS: dict[str, str] = {
     "colour": "firesight.detect.visible:ColourDetector",
+    "visible": "firesight.detect.two_layer:visible",
+    "visible-plus": "firesight.detect.two_layer:visible_plus",
+    "smoke": "firesight.smoke.detector:SmokeDetector",
+    "smoke-fixed": "firesight.smoke.detector:FixedSmokeDetector",
+    "smoke-otsu": "firesight.smoke.detector:OtsuSmokeDetector",
+    "ir": "firesight.ir.detector:IRDetector",
+    "ir-otsu": "firesight.ir.detector:IROtsuDetector",
+    "fusion": "firesight.detect.fusion:FusionDetector",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 
@@ -42,6 +50,10 @@ def make_detector(method: str, config: Config | None = None) -> Detector:
         from .visible import RuleDetector
 
         return RuleDetector(method.split(":", 1)[1], config)
+    if "+" in method:  # several detectors in one pass, e.g. colour+smoke
+        from .combined import CombinedDetector
+
+        return CombinedDetector([make_detector(m, config) for m in method.split("+")], method)
     if method in _FACTORIES:
         return _FACTORIES[method](config)
     if method not in METHODS:

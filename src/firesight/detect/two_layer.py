@@ -1,0 +1,326 @@
+"""The two-layer visible detector (spec §2–§4): flame colour ∧ fire motion.
+
+Per frame::
+
+    P_FC  colour rule (config.colour.rule, default lab-thesis (11)–(12))         stage "colour"
+    HS    Horn–Schunck (5)–(7) on a coarse pyramid level, warm-started → f_α      stage "flow_hs"
+    I     generalised mass (18)–(19) on the OMT level                            stage "mass"
+    OMT   (17) by warm-started PCG (dual form) on the crop around the dilated
+          colour mask                                                            stage "flow_omt"
+    P_FM  motion rule (24) (+ essential pixels (20)), upsampled                   stage "motion"
+    P_FC ∧ P_FM → opening (25) → blobs → tracking → alarm (MaskTracker)
+
+``FrameResult.stages`` holds ``"colour"``, ``"motion"``, ``"candidate"`` and ``"opening"``;
+``timings`` the seconds of every stage above plus ``opening``, ``blobs``, ``tracking``. Each
+detection carries ``f1``, ``f2`` (21)–(23) and ``delta_f`` (the mean Δf over the blob's essential
+pixels, radians) in ``features``.
+
+Defined behaviours:
+
+- **First frame of a source** (no previous frame, or after :meth:`reset`): there is no motion
+  evidence, so the motion mask is empty and the frame has no detections.
+- **Frame size change** within a source: :class:`~firesight.errors.InputError` naming the frame
+  (call :meth:`reset` between sources).
+- **Constant images / zero mass**: the flows are exactly 0, there are no essential pixels, the
+  motion mask is empty — never NaN.
+
+Two methods share this class: ``visible`` (the thesis's rule (24), ``decision = "thesis"``,
+per-pixel AND) and ``visible-plus`` (:data:`PLUS`: affine camera-motion compensation before the
+OMT flow, a residual-speed rule, spatio-temporal support and the region decision; see
+``docs/motion.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+
+from ..color.rules import get_rule
+from ..config import Config
+from ..errors import InputError
+from ..flow.horn_schunck import horn_schunck_level
+from ..flow.omt import flame_mass, omt_flow, omt_flow_dual
+from ..flow.omt_features import source_matching, transport_energy
+from ..types import Blob, Frame, FrameResult
+from .motion import (
+    MotionConfig,
+    MotionRuleResult,
+    camera_flow,
+    camera_orientation,
+    compensate,
+    fit_affine_flow,
+    motion_rule,
+    motion_rule_gated,
+    pyramid_level,
+)
+from .pipeline import Detector, MaskTracker, Stopwatch
+
+PLUS = dict(decision="compensated", camera_estimate="median", robust_max=0.95, memory=3,
+            motion_dilate=8, motion_density=0.2, region_fraction=0.15)
+"""The ``[motion]`` settings of ``visible-plus`` (applied when the section is left at defaults)."""
+
+__all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config", "PLUS"]
+
+
+def plus_config(config: Config | None = None) -> Config:
+    """``config`` with the ``visible-plus`` motion settings :data:`PLUS`.
+
+    Each ``PLUS`` key replaces the ``[motion]`` value only where that value is still the
+    default, so keys a user's config changed are respected.
+    """
+    config = config or Config()
+    default = MotionConfig()
+    changes = {k: v for k, v in PLUS.items()
+               if getattr(config.motion, k) == getattr(default, k)}
+    return dataclasses.replace(config, motion=dataclasses.replace(config.motion, **changes))
+
+
+class VisibleDetector(Detector):
+    """Colour rule ∧ motion rule → opening → blobs → tracking → alarm (spec §4)."""
+
+    name = "visible"
+
+    def __init__(self, config: Config | None = None, name: str = "visible"):
+        self.config = config or Config()
+        self.name = name
+        self.rule = get_rule(self.config.colour.rule)
+        self.tail = MaskTracker(self.config, "fire")
+        self.reset()
+
+    def reset(self) -> None:
+        self.tail.reset()
+        self._shape: tuple[int, int] | None = None
+        self._gray: np.ndarray | None = None
+        self._mass: np.ndarray | None = None
+        self._hs: tuple[np.ndarray, np.ndarray] | None = None
+        self._omt: tuple[np.ndarray, np.ndarray] | None = None
+        self._memory: list[np.ndarray] = []
+        self._mu: np.ndarray | None = None
+        #: Diagnostics of the last frame (camera flow, f_α, CG iterations and residual).
+        self.last: dict[str, float] = {}
+
+    # -- per-frame stages ------------------------------------------------------------------
+
+    def _levels(self, shape: tuple[int, int]) -> tuple[int, int]:
+        m = self.config.motion
+        return pyramid_level(shape, m.hs_max_side), pyramid_level(shape, m.omt_max_side)
+
+    def _pyramid(self, image: np.ndarray, top: int) -> list[np.ndarray]:
+        levels = [image]
+        for _ in range(top):
+            levels.append(cv2.pyrDown(levels[-1]))
+        return levels
+
+    def process(self, frame: Frame) -> FrameResult:
+        sw = Stopwatch()
+        m = self.config.motion
+        img = frame.image
+        shape = frame.shape
+        if self._shape is not None and shape != self._shape:
+            raise InputError(
+                f"frame {frame.name!r}",
+                f"size {shape[1]}×{shape[0]} differs from the previous frame's "
+                f"{self._shape[1]}×{self._shape[0]} (reset() between sources)",
+            )
+        colour = self.rule(img)
+        sw.lap("colour")
+
+        l_hs, l_omt = self._levels(shape)
+        pyr = self._pyramid(img, max(l_hs, l_omt))
+        gray = cv2.cvtColor(pyr[l_hs], cv2.COLOR_RGB2GRAY).astype(np.float32) * np.float32(
+            1 / 255
+        )
+        first = self._gray is None
+        if first:
+            hs_u = hs_v = np.zeros_like(gray)
+        else:
+            warm = self._hs
+            hs_u, hs_v = horn_schunck_level(
+                self._gray, gray, m.hs_alpha, m.hs_iter,
+                None if warm is None else warm[0], None if warm is None else warm[1],
+            )
+        s_hs = np.float32(2.0 ** l_hs)
+        cam = camera_flow(hs_u * s_hs, hs_v * s_hs, m.camera_estimate)
+        f_alpha = camera_orientation(hs_u, hs_v, m.camera_mean)
+        self._gray, self._hs = gray, (hs_u, hs_v)
+        affine = None
+        if m.decision == "compensated" and not first:
+            affine = fit_affine_flow(hs_u * s_hs, hs_v * s_hs, float(s_hs))
+        sw.lap("flow_hs")
+
+        mass = flame_mass(pyr[l_omt], m.mass_hc, m.mass_a, m.mass_b)
+        sw.lap("mass")
+
+        hl, wl = mass.shape
+        s = 2 ** l_omt
+        U = np.zeros((hl, wl), np.float32)
+        V = np.zeros((hl, wl), np.float32)
+        motion_l = np.zeros((hl, wl), bool)
+        delta_l = np.zeros((hl, wl), np.float32)
+        ess_l = np.zeros((hl, wl), bool)
+        mu_l = np.zeros((hl, wl), np.float32)
+        mbar = mass
+        region_l, colour_l = self._omt_region(colour, (hl, wl), s)
+        iters, resid = 0, 0.0
+        if not first and region_l.any():
+            ys, xs = np.nonzero(region_l)
+            y0, y1 = max(int(ys.min()) - 2, 0), min(int(ys.max()) + 3, hl)
+            x0, x1 = max(int(xs.min()) - 2, 0), min(int(xs.max()) + 3, wl)
+            if y1 - y0 >= 3 and x1 - x0 >= 3:
+                crop = (slice(y0, y1), slice(x0, x1))
+                prev_mass = self._mass
+                if affine is not None:
+                    prev_mass = compensate(prev_mass, affine, float(s))
+                m0, m1 = prev_mass[crop], mass[crop]
+                reg = region_l[crop] if m.omt_dilate > 0 else None
+                if m.omt_solver == "dual":
+                    warm_mu = None if self._mu is None else self._mu[crop]
+                    res = omt_flow_dual(m0, m1, m.omt_alpha, m.omt_eps, m.omt_iter, m.omt_tol,
+                                        warm_mu, reg)
+                    mu_l[crop] = res.potential
+                else:
+                    prev_u, prev_v = self._omt if self._omt is not None else (None, None)
+                    warm_u = None if prev_u is None else prev_u[crop]
+                    warm_v = None if prev_v is None else prev_v[crop]
+                    res = omt_flow(m0, m1, m.omt_alpha, m.omt_eps, m.omt_iter, m.omt_tol,
+                                   warm_u, warm_v, reg)
+                iters, resid = res.iterations, res.residual
+                U[crop], V[crop] = res.u, res.v
+                mbar = 0.5 * (prev_mass + mass)
+                sw.lap("flow_omt")
+                rr = self._rule(res.u * s, res.v * s, cam, f_alpha, colour_l[crop])
+                motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
+        else:
+            sw.lap("flow_omt")
+        self._mass, self._omt, self._mu = mass, (U, V), mu_l
+        self.last = {"camera_u": cam[0], "camera_v": cam[1], "f_alpha": f_alpha,
+                     "omt_iterations": float(iters), "omt_residual": float(resid),
+                     "hs_level": float(l_hs), "omt_level": float(l_omt)}
+
+        motion_l = self._postprocess_motion(motion_l, s)
+        motion = cv2.resize(motion_l.view(np.uint8), (shape[1], shape[0]),
+                            interpolation=cv2.INTER_NEAREST).view(bool)
+        candidate = colour & motion
+        if m.region_fraction > 0:
+            candidate = self._region_decision(colour, candidate, m.region_fraction)
+        self._shape = shape
+        sw.lap("motion")
+
+        feats = _BlobFeatures(U * s, V * s, mbar, delta_l, ess_l, s, m.c, m.template_radius)
+        stages = {"colour": colour, "motion": motion, "candidate": candidate}
+        return self.tail(frame, candidate, sw, stages, blob_features=feats)
+
+    def _omt_region(
+        self, colour: np.ndarray, shape_l: tuple[int, int], s: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(domain, Ω)`` at the OMT level: the colour mask dilated by ``omt_dilate``
+        full-resolution px (the OMT unknowns) and the colour mask itself (Ω of (20))."""
+        m = self.config.motion
+        hl, wl = shape_l
+        small = cv2.resize(colour.view(np.uint8), (wl, hl), interpolation=cv2.INTER_AREA) > 0
+        if m.omt_dilate == 0:
+            return np.ones(shape_l, bool), small
+        return _dilate(small, m.omt_dilate, s), small
+
+    def _postprocess_motion(self, motion_l: np.ndarray, s: int) -> np.ndarray:
+        """``visible-plus``: spatio-temporal support of the motion evidence.
+
+        With ``motion_density`` > 0: the fraction of fire-moving pixels in a window of radius
+        ``motion_dilate`` px, averaged over the last ``memory`` frames, must reach
+        ``motion_density``. Otherwise: OR over the last ``memory`` frames, then dilation by
+        ``motion_dilate`` px.
+        """
+        m = self.config.motion
+        if m.motion_density > 0:
+            r = max(1, int(np.ceil(max(m.motion_dilate, 1) / s)))
+            dens = cv2.boxFilter(motion_l.astype(np.float32), -1, (2 * r + 1, 2 * r + 1),
+                                 borderType=cv2.BORDER_CONSTANT)
+            self._memory.append(dens)
+            del self._memory[:-m.memory]
+            if any(x.shape != dens.shape for x in self._memory):
+                self._memory = [dens]
+            return (sum(self._memory) / len(self._memory)) >= m.motion_density
+        if m.memory > 1:
+            self._memory.append(motion_l)
+            del self._memory[:-m.memory]
+            if all(x.shape == motion_l.shape for x in self._memory):
+                motion_l = np.logical_or.reduce(self._memory)
+        if m.motion_dilate > 0:
+            motion_l = _dilate(motion_l, m.motion_dilate, s)
+        return motion_l
+
+    def _rule(self, u, v, cam, f_alpha, region) -> MotionRuleResult:
+        m = self.config.motion
+        if m.decision == "compensated":
+            # The camera's motion is removed from the previous frame: only residual motion.
+            return motion_rule_gated(u, v, (0.0, 0.0), m.f_bar, m.c, m.min_speed, region,
+                                     f_alpha, m.robust_max)
+        if m.decision == "gated":
+            return motion_rule_gated(u, v, cam, m.f_bar, m.c, m.min_speed, region, f_alpha,
+                                     m.robust_max)
+        return motion_rule(u, v, f_alpha, m.f_bar, m.c, region, m.robust_max)
+
+    def _region_decision(self, colour: np.ndarray, candidate: np.ndarray, fraction: float):
+        """Keep each colour component whole iff ≥ ``fraction`` of it is fire-moving."""
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(colour.view(np.uint8),
+                                                               connectivity=8)
+        if n <= 1:
+            return candidate
+        moving = np.bincount(labels[candidate], minlength=n)
+        keep = (moving >= fraction * stats[:, cv2.CC_STAT_AREA]) & (moving > 0)
+        keep[0] = False
+        out = np.zeros_like(colour)
+        for lab in np.flatnonzero(keep):
+            x, y, w, h = stats[lab, :4]
+            box = (slice(y, y + h), slice(x, x + w))
+            out[box] |= labels[box] == lab
+        return out
+
+
+def _dilate(mask: np.ndarray, px: int, s: int) -> np.ndarray:
+    """Dilate a level mask by ``px`` full-resolution pixels (≥ 1 level pixel)."""
+    r = max(1, int(np.ceil(px / s)))
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    return cv2.dilate(mask.view(np.uint8), k).view(bool)
+
+
+class _BlobFeatures:
+    """Per-blob f1 (21), f2 (23) and mean Δf, from the OMT-level arrays of one frame."""
+
+    def __init__(self, u, v, mass, delta, essential, scale, c, radius):
+        self.u, self.v, self.mass, self.delta, self.ess = u, v, mass, delta, essential
+        self.scale, self.c, self.radius = scale, c, radius
+
+    def __call__(self, blob: Blob, region: np.ndarray) -> dict[str, float]:
+        x, y, bw, bh = blob.bbox
+        ys, xs = np.nonzero(region[y:y + bh, x:x + bw])
+        sc = self.scale
+        h, w = self.u.shape
+        ly = np.minimum((ys + y) // sc, h - 1)
+        lx = np.minimum((xs + x) // sc, w - 1)
+        # The blob's box at the OMT level, padded by the template radius for f2.
+        r = max(1, self.radius)
+        y0, x0 = max(int(ly.min()) - r, 0), max(int(lx.min()) - r, 0)
+        y1, x1 = min(int(ly.max()) + r + 1, h), min(int(lx.max()) + r + 1, w)
+        box = (slice(y0, y1), slice(x0, x1))
+        rl = np.zeros((y1 - y0, x1 - x0), bool)
+        rl[ly - y0, lx - x0] = True
+        u, v = self.u[box], self.v[box]
+        ess = rl & self.ess[box]
+        return {
+            "f1": transport_energy(u, v, self.mass[box], rl, self.c),
+            "f2": source_matching(u, v, rl, r),
+            "delta_f": float(self.delta[box][ess].mean()) if ess.any() else 0.0,
+        }
+
+
+def visible(config: Config | None = None) -> VisibleDetector:
+    """Factory of method ``visible`` — the thesis's two-layer detector."""
+    return VisibleDetector(config, "visible")
+
+
+def visible_plus(config: Config | None = None) -> VisibleDetector:
+    """Factory of method ``visible-plus`` — camera-compensated motion rule (:data:`PLUS`)."""
+    return VisibleDetector(plus_config(config), "visible-plus")
