@@ -135,3 +135,20 @@ def test_small_sightings_are_ignored():
 def test_bad_mission_params_name_the_key(key, value):
     with pytest.raises(ConfigError, match=f"mission.{key}"):
         MissionParams(**{key: value})
+
+
+def test_ground_station_client_plugs_in_as_an_alarm_sink(tmp_path):
+    """``firesight.gcs.client.GcsClient`` is a callable alarm sink: the confirmed alarm is queued
+    durably in its outbox (not started here: no server needed)."""
+    gcs = pytest.importorskip("firesight.gcs.client")
+    client = gcs.GcsClient("http://127.0.0.1:9", "t0ken", tmp_path / "outbox.sqlite", start=False)
+    try:
+        path = lawnmower(FIELD, 1.0, 1.5, 0.3, start=(0.0, 0.0))
+        m = run(Mission(path, MissionParams(), (0, 0, 0), alarm_sinks=[client]), (2.6, 2.3),
+                flicker=True)
+        assert len(m.alarms) == 1
+        assert client.pending() == 1
+        payload, _ = gcs.alarm_payload(m.alarms[0])
+        assert payload["position"] == pytest.approx([2.61, 2.29], abs=1e-6)
+    finally:
+        client.close()

@@ -1,6 +1,7 @@
 """``firesight simulate``: fly a scenario with the detector in the loop and write its outputs.
 
     firesight simulate [--scenario NAME|FILE] --out DIR [--method M] [--no-render] [--no-video]
+                       [--gcs URL --token T]
 
 Outputs in DIR: ``trajectory.csv``, ``trajectory_{3d,x,y,z}.png`` (Figs. 3.17–3.19),
 ``onboard.mp4`` (annotated onboard view), ``mission.jsonl``, ``alarms/`` (evidence images and
@@ -33,6 +34,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-video", action="store_true", help="do not write onboard.mp4")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p.add_argument("--duration", type=float, default=None, help="override the scenario duration")
+    p.add_argument("--gcs", metavar="URL", default=None,
+                   help="also send each alarm to this ground station (firesight gcs)")
+    p.add_argument("--token", default=None, help="ground-station upload token (with --gcs)")
+    p.add_argument("--gcs-wait", type=float, default=15.0, metavar="S",
+                   help="seconds to wait for queued alarms to be delivered at the end")
     p.set_defaults(func=simulate)
 
 
@@ -77,8 +83,24 @@ def run_scenario(scenario: str | Path, out: Path, method: str | None = None,
 def simulate(args: argparse.Namespace) -> int:
     from ..uav.outputs import summary_lines
 
-    res, paths = run_scenario(args.scenario, args.out, args.method, not args.no_render,
-                              not args.no_video, not args.no_plots, args.duration, args.config)
+    sinks = []
+    client = None
+    if args.gcs:
+        from ..errors import InputError
+        from ..gcs.client import GcsClient
+
+        if not args.token:
+            raise InputError("--token", "--gcs needs an upload token")
+        args.out.mkdir(parents=True, exist_ok=True)
+        client = GcsClient(args.gcs, args.token, args.out / "gcs-outbox.sqlite")
+        sinks.append(client)  # GcsClient is a callable alarm sink (Alarm -> queued upload)
+    try:
+        res, paths = run_scenario(args.scenario, args.out, args.method, not args.no_render,
+                                  not args.no_video, not args.no_plots, args.duration,
+                                  args.config, alarm_sinks=sinks)
+    finally:
+        if client is not None:
+            client.close(flush_timeout=args.gcs_wait)
     for line in summary_lines(res.summary):
         print(line)
     for name, p in paths.items():
