@@ -30,5 +30,6 @@ SUITES: dict[str, str] = {
     "motion": "firesight.benchmarks.motion:run",
     "smoke": "firesight.benchmarks.smoke:run",
     "ir": "firesight.benchmarks.infrared:run",
+    "uav": "firesight.benchmarks.uav:run",
 }
 """Suite name → ``"module:function"``."""
