@@ -71,10 +71,19 @@ def test_short_fire_mission_detects_confirms_and_geolocates(tmp_path):
 
 
 def test_static_distractor_is_rejected_and_raises_no_alarm(tmp_path):
+    # The colour layer alone makes the static tarp a candidate; the confirmation hovers reject it.
+    sc = load_scenario(scenario_file(tmp_path, TARP))
+    res = Simulator(sc, method="colour").run()
+    assert res.summary["alarms"] == 0
+    assert res.summary["rejected_candidates"] >= 1
+    assert res.summary["final_state"] == "done"
+
+
+def test_static_distractor_raises_no_alarm_with_the_motion_layer(tmp_path):
+    # With the default two-layer detector the static tarp does not move like fire at all.
     sc = load_scenario(scenario_file(tmp_path, TARP))
     res = Simulator(sc).run()
     assert res.summary["alarms"] == 0
-    assert res.summary["rejected_candidates"] >= 1
     assert res.summary["final_state"] == "done"
 
 

@@ -18,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="fly the built-in UAV mission (no external data needed)")
     p.add_argument("--out", type=Path, default=Path("demo-output"),
                    help="output folder (default: demo-output/)")
-    p.add_argument("--method", default="colour", help="detection method (default: colour)")
+    p.add_argument("--method", default="visible",
+                   help="detection method in the loop (default: visible, the thesis two-layer)")
     p.add_argument("--scenario", default="lab", help="scenario (default: lab)")
     p.set_defaults(func=demo)
 

@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default: lab)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--method", default=None,
-                   help="detection method (default: the scenario's sim.method, colour)")
+                   help="detection method (default: the scenario's sim.method, visible)")
     p.add_argument("--config", type=Path, default=None, help="detector config TOML")
     p.add_argument("--no-render", action="store_true",
                    help="dynamics, control and the search path only (no camera, no detector)")

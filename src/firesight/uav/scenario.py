@@ -90,7 +90,7 @@ class SimParams:
 
     physics_hz: float = 200.0
     log_hz: float = 50.0
-    method: str = "colour"
+    method: str = "visible"
     ir: bool = False
     noise: float = 2.0
     px_per_m: float = 0.0
