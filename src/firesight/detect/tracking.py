@@ -30,7 +30,8 @@ def bbox_iou(a: BBox, b: BBox) -> float:
     if iw <= 0 or ih <= 0:
         return 0.0
     inter = iw * ih
-    return inter / float(aw * ah + bw * bh - inter)
+    union = aw * ah + bw * bh - inter
+    return float(inter / union) if union > 0 else 0.0
 
 
 @dataclass

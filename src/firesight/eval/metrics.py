@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..detect.tracking import bbox_iou
 from ..errors import InputError
 
 __all__ = [
@@ -148,15 +149,7 @@ def mean_defined(values: Iterable[float | None]) -> tuple[float | None, int]:
 
 def box_iou(a: BoxT, b: BoxT) -> float:
     """IoU of two ``(x, y, w, h)`` boxes: ``|A ∩ B| / (|A| + |B| − |A ∩ B|)`` (0 if disjoint)."""
-    ax, ay, aw, ah = a
-    bx, by, bw, bh = b
-    iw = min(ax + aw, bx + bw) - max(ax, bx)
-    ih = min(ay + ah, by + bh) - max(ay, by)
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    union = aw * ah + bw * bh - inter
-    return float(inter / union) if union > 0 else 0.0
+    return bbox_iou(a, b)
 
 
 def box_centre_inside(det: BoxT, label: BoxT) -> bool:

@@ -27,6 +27,7 @@ The generalised mass (18)–(19) — similarity to a flame colour in HSV — is 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -199,6 +200,51 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.dot(a.ravel(), b.ravel()))
 
 
+def _pcg(
+    matvec: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    pre: np.ndarray,
+    b: np.ndarray,
+    x: np.ndarray,
+    tol: float,
+    max_iter: int,
+    warm: bool,
+) -> tuple[int, float]:
+    """Jacobi-preconditioned conjugate gradients on ``A x = b``, updating ``x`` in place.
+
+    ``matvec(x, out)`` writes ``A x`` into ``out``; ``pre`` is the inverse diagonal. Stops when
+    ``‖r‖ ≤ tol·‖b‖`` or after ``max_iter`` iterations (or on a non-positive curvature, which an
+    SPD system never gives). Returns ``(iterations, ‖r‖)``.
+    """
+    bnorm = np.sqrt(_dot(b, b))
+    ap = np.empty_like(b)
+    tmp = np.empty_like(b)
+    r = b - matvec(x, ap) if warm else b.copy()
+    z = pre * r
+    q = z.copy()
+    rz = _dot(r, z)
+    rnorm = np.sqrt(_dot(r, r))
+    k = 0
+    while k < max_iter and rnorm > tol * bnorm:
+        matvec(q, ap)
+        pap = _dot(q, ap)
+        if pap <= 0.0:
+            break
+        step = np.float32(rz / pap)
+        np.multiply(q, step, out=tmp)
+        x += tmp
+        np.multiply(ap, step, out=tmp)
+        r -= tmp
+        k += 1
+        rnorm = np.sqrt(_dot(r, r))
+        np.multiply(pre, r, out=z)
+        rz_new = _dot(r, z)
+        beta = np.float32(rz_new / rz) if rz > 0 else np.float32(0)
+        rz = rz_new
+        q *= beta
+        q += z
+    return k, float(rnorm)
+
+
 def omt_flow(
     mass0: np.ndarray,
     mass1: np.ndarray,
@@ -267,31 +313,7 @@ def omt_flow(
     if bnorm == 0.0:
         z = np.zeros(shape, np.float32)
         return OmtResult(z, z.copy(), 0, 0.0, True)
-    ap = np.empty_like(b)
-    r = b - matvec(x, ap) if (u0 is not None or v0 is not None) else b.copy()
-    z = pre * r
-    q = z.copy()
-    rz = _dot(r, z)
-    rnorm = np.sqrt(_dot(r, r))
-    k = 0
-    while k < max_iter and rnorm > tol * bnorm:
-        matvec(q, ap)
-        pap = _dot(q, ap)
-        if pap <= 0.0:
-            break
-        step = np.float32(rz / pap)
-        np.multiply(q, step, out=tmp)
-        x += tmp
-        np.multiply(ap, step, out=tmp)
-        r -= tmp
-        k += 1
-        rnorm = np.sqrt(_dot(r, r))
-        np.multiply(pre, r, out=z)
-        rz_new = _dot(r, z)
-        beta = np.float32(rz_new / rz) if rz > 0 else np.float32(0)
-        rz = rz_new
-        q *= beta
-        q += z
+    k, rnorm = _pcg(matvec, pre, b, x, tol, max_iter, warm=u0 is not None or v0 is not None)
     rel = float(rnorm / bnorm)
     return OmtResult(x[0].copy(), x[1].copy(), k, rel, rel <= tol)
 
@@ -360,37 +382,8 @@ def omt_flow_dual(
         return OmtResult(z, z.copy(), 0, 0.0, True, z.copy())
     if mu0 is not None and (not isinstance(mu0, np.ndarray) or mu0.shape != shape):
         raise InputError("mu0", f"warm start must have shape {shape}")
-    ap = np.empty(shape, np.float32)
-    tmp = np.empty(shape, np.float32)
-    if mu0 is None:
-        x = np.zeros(shape, np.float32)
-        r = b.copy()
-    else:
-        x = mu0.astype(np.float32)
-        r = b - matvec(x, ap)
-    z = pre * r
-    q = z.copy()
-    rz = _dot(r, z)
-    rnorm = np.sqrt(_dot(r, r))
-    k = 0
-    while k < max_iter and rnorm > tol * bnorm:
-        matvec(q, ap)
-        pap = _dot(q, ap)
-        if pap <= 0.0:
-            break
-        step = np.float32(rz / pap)
-        np.multiply(q, step, out=tmp)
-        x += tmp
-        np.multiply(ap, step, out=tmp)
-        r -= tmp
-        k += 1
-        rnorm = np.sqrt(_dot(r, r))
-        np.multiply(pre, r, out=z)
-        rz_new = _dot(r, z)
-        beta = np.float32(rz_new / rz) if rz > 0 else np.float32(0)
-        rz = rz_new
-        q *= beta
-        q += z
+    x = np.zeros(shape, np.float32) if mu0 is None else mu0.astype(np.float32)
+    k, rnorm = _pcg(matvec, pre, b, x, tol, max_iter, warm=mu0 is not None)
     u = -cv2.filter2D(x, -1, _DX, borderType=_BORDER)
     v = -cv2.filter2D(x, -1, _DY, borderType=_BORDER)
     if keep is not None:
