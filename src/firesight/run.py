@@ -31,6 +31,7 @@ class RunSummary:
     tracks: set[int] = field(default_factory=set)
     seconds: float = 0.0
     interrupted: bool = False
+    sequences: int = 1
     stage_seconds: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -46,6 +47,8 @@ class RunSummary:
              f"({self.fps:.1f} frames/s), {len(self.tracks)} tracks, {alarm}")
         if self.bad_frames:
             s += f", {self.bad_frames} bad frames skipped"
+        if self.sequences > 1:
+            s += f", {self.sequences} sequences (frame size changed; detector reset at each)"
         if self.interrupted:
             s += " (interrupted)"
         return s
@@ -60,6 +63,8 @@ def run_detection(
 ) -> RunSummary:
     """Run ``detector`` over ``source``, writing each result to every sink.
 
+    When the frame size changes (a folder of stills, several cameras in one folder) the detector
+    is reset: the new size starts a new sequence (track ids keep counting up).
     Ctrl-C stops after the current frame; every sink is closed (flushed) whatever happens, and
     the summary says the run was interrupted. Exceptions other than KeyboardInterrupt propagate
     after the sinks are closed, so outputs up to the failing frame are kept.
@@ -75,10 +80,16 @@ def run_detection(
         bar = tqdm(total=total, unit="frame", desc=source.name[:30], file=sys.stderr,
                    dynamic_ncols=True, leave=False)
     t0 = time.perf_counter()
+    shape: tuple[int, int] | None = None
     try:
         for frame in source:
             if max_frames is not None and summary.frames >= max_frames:
                 break
+            if shape is not None and frame.shape != shape:
+                # A folder of stills or of several cameras: a new image size is a new sequence.
+                detector.reset()
+                summary.sequences += 1
+            shape = frame.shape
             result: FrameResult = detector.process(frame)
             for sink in sinks:
                 sink.write(result)

@@ -121,3 +121,12 @@ def test_alarm_n_of_m_tolerates_dropouts():
 def test_alarm_logic_validation():
     with pytest.raises(InputError):
         AlarmLogic(n=5, m=3)
+
+
+def test_reset_forgets_tracks_but_never_reuses_ids():
+    tr = Tracker()
+    m = disc(60, 60, 30, 30, 6)
+    first = tr.update(count_blobs(m), 0)[0][1].id
+    tr.reset()
+    assert not tr.tracks
+    assert tr.update(count_blobs(m), 0)[0][1].id == first + 1

@@ -59,11 +59,25 @@ def test_non_image_file_among_frames_strict_and_lenient(tmp_path):
     assert [f.name for f in src] == ["1", "2", "4"] and src.bad_frames == 1
 
 
-def test_frame_of_other_size_is_a_bad_frame(tmp_path):
-    write_frames(tmp_path / "f", n=3)
-    write_png(tmp_path / "f" / "2.png", np.zeros((10, 10, 3), np.uint8))
-    with pytest.raises(FrameError, match="differs"):
-        list(FolderSource(tmp_path / "f"))
+def test_frame_of_other_size_starts_a_new_sequence(tmp_path):
+    from firesight.detect.visible import ColourDetector
+    from firesight.run import run_detection
+
+    write_frames(tmp_path / "f", n=4)
+    write_png(tmp_path / "f" / "3.png", np.zeros((10, 10, 3), np.uint8))
+    frames = list(FolderSource(tmp_path / "f"))
+    assert [f.shape for f in frames] == [(32, 48), (32, 48), (10, 10), (32, 48)]
+
+    class Counting(ColourDetector):
+        resets = 0
+
+        def reset(self):
+            Counting.resets += 1
+            super().reset()
+
+    summary = run_detection(FolderSource(tmp_path / "f"), Counting(), progress=False)
+    assert summary.frames == 4 and summary.sequences == 3 and Counting.resets == 2
+    assert "3 sequences" in summary.line()
 
 
 def test_unsupported_file_type(tmp_path):

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from firesight.errors import FrameError, InputError, SourceError
+from firesight.errors import InputError, SourceError
 from firesight.io.sources import FolderSource
 from firesight.ir.thermal import (
     PairedSource,
@@ -87,8 +87,8 @@ def test_thermal_source_reads_16_bit_folder(tmp_path):
     assert frames[2].t == pytest.approx(0.2)
     assert frames[0].image.shape == (12, 16, 3)
     cv2.imwrite(str(tmp_path / "th" / "f_9.tiff"), np.zeros((5, 5), np.uint16))
-    with pytest.raises(FrameError, match="differs"):
-        list(ThermalSource(tmp_path / "th"))
+    # another camera's size: yielded as is (the run loop starts a new sequence there)
+    assert [f.ir.shape for f in ThermalSource(tmp_path / "th")][-1] == (5, 5)
     with pytest.raises(SourceError, match="no such"):
         ThermalSource(tmp_path / "missing")
 

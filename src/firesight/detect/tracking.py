@@ -78,9 +78,8 @@ class Tracker:
         self._next_id = 1
 
     def reset(self) -> None:
-        """Forget every track (ids restart at 1)."""
+        """Forget every track; ids keep counting, so an id is never reused by one tracker."""
         self.tracks.clear()
-        self._next_id = 1
 
     def update(self, blobs: Sequence[Blob], frame_index: int) -> list[tuple[Blob, Track]]:
         """Associate this frame's blobs with tracks; ``(blob, track)`` pairs in blob order."""

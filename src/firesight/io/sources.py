@@ -101,8 +101,9 @@ class Source:
 class FolderSource(Source):
     """A folder of frame images, read in natural sorted order; frame names are file stems.
 
-    Files without an image extension are ignored (and logged). All frames must have the size of
-    the first one.
+    Files without an image extension are ignored (and logged). Frames may change size (a folder
+    of stills, or several cameras one after the other): :func:`firesight.run.run_detection`
+    then resets the detector, so a size change starts a new sequence.
     """
 
     def __init__(self, folder: str | Path, fps: float = 25.0, skip_bad: bool = False):
@@ -133,9 +134,6 @@ class FolderSource(Source):
         for i, path in enumerate(self.files):
             try:
                 img = read_image(path)
-                if shape is not None and img.shape != shape:
-                    raise FrameError(str(path), i, f"size {img.shape[1]}x{img.shape[0]} differs "
-                                     f"from the first frame's {shape[1]}x{shape[0]}")
             except SourceError as exc:
                 if not self.skip_bad:
                     if isinstance(exc, FrameError):
@@ -144,6 +142,9 @@ class FolderSource(Source):
                 self.bad_frames += 1
                 log.warning("skipping bad frame %s: %s", path, exc.problem)
                 continue
+            if shape is not None and img.shape != shape:
+                log.info("%s: frame size changes at %s (%dx%d): a new sequence starts",
+                         self.name, path.name, img.shape[1], img.shape[0])
             shape = img.shape
             yield Frame(img, out_index, i / self.fps, path.stem, self.name)
             out_index += 1

@@ -290,9 +290,6 @@ class ThermalSource(Source):
         for i, path in enumerate(self.files):
             try:
                 raw = read_thermal(path, self.palette)
-                if shape is not None and raw.shape != shape:
-                    raise FrameError(str(path), i, f"size {raw.shape[1]}x{raw.shape[0]} differs "
-                                     f"from the first frame's {shape[1]}x{shape[0]}")
             except SourceError as exc:
                 if not self.skip_bad:
                     if isinstance(exc, FrameError):
@@ -301,6 +298,9 @@ class ThermalSource(Source):
                 self.bad_frames += 1
                 log.warning("skipping bad thermal frame %s: %s", path, exc.problem)
                 continue
+            if shape is not None and raw.shape != shape:
+                log.info("%s: frame size changes at %s: a new sequence starts (the run loop "
+                         "resets the detector)", self.name, path.name)
             shape = raw.shape
             yield self._frame(raw, out, i / self.fps, path.stem)
             out += 1
