@@ -11,7 +11,8 @@ layout                 folder holds                                             
 ``image-masks``        ``images/*.jpg`` + ``masks/*.png`` (same stems; stills)       pixels
 ``yolo-boxes``         ``images/*`` + ``labels/*.txt`` (``cls xc yc w h``), optional boxes
                        ``raw16/*.tiff``; class 1 = fire, 0 = hot non-fire object
-                       (``classes.txt`` with one name a line overrides)
+                       (``classes.txt`` with one name a line overrides). Images named
+                       ``<camera>_<frame>`` are one video per camera (:func:`yolo_clips`)
 ``furg-xml``           ``<video>.mp4`` + OpenCV-FileStorage XML boxes (FURG)          boxes
 ``via-polygons``       images + VIA JSON (``via_region_data.json`` / VIA project)   boxes+pixels
 ``class-folders``      ``<class>/`` folders (``fire``/``nofire``, ``fire``/``normal``) image
@@ -56,6 +57,8 @@ __all__ = [
     "FrameMaskClip",
     "ImageMaskClip",
     "YoloClip",
+    "YoloSequenceClip",
+    "yolo_clips",
     "FurgClip",
     "ViaClip",
     "ClassFolderClip",
@@ -332,8 +335,15 @@ class YoloClip(Clip):
     sequential = False
     planes = ("thermal",)
 
-    def __init__(self, root: Path, dataset: str, name: str, target: str = "fire"):
+    def __init__(self, root: Path, dataset: str, name: str, target: str = "fire",
+                 entries: list[tuple[Path, Path, Path | None]] | None = None,
+                 target_class: int | None = None):
         super().__init__(root, dataset, name, target)
+        self.entries: list[tuple[Path, Path, Path | None]] = []
+        if entries is not None:  # one camera's part of a scanned folder (yolo_clips)
+            self.target_class = 1 if target_class is None else target_class
+            self.entries = list(entries)
+            return
         self.target_class = 1
         for names_file in ("classes.txt", "obj.names"):
             f = self.root / names_file
@@ -350,7 +360,6 @@ class YoloClip(Clip):
         for stem, lab in labels.items():
             if stem not in imgs:
                 self._issue(lab, "label without an image in images/ (ignored)")
-        self.entries: list[tuple[Path, Path, Path | None]] = []
         for stem, p in sorted(imgs.items(), key=lambda kv: _natural_key(kv[1])):
             if stem not in labels:
                 self._issue(p, "image without a label file in labels/ (skipped)")
@@ -420,8 +429,61 @@ class YoloClip(Clip):
             if parsed is not None:
                 tb, ob = parsed
                 label = Label(bool(tb), boxes=tuple(tb), distractors=tuple(ob), plane="thermal")
-            yield Sample(k, p.stem, grey_to_rgb(grey), "thermal", label, 0.0, ir)
+            t = k / self.fps if self.sequential else 0.0
+            yield Sample(k, p.stem, grey_to_rgb(grey), "thermal", label, t, ir)
             k += 1
+
+
+class YoloSequenceClip(YoloClip):
+    """One camera's frames of a ``yolo-boxes`` folder, run in frame order as a video.
+
+    Made by :func:`yolo_clips` when the folder's images are camera frame sequences
+    (:func:`firesight.io.sequences.camera_sequences`). ``raw16`` arrays are used only when every
+    frame of the sequence has one, so consecutive frames always come from the same source.
+    """
+
+    sequential = True
+
+    def __init__(self, root: Path, dataset: str, name: str, target: str,
+                 entries: list[tuple[Path, Path, Path | None]], target_class: int,
+                 camera: str):
+        super().__init__(root, dataset, name, target, entries, target_class)
+        self.camera = camera
+        n_raw = sum(raw is not None for _, _, raw in self.entries)
+        if 0 < n_raw < len(self.entries):
+            self._issue(self.root / "raw16", f"raw thermal files for {n_raw} of "
+                        f"{len(self.entries)} {camera or 'camera'} frames: the sequence uses the "
+                        "8-bit images/ for every frame")
+            self.entries = [(p, lab, None) for p, lab, _ in self.entries]
+
+    def describe(self) -> dict[str, object]:
+        return {**super().describe(), "camera": self.camera}
+
+
+def yolo_clips(folder: Path, dataset: str, name: str, target: str = "fire",
+               sequences: bool = True) -> list[Clip]:
+    """The clips of one ``yolo-boxes`` folder: one :class:`YoloSequenceClip` per camera when
+    the images are camera frame sequences (and ``sequences``), else one :class:`YoloClip` of
+    independent stills. A single camera keeps the folder's name; several are named
+    ``<folder>/<camera>``. Scan issues go to the clip of the camera their file belongs to."""
+    from ..io.sequences import camera_frame, camera_sequences
+
+    whole = YoloClip(folder, dataset, name, target)
+    groups = camera_sequences(p for p, _, _ in whole.entries) if sequences else None
+    if not groups:
+        return [whole]
+    by_image = {e[0]: e for e in whole.entries}
+    clips: list[YoloSequenceClip] = []
+    for cam, paths in groups.items():
+        clip_name = name if len(groups) == 1 else f"{name}/{cam or 'frames'}"
+        clips.append(YoloSequenceClip(folder, dataset, clip_name, target,
+                                      [by_image[p] for p in paths], whole.target_class, cam))
+    index = {c.camera: c for c in clips}
+    for issue in whole.issues:
+        cf = camera_frame(Path(issue.path.split(":")[0]).stem)
+        owner = index.get(cf[0]) if cf else None
+        (owner or clips[0]).issues.append(issue)
+    return list(clips)
 
 
 def _is_furg_xml(path: Path) -> bool:
@@ -830,7 +892,10 @@ def infer_target(parts: list[str]) -> str:
     return "smoke" if any("smoke" in p.lower() for p in parts) else "fire"
 
 
-def _make_clips(folder: Path, layout: str, dataset: str, name: str, target: str) -> list[Clip]:
+def _make_clips(folder: Path, layout: str, dataset: str, name: str, target: str,
+                sequences: bool = True) -> list[Clip]:
+    if layout == "yolo-boxes":
+        return yolo_clips(folder, dataset, name, target, sequences)
     if layout == "furg-xml":
         xmls = sorted(p for p in folder.glob("*.xml") if _is_furg_xml(p))
         videos = sorted(p for p in folder.iterdir()
@@ -868,13 +933,16 @@ def _make_clips(folder: Path, layout: str, dataset: str, name: str, target: str)
     return [LAYOUTS[layout](folder, dataset, name, target)]
 
 
-def open_dataset(path: str | Path, target: str | None = None, max_depth: int = 6) -> Dataset:
+def open_dataset(path: str | Path, target: str | None = None, max_depth: int = 6,
+                 sequences: bool = True) -> Dataset:
     """Find every labelled clip under ``path`` (the folder itself, or a folder of folders).
 
     Clip names are the path relative to the dataset folder; the dataset name is the first
     component below ``path`` (or ``path``'s own name when it is a single dataset). Folders with
     images or videos but no recognised labels are listed in :attr:`Dataset.skipped`.
     ``target`` forces ``"fire"`` or ``"smoke"`` (else guessed from folder names).
+    ``sequences=False`` reads every ``yolo-boxes`` folder as independent stills, even when its
+    images are named like camera frame sequences (:func:`yolo_clips`).
     """
     root = Path(path)
     if not root.is_dir():
@@ -918,6 +986,6 @@ def open_dataset(path: str | Path, target: str | None = None, max_depth: int = 6
         else:
             dataset, name = root.name, "/".join(rel)
         tgt = target or infer_target([*root.resolve().parts[-2:], *rel])
-        ds.clips.extend(_make_clips(folder, layout, dataset, name, tgt))
-    ds.clips.sort(key=lambda c: (c.dataset, _natural_key(Path(c.name))))
+        ds.clips.extend(_make_clips(folder, layout, dataset, name, tgt, sequences))
+    ds.clips.sort(key=lambda c: (c.dataset, [_natural_key(Path(q)) for q in c.name.split("/")]))
     return ds

@@ -29,9 +29,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import re
 import sys
-from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +38,7 @@ import numpy as np
 
 from ..config import Config
 from ..detect.tracking import bbox_iou
+from ..io.sequences import group_by_camera
 from ..io.sources import list_frames
 from ..types import Frame
 from .detector import IRDetector
@@ -142,11 +141,7 @@ HIT_IOU = 0.1
 
 
 def _sequences(site: Path) -> dict[str, list[Path]]:
-    seqs: dict[str, list[Path]] = defaultdict(list)
-    for p in list_frames(site / "images"):
-        m = re.match(r"(.*?)[_-]?\d+$", p.stem)
-        seqs[m.group(1) if m else ""].append(p)
-    return dict(seqs)
+    return group_by_camera(list_frames(site / "images"))
 
 
 def evaluate_boxes_site(site: Path, config: Config, motion: bool,
