@@ -145,3 +145,28 @@ def all_layouts(root: Path) -> Path:
     class_folders(root)
     triplets(root)
     return root
+
+
+CAMERAS = {"Big": ((48, 64), 6), "Small": ((30, 40), 5)}
+"""Camera name → ((height, width), frames) of :func:`thermal_cameras`."""
+
+
+def thermal_cameras(root: Path, seed: int = 0) -> Path:
+    """One YOLO site whose ``images/`` mixes two fixed "cameras" of different sizes, named
+    ``<camera>_<frame>.png`` like FLAME-T, frames written out of order; a hot spot of random
+    texture (a flickering fire) under a class-1 box in every frame, a static hot square under a
+    class-0 box."""
+    rng = np.random.default_rng(seed)
+    d = root / "thermal-cams" / "site"
+    (d / "labels").mkdir(parents=True)
+    for cam, ((h, w), n) in CAMERAS.items():
+        for k in reversed(range(1, n + 1)):          # write order must not matter
+            img = np.full((h, w), 40, np.uint8)
+            fy, fx_, s = h // 2 - 4, w // 2 - 4, 8
+            img[fy:fy + s, fx_:fx_ + s] = rng.integers(150, 256, (s, s))
+            img[2:8, 2:8] = 230                          # static hot object
+            write_png_mk(d / "images" / f"{cam}_{k}.png", img)
+            fire = f"1 {(fx_ + s / 2) / w:.6f} {(fy + s / 2) / h:.6f} {s / w:.6f} {s / h:.6f}"
+            hot = f"0 {5 / w:.6f} {5 / h:.6f} {6 / w:.6f} {6 / h:.6f}"
+            (d / "labels" / f"{cam}_{k}.txt").write_text(f"{fire}\n{hot}\n")
+    return d

@@ -196,7 +196,8 @@ def test_real_furg_counts() -> None:
 
 @pytest.mark.realdata
 def test_real_thermal_boxes_counts() -> None:
-    ds = open_dataset(require_data("thermal-boxes"))
+    # as stills (--stills); by default each site is three camera sequences (test_sequences.py)
+    ds = open_dataset(require_data("thermal-boxes"), sequences=False)
     counts = {c.name: len(c) for c in ds.clips}
     assert counts == {"flame-t-point-a": 360, "flame-t-point-b": 414, "flame-t-point-c": 480,
                       "flame-t-point-d": 360}

@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", type=Path, help="TOML file overriding detector settings")
     p.add_argument("--target", choices=["fire", "smoke"],
                    help="what the labels mark (default: guessed from folder names)")
+    p.add_argument("--stills", action="store_true",
+                   help="score YOLO image folders as independent stills even when their names "
+                   "are camera frame sequences (<camera>_<frame>; default: one video per camera)")
     p.add_argument("--max-frames", type=int, help="score at most this many items per clip")
     p.add_argument("--save-masks", action="store_true",
                    help="also write every predicted mask to DIR/masks/<method>/<dataset>/<clip>/"
@@ -57,7 +60,7 @@ def evaluate(args: argparse.Namespace) -> int:
                else method_names())
     if args.workers is not None and args.workers < 1:
         raise InputError("--workers", f"must be ≥ 1, got {args.workers}")
-    ds = open_dataset(args.dataset, target=args.target)
+    ds = open_dataset(args.dataset, target=args.target, sequences=not args.stills)
     if not ds.clips:
         for i in ds.issues:
             print(f"  {i}", file=sys.stderr)
