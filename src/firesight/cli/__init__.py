@@ -17,8 +17,8 @@ from ..errors import FiresightError
 __all__ = ["main", "COMMANDS"]
 
 COMMANDS = [
-    "detect", "demo", "eval", "batch", "gcs", "calibrate", "train_smoke", "bench",
-    "methods", "simulate",
+    "detect", "demo", "simulate", "eval", "batch", "gcs", "calibrate", "train_smoke", "bench",
+    "methods",
 ]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 
