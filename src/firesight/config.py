@@ -62,11 +62,16 @@ class BlobConfig:
 
 @dataclass(frozen=True)
 class TrackerConfig:
-    """Blob association across frames (§4): IoU first, then centroid distance in pixels."""
+    """Blob association across frames (§4): IoU first, then centroid distance in pixels.
+
+    ``group_gap``: blobs whose boxes are within this many pixels of each other are fragments of
+    one fire and share a track (its area is their sum); negative = every blob is its own unit.
+    """
 
     iou_min: float = 0.1
     max_distance: float = 40.0
     max_missed: int = 10
+    group_gap: float = 8.0
 
 
 @dataclass(frozen=True)

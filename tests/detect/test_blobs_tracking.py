@@ -130,3 +130,40 @@ def test_reset_forgets_tracks_but_never_reuses_ids():
     tr.reset()
     assert not tr.tracks
     assert tr.update(count_blobs(m), 0)[0][1].id == first + 1
+
+
+def test_fragments_of_one_fire_share_a_track_separate_fires_do_not():
+    # two fragments 4 px apart (one fire) and a third blob 60 px away (another fire)
+    m = np.zeros((80, 160), bool)
+    m[20:40, 20:30] = True
+    m[20:40, 34:44] = True
+    m[20:40, 104:114] = True
+    grouped = Tracker(group_gap=8).update(count_blobs(m), 0)
+    ids = {b.bbox[0]: t.id for b, t in grouped}
+    assert ids[20] == ids[34] != ids[104]
+    fire = next(t for b, t in grouped if b.bbox[0] == 20)
+    assert fire.blob.area == 400 and fire.blob.bbox == (20, 20, 24, 20)  # union of the fragments
+    separate = Tracker(group_gap=-1).update(count_blobs(m), 0)
+    assert len({t.id for _, t in separate}) == 3
+
+
+def test_grouped_track_keeps_its_id_while_fragments_flicker():
+    tr = Tracker(group_gap=8)
+    ids = set()
+    for k in range(12):
+        m = np.zeros((80, 80), bool)
+        m[30:50, 30:40] = True
+        if k % 2:  # a fragment that comes and goes next to the fire
+            m[30:50, 43:48] = True
+        ids |= {t.id for _, t in tr.update(count_blobs(m), k)}
+    assert ids == {1}
+
+
+def test_group_blobs_is_transitive():
+    from firesight.detect.tracking import group_blobs
+    from firesight.types import Blob
+
+    blobs = [Blob(1, 4, (0, 0, 2, 2), (1, 1)), Blob(2, 4, (5, 0, 2, 2), (6, 1)),
+             Blob(3, 4, (10, 0, 2, 2), (11, 1)), Blob(4, 4, (50, 0, 2, 2), (51, 1))]
+    assert group_blobs(blobs, 3) == [[0, 1, 2], [3]]
+    assert group_blobs(blobs, 2) == [[0], [1], [2], [3]]

@@ -78,6 +78,7 @@ class MaskTracker:
             max_distance=config.tracker.max_distance,
             max_missed=config.tracker.max_missed,
             window=config.alarm.m,
+            group_gap=config.tracker.group_gap,
         )
 
     def reset(self) -> None:

@@ -2,7 +2,9 @@
 
 :class:`Tracker` gives each fire a stable id: a blob continues the live track it overlaps most
 (IoU ≥ ``iou_min``), or failing that the one whose last centroid is nearest within
-``max_distance`` pixels; otherwise it starts a new track. A track unseen for more than
+``max_distance`` pixels; otherwise it starts a new track. Blobs within ``group_gap`` pixels of
+each other are first grouped as fragments of one fire (a flickering flame breaks into pieces) and
+tracked as one unit, so one fire keeps one id. A track unseen for more than
 ``max_missed`` frames ends. :class:`AlarmLogic` raises the alarm for a track seen in at least
 ``n`` of the last ``m`` frames with an area of at least ``min_area`` pixels.
 """
@@ -18,7 +20,7 @@ import numpy as np
 from ..errors import InputError
 from ..types import BBox, Blob
 
-__all__ = ["Track", "Tracker", "AlarmLogic", "bbox_iou"]
+__all__ = ["Track", "Tracker", "AlarmLogic", "bbox_iou", "group_blobs"]
 
 
 def bbox_iou(a: BBox, b: BBox) -> float:
@@ -65,11 +67,13 @@ class Tracker:
         max_distance: float = 40.0,
         max_missed: int = 10,
         window: int = 10,
+        group_gap: float = -1.0,
     ):
         if not 0.0 <= iou_min <= 1.0:
             raise InputError("tracker iou_min", f"must be in [0, 1], got {iou_min}")
         if max_distance < 0 or max_missed < 0 or window < 1:
             raise InputError("tracker", "max_distance, max_missed must be ≥ 0 and window ≥ 1")
+        self.group_gap = group_gap
         self.iou_min = iou_min
         self.max_distance = max_distance
         self.max_missed = max_missed
@@ -82,7 +86,28 @@ class Tracker:
         self.tracks.clear()
 
     def update(self, blobs: Sequence[Blob], frame_index: int) -> list[tuple[Blob, Track]]:
-        """Associate this frame's blobs with tracks; ``(blob, track)`` pairs in blob order."""
+        """Associate this frame's blobs with tracks; ``(blob, track)`` pairs in blob order.
+
+        With ``group_gap`` ≥ 0, blobs whose boxes lie within ``group_gap`` pixels of each other
+        are first grouped (fragments of one fire) and the group is tracked as one unit: its
+        blobs share the track id, and the track's area is the group's total.
+        """
+        if self.group_gap < 0 or len(blobs) < 2:
+            return self._update_units(list(blobs), [[k] for k in range(len(blobs))],
+                                      blobs, frame_index)
+        groups = group_blobs(blobs, self.group_gap)
+        units = [_union_blob(blobs, g) for g in groups]
+        return self._update_units(units, groups, blobs, frame_index)
+
+    def _update_units(self, units: list[Blob], groups: list[list[int]], blobs: Sequence[Blob],
+                      frame_index: int) -> list[tuple[Blob, Track]]:
+        # _associate returns one (unit, track) pair per unit, in unit order.
+        tracks = [track for _unit, track in self._associate(units, frame_index)]
+        pairs = [(k, tracks[i]) for i, members in enumerate(groups) for k in members]
+        pairs.sort(key=lambda kt: kt[0])
+        return [(blobs[k], track) for k, track in pairs]
+
+    def _associate(self, blobs: Sequence[Blob], frame_index: int) -> list[tuple[Blob, Track]]:
         live = list(self.tracks.values())
         pairs: list[tuple[float, int, int]] = []  # (cost, blob idx, track idx)
         for bi, blob in enumerate(blobs):
@@ -122,6 +147,40 @@ class Tracker:
             tr.path.append((frame_index, blob.centroid[0], blob.centroid[1]))
             out.append((blob, tr))
         return out
+
+
+def group_blobs(blobs: Sequence[Blob], gap: float) -> list[list[int]]:
+    """Indices of ``blobs`` grouped by box proximity: two blobs are in one group when the gap
+    between their boxes is ≤ ``gap`` pixels (transitively). Vectorised; groups in first-index
+    order."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    b = np.array([blob.bbox for blob in blobs], np.float64)
+    x0, y0, x1, y1 = b[:, 0], b[:, 1], b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
+    gx = np.maximum(x0[:, None], x0[None, :]) - np.minimum(x1[:, None], x1[None, :])
+    gy = np.maximum(y0[:, None], y0[None, :]) - np.minimum(y1[:, None], y1[None, :])
+    near = (gx <= gap) & (gy <= gap)
+    _, labels = connected_components(csr_matrix(near), directed=False)
+    groups: dict[int, list[int]] = {}
+    for k, lab in enumerate(labels):
+        groups.setdefault(int(lab), []).append(k)
+    return list(groups.values())
+
+
+def _union_blob(blobs: Sequence[Blob], members: list[int]) -> Blob:
+    """One blob standing for a group: union box, total area, area-weighted centroid."""
+    if len(members) == 1:
+        return blobs[members[0]]
+    bs = [blobs[k] for k in members]
+    x0 = min(b.bbox[0] for b in bs)
+    y0 = min(b.bbox[1] for b in bs)
+    x1 = max(b.bbox[0] + b.bbox[2] for b in bs)
+    y1 = max(b.bbox[1] + b.bbox[3] for b in bs)
+    area = sum(b.area for b in bs)
+    cx = sum(b.centroid[0] * b.area for b in bs) / area
+    cy = sum(b.centroid[1] * b.area for b in bs) / area
+    return Blob(bs[0].label, area, (x0, y0, x1 - x0, y1 - y0), (cx, cy))
 
 
 @dataclass(frozen=True)
