@@ -7,7 +7,7 @@ import dataclasses
 from pathlib import Path
 
 from ..config import Config, load_config
-from ..detect.methods import make_detector, method_names
+from ..detect.methods import make_detector
 from ..errors import InputError
 from ..io.sinks import JsonlSink, MaskSink, Sink, VideoSink
 from ..io.sources import Source, open_source
@@ -119,7 +119,3 @@ def _open_source(args: argparse.Namespace, config: Config) -> Source:
         thermal = open_thermal(ir, fps=args.fps, palette=pal, skip_bad=args.skip_bad_frames)
         return PairedSource(visible, thermal, align=args.align)
     return open_source(args.source, fps=args.fps, skip_bad=args.skip_bad_frames)
-
-
-def _methods_help() -> str:  # used by `firesight methods`
-    return "\n".join(method_names())

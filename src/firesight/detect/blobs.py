@@ -9,7 +9,7 @@ from ..errors import InputError
 from ..types import Blob
 from ..validate import check_mask
 
-__all__ = ["count_blobs", "blob_labels"]
+__all__ = ["count_blobs", "label_blobs", "blob_labels"]
 
 
 def blob_labels(
@@ -24,17 +24,24 @@ def blob_labels(
     )
 
 
-def count_blobs(mask: np.ndarray, min_area: int = 1, connectivity: int = 8) -> list[Blob]:
-    """Connected components of ``mask`` with area ≥ ``min_area`` pixels, largest first.
-
-    Each blob has its label in the component image, area (pixels), bbox ``(x, y, w, h)`` and
-    centroid ``(x, y)`` in pixels.
-    """
-    n, _labels, stats, cents = blob_labels(mask, connectivity)
+def label_blobs(
+    mask: np.ndarray, min_area: int = 1, connectivity: int = 8
+) -> tuple[list[Blob], np.ndarray]:
+    """:func:`count_blobs` plus the component image its labels refer to (one labelling pass)."""
+    n, labels, stats, cents = blob_labels(mask, connectivity)
     blobs = []
     for k in range(1, n):
         x, y, w, h, area = (int(v) for v in stats[k])
         if area >= min_area:
             blobs.append(Blob(k, area, (x, y, w, h), (float(cents[k, 0]), float(cents[k, 1]))))
     blobs.sort(key=lambda b: -b.area)
-    return blobs
+    return blobs, labels
+
+
+def count_blobs(mask: np.ndarray, min_area: int = 1, connectivity: int = 8) -> list[Blob]:
+    """Connected components of ``mask`` with area ≥ ``min_area`` pixels, largest first.
+
+    Each blob has its label in the component image, area (pixels), bbox ``(x, y, w, h)`` and
+    centroid ``(x, y)`` in pixels.
+    """
+    return label_blobs(mask, min_area, connectivity)[0]

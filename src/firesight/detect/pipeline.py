@@ -17,7 +17,7 @@ import numpy as np
 
 from ..config import Config
 from ..types import Blob, Detection, Frame, FrameResult, Kind
-from .blobs import count_blobs
+from .blobs import label_blobs
 from .morphology import opening
 from .tracking import AlarmLogic, Tracker
 
@@ -96,7 +96,8 @@ class MaskTracker:
         """Finish a frame from its candidate mask.
 
         ``score`` (optional float H×W in [0, 1]) gives each detection the mean score over its
-        blob; ``blob_features(blob, labels_mask)`` adds per-blob descriptors (e.g. OMT f1, f2).
+        blob's pixels; ``blob_features(blob, region)`` adds per-blob descriptors (e.g. OMT f1,
+        f2), where ``region`` is the blob's bool mask cropped to its bbox.
         """
         stages = dict(stages or {})
         cfg = self.config
@@ -106,32 +107,26 @@ class MaskTracker:
             stopwatch.lap("opening")
         else:
             mask = candidate
-        blobs = count_blobs(mask, cfg.blobs.min_area, cfg.blobs.connectivity)
+        blobs, labels = label_blobs(mask, cfg.blobs.min_area, cfg.blobs.connectivity)
         stopwatch.lap("blobs")
         detections = []
         alarm = False
-        if blobs:
-            labels = None
+        for blob, track in self.tracker.update(blobs, frame.index):
+            if self.alarm_logic.check(track):
+                track.alarmed = True
+                alarm = True
+            s = None
+            feats: dict[str, float] = dict(blob.features)
             if score is not None or blob_features is not None:
-                from .blobs import blob_labels
-
-                _, labels, _, _ = blob_labels(mask, cfg.blobs.connectivity)
-            for blob, track in self.tracker.update(blobs, frame.index):
-                if self.alarm_logic.check(track):
-                    track.alarmed = True
-                    alarm = True
-                s = None
-                feats: dict[str, float] = dict(blob.features)
-                if labels is not None:
-                    region = labels == blob.label
-                    if score is not None:
-                        s = float(np.clip(score[region].mean(), 0.0, 1.0))
-                    if blob_features is not None:
-                        feats.update(blob_features(blob, region))
-                detections.append(
-                    Detection(self.kind, track.id, blob.bbox, blob.area, s, blob.centroid, feats)
-                )
-        else:
-            self.tracker.update([], frame.index)
+                x, y, w, h = blob.bbox
+                box = (slice(y, y + h), slice(x, x + w))
+                region = labels[box] == blob.label
+                if score is not None:
+                    s = float(np.clip(score[box][region].mean(), 0.0, 1.0))
+                if blob_features is not None:
+                    feats.update(blob_features(blob, region))
+            detections.append(
+                Detection(self.kind, track.id, blob.bbox, blob.area, s, blob.centroid, feats)
+            )
         stopwatch.lap("tracking")
         return FrameResult(frame, mask, tuple(detections), alarm, stages, stopwatch.timings)

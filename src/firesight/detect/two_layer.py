@@ -294,8 +294,8 @@ class _BlobFeatures:
         self.scale, self.c, self.radius = scale, c, radius
 
     def __call__(self, blob: Blob, region: np.ndarray) -> dict[str, float]:
-        x, y, bw, bh = blob.bbox
-        ys, xs = np.nonzero(region[y:y + bh, x:x + bw])
+        x, y, _bw, _bh = blob.bbox
+        ys, xs = np.nonzero(region)  # region: the blob's mask inside its bbox
         sc = self.scale
         h, w = self.u.shape
         ly = np.minimum((ys + y) // sc, h - 1)

@@ -200,6 +200,25 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.dot(a.ravel(), b.ravel()))
 
 
+def _prepare(
+    mass0: np.ndarray, mass1: np.ndarray, alpha: float, eps: float, max_iter: int,
+    region: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Checked inputs of the fast solvers: ``(m0, m1, Ī = (m0 + m1)/2 + ε, region as float32
+    0/1 or None)``."""
+    _check_params(alpha, eps)
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise InputError("max_iter", f"must be a non-negative integer, got {max_iter}")
+    m0, m1 = _check_masses(mass0, mass1)
+    mbar = 0.5 * (m0 + m1) + np.float32(eps)
+    if region is None:
+        return m0, m1, mbar, None
+    check_mask(region, "region")
+    if region.shape != m0.shape:
+        raise InputError("region", f"shape {region.shape} differs from the mass {m0.shape}")
+    return m0, m1, mbar, region.astype(np.float32)
+
+
 def _pcg(
     matvec: Callable[[np.ndarray, np.ndarray], np.ndarray],
     pre: np.ndarray,
@@ -208,14 +227,15 @@ def _pcg(
     tol: float,
     max_iter: int,
     warm: bool,
+    bnorm: float,
 ) -> tuple[int, float]:
     """Jacobi-preconditioned conjugate gradients on ``A x = b``, updating ``x`` in place.
 
     ``matvec(x, out)`` writes ``A x`` into ``out``; ``pre`` is the inverse diagonal. Stops when
     ``‖r‖ ≤ tol·‖b‖`` or after ``max_iter`` iterations (or on a non-positive curvature, which an
-    SPD system never gives). Returns ``(iterations, ‖r‖)``.
+    SPD system never gives). ``bnorm`` is ``‖b‖`` (the callers have it). Returns
+    ``(iterations, ‖r‖)``.
     """
-    bnorm = np.sqrt(_dot(b, b))
     ap = np.empty_like(b)
     tmp = np.empty_like(b)
     r = b - matvec(x, ap) if warm else b.copy()
@@ -263,22 +283,15 @@ def omt_flow(
     restricted to the region; the mat-vec still runs on the whole array, so crop first when the
     region is small). Constant or zero mass gives a zero right-hand side and a zero flow.
     """
-    _check_params(alpha, eps)
-    if int(max_iter) != max_iter or max_iter < 0:
-        raise InputError("max_iter", f"must be a non-negative integer, got {max_iter}")
-    m0, m1 = _check_masses(mass0, mass1)
+    m0, m1, mbar, reg = _prepare(mass0, mass1, alpha, eps, max_iter, region)
     shape = m0.shape
-    mbar = 0.5 * (m0 + m1) + np.float32(eps)
     # Planar (2, H, W) arrays: one pass per vector operation for both flow components.
     mb2 = np.stack([mbar, mbar])
     b = np.stack(omt_rhs(m0, m1, mbar))
     pre = 1.0 / np.stack(_diagonal(mbar, alpha))
     keep = None
-    if region is not None:
-        check_mask(region, "region")
-        if region.shape != shape:
-            raise InputError("region", f"shape {region.shape} differs from the mass {shape}")
-        keep = np.stack([region, region]).astype(np.float32)
+    if reg is not None:
+        keep = np.stack([reg, reg])
         b *= keep
         pre *= keep
     a = np.float32(alpha)
@@ -313,7 +326,7 @@ def omt_flow(
     if bnorm == 0.0:
         z = np.zeros(shape, np.float32)
         return OmtResult(z, z.copy(), 0, 0.0, True)
-    k, rnorm = _pcg(matvec, pre, b, x, tol, max_iter, warm=u0 is not None or v0 is not None)
+    k, rnorm = _pcg(matvec, pre, b, x, tol, max_iter, u0 is not None or v0 is not None, bnorm)
     rel = float(rnorm / bnorm)
     return OmtResult(x[0].copy(), x[1].copy(), k, rel, rel <= tol)
 
@@ -344,20 +357,9 @@ def omt_flow_dual(
     Jacobi-preconditioned CG, stopping when the dual residual is ≤ ``tol·‖b‖``; ``mu0`` (the
     previous call's ``potential``) warm-starts it. ``residual`` reports (17)'s relative residual.
     """
-    _check_params(alpha, eps)
-    if int(max_iter) != max_iter or max_iter < 0:
-        raise InputError("max_iter", f"must be a non-negative integer, got {max_iter}")
-    m0, m1 = _check_masses(mass0, mass1)
+    m0, m1, mbar, keep = _prepare(mass0, mass1, alpha, eps, max_iter, region)
     shape = m0.shape
-    mbar = 0.5 * (m0 + m1) + np.float32(eps)
-    weight = mbar
-    keep = None
-    if region is not None:
-        check_mask(region, "region")
-        if region.shape != shape:
-            raise InputError("region", f"shape {region.shape} differs from the mass {shape}")
-        keep = region.astype(np.float32)
-        weight = mbar * keep
+    weight = mbar if keep is None else mbar * keep
     a = np.float32(alpha)
     b = (m0 - m1).astype(np.float32)
     pre = 1.0 / (a + cv2.filter2D(weight, -1, _NEIGH_X, borderType=_BORDER)
@@ -383,7 +385,7 @@ def omt_flow_dual(
     if mu0 is not None and (not isinstance(mu0, np.ndarray) or mu0.shape != shape):
         raise InputError("mu0", f"warm start must have shape {shape}")
     x = np.zeros(shape, np.float32) if mu0 is None else mu0.astype(np.float32)
-    k, rnorm = _pcg(matvec, pre, b, x, tol, max_iter, warm=mu0 is not None)
+    k, rnorm = _pcg(matvec, pre, b, x, tol, max_iter, mu0 is not None, bnorm)
     u = -cv2.filter2D(x, -1, _DX, borderType=_BORDER)
     v = -cv2.filter2D(x, -1, _DY, borderType=_BORDER)
     if keep is not None:

@@ -12,7 +12,6 @@ Parameters come from ``config.smoke.params`` (``learned`` | ``initial`` | a TOML
 
 from __future__ import annotations
 
-import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -101,24 +100,8 @@ class _FuzzyBase(Detector):
             sw.lap("fuzzy")
         mask = y > self.threshold
         sw.lap("threshold")
-        result = _with_scores(self.tail(frame, mask, sw, {"smoke": mask}), y)
-        sw.lap("scores")  # result.timings is the stopwatch's own dict
-        return result
-
-
-def _with_scores(result: FrameResult, y: np.ndarray) -> FrameResult:
-    """Give each detection the mean likelihood of the detected pixels inside its box (cheap:
-    proportional to the boxes' area, no second labelling of the frame)."""
-    if not result.detections:
-        return result
-    dets = []
-    for d in result.detections:
-        x, yy, w, h = d.bbox
-        sel = result.mask[yy:yy + h, x:x + w]
-        vals = y[yy:yy + h, x:x + w][sel]
-        score = float(np.clip(vals.mean(), 0.0, 1.0)) if vals.size else None
-        dets.append(dataclasses.replace(d, score=score))
-    return dataclasses.replace(result, detections=tuple(dets))
+        # each detection's score is the mean likelihood y over its blob's pixels
+        return self.tail(frame, mask, sw, {"smoke": mask}, score=y)
 
 
 class SmokeDetector(_FuzzyBase):
