@@ -14,7 +14,6 @@ Unknown sections or keys, and values of the wrong type, raise :class:`ConfigErro
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 import typing
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -24,6 +23,7 @@ from .errors import ConfigError
 from .flow.motion_config import MotionConfig
 from .ir.config import FusionConfig, IRConfig
 from .smoke.config import SmokeConfig
+from .tomlfile import read_toml
 
 __all__ = [
     "Config",
@@ -153,16 +153,7 @@ def load_config(path: str | Path | None) -> Config:
     """Read a TOML config file (``None`` → all defaults)."""
     if path is None:
         return Config()
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(str(p), f"cannot read: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(p), f"not valid TOML: {exc}") from None
-    return config_from_dict(data)
+    return config_from_dict(read_toml(path, "config"))
 
 
 def _toml_value(v: Any) -> str:

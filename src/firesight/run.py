@@ -89,6 +89,8 @@ def run_detection(
                 # A folder of stills or of several cameras: a new image size is a new sequence.
                 detector.reset()
                 summary.sequences += 1
+                log.info("%s: frame size changes at %s (%dx%d): a new sequence starts",
+                         source.name, frame.name, frame.shape[1], frame.shape[0])
             shape = frame.shape
             result: FrameResult = detector.process(frame)
             for sink in sinks:

@@ -48,6 +48,8 @@ def test_round_trip_udp(store: Store, georef: GeoRef | None) -> None:
     em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=7, georef=GeoRef(42.0, -8.0))
     try:
         em.start_heartbeat(0.1)
+        # UDP drops what arrives before the station listens: send once a heartbeat got through
+        assert _wait(lambda: ing.heartbeats.get(7, 0) >= 1)
         cand = Alarm("ignored", "uav-7", 1.0, state="candidate", track_id=12,
                      position=(120.5, -40.25), position_sigma=4.5)
         em.send(cand, evidence_url="http://127.0.0.1:8600/evidence/12.jpg",

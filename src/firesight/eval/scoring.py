@@ -251,14 +251,17 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
         if images:
             q = _frame_quality(rec)
             if q is not None:
-                if len(best) < GALLERY_K or q > best[-1][0]:
-                    best.append((q, sample.index, _jpeg_b64(_thumb(overlay(sample, result,
-                                                                           target)))))
+                to_best = len(best) < GALLERY_K or q > best[-1][0]
+                to_worst = len(worst) < GALLERY_K or q < worst[-1][0]
+                # one overlay + JPEG per frame, however many galleries it enters
+                thumb = (_jpeg_b64(_thumb(overlay(sample, result, target)))
+                         if to_best or to_worst else None)
+                if to_best:
+                    best.append((q, sample.index, thumb))
                     best.sort(key=lambda e: (-e[0], e[1]))
                     del best[GALLERY_K:]
-                if len(worst) < GALLERY_K or q < worst[-1][0]:
-                    worst.append((q, sample.index, _jpeg_b64(_thumb(overlay(sample, result,
-                                                                            target)))))
+                if to_worst:
+                    worst.append((q, sample.index, thumb))
                     worst.sort(key=lambda e: (e[0], e[1]))
                     del worst[GALLERY_K:]
             if panel is None and result.stages and len(frames) - 1 >= panel_from and \

@@ -379,21 +379,15 @@ def create_app(store: Store, settings: ServerSettings | None = None) -> FastAPI:
     app.state.workers = workers
 
     # --- errors ----------------------------------------------------------------------------
-    @app.exception_handler(InputError)
-    async def _bad(_r: Request, exc: InputError) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=422)
+    def _detail(status: int):  # noqa: ANN202 - a FastAPI exception handler
+        async def handler(_r: Request, exc: Exception) -> JSONResponse:
+            return JSONResponse({"detail": str(exc)}, status_code=status)
 
-    @app.exception_handler(NotFound)
-    async def _nf(_r: Request, exc: NotFound) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=404)
+        return handler
 
-    @app.exception_handler(Conflict)
-    async def _cf(_r: Request, exc: Conflict) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=409)
-
-    @app.exception_handler(StoreFull)
-    async def _full(_r: Request, exc: StoreFull) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=507)
+    for exc_type, status in ((InputError, 422), (NotFound, 404), (Conflict, 409),
+                             (StoreFull, 507)):
+        app.add_exception_handler(exc_type, _detail(status))
 
     @app.exception_handler(OperationalError)
     async def _db(_r: Request, exc: OperationalError) -> JSONResponse:

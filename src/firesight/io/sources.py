@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import cv2
@@ -70,6 +70,8 @@ class Source:
     name: str = ""
     fps: float = 25.0
     live: bool = False
+    #: Files only: skip undecodable frames (counted) instead of raising FrameError.
+    skip_bad: bool = False
 
     def __init__(self) -> None:
         self.bad_frames = 0
@@ -87,6 +89,25 @@ class Source:
 
     def __iter__(self) -> Iterator[Frame]:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def read_files(
+        self, files: Sequence[Path], read: Callable[[Path], np.ndarray]
+    ) -> Iterator[tuple[int, Path, np.ndarray]]:
+        """``(position, path, data)`` of each file ``read`` can decode. A file it cannot decode
+        raises :class:`FrameError` naming it, or with ``skip_bad`` is skipped, counted in
+        :attr:`bad_frames` and logged."""
+        for i, path in enumerate(files):
+            try:
+                data = read(path)
+            except SourceError as exc:
+                if not self.skip_bad:
+                    if isinstance(exc, FrameError):
+                        raise
+                    raise FrameError(str(path), i, exc.problem) from None
+                self.bad_frames += 1
+                log.warning("skipping bad frame %s: %s", path, exc.problem)
+                continue
+            yield i, path, data
 
     def close(self) -> None:
         """Release the underlying device or file."""
@@ -129,25 +150,8 @@ class FolderSource(Source):
         return len(self.files)
 
     def __iter__(self) -> Iterator[Frame]:
-        shape = None
-        out_index = 0
-        for i, path in enumerate(self.files):
-            try:
-                img = read_image(path)
-            except SourceError as exc:
-                if not self.skip_bad:
-                    if isinstance(exc, FrameError):
-                        raise
-                    raise FrameError(str(path), i, exc.problem) from None
-                self.bad_frames += 1
-                log.warning("skipping bad frame %s: %s", path, exc.problem)
-                continue
-            if shape is not None and img.shape != shape:
-                log.info("%s: frame size changes at %s (%dx%d): a new sequence starts",
-                         self.name, path.name, img.shape[1], img.shape[0])
-            shape = img.shape
-            yield Frame(img, out_index, i / self.fps, path.stem, self.name)
-            out_index += 1
+        for out, (i, path, img) in enumerate(self.read_files(self.files, read_image)):
+            yield Frame(img, out, i / self.fps, path.stem, self.name)
 
 
 class _CaptureSource(Source):

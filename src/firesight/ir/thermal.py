@@ -39,7 +39,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import FrameError, InputError, SourceError
+from ..errors import InputError, SourceError
 from ..io.sources import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, Source, list_frames
 from ..types import Frame
 from ..validate import check_gray
@@ -233,7 +233,8 @@ class ThermalSource(Source):
     """Thermal frames from a video, a folder of images or one image (module docstring).
 
     Frames carry the thermal array in ``Frame.ir`` and a min–max grey display image in
-    ``Frame.image``. All frames must have the first frame's size.
+    ``Frame.image``. Frames may change size (several cameras in one folder): the run loop starts
+    a new sequence there.
     """
 
     def __init__(self, spec: str | Path, fps: float = 25.0, palette: str = "auto",
@@ -285,25 +286,9 @@ class ThermalSource(Source):
         if self.video is not None:
             yield from self._iter_video()
             return
-        shape = None
-        out = 0
-        for i, path in enumerate(self.files):
-            try:
-                raw = read_thermal(path, self.palette)
-            except SourceError as exc:
-                if not self.skip_bad:
-                    if isinstance(exc, FrameError):
-                        raise
-                    raise FrameError(str(path), i, exc.problem) from None
-                self.bad_frames += 1
-                log.warning("skipping bad thermal frame %s: %s", path, exc.problem)
-                continue
-            if shape is not None and raw.shape != shape:
-                log.info("%s: frame size changes at %s: a new sequence starts (the run loop "
-                         "resets the detector)", self.name, path.name)
-            shape = raw.shape
+        read = functools.partial(read_thermal, palette=self.palette)
+        for out, (i, path, raw) in enumerate(self.read_files(self.files, read)):
             yield self._frame(raw, out, i / self.fps, path.stem)
-            out += 1
 
     def _iter_video(self) -> Iterator[Frame]:
         assert self.video is not None

@@ -18,13 +18,13 @@ only valid for the pixel grids it was fitted on.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError, InputError
+from ..tomlfile import read_toml
 
 __all__ = ["Calibration", "save_calibration", "load_calibration"]
 
@@ -87,12 +87,7 @@ def save_calibration(path: str | Path, cal: Calibration) -> None:
 def load_calibration(path: str | Path) -> Calibration:
     """Read a calibration file; ConfigError naming the key on a missing or malformed entry."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(str(p), f"cannot read calibration: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(p), f"not valid TOML: {exc}") from None
+    data = read_toml(p, "calibration")
     sec = data.get("homography")
     if not isinstance(sec, dict):
         raise ConfigError(f"{p}: homography", "missing [homography] table")

@@ -15,13 +15,13 @@ exactly. :func:`jacobian` gives ``∂y/∂x`` for the EKF (71) analytically,
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..tomlfile import read_toml
 from .params import N_SETS, FuzzyParams, SetParams
 
 __all__ = [
@@ -101,12 +101,7 @@ class RuleBase:
     def load(cls, path: str | Path) -> RuleBase:
         """A rule table from a TOML file with ``table = [[…], …]`` (and optional ``name``)."""
         p = Path(path)
-        try:
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise InputError(str(p), f"cannot read rule table: {exc.strerror or exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(str(p), f"not valid TOML: {exc}") from None
+        data = read_toml(p, "rule table", InputError)
         if "table" not in data:
             raise InputError(f"{p}: table", "missing")
         return cls.from_names(data["table"], str(data.get("name", p.stem)), f"{p}: table")

@@ -17,7 +17,6 @@ variable are in strictly increasing order. :func:`project` maps any vector back 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InputError
+from ..tomlfile import read_toml
 
 if TYPE_CHECKING:  # pragma: no cover
     from .fuzzy import RuleBase
@@ -304,13 +304,4 @@ def model_from_dict(data: dict[str, Any], where: str = "") -> SmokeModel:
 def load_model(path: str | Path) -> SmokeModel:
     """Read a model written by :func:`save_model` (or by hand); bad files raise
     :class:`InputError` naming the file and the field."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(str(p), f"cannot read smoke parameters: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(p), f"not valid TOML: {exc}") from None
-    return model_from_dict(data, str(p))
+    return model_from_dict(read_toml(path, "smoke parameters", InputError), str(path))
