@@ -2,6 +2,7 @@
 
     .venv/bin/python scripts/motion_eval.py [--methods rule:lab-thesis visible visible-plus]
         [--data ../shared/data/visible-fire-video] [--warp] [--clips NAME ...]
+        [--config FILE.toml] [--limit N] [--pan PX]
 
 Scores every frame's final mask against ``masks/NNNN.png`` (> 127 = fire), summing TP/FP/FN over
 the clip. ``--warp`` first warps each clip with the known moving homography of
@@ -17,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from firesight.config import Config, load_config
 from firesight.detect.methods import make_detector
 from firesight.types import Frame
 
@@ -33,8 +35,9 @@ def load_clip(folder: Path, limit: int | None = None):
     return imgs, masks
 
 
-def score(method: str, imgs, masks, name: str) -> tuple[int, int, int]:
-    det = make_detector(method)
+def score(method: str, imgs, masks, name: str, config: Config | None = None
+          ) -> tuple[int, int, int]:
+    det = make_detector(method, config)
     tp = fp = fn = 0
     for k, (img, gt) in enumerate(zip(imgs, masks, strict=True)):
         res = det.process(Frame(img, k, k / 15.0, f"{k:04d}", name))
@@ -51,8 +54,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", default="../shared/data/visible-fire-video")
     ap.add_argument("--clips", nargs="*", default=None)
     ap.add_argument("--warp", action="store_true", help="warp each clip by a moving homography")
+    ap.add_argument("--pan", type=float, default=1.5,
+                    help="with --warp: peak pan speed, px/frame (default 1.5)")
     ap.add_argument("--limit", type=int, default=None, help="first N frames of each clip")
+    ap.add_argument("--config", default=None, help="a firesight TOML config for every method")
     args = ap.parse_args(argv)
+    config = load_config(args.config)
     root = Path(args.data)
     clips = sorted(p for p in root.iterdir() if (p / "frames").is_dir())
     if args.clips:
@@ -66,11 +73,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.warp:
             from firesight.warp import warp_clip
 
-            w = warp_clip(np.stack(imgs), np.stack(masks), seed=0)
+            w = warp_clip(np.stack(imgs), np.stack(masks), seed=0, pan_px=args.pan)
             imgs, masks = list(w.frames), list(w.masks)
         cells = []
         for m in args.methods:
-            tp, fp, fn = score(m, imgs, masks, clip.name)
+            tp, fp, fn = score(m, imgs, masks, clip.name, config)
             for i, x in enumerate((tp, fp, fn)):
                 totals[m][i] += x
             p = tp / max(tp + fp, 1)
@@ -93,7 +100,9 @@ def main(argv: list[str] | None = None) -> int:
         better = sum(p > q for p, q in zip(precision[m], precision[base], strict=True))
         tp, fp, fn = totals[m]
         ratio = tp / max(tp + fn, 1) / max(base_recall, 1e-12)
-        cells.append(f"{better}/{len(clips)} clips more precise, recall ×{ratio:.2f}")
+        fp_ratio = fp / max(bt[1], 1)
+        cells.append(f"{better}/{len(clips)} clips more precise, recall ×{ratio:.2f}, "
+                     f"false-positive pixels ×{fp_ratio:.2f}")
     print(f"| vs {base} | " + " | ".join(cells) + " |")
     return 0
 

@@ -100,14 +100,19 @@ def _clip(name: str, n: int):
     return imgs, masks
 
 
-def _precision(method: str, imgs, masks) -> float:
+def _precision_recall(method: str, imgs, masks) -> tuple[float, float]:
     det = make_detector(method)
-    tp = fp = 0
+    tp = fp = fn = 0
     for f, gt in zip(frames_of(imgs, "real"), masks, strict=True):
         m = det.process(f).mask
         tp += int((m & gt).sum())
         fp += int((m & ~gt).sum())
-    return tp / max(tp + fp, 1)
+        fn += int((~m & gt).sum())
+    return tp / max(tp + fp, 1), tp / max(tp + fn, 1)
+
+
+def _precision(method: str, imgs, masks) -> float:
+    return _precision_recall(method, imgs, masks)[0]
 
 
 @pytest.mark.realdata
@@ -145,3 +150,23 @@ def test_plus_config_respects_user_keys():
     assert cfg.motion.memory == 5 and cfg.motion.f_bar == 1.2
     assert cfg.motion.decision == PLUS["decision"]
     assert make_detector("visible-plus").config.motion.motion_density == PLUS["motion_density"]
+
+
+def test_plus_config_uses_chen_unless_the_user_chose_a_rule():
+    from firesight.detect.two_layer import PLUS_COLOUR_RULE, plus_config
+
+    assert make_detector("visible-plus").config.colour.rule == PLUS_COLOUR_RULE == "chen"
+    assert make_detector("visible").config.colour.rule == "lab-thesis"
+    cfg = plus_config(config_from_dict({"colour": {"rule": "hsi"}}))
+    assert cfg.colour.rule == "hsi"
+
+
+@pytest.mark.realdata
+def test_visible_plus_beats_the_thesis_colour_rule_on_a_real_clip():
+    """The improved method is more precise than the thesis's rule and keeps ≥ 90 % of its recall
+    (visifire-02, first 40 frames; measured 0.82 / 0.88 vs 0.45 / 0.79 on the whole clip)."""
+    imgs, masks = _clip("visifire-02-controlled2", 40)
+    p_rule, r_rule = _precision_recall("rule:lab-thesis", imgs, masks)
+    p_plus, r_plus = _precision_recall("visible-plus", imgs, masks)
+    assert p_plus > p_rule + 0.1
+    assert r_plus >= 0.9 * r_rule

@@ -21,6 +21,7 @@ METHODS: dict[str, str] = {
     "colour": "firesight.detect.visible:ColourDetector",
     "visible": "firesight.detect.two_layer:visible",
     "visible-plus": "firesight.detect.two_layer:visible_plus",
+    "visible-plus-lab": "firesight.detect.two_layer:visible_plus_lab",
     "smoke": "firesight.smoke.detector:SmokeDetector",
     "smoke-fixed": "firesight.smoke.detector:FixedSmokeDetector",
     "smoke-otsu": "firesight.smoke.detector:OtsuSmokeDetector",

@@ -37,6 +37,7 @@ __all__ = [
     "motion_rule_gated",
     "fit_affine_flow",
     "compensate",
+    "compensated_view",
 ]
 
 
@@ -191,3 +192,22 @@ def compensate(previous: np.ndarray, affine: np.ndarray, scale: float = 1.0) -> 
     h, w = previous.shape[:2]
     return cv2.warpAffine(previous, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                           borderMode=cv2.BORDER_REPLICATE)
+
+
+def compensated_view(shape: tuple[int, int], affine: np.ndarray, scale: float = 1.0,
+                     margin: float = 1.0) -> np.ndarray:
+    """Pixels of the current frame whose scene point was inside the previous frame.
+
+    Where the camera's motion brings new ground into view, :func:`compensate` can only
+    replicate the previous frame's edge, so any change there is an artefact, not motion: the
+    mask is False at those pixels (and within ``margin`` level pixels of them).
+    """
+    a = np.asarray(affine, np.float64)
+    lin = a[:, :2]
+    off = a[:, 2] / scale + lin @ np.full(2, 0.5 - 0.5 / scale)
+    m = np.hstack([np.eye(2) - lin, -off[:, None]])
+    h, w = shape
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+    sx = m[0, 0] * x + m[0, 1] * y + m[0, 2]
+    sy = m[1, 0] * x + m[1, 1] * y + m[1, 2]
+    return (sx >= margin) & (sx <= w - 1 - margin) & (sy >= margin) & (sy <= h - 1 - margin)

@@ -24,10 +24,11 @@ Defined behaviours:
 - **Constant images / zero mass**: the flows are exactly 0, there are no essential pixels, the
   motion mask is empty — never NaN.
 
-Two methods share this class: ``visible`` (the thesis's rule (24), ``decision = "thesis"``,
-per-pixel AND) and ``visible-plus`` (:data:`PLUS`: affine camera-motion compensation before the
-OMT flow, a residual-speed rule, spatio-temporal support and the region decision; see
-``docs/motion.md``).
+Two methods share this class: ``visible`` (the thesis's colour rule (11)–(12) and motion rule
+(24), ``decision = "thesis"``, per-pixel AND) and ``visible-plus`` (:data:`PLUS_COLOUR_RULE`
+Chen et al.'s colour rule instead of the thesis's, and :data:`PLUS`: affine camera-motion
+compensation before the OMT flow, a residual-speed rule, spatio-temporal support and the region
+decision; see ``docs/motion.md``).
 """
 
 from __future__ import annotations
@@ -38,18 +39,20 @@ import cv2
 import numpy as np
 
 from ..color.rules import get_rule
-from ..config import Config
+from ..config import ColourConfig, Config
 from ..errors import InputError
 from ..flow.horn_schunck import horn_schunck_level
 from ..flow.omt import flame_mass, omt_flow, omt_flow_dual
 from ..flow.omt_features import source_matching, transport_energy
 from ..types import Blob, Frame, FrameResult
+from .camera_motion import CameraFit, fit_affine_features
 from .motion import (
     MotionConfig,
     MotionRuleResult,
     camera_flow,
     camera_orientation,
     compensate,
+    compensated_view,
     fit_affine_flow,
     motion_rule,
     motion_rule_gated,
@@ -58,23 +61,34 @@ from .motion import (
 from .pipeline import Detector, MaskTracker, Stopwatch
 
 PLUS = dict(decision="compensated", camera_estimate="median", robust_max=0.95, memory=3,
-            motion_dilate=8, motion_density=0.2, region_fraction=0.15)
+            motion_dilate=8, motion_density=0.2, region_fraction=0.15, camera_model="features")
 """The ``[motion]`` settings of ``visible-plus`` (applied when the section is left at defaults)."""
 
-__all__ = ["VisibleDetector", "visible", "visible_plus", "plus_config", "PLUS"]
+PLUS_COLOUR_RULE = "chen"
+"""The colour layer of ``visible-plus`` (applied when ``[colour] rule`` is left at its default).
+
+Chen et al. 2004's RGB rule: on the labelled real clips it is more precise than the thesis's Lab
+rule on every clip and finds more of the fire (docs/motion.md)."""
+
+__all__ = ["VisibleDetector", "visible", "visible_plus", "visible_plus_lab", "plus_config", "PLUS",
+           "PLUS_COLOUR_RULE"]
 
 
 def plus_config(config: Config | None = None) -> Config:
-    """``config`` with the ``visible-plus`` motion settings :data:`PLUS`.
+    """``config`` with the ``visible-plus`` settings: :data:`PLUS` and :data:`PLUS_COLOUR_RULE`.
 
-    Each ``PLUS`` key replaces the ``[motion]`` value only where that value is still the
-    default, so keys a user's config changed are respected.
+    Each key replaces the configured value only where that value is still the default, so keys
+    a user's config changed are respected.
     """
     config = config or Config()
     default = MotionConfig()
     changes = {k: v for k, v in PLUS.items()
                if getattr(config.motion, k) == getattr(default, k)}
-    return dataclasses.replace(config, motion=dataclasses.replace(config.motion, **changes))
+    colour = config.colour
+    if colour.rule == ColourConfig().rule:
+        colour = dataclasses.replace(colour, rule=PLUS_COLOUR_RULE)
+    return dataclasses.replace(config, colour=colour,
+                               motion=dataclasses.replace(config.motion, **changes))
 
 
 class VisibleDetector(Detector):
@@ -98,6 +112,8 @@ class VisibleDetector(Detector):
         self._omt: tuple[np.ndarray, np.ndarray] | None = None
         self._memory: list[np.ndarray] = []
         self._mu: np.ndarray | None = None
+        self._gray_full: np.ndarray | None = None
+        self.last_camera_fit: CameraFit | None = None
         #: Diagnostics of the last frame (camera flow, f_α, CG iterations and residual).
         self.last: dict[str, float] = {}
 
@@ -146,8 +162,8 @@ class VisibleDetector(Detector):
         f_alpha = camera_orientation(hs_u, hs_v, m.camera_mean)
         self._gray, self._hs = gray, (hs_u, hs_v)
         affine = None
-        if m.decision == "compensated" and not first:
-            affine = fit_affine_flow(hs_u * s_hs, hs_v * s_hs, float(s_hs))
+        if m.decision == "compensated":
+            affine = self._camera_affine(hs_u * s_hs, hs_v * s_hs, float(s_hs), img, first)
         sw.lap("flow_hs")
 
         mass = flame_mass(pyr[l_omt], m.mass_hc, m.mass_a, m.mass_b)
@@ -192,6 +208,9 @@ class VisibleDetector(Detector):
                 sw.lap("flow_omt")
                 rr = self._rule(res.u * s, res.v * s, cam, f_alpha, colour_l[crop])
                 motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
+                if affine is not None:
+                    # Ground that just came into view has no motion evidence.
+                    motion_l &= compensated_view((hl, wl), affine, float(s), 8.0 / s)
         else:
             sw.lap("flow_omt")
         self._mass, self._omt, self._mu = mass, (U, V), mu_l
@@ -211,6 +230,23 @@ class VisibleDetector(Detector):
         feats = _BlobFeatures(U * s, V * s, mbar, delta_l, ess_l, s, m.c, m.template_radius)
         stages = {"colour": colour, "motion": motion, "candidate": candidate}
         return self.tail(frame, candidate, sw, stages, blob_features=feats)
+
+    def _camera_affine(self, u: np.ndarray, v: np.ndarray, scale: float,
+                       img: np.ndarray, first: bool) -> np.ndarray | None:
+        """The affine camera flow of ``decision = "compensated"`` (``camera_model``); None on
+        the first frame of a source."""
+        prev = self._gray_full
+        if self.config.motion.camera_model == "features":
+            gray = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+            self._gray_full = gray
+        if first:
+            return None
+        if self.config.motion.camera_model == "features" and prev is not None:
+            fit = fit_affine_features(prev, gray)
+            self.last_camera_fit = fit
+            if fit.affine is not None:
+                return fit.affine
+        return fit_affine_flow(u, v, scale)
 
     def _omt_region(
         self, colour: np.ndarray, shape_l: tuple[int, int], s: int
@@ -322,5 +358,14 @@ def visible(config: Config | None = None) -> VisibleDetector:
 
 
 def visible_plus(config: Config | None = None) -> VisibleDetector:
-    """Factory of method ``visible-plus`` — camera-compensated motion rule (:data:`PLUS`)."""
+    """Factory of method ``visible-plus`` — Chen's colour rule and the camera-compensated motion
+    rule (:data:`PLUS_COLOUR_RULE`, :data:`PLUS`)."""
     return VisibleDetector(plus_config(config), "visible-plus")
+
+
+def visible_plus_lab(config: Config | None = None) -> VisibleDetector:
+    """Factory of method ``visible-plus-lab`` — the thesis's Lab colour rule (or the configured
+    one) with the camera-compensated motion rule of ``visible-plus`` (:data:`PLUS`)."""
+    config = config or Config()
+    plus = plus_config(config)
+    return VisibleDetector(dataclasses.replace(plus, colour=config.colour), "visible-plus-lab")

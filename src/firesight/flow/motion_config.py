@@ -53,6 +53,11 @@ class MotionConfig:
         ``motion_dilate`` full-resolution px (0 = none). With ``motion_density`` > 0 instead:
         a pixel is fire-moving iff the fraction of fire-moving pixels within ``motion_dilate`` px,
         averaged over the last ``memory`` frames, is at least ``motion_density``.
+    ``camera_model`` (``"compensated"`` only):
+        ``"hs"`` — the affine camera model is fitted to the coarse HS flow
+        (:func:`~firesight.detect.motion.fit_affine_flow`); ``"features"`` (``visible-plus``) —
+        tracked corners and RANSAC (:func:`~firesight.detect.camera_motion.fit_affine_features`),
+        falling back to ``"hs"`` on a frame with too few trackable corners.
     ``region_fraction``:
         > 0 enables the region decision (``visible-plus``): a connected component of the colour
         mask is kept whole when at least this fraction of its pixels is fire-moving, dropped
@@ -84,6 +89,7 @@ class MotionConfig:
     memory: int = 1
     motion_dilate: int = 0
     motion_density: float = 0.0
+    camera_model: str = "hs"
 
     def __post_init__(self) -> None:
         if self.decision not in _DECISIONS:
@@ -110,6 +116,10 @@ class MotionConfig:
         if self.camera_estimate not in ("mean", "median"):
             raise ValueError(
                 f"motion.camera_estimate must be mean|median, got {self.camera_estimate!r}"
+            )
+        if self.camera_model not in ("hs", "features"):
+            raise ValueError(
+                f"motion.camera_model must be hs|features, got {self.camera_model!r}"
             )
         if not 0.0 < self.robust_max <= 1.0:
             raise ValueError(f"motion.robust_max must be in (0, 1], got {self.robust_max}")

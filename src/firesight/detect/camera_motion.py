@@ -1,0 +1,93 @@
+"""The camera's own motion between two frames as an affine flow, from tracked corner features.
+
+``visible-plus`` removes the camera's motion from the previous frame's mass before the OMT flow
+(:func:`~firesight.detect.motion.compensate`). The thesis's camera estimate is a Horn–Schunck
+flow on a coarse pyramid level (:func:`~firesight.detect.motion.fit_affine_flow` fits an affine
+model to it); HS linearises brightness constancy, so it underestimates displacements beyond about
+one pixel of its level — a UAV turning or a hand-held pan moves the image 5–20 px per frame.
+:func:`fit_affine_features` is the standard video-stabilisation estimate instead (this project's
+choice, not the thesis's): Shi–Tomasi corners of the previous frame, tracked by OpenCV's
+pyramidal Lucas–Kanade, and an affine model fitted with RANSAC, so a moving fire or another
+moving object is an outlier rather than a bias.
+
+The result uses the convention of :func:`~firesight.detect.motion.fit_affine_flow`: the 2×3
+``[A | c]`` of the flow ``u(x) = A·x + c`` at the *current* frame's pixel ``x`` (full-resolution
+pixel centres at integer coordinates), the scene point seen at ``x`` having been at ``x − u(x)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["CameraFit", "fit_affine_features"]
+
+
+@dataclass(frozen=True)
+class CameraFit:
+    """A feature-based camera model: ``affine`` (2×3 ``[A | c]``, full-resolution px/frame),
+    ``tracked`` corners followed into the current frame and the RANSAC ``inliers`` among them.
+    ``affine`` is None when too few corners were tracked or RANSAC found no model."""
+
+    affine: np.ndarray | None
+    tracked: int
+    inliers: int
+
+
+def fit_affine_features(
+    previous: np.ndarray,
+    current: np.ndarray,
+    max_corners: int = 300,
+    max_side: int = 400,
+    min_points: int = 12,
+    ransac_px: float = 1.0,
+) -> CameraFit:
+    """Affine camera flow between two grey frames (uint8 or float in [0, 1]) from corners.
+
+    Both frames are first resized so their longer side is at most ``max_side`` px (corners and
+    tracking there, the model returned in full-resolution px); ``ransac_px`` is the RANSAC
+    reprojection threshold at that size. Fewer than ``min_points`` tracked corners or RANSAC
+    inliers give ``affine = None`` (a textureless or blurred view): the caller falls back to
+    another estimate.
+    """
+    if previous.shape != current.shape or previous.ndim != 2:
+        raise InputError("current", f"expected two grey frames of one size, got "
+                         f"{previous.shape} and {current.shape}")
+    h, w = current.shape
+    scale = max(1.0, max(h, w) / float(max_side))
+    size = (max(8, round(w / scale)), max(8, round(h / scale)))
+    p0_img, p1_img = (_as_u8(cv2.resize(x, size, interpolation=cv2.INTER_AREA))
+                      for x in (previous, current))
+    sx, sy = w / size[0], h / size[1]
+    corners = cv2.goodFeaturesToTrack(p0_img, max_corners, 0.01, 7, blockSize=7)
+    if corners is None or len(corners) < min_points:
+        return CameraFit(None, 0 if corners is None else len(corners), 0)
+    p1, status, _err = cv2.calcOpticalFlowPyrLK(p0_img, p1_img, corners, None,
+                                                winSize=(21, 21), maxLevel=3)
+    ok = status.ravel() == 1
+    tracked = int(ok.sum())
+    if tracked < min_points:
+        return CameraFit(None, tracked, 0)
+    a = corners.reshape(-1, 2)[ok].astype(np.float64)
+    b = p1.reshape(-1, 2)[ok].astype(np.float64)
+    # Back to full-resolution pixel centres (level pixel i covers [i·s, (i+1)·s)).
+    a = (a + 0.5) * (sx, sy) - 0.5
+    b = (b + 0.5) * (sx, sy) - 0.5
+    # Map current → previous position: previous ≈ M·[x; 1], so u(x) = x − M·[x; 1].
+    m, inl = cv2.estimateAffine2D(b, a, method=cv2.RANSAC,
+                                  ransacReprojThreshold=ransac_px * max(sx, sy))
+    n_in = 0 if inl is None else int(inl.sum())
+    if m is None or n_in < min_points:
+        return CameraFit(None, tracked, n_in)
+    affine = np.hstack([np.eye(2) - m[:, :2], -m[:, 2:]])
+    return CameraFit(affine, tracked, n_in)
+
+
+def _as_u8(image: np.ndarray) -> np.ndarray:
+    if image.dtype == np.uint8:
+        return image
+    return np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)
