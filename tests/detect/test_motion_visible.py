@@ -129,6 +129,9 @@ def test_visible_beats_the_colour_rule_precision_on_a_real_clip():
     # A still camera: f_α is the direction of noise, the thesis rule (24) keeps only a random
     # part of the fire (see docs/motion.md); the gated rule of visible-plus handles it.
     ("visible-plus", (0.0, 0.0)),
+    # A fast pan (8 px/frame): the rigid patch still has no residual motion.
+    ("visible-plus", (8.0, 3.0)),
+    ("visible-plus-lab", (8.0, 3.0)),
 ])
 def test_methods_reject_the_rigid_patch_and_keep_the_flickering_one(method, pan):
     scene = render_scene(n=7, pan=pan)
