@@ -26,6 +26,7 @@ METHODS: dict[str, str] = {
     "smoke-otsu": "firesight.smoke.detector:OtsuSmokeDetector",
     "ir": "firesight.ir.detector:IRDetector",
     "ir-otsu": "firesight.ir.detector:IROtsuDetector",
+    "ir-plus": "firesight.ir.plus:IRPlusDetector",
     "fusion": "firesight.detect.fusion:FusionDetector",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""

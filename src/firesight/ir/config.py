@@ -45,6 +45,16 @@ class IRConfig:
 
     Lucas–Kanade (8)–(9): ``lk_window`` (odd px), ``lk_weighting`` (box|gaussian), ``lk_levels``,
     ``lk_iterations``, ``lk_min_eigenvalue`` (ill-conditioned pixels get no flow).
+
+    Method ``ir-plus`` (hot spots, :mod:`firesight.ir.spots` and :mod:`firesight.ir.plus`; not
+    in the thesis; ``ir`` ignores these): ``spot_prominence`` — a spot's core is at least this
+    many grey levels of A hotter than every pixel on a ring around it (30); ``spot_extent`` — its
+    extent is the connected region scoring ≥ this fraction of the prominence (0.5);
+    ``spot_radii`` — ring radii r (px; ring = r…2r) (1, 2, 4, 8, 16); ``spot_min_area`` — fewest
+    pixels of a spot (2; replaces ``[blobs] min_area`` and the opening for this method);
+    ``spot_history`` — frames over which a spot's flicker is measured (5); ``spot_min_flicker``
+    — optional flicker gate in grey levels (0 = off); ``spot_motion`` — ``off`` or
+    ``incoherent`` (also require the LK blob decision on the spots; measured, off by default).
     """
 
     celsius_range: tuple[float, float] = (0.0, 500.0)
@@ -65,6 +75,13 @@ class IRConfig:
     lk_levels: int = 1
     lk_iterations: int = 1
     lk_min_eigenvalue: float = 1e-4
+    spot_prominence: float = 30.0
+    spot_extent: float = 0.5
+    spot_radii: tuple[int, ...] = (1, 2, 4, 8, 16)
+    spot_min_area: int = 2
+    spot_history: int = 5
+    spot_min_flicker: float = 0.0
+    spot_motion: str = "off"
 
     def __post_init__(self) -> None:
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
@@ -96,6 +113,22 @@ class IRConfig:
         if not self.lk_min_eigenvalue > 0:
             raise ValueError(f"ir.lk_min_eigenvalue must be positive, "
                              f"got {self.lk_min_eigenvalue}")
+        if not self.spot_prominence > 0:
+            raise ValueError(f"ir.spot_prominence must be positive, got {self.spot_prominence}")
+        if not 0 < self.spot_extent <= 1:
+            raise ValueError(f"ir.spot_extent must be in (0, 1], got {self.spot_extent}")
+        if not self.spot_radii or any(int(r) != r or r < 1 for r in self.spot_radii):
+            raise ValueError(f"ir.spot_radii must be a non-empty list of integers ≥ 1, "
+                             f"got {list(self.spot_radii)}")
+        if self.spot_min_area < 1:
+            raise ValueError(f"ir.spot_min_area must be ≥ 1, got {self.spot_min_area}")
+        if self.spot_history < 2:
+            raise ValueError(f"ir.spot_history must be ≥ 2 frames, got {self.spot_history}")
+        if self.spot_min_flicker < 0:
+            raise ValueError(f"ir.spot_min_flicker must be ≥ 0, got {self.spot_min_flicker}")
+        if self.spot_motion not in ("off", "incoherent"):
+            raise ValueError(f"ir.spot_motion must be 'off' or 'incoherent', "
+                             f"got {self.spot_motion!r}")
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,9 @@ blob covering half the image "touches" every fire; the strict hit does not count
 box on a hot object** is a detection box that intersects a class-0 box and not the fire box;
 **other false boxes** intersect no labelled box. Compared: ``otsu`` (α → opening → blobs, no
 motion rule) and ``ir`` (full method), with any ``[ir]`` variant given by ``--rule``,
-``--scope`` or ``--set key=value``. The first frame of each sequence has no flow,
-so ``ir`` cannot detect there; it counts as a miss.
+``--scope`` or ``--set key=value``; ``--methods`` adds any registered method (e.g.
+``ir-plus``), each scored the same way and compared with ``otsu``. The first frame of each
+sequence has no flow, so ``ir`` cannot detect there; it counts as a miss.
 
 ``uav`` — ``uav-rgb-thermal/<id>/`` (``temperature_c.tiff`` + ``thermal_mask.png``): pixel
 precision, recall, F1 and IoU of the Otsu hot mask α (single stills: no previous frame, so no
@@ -37,6 +38,7 @@ import cv2
 import numpy as np
 
 from ..config import Config
+from ..detect.methods import make_detector
 from ..detect.tracking import bbox_iou
 from ..io.sequences import group_by_camera
 from ..io.sources import list_frames
@@ -144,12 +146,15 @@ def _sequences(site: Path) -> dict[str, list[Path]]:
     return group_by_camera(list_frames(site / "images"))
 
 
-def evaluate_boxes_site(site: Path, config: Config, motion: bool,
-                        max_frames: int | None = None) -> dict[str, BoxScores]:
-    """Per-sequence :class:`BoxScores` of one ``thermal-boxes`` site."""
+def evaluate_boxes_site(site: Path, config: Config, motion: bool = True,
+                        max_frames: int | None = None,
+                        method: str | None = None) -> dict[str, BoxScores]:
+    """Per-sequence :class:`BoxScores` of one ``thermal-boxes`` site: of ``ir``
+    (``motion=False``: the Otsu-only baseline), or of the registered ``method`` when given."""
     out = {}
     for prefix, files in _sequences(site).items():
-        det = IRDetector(config, motion=motion)
+        det = (make_detector(method, config) if method is not None
+               else IRDetector(config, motion=motion))
         total = BoxScores()
         for k, path in enumerate(files[:max_frames]):
             raw = read_thermal(path)
@@ -279,35 +284,55 @@ def _config(args: argparse.Namespace) -> Config:
         if not hasattr(cfg.ir, key):
             raise SystemExit(f"unknown [ir] key {key!r}")
         cur = getattr(cfg.ir, key)
-        changes[key] = type(cur)(value) if not isinstance(cur, str) else value
+        if isinstance(cur, tuple):  # a list: comma-separated numbers
+            changes[key] = tuple(type(cur[0] if cur else 0.0)(v) for v in value.split(",") if v)
+        else:
+            changes[key] = type(cur)(value) if not isinstance(cur, str) else value
     if changes:
         cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **changes))
     return cfg
 
 
+def _kept_cut(o: BoxScores, r: BoxScores) -> dict[str, float | None]:
+    """What ``r`` keeps of the Otsu-only fire hits ``o`` and how much of its false boxes it cuts."""
+    def ratio(a: float, b: float) -> float | None:
+        return round(a / b, 4) if b else None
+
+    allf_o, allf_r = o.hot_false + o.other_false, r.hot_false + r.other_false
+    cut = ratio(o.hot_false_per_frame - r.hot_false_per_frame, o.hot_false_per_frame)
+    all_cut = ratio(allf_o - allf_r, allf_o)
+    return {"hot_false_cut": cut, "fire_hits_kept": ratio(r.fire_hits, o.fire_hits),
+            "fire_hits_iou_kept": ratio(r.fire_hits_iou, o.fire_hits_iou),
+            "all_false_cut": all_cut}
+
+
 def _cmd_boxes(args: argparse.Namespace) -> int:
     cfg = _config(args)
-    totals = {"otsu": BoxScores(), "ir": BoxScores()}
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    if "otsu" not in methods:
+        methods.insert(0, "otsu")  # the baseline every method is compared with
+    totals = {m: BoxScores() for m in methods}
     for site in args.sites:
-        for name, motion in (("otsu", False), ("ir", True)):
-            per_seq = evaluate_boxes_site(Path(site), cfg, motion, args.max_frames)
+        for name in methods:
+            if name in ("otsu", "ir"):
+                per_seq = evaluate_boxes_site(Path(site), cfg, name == "ir", args.max_frames)
+            else:
+                per_seq = evaluate_boxes_site(Path(site), cfg, max_frames=args.max_frames,
+                                              method=name)
             for seq, sc in per_seq.items():
                 print(json.dumps({"site": Path(site).name, "sequence": seq, "method": name,
                                   **sc.row()}))
                 totals[name].add(sc)
-    o, r = totals["otsu"], totals["ir"]
-    print(json.dumps({"site": "ALL", "method": "otsu", **o.row()}))
-    print(json.dumps({"site": "ALL", "method": "ir", **r.row()}))
-    cut = 1 - r.hot_false_per_frame / o.hot_false_per_frame if o.hot_false else float("nan")
-    kept = r.fire_hits / o.fire_hits if o.fire_hits else float("nan")
-    kept_iou = r.fire_hits_iou / o.fire_hits_iou if o.fire_hits_iou else float("nan")
-    allf_o = o.hot_false + o.other_false
-    allf_r = r.hot_false + r.other_false
-    print(json.dumps({"hot_false_cut": round(cut, 4), "fire_hits_kept": round(kept, 4),
-                      "fire_hits_iou_kept": round(kept_iou, 4),
-                      "all_false_cut": round(1 - allf_r / allf_o, 4) if allf_o else None,
-                      "ir": {k: getattr(cfg.ir, k) for k in ("rule", "scope", "decision",
-                                                             "otsu_passes", "flow_input")}}))
+    for name in methods:
+        print(json.dumps({"site": "ALL", "method": name, **totals[name].row()}))
+    o = totals["otsu"]
+    if "ir" in totals:
+        print(json.dumps({**_kept_cut(o, totals["ir"]),
+                          "ir": {k: getattr(cfg.ir, k) for k in ("rule", "scope", "decision",
+                                                                 "otsu_passes", "flow_input")}}))
+    for name in methods:
+        if name not in ("otsu", "ir"):
+            print(json.dumps({"method": name, **_kept_cut(o, totals[name])}))
     return 0
 
 
@@ -361,8 +386,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m firesight.ir.evaluate", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
-    b = sub.add_parser("boxes", help="thermal-boxes sites: Otsu-only vs ir")
+    b = sub.add_parser("boxes", help="thermal-boxes sites: Otsu-only vs ir (and other methods)")
     b.add_argument("sites", nargs="+")
+    b.add_argument("--methods", default="otsu,ir",
+                   help="comma-separated: otsu (α → opening → blobs), ir, or any registered "
+                        "method, e.g. otsu,ir,ir-otsu,ir-plus (default: otsu,ir)")
     b.add_argument("--config", type=Path)
     b.add_argument("--rule", choices=["literal", "circular"])
     b.add_argument("--scope", choices=["frame", "blob"])

@@ -1,0 +1,135 @@
+"""Method ``ir-plus``: hot spots → (optional temporal gates) → blobs → tracking → alarm.
+
+Not in the thesis: a new named IR method, measured against ``ir`` and ``ir-otsu`` in
+``docs/infrared.md``. The thesis method ``ir`` (:mod:`firesight.ir.detector`) is unchanged.
+
+Per frame:
+
+1. thermal intensity A (:func:`~firesight.ir.detector.thermal_of_frame`, same normalisation as
+   ``ir``; the optional °C floor ``ir.min_temperature_c`` applies to the spots too);
+2. hot spots (:func:`firesight.ir.spots.hot_spots`): a spot's core is ≥ ``ir.spot_prominence``
+   grey levels hotter than every pixel on a ring around it (radii ``ir.spot_radii``), its extent
+   the connected region scoring ≥ ``ir.spot_extent`` of that; each spot is kept or dropped
+   whole;
+3. optional temporal gates, both off by default (measured, ``docs/infrared.md``): flicker —
+   a spot's mean temporal standard deviation of A over the last ``ir.spot_history`` frames must
+   be ≥ ``ir.spot_min_flicker`` grey levels; motion — ``ir.spot_motion = "incoherent"`` also
+   requires the LK blob decision of ``ir`` (:func:`~firesight.ir.motion_rule.incoherent_blobs`,
+   flow (8)–(9) of A on the spot pixels). A gate that has no evidence yet (a single still
+   image, the first frame of a source, or after a size change) is skipped: the decision is then
+   the hot-spot test alone;
+4. :class:`~firesight.detect.pipeline.MaskTracker` without the opening (25) and with
+   ``ir.spot_min_area`` as the smallest blob (a distant fire on a 160×120 sensor is 2–5 px:
+   the 3 px opening and the 10 px ``[blobs] min_area`` would erase it). The persistence alarm
+   (``[alarm] n`` of ``m`` frames) is the temporal evidence for alarms; its ``min_area`` is
+   lowered to ``ir.spot_min_area`` for the same reason.
+
+Stages: ``spot_core``, ``spots`` (after hysteresis), ``candidate`` (after the gates).
+Per-detection features: ``spot_prominence`` (max S over the blob, grey levels), ``spot_peak``
+(max A), ``ir_flicker`` (mean temporal std of A over the blob, grey levels; ≥ 2 frames of
+history) and, for °C input, ``temp_max_c``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import deque
+
+import cv2
+import numpy as np
+
+from ..config import Config
+from ..detect.pipeline import Detector, MaskTracker, Stopwatch
+from ..flow.lucas_kanade import lucas_kanade_dense
+from ..types import Blob, Frame, FrameResult
+from .detector import thermal_frame, thermal_of_frame
+from .motion_rule import incoherent_blobs
+from .spots import hot_spots
+
+__all__ = ["IRPlusDetector", "plus_tail_config"]
+
+
+def plus_tail_config(config: Config) -> Config:
+    """``config`` with ``[blobs] min_area = ir.spot_min_area`` and the alarm's ``min_area``
+    at most that (module docstring, step 4)."""
+    m = config.ir.spot_min_area
+    return dataclasses.replace(
+        config,
+        blobs=dataclasses.replace(config.blobs, min_area=m),
+        alarm=dataclasses.replace(config.alarm, min_area=min(config.alarm.min_area, m)),
+    )
+
+
+class IRPlusDetector(Detector):
+    """Method ``ir-plus`` (module docstring)."""
+
+    name = "ir-plus"
+    modality = "thermal"
+
+    def __init__(self, config: Config | None = None):
+        self.config = config or Config()
+        self.tail = MaskTracker(plus_tail_config(self.config), "fire", apply_opening=False)
+        self._history: deque[np.ndarray] = deque(maxlen=self.config.ir.spot_history)
+
+    def reset(self) -> None:
+        self._history.clear()
+        self.tail.reset()
+
+    def process(self, frame: Frame) -> FrameResult:
+        cfg = self.config.ir
+        sw = Stopwatch()
+        th = thermal_of_frame(frame, cfg)
+        a = th.intensity
+        if self._history and self._history[-1].shape != a.shape:
+            self._history.clear()
+        prev = self._history[-1] if self._history else None
+        self._history.append(a)
+        sw.lap("thermal")
+        spots = hot_spots(a, cfg.spot_prominence, cfg.spot_extent, cfg.spot_radii)
+        mask = spots.mask
+        if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
+            mask = mask & (th.temperature_c >= cfg.min_temperature_c)
+        sw.lap("spots")
+        flicker = self._flicker(mask)
+        cand = mask
+        if flicker is not None and cfg.spot_min_flicker > 0 and cand.any():
+            n, labels = cv2.connectedComponents(cand.view(np.uint8), connectivity=8,
+                                                ltype=cv2.CV_32S)
+            lab = labels[cand]
+            mean = np.bincount(lab, flicker[cand], n) / np.maximum(np.bincount(lab, None, n), 1)
+            keep = mean >= cfg.spot_min_flicker
+            keep[0] = False
+            cand = keep[labels]
+        if cfg.spot_motion == "incoherent" and prev is not None and cand.any():
+            flow = lucas_kanade_dense(prev, a, cfg.lk_window, cfg.lk_weighting,  # type: ignore[arg-type]
+                                      cfg.lk_min_eigenvalue, cfg.lk_levels, cfg.lk_iterations,
+                                      mask=cand)
+            cand, _ = incoherent_blobs(cand, flow, cfg.blob_min_dir_var, cfg.blob_min_speed,
+                                       cfg.blob_min_pixels, self.config.blobs.connectivity)
+        sw.lap("temporal")
+        stages = {"spot_core": spots.core, "spots": mask, "candidate": cand}
+        score, temp = spots.score, th.temperature_c
+
+        def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
+            x, y, w, h = blob.bbox
+            box = (slice(y, y + h), slice(x, x + w))
+            out = {"spot_prominence": float(score[box][region].max()),
+                   "spot_peak": float(a[box][region].max())}
+            if flicker is not None:
+                out["ir_flicker"] = float(flicker[box][region].mean())
+            if temp is not None:
+                out["temp_max_c"] = float(temp[box][region].max())
+            return out
+
+        return self.tail(thermal_frame(frame, a), cand, sw, stages, blob_features=features)
+
+    def _flicker(self, mask: np.ndarray) -> np.ndarray | None:
+        """Temporal std of A over the history at the ``mask`` pixels (0 elsewhere); None with
+        fewer than 2 frames of history."""
+        if len(self._history) < 2:
+            return None
+        out = np.zeros(mask.shape, np.float32)
+        if mask.any():
+            stack = np.stack([h[mask] for h in self._history]).astype(np.float32)
+            out[mask] = stack.std(axis=0)
+        return out
