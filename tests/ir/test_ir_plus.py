@@ -1,0 +1,190 @@
+"""Method ``ir-plus``: hot spots (spot score over rings, hysteresis extent), optional temporal
+gates, still images, bad input, a FLAME-T camera sequence and the CLI end to end."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from firesight.cli import main
+from firesight.config import Config, config_from_dict
+from firesight.detect.methods import make_detector
+from firesight.errors import ConfigError, InputError
+from firesight.ir.evaluate import evaluate_boxes_site
+from firesight.ir.plus import IRPlusDetector
+from firesight.ir.spots import annulus_max, hot_spots, spot_score
+from firesight.ir.thermal import gray_to_rgb
+from firesight.types import Frame
+from tests.conftest import require_data
+
+FIRE = (slice(30, 34), slice(30, 34))  # 4×4 px fire
+ROOF = (slice(60, 74), slice(70, 90))  # 14×20 px warm roof
+
+
+def _with_ir(cfg: Config, **kw) -> Config:
+    return dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **kw))
+
+
+def scene(n: int = 6, seed: int = 0, flicker: float = 25.0, fire: float = 220.0,
+          roof: float = 72.0) -> list[np.ndarray]:
+    """8-bit frames: textured background ≈ 50 ± 3, a dim steady warm roof (≈ +22 grey levels) and
+    a small fire whose level flickers by ±``flicker``."""
+    rng = np.random.default_rng(seed)
+    bg = 50 + 3 * cv2.GaussianBlur(rng.standard_normal((100, 120)).astype(np.float32), (0, 0), 1)
+    out = []
+    for _ in range(n):
+        img = bg + rng.normal(0, 1, bg.shape).astype(np.float32)
+        img[ROOF] = roof + rng.normal(0, 1, img[ROOF].shape)
+        img[FIRE] = fire + flicker * rng.uniform(-1, 1)
+        out.append(np.clip(img, 0, 255).astype(np.uint8))
+    return out
+
+
+def _frames(imgs: list[np.ndarray]) -> list[Frame]:
+    return [Frame(gray_to_rgb(a), k, k / 10, f"{k:03d}", "test", ir=a) for k, a in enumerate(imgs)]
+
+
+def test_annulus_max_matches_brute_force(rng):
+    a = rng.integers(0, 256, (23, 31)).astype(np.uint8)
+    for r, r_out in ((1, 2), (2, 4), (3, 5), (4, 8)):
+        p = np.pad(a, r_out, mode="edge")
+        want = np.zeros_like(a)
+        for dy in range(-r_out, r_out + 1):
+            for dx in range(-r_out, r_out + 1):
+                if max(abs(dx), abs(dy)) > r:
+                    want = np.maximum(want, p[r_out + dy:r_out + dy + 23, r_out + dx:r_out + dx + 31])
+        np.testing.assert_array_equal(annulus_max(a, r, r_out), want)
+
+
+def test_spot_score_known_answer():
+    a = np.full((40, 40), 50, np.uint8)
+    a[18:21, 18:21] = 200  # 3×3 spot, 150 above everything around it
+    s = spot_score(a, (1, 2, 4))
+    assert (s[18:21, 18:21] == 150).all()
+    assert s[19, 19] == 150 and s.sum() == 9 * 150  # nothing else stands out
+    assert (spot_score(a, (1,))[18:21, 18:21] < 150).any()  # r = 1 alone: ring cuts the spot
+
+
+def test_small_fire_kept_whole_dim_roof_dropped():
+    a = scene(1)[0]
+    sp = hot_spots(a)
+    assert sp.mask[FIRE].all()  # the whole fire, not only its core
+    assert not sp.mask[ROOF].any()  # +22 grey levels < prominence 30
+    n, _ = cv2.connectedComponents(sp.mask.view(np.uint8))
+    assert n == 2  # background + the fire
+    assert hot_spots(a, prominence=15).mask[ROOF].any()  # a lower prominence takes the roof
+
+
+def test_bright_patch_of_bright_terrain_is_not_a_spot_but_a_fire_in_it_is():
+    # Otsu's situation on the Lepton frames: half the frame is bright terrain
+    a = np.full((80, 100), 40, np.uint8)
+    a[:, 50:] = 200
+    a[30:36, 70:78] = 210  # a roof 10 levels above the bright terrain
+    a[55:58, 60:63] = 255  # a fire inside the terrain
+    sp = hot_spots(a)
+    assert sp.mask[55:58, 60:63].all()
+    assert not sp.mask[30:36, 70:78].any()
+    assert sp.mask.sum() == 9
+
+
+def test_detector_still_image_decides_by_spots_alone():
+    a = scene(1)[0]
+    for gates in ({}, {"spot_min_flicker": 5.0}, {"spot_motion": "incoherent"}):
+        det = IRPlusDetector(_with_ir(Config(), **gates))
+        res = det.process(_frames([a])[0])  # no history: the temporal gates have no evidence
+        assert len(res.detections) == 1, gates
+        d = res.detections[0]
+        assert d.bbox == (30, 30, 4, 4) and d.area == 16
+        assert d.features["spot_prominence"] >= 150 and "ir_flicker" not in d.features
+        assert set(res.stages) >= {"spot_core", "spots", "candidate"}
+
+
+def test_celsius_still_with_floor():
+    temp = np.full((60, 60), 20.0, np.float32)
+    temp[10:14, 10:14] = 400.0  # fire
+    temp[40:44, 40:44] = 120.0  # hot exhaust: a spot (100 °C above its ground) but below 200 °C
+    cfg = _with_ir(Config(), celsius_range=(0.0, 500.0))
+    res = IRPlusDetector(cfg).process(Frame(gray_to_rgb(np.zeros((60, 60), np.uint8)), 0, 0.0,
+                                            "t", "t", ir=temp))
+    assert sorted(d.bbox for d in res.detections) == [(10, 10, 4, 4), (40, 40, 4, 4)]
+    assert max(d.features["temp_max_c"] for d in res.detections) == pytest.approx(400.0)
+    res = IRPlusDetector(_with_ir(cfg, min_temperature_c=200.0)).process(
+        Frame(gray_to_rgb(np.zeros((60, 60), np.uint8)), 0, 0.0, "t", "t", ir=temp))
+    assert [d.bbox for d in res.detections] == [(10, 10, 4, 4)]
+
+
+def test_flicker_gate_keeps_flickering_fire_drops_steady_spot():
+    flick = scene(8, flicker=25.0)
+    steady = scene(8, seed=1, flicker=0.0)
+    cfg = _with_ir(Config(), spot_min_flicker=4.0)
+    for imgs, want in ((flick, 1), (steady, 0)):
+        det = IRPlusDetector(cfg)
+        res = [det.process(f) for f in _frames(imgs)]
+        assert len(res[0].detections) == 1  # first frame: no evidence yet, spot decision only
+        assert all(len(r.detections) == want for r in res[3:]), want
+    det = IRPlusDetector(Config())  # default: no flicker gate, both kept, flicker reported
+    res = [det.process(f) for f in _frames(steady)]
+    assert all(len(r.detections) == 1 for r in res)
+    assert res[-1].detections[0].features["ir_flicker"] < 1.0
+
+
+def test_size_change_resets_history_and_tracks_persist_for_alarm():
+    imgs = scene(7)
+    det = make_detector("ir-plus", Config())
+    assert det.name == "ir-plus" and det.modality == "thermal"
+    res = [det.process(f) for f in _frames(imgs)]
+    assert len({r.detections[0].track_id for r in res}) == 1
+    assert res[-1].alarm  # 6 of 10 frames; the 16 px fire is above the lowered alarm min_area
+    small = np.ascontiguousarray(imgs[0][:80, :100])
+    r = det.process(Frame(gray_to_rgb(small), 8, 0.8, "s", "test", ir=small))
+    assert len(r.detections) == 1 and "ir_flicker" not in r.detections[0].features
+
+
+def test_bad_input():
+    with pytest.raises(InputError, match="thermal intensity"):
+        hot_spots(np.zeros((10, 10), np.float32))
+    with pytest.raises(InputError, match="prominence"):
+        hot_spots(np.zeros((10, 10), np.uint8), prominence=0)
+    with pytest.raises(InputError, match="radii"):
+        hot_spots(np.zeros((10, 10), np.uint8), radii=(0, 2))
+    with pytest.raises(InputError, match="annulus"):
+        annulus_max(np.zeros((10, 10), np.uint8), 3, 2)
+    for key, value in (("spot_extent", 0.0), ("spot_prominence", -1.0), ("spot_radii", []),
+                       ("spot_history", 1), ("spot_motion", "lk")):
+        with pytest.raises(ConfigError, match=f"ir.{key}"):
+            config_from_dict({"ir": {key: value}})
+    det = IRPlusDetector()
+    with pytest.raises(InputError):
+        det.process(Frame(np.zeros((8, 8, 3), np.uint8), 0, 0.0, "x", "x",
+                          ir=np.zeros((8, 8, 2), np.uint8)))
+
+
+def test_cli_detect_ir_plus_on_folder(tmp_path):
+    folder = tmp_path / "th"
+    folder.mkdir()
+    for k, a in enumerate(scene(5)):
+        cv2.imwrite(str(folder / f"{k:03d}.png"), a)
+    out = tmp_path / "out"
+    assert main(["detect", str(folder), "--method", "ir-plus", "--out", str(out),
+                 "--save-masks", "--no-progress", "--no-video"]) == 0
+    recs = [json.loads(x) for x in (out / "detections.jsonl").read_text().splitlines()]
+    assert len(recs) == 5
+    assert all(len(r["detections"]) == 1 for r in recs)  # the first frame too: no flow needed
+    m = cv2.imread(str(out / "masks" / "004.png"), cv2.IMREAD_GRAYSCALE) > 0
+    assert m[FIRE].all() and not m[ROOF].any() and m.sum() == 16
+
+
+@pytest.mark.realdata
+def test_ir_plus_on_flame_t_a35_sequence():
+    site = require_data("thermal-boxes", "flame-t-point-a")
+    # tuning site of ir-plus (docs/infrared.md): on the A35 camera's first 40 frames the hot-spot
+    # test boxes the fire tightly on every frame and cuts Otsu-only false boxes by far
+    otsu = evaluate_boxes_site(site, Config(), motion=False, max_frames=40)["A35"]
+    plus = evaluate_boxes_site(site, Config(), max_frames=40, method="ir-plus")["A35"]
+    assert plus.fire_images == 40 and plus.fire_hits_iou >= 39
+    assert plus.hot_false <= otsu.hot_false / 2
+    assert plus.hot_false + plus.other_false <= (otsu.hot_false + otsu.other_false) / 10
