@@ -56,7 +56,8 @@ def test_annulus_max_matches_brute_force(rng):
         for dy in range(-r_out, r_out + 1):
             for dx in range(-r_out, r_out + 1):
                 if max(abs(dx), abs(dy)) > r:
-                    want = np.maximum(want, p[r_out + dy:r_out + dy + 23, r_out + dx:r_out + dx + 31])
+                    y, x = r_out + dy, r_out + dx
+                    want = np.maximum(want, p[y:y + 23, x:x + 31])
         np.testing.assert_array_equal(annulus_max(a, r, r_out), want)
 
 
@@ -188,3 +189,19 @@ def test_ir_plus_on_flame_t_a35_sequence():
     assert plus.fire_images == 40 and plus.fire_hits_iou >= 39
     assert plus.hot_false <= otsu.hot_false / 2
     assert plus.hot_false + plus.other_false <= (otsu.hot_false + otsu.other_false) / 10
+
+
+def test_spot_grow_takes_a_fire_front_but_not_a_terrain_split():
+    a = np.full((120, 160), 30, np.uint8)
+    a[50:58, 30:130] = 120  # a fire front: an 8 × 100 px hot ridge (4 % of the frame)
+    a[52:55, 70:73] = 250  # its hottest core
+    frame = Frame(gray_to_rgb(a), 0, 0.0, "f", "t", ir=a)
+    plain = IRPlusDetector().process(frame)
+    assert [d.area for d in plain.detections] == [9]
+    grown = IRPlusDetector(_with_ir(Config(), spot_grow="hot")).process(frame)
+    assert [d.bbox for d in grown.detections] == [(30, 50, 100, 8)]
+    b = a.copy()
+    b[:, 80:] = np.maximum(b[:, 80:], 120)  # now the hot object is half the frame (> 5 %)
+    big = IRPlusDetector(_with_ir(Config(), spot_grow="hot")).process(
+        Frame(gray_to_rgb(b), 0, 0.0, "f", "t", ir=b))
+    assert [d.area for d in big.detections] == [9]

@@ -1,5 +1,6 @@
-"""Speed of the IR pipeline: method ``ir`` (Otsu → dense LK → motion rule → opening → blobs →
-tracking) on synthetic thermal frames, plus its stages alone.
+"""Speed of the IR pipelines: method ``ir`` (Otsu → dense LK → motion rule → opening → blobs →
+tracking) and method ``ir-plus`` (hot spots → blobs → tracking) on synthetic thermal frames, plus
+their stages alone.
 
 Frames: a smooth random background (≈ 20 % of pixels above Otsu's threshold, a realistic worst
 case seen on 8-bit LWIR terrain) with a flickering hot blob and a drifting hot square, as 8-bit
@@ -17,6 +18,7 @@ import numpy as np
 from ..config import Config
 from ..detect.methods import make_detector
 from ..flow.lucas_kanade import lucas_kanade_dense
+from ..ir.spots import spot_score
 from ..ir.thermal import gray_to_rgb
 from ..types import Frame
 from . import Row
@@ -87,6 +89,18 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
         wall, cpu = _median_ms(det.process, spread[2:])
         rows.append(Row("ir (thesis), hot spread", size, wall,
                         f"cpu {cpu:.2f} ms, hot class {hot:.0%} of the frame"))
+        for name, var in (("ir-plus", {}), ("ir-plus (spot_min_flicker=1)",
+                                             {"spot_min_flicker": 1.0})):
+            cfg = Config()
+            cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **var))
+            det = make_detector("ir-plus", cfg)
+            det.process(fr[0])
+            rows.append(_row(name, size, _median_ms(det.process, fr[1:])))
+        det = make_detector("ir-plus", Config())
+        det.process(spread[0])
+        rows.append(_row("ir-plus, hot spread", size, _median_ms(det.process, spread[1:])))
+        rows.append(_row("spot score alone (radii 1-16)", size,
+                         _median_ms(lambda f: spot_score(f.ir), fr[1:])))
         pairs = list(zip(fr[:-1], fr[1:], strict=True))
         rows.append(_row("lk dense full frame (7 px)", size,
                          _median_ms(lambda p: lucas_kanade_dense(p[0].ir, p[1].ir), pairs)))

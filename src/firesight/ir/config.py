@@ -54,7 +54,10 @@ class IRConfig:
     pixels of a spot (2; replaces ``[blobs] min_area`` and the opening for this method);
     ``spot_history`` — frames over which a spot's flicker is measured (5); ``spot_min_flicker``
     — optional flicker gate in grey levels (0 = off); ``spot_motion`` — ``off`` or
-    ``incoherent`` (also require the LK blob decision on the spots; measured, off by default).
+    ``incoherent`` (also require the LK blob decision on the spots; measured, off by default);
+    ``spot_grow`` — ``off`` or ``hot``: a spot also takes the whole Otsu hot object α (44)–(50)
+    it lies in when that object covers at most ``spot_grow_max`` of the frame (0.05) — for large
+    fire fronts (UAV stills), which are ridges, not spots; off by default.
     """
 
     celsius_range: tuple[float, float] = (0.0, 500.0)
@@ -82,6 +85,8 @@ class IRConfig:
     spot_history: int = 5
     spot_min_flicker: float = 0.0
     spot_motion: str = "off"
+    spot_grow: str = "off"
+    spot_grow_max: float = 0.05
 
     def __post_init__(self) -> None:
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
@@ -126,6 +131,10 @@ class IRConfig:
             raise ValueError(f"ir.spot_history must be ≥ 2 frames, got {self.spot_history}")
         if self.spot_min_flicker < 0:
             raise ValueError(f"ir.spot_min_flicker must be ≥ 0, got {self.spot_min_flicker}")
+        if self.spot_grow not in ("off", "hot"):
+            raise ValueError(f"ir.spot_grow must be 'off' or 'hot', got {self.spot_grow!r}")
+        if not 0 < self.spot_grow_max <= 1:
+            raise ValueError(f"ir.spot_grow_max must be in (0, 1], got {self.spot_grow_max}")
         if self.spot_motion not in ("off", "incoherent"):
             raise ValueError(f"ir.spot_motion must be 'off' or 'incoherent', "
                              f"got {self.spot_motion!r}")

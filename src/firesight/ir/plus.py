@@ -10,7 +10,10 @@ Per frame:
 2. hot spots (:func:`firesight.ir.spots.hot_spots`): a spot's core is ≥ ``ir.spot_prominence``
    grey levels hotter than every pixel on a ring around it (radii ``ir.spot_radii``), its extent
    the connected region scoring ≥ ``ir.spot_extent`` of that; each spot is kept or dropped
-   whole;
+   whole; optionally (``ir.spot_grow = "hot"``, off by default) a spot also takes the Otsu hot
+   object α (44)–(50) it lies in, when that object covers at most ``ir.spot_grow_max`` of the
+   frame (a large fire front is a hot ridge, not a spot: only its hottest cores pass the ring
+   test; a hot object covering much of the frame is Otsu's terrain/sky split, not an object);
 3. optional temporal gates, both off by default (measured, ``docs/infrared.md``): flicker —
    a spot's mean temporal standard deviation of A over the last ``ir.spot_history`` frames must
    be ≥ ``ir.spot_min_flicker`` grey levels; motion — ``ir.spot_motion = "incoherent"`` also
@@ -43,8 +46,10 @@ from ..detect.pipeline import Detector, MaskTracker, Stopwatch
 from ..flow.lucas_kanade import lucas_kanade_dense
 from ..types import Blob, Frame, FrameResult
 from .detector import thermal_frame, thermal_of_frame
+from .hot import hot_objects
 from .motion_rule import incoherent_blobs
 from .spots import hot_spots
+from .thermal import ThermalImage
 
 __all__ = ["IRPlusDetector", "plus_tail_config"]
 
@@ -87,6 +92,8 @@ class IRPlusDetector(Detector):
         sw.lap("thermal")
         spots = hot_spots(a, cfg.spot_prominence, cfg.spot_extent, cfg.spot_radii)
         mask = spots.mask
+        if cfg.spot_grow == "hot" and spots.core.any():
+            mask = mask | self._grown(th, spots.core)
         if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
             mask = mask & (th.temperature_c >= cfg.min_temperature_c)
         sw.lap("spots")
@@ -122,6 +129,19 @@ class IRPlusDetector(Detector):
             return out
 
         return self.tail(thermal_frame(frame, a), cand, sw, stages, blob_features=features)
+
+    def _grown(self, th: ThermalImage, core: np.ndarray) -> np.ndarray:
+        """The Otsu hot objects that contain a spot core and cover ≤ ``spot_grow_max`` of the
+        frame."""
+        cfg = self.config.ir
+        alpha = hot_objects(th.intensity, cfg.otsu_levels, passes=cfg.otsu_passes).alpha
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+            alpha.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        keep = np.zeros(n, bool)
+        keep[labels[core]] = True
+        keep &= stats[:, cv2.CC_STAT_AREA] <= cfg.spot_grow_max * alpha.size
+        keep[0] = False
+        return keep[labels]
 
     def _flicker(self, mask: np.ndarray) -> np.ndarray | None:
         """Temporal std of A over the history at the ``mask`` pixels (0 elsewhere); None with
