@@ -179,6 +179,23 @@ def test_cli_detect_ir_plus_on_folder(tmp_path):
     assert m[FIRE].all() and not m[ROOF].any() and m.sum() == 16
 
 
+@pytest.mark.parametrize("method", ["ir", "ir-otsu", "ir-plus"])
+def test_cli_reads_a_celsius_tiff_for_every_thermal_method(tmp_path, method, capsys):
+    """A float °C TIFF is opened as thermal for every thermal method, not only ``ir``."""
+    temp = np.full((40, 50), 20.0, np.float32)
+    temp[10:14, 20:24] = 400.0
+    path = tmp_path / "temperature_c.tiff"
+    assert cv2.imwrite(str(path), temp)
+    out = tmp_path / "out"
+    assert main(["detect", str(path), "--method", method, "--out", str(out),
+                 "--no-progress", "--no-video"]) == 0
+    recs = [json.loads(x) for x in (out / "detections.jsonl").read_text().splitlines()]
+    assert len(recs) == 1
+    # ``ir`` has no motion evidence on a single still (and says so); the others find the square.
+    assert len(recs[0]["detections"]) == (0 if method == "ir" else 1)
+    assert ("no motion evidence" in capsys.readouterr().err) == (method == "ir")
+
+
 @pytest.mark.realdata
 def test_ir_plus_on_flame_t_a35_sequence():
     site = require_data("thermal-boxes", "flame-t-point-a")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from pathlib import Path
 
 from ..config import Config, load_config
@@ -39,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ir", metavar="THERMAL",
                    help="thermal video, folder or image paired with SOURCE (visible) for "
                    "--method fusion (or ir); 8-bit, 16-bit counts, float °C TIFF or "
-                   "colour-mapped. With --method ir and no --ir, SOURCE itself is thermal")
+                   "colour-mapped. With a thermal method (ir, ir-otsu, ir-plus) and no --ir, "
+                   "SOURCE itself is thermal")
     p.add_argument("--calib", type=Path, metavar="FILE",
                    help="calibration TOML with H visible→IR (`firesight calibrate`), for "
                    "--method fusion")
@@ -69,7 +71,7 @@ def detect(args: argparse.Namespace) -> int:
         config = dataclasses.replace(
             config, fusion=dataclasses.replace(config.fusion, calibration=str(args.calib)))
     detector = make_detector(args.method, config)
-    source = _open_source(args, config)
+    source = _open_source(args, config, detector.modality)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     sinks: list[Sink] = [JsonlSink(out / "detections.jsonl")]
@@ -96,17 +98,24 @@ def detect(args: argparse.Namespace) -> int:
     summary = run_detection(source, detector, sinks, progress=not args.no_progress,
                             max_frames=args.max_frames)
     print(summary.line())
+    if detector.needs_motion and summary.frames <= summary.sequences:
+        print(f"note: method {args.method!r} compares each frame with the previous one; a "
+              "single still (or one frame per sequence) has no motion evidence, so nothing is "
+              "detected by construction — for stills use "
+              + ("ir-otsu or ir-plus" if detector.modality == "thermal" else
+                 "colour or a rule:<name> method"), file=sys.stderr)
     print(f"outputs in {out}/")
     return 130 if summary.interrupted else 0
 
 
-def _open_source(args: argparse.Namespace, config: Config) -> Source:
-    """SOURCE as given; paired with ``--ir``; opened as thermal for ``--method ir``."""
+def _open_source(args: argparse.Namespace, config: Config, modality: str = "visible") -> Source:
+    """SOURCE as given; paired with ``--ir``; opened as thermal for a thermal method (``ir``,
+    ``ir-otsu``, ``ir-plus``: ``Detector.modality == "thermal"``)."""
     ir = getattr(args, "ir", None)
     if args.method == "fusion" and not ir:
         raise InputError("--ir", "method fusion needs a thermal source (--ir THERMAL) and a "
                          "calibration (--calib FILE)")
-    if ir or args.method == "ir":
+    if ir or modality == "thermal":
         from ..ir.thermal import PairedSource, open_thermal
 
         pal = config.ir.palette

@@ -69,6 +69,7 @@ class FusionDetector(Detector):
         self.calibration = calibration
         self.visible = make_detector(fc.visible_method, self.config)
         self.core = IRCore(self.config.ir, motion=fc.ir_mask == "fire")
+        self.needs_motion = fc.ir_mask == "fire"
         self.tail = MaskTracker(self.config, "fire")
 
     def reset(self) -> None:

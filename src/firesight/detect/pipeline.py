@@ -46,6 +46,9 @@ class Detector(ABC):
     #: What the method reads: ``"visible"`` (RGB frames), ``"thermal"`` (``Frame.ir`` or a
     #: thermal image), ``"fusion"`` (both). The evaluation harness uses it to pick the data.
     modality: str = "visible"
+    #: True when the method needs a previous frame (a motion rule): on a single still or on
+    #: the first frame of a sequence it detects nothing by construction.
+    needs_motion: bool = False
 
     @abstractmethod
     def process(self, frame: Frame) -> FrameResult:

@@ -95,6 +95,7 @@ class VisibleDetector(Detector):
     """Colour rule ∧ motion rule → opening → blobs → tracking → alarm (spec §4)."""
 
     name = "visible"
+    needs_motion = True
 
     def __init__(self, config: Config | None = None, name: str = "visible"):
         self.config = config or Config()

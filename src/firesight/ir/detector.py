@@ -123,6 +123,7 @@ class IRDetector(Detector):
         self.config = config or Config()
         self.core = IRCore(self.config.ir, motion)
         self.tail = MaskTracker(self.config, "fire")
+        self.needs_motion = motion
         if not motion:
             self.name = "ir-otsu"
 
