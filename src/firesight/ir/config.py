@@ -12,6 +12,7 @@ __all__ = ["IRConfig", "FusionConfig"]
 _RULES = ("literal", "circular")
 _SCOPES = ("frame", "blob")
 _FLOW_INPUTS = ("hot", "image")
+_GROW = ("off", "hot", "relative")
 
 
 @dataclass(frozen=True)
@@ -85,8 +86,11 @@ class IRConfig:
     spot_history: int = 5
     spot_min_flicker: float = 0.0
     spot_motion: str = "off"
-    spot_grow: str = "off"
+    spot_grow: str = "relative"
     spot_grow_max: float = 0.05
+    spot_grow_fraction: float = 0.14
+    spot_grow_spread: float = 2.0
+    spot_grow_scale: int = 64
 
     def __post_init__(self) -> None:
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
@@ -131,8 +135,15 @@ class IRConfig:
             raise ValueError(f"ir.spot_history must be ≥ 2 frames, got {self.spot_history}")
         if self.spot_min_flicker < 0:
             raise ValueError(f"ir.spot_min_flicker must be ≥ 0, got {self.spot_min_flicker}")
-        if self.spot_grow not in ("off", "hot"):
-            raise ValueError(f"ir.spot_grow must be 'off' or 'hot', got {self.spot_grow!r}")
+        if self.spot_grow not in _GROW:
+            raise ValueError(f"ir.spot_grow must be one of {_GROW}, got {self.spot_grow!r}")
+        if not 0 < self.spot_grow_fraction < 1:
+            raise ValueError(f"ir.spot_grow_fraction must be in (0, 1), "
+                             f"got {self.spot_grow_fraction}")
+        if self.spot_grow_spread < 0:
+            raise ValueError(f"ir.spot_grow_spread must be ≥ 0, got {self.spot_grow_spread}")
+        if self.spot_grow_scale < 8:
+            raise ValueError(f"ir.spot_grow_scale must be ≥ 8 px, got {self.spot_grow_scale}")
         if not 0 < self.spot_grow_max <= 1:
             raise ValueError(f"ir.spot_grow_max must be in (0, 1], got {self.spot_grow_max}")
         if self.spot_motion not in ("off", "incoherent"):

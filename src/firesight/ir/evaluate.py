@@ -31,6 +31,7 @@ import argparse
 import dataclasses
 import json
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -211,9 +212,11 @@ def _pixel_scores(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
             "iou": round(iou, 4)}
 
 
-def evaluate_uav(folder: Path, config: Config) -> dict[str, dict[str, float]] | None:
+def evaluate_uav(folder: Path, config: Config, methods: Sequence[str] = ()
+                 ) -> dict[str, dict[str, float]] | None:
     """Pixel scores of α against ``thermal_mask.png`` (None when the folder has no mask): from
-    the radiometric TIFF, and from the colour-mapped ``thermal.jpg`` inverted by palette."""
+    the radiometric TIFF, and from the colour-mapped ``thermal.jpg`` inverted by palette; and of
+    the final mask of each registered method in ``methods`` (e.g. ``ir-plus``) on the TIFF."""
     mask_path = folder / "thermal_mask.png"
     if not mask_path.is_file():
         return None
@@ -231,6 +234,11 @@ def evaluate_uav(folder: Path, config: Config) -> dict[str, dict[str, float]] | 
         r2 = IRDetector(config, motion=False).process(
             Frame(gray_to_rgb(cm), 0, 0.0, folder.name, folder.name, ir=cm))
         out["alpha_from_thermal_jpg"] = _pixel_scores(r2.stages["hot"], truth)
+    for name in methods:
+        r3 = make_detector(name, config).process(
+            Frame(gray_to_rgb(np.zeros(raw.shape, np.uint8)), 0, 0.0, folder.name, folder.name,
+                  ir=raw))
+        out[name] = _pixel_scores(r3.mask, truth)
     return out
 
 
@@ -357,11 +365,12 @@ def _cmd_blobstats(args: argparse.Namespace) -> int:
 
 def _cmd_uav(args: argparse.Namespace) -> int:
     cfg = _config(args)
+    methods = [m.strip() for m in (args.methods or "").split(",") if m.strip()]
     floors = [float("-inf")] + [float(v) for v in args.floors]
     for folder in args.folders:
         for floor in floors:
             c = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, min_temperature_c=floor))
-            res = evaluate_uav(Path(folder), c)
+            res = evaluate_uav(Path(folder), c, methods)
             if res is None:
                 print(json.dumps({"id": Path(folder).name, "skipped": "no thermal_mask.png"}))
                 break
@@ -409,6 +418,9 @@ def main(argv: list[str] | None = None) -> int:
     u.add_argument("--config", type=Path)
     u.add_argument("--set", action="append", metavar="KEY=VALUE")
     u.add_argument("--floors", nargs="*", default=["100"], help="°C floors to compare")
+    u.add_argument("--methods", default="",
+                   help="also score the final mask of these registered methods, e.g. ir-plus "
+                        "(comma-separated; default: none, α only)")
     u.set_defaults(func=_cmd_uav)
     r = sub.add_parser("registration", help="registration pairs: all-corner vs cross-validated")
     r.add_argument("pairs", nargs="+")

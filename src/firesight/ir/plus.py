@@ -48,7 +48,7 @@ from ..types import Blob, Frame, FrameResult
 from .detector import thermal_frame, thermal_of_frame
 from .hot import hot_objects
 from .motion_rule import incoherent_blobs
-from .spots import hot_spots
+from .spots import grow_spots, hot_spots
 from .thermal import ThermalImage
 
 __all__ = ["IRPlusDetector", "plus_tail_config"]
@@ -94,6 +94,9 @@ class IRPlusDetector(Detector):
         mask = spots.mask
         if cfg.spot_grow == "hot" and spots.core.any():
             mask = mask | self._grown(th, spots.core)
+        elif cfg.spot_grow == "relative" and spots.core.any():
+            mask = grow_spots(a, mask, cfg.spot_grow_fraction, cfg.spot_grow_spread,
+                              cfg.spot_grow_scale, cfg.spot_grow_max)
         if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
             mask = mask & (th.temperature_c >= cfg.min_temperature_c)
         sw.lap("spots")

@@ -31,11 +31,12 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from ..errors import InputError
 from ..validate import check_gray
 
-__all__ = ["annulus_max", "spot_score", "HotSpots", "hot_spots"]
+__all__ = ["annulus_max", "spot_score", "HotSpots", "hot_spots", "local_background", "grow_spots"]
 
 
 def annulus_max(a: np.ndarray, r: int, r_out: int | None = None) -> np.ndarray:
@@ -107,3 +108,80 @@ def hot_spots(
     keep[labels[core]] = True
     keep[0] = False
     return HotSpots(s, core, keep[labels])
+
+
+def local_background(a: np.ndarray, scale: int = 64, block: int = 8
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Local background level ``B`` and spread ``D`` of a uint8 image, one value per
+    ``block × block`` block (shape ``ceil(H / block) × ceil(W / block)``, uint8): ``B`` is the
+    median of the block means over a window of ``2·(scale // block) + 1`` blocks (≈ 2·scale px)
+    and ``D`` the median, over the same window, of the blocks' mean absolute deviation
+    ``|A − B|`` (a robust texture/noise level; ≈ 0.8 σ for Gaussian noise). A fire covering less
+    than half of the window moves neither."""
+    h, w = a.shape
+    bh, bw = -(-h // block), -(-w // block)
+    k = 2 * max(1, scale // block) + 1
+    small = cv2.resize(a, (bw, bh), interpolation=cv2.INTER_AREA)
+    med = cv2.medianBlur(small, k)
+    full = cv2.resize(med, (bw * block, bh * block), interpolation=cv2.INTER_NEAREST)[:h, :w]
+    dev = cv2.resize(cv2.absdiff(a, full), (bw, bh), interpolation=cv2.INTER_AREA)
+    return med, cv2.medianBlur(dev, k)
+
+
+def grow_spots(
+    a: np.ndarray,
+    spots: np.ndarray,
+    fraction: float = 0.14,
+    spread: float = 2.0,
+    scale: int = 64,
+    max_fraction: float = 0.05,
+    step: int = 4,
+    block: int = 8,
+    summit: bool = True,
+) -> np.ndarray:
+    """Each spot of ``spots`` grown into the connected region hotter than its own level
+    ``L = B + fraction · (P − B)`` (``P`` the spot's peak, ``B`` the local background
+    :func:`local_background` under it, the lowest over the spot's pixels), when that region
+    covers at most ``max_fraction`` of the frame; otherwise the spot keeps its own extent.
+    Levels are rounded up to multiples of ``step`` grey levels (one labelling per distinct
+    level)."""
+    out = spots.copy()
+    n, lab = cv2.connectedComponents(spots.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    if n <= 1:
+        return out
+    ys, xs = np.nonzero(spots)
+    ids = lab[ys, xs]
+    vals = a[ys, xs].astype(np.int32)
+    peak = np.zeros(n, np.int32)
+    np.maximum.at(peak, ids, vals)
+    bgs, dev = local_background(a, scale, block)
+    by, bx = ys // block, xs // block
+    bg = np.full(n, 255, np.int32)
+    np.minimum.at(bg, ids, bgs[by, bx].astype(np.int32))
+    d = np.zeros(n, np.int32)
+    np.maximum.at(d, ids, dev[by, bx].astype(np.int32))
+    level = bg + np.maximum(fraction * (peak - bg), spread * d)
+    level = np.maximum(np.ceil(level / step) * step, bg + 1).astype(np.int32)
+    level[0] = 256
+    limit = max_fraction * a.size
+    spot_level = level[ids]
+    for lv in np.unique(level[1:]):
+        if lv > 255:
+            continue
+        n2, lab2, stats, _ = cv2.connectedComponentsWithStats(
+            (a >= lv).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+        sel = spot_level == lv
+        comp = lab2[ys[sel], xs[sel]]
+        keep = np.zeros(n2, bool)
+        keep[comp] = True
+        keep &= stats[:, cv2.CC_STAT_AREA] <= limit
+        keep[0] = False
+        cand = np.nonzero(keep)[0]
+        if summit and cand.size:
+            # the region's hottest pixel must be the seeding spot's own peak
+            own = np.zeros(n2, np.int32)
+            np.maximum.at(own, comp, vals[sel])
+            top = np.asarray(ndimage.maximum(a, lab2, cand), np.int32)
+            keep[cand[top > own[cand]]] = False
+        out |= keep[lab2]
+    return out
