@@ -14,9 +14,9 @@ from firesight.cli import main
 from firesight.config import Config, config_from_dict
 from firesight.detect.methods import make_detector
 from firesight.errors import ConfigError, InputError
-from firesight.ir.evaluate import evaluate_boxes_site
+from firesight.ir.evaluate import evaluate_boxes_site, evaluate_uav
 from firesight.ir.plus import IRPlusDetector
-from firesight.ir.spots import annulus_max, hot_spots, spot_score
+from firesight.ir.spots import annulus_max, grow_spots, hot_spots, spot_score
 from firesight.ir.thermal import gray_to_rgb
 from firesight.types import Frame
 from tests.conftest import require_data
@@ -213,7 +213,8 @@ def test_spot_grow_takes_a_fire_front_but_not_a_terrain_split():
     a[50:58, 30:130] = 120  # a fire front: an 8 × 100 px hot ridge (4 % of the frame)
     a[52:55, 70:73] = 250  # its hottest core
     frame = Frame(gray_to_rgb(a), 0, 0.0, "f", "t", ir=a)
-    plain = IRPlusDetector().process(frame)
+    # spot_grow = "off" (the default before "relative"): only the hot core
+    plain = IRPlusDetector(_with_ir(Config(), spot_grow="off")).process(frame)
     assert [d.area for d in plain.detections] == [9]
     grown = IRPlusDetector(_with_ir(Config(), spot_grow="hot")).process(frame)
     assert [d.bbox for d in grown.detections] == [(30, 50, 100, 8)]
@@ -222,3 +223,99 @@ def test_spot_grow_takes_a_fire_front_but_not_a_terrain_split():
     big = IRPlusDetector(_with_ir(Config(), spot_grow="hot")).process(
         Frame(gray_to_rgb(b), 0, 0.0, "f", "t", ir=b))
     assert [d.area for d in big.detections] == [9]
+
+
+def _front(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A UAV still of a fire front: warm textured terrain ≈ 40 ± 2, a 300 × 50 px burning
+    region (4.6 % of the 640 × 512 frame) at 90–150 grey levels rising towards a flaming line
+    at 200–220 with three hotter cores at 255 (a ridge, not a spot: only the cores pass the
+    ring test). Returns (A, truth = the burning region)."""
+    rng = np.random.default_rng(seed)
+    h, w = 512, 640
+    a = 40 + 2 * rng.standard_normal((h, w))
+    truth = np.zeros((h, w), bool)
+    truth[200:250, 150:450] = True
+    yy = np.arange(200, 250)[:, None]
+    a[200:250, 150:450] = 90 + (yy - 200) + 10 * rng.standard_normal((50, 300))
+    a[242:248, 150:450] = 200 + 20 * rng.random((6, 300))
+    for x in (200, 300, 400):
+        a[241:249, x:x + 8] = 255
+    return np.clip(a, 0, 255).astype(np.uint8), truth
+
+
+def test_fire_front_masked_as_a_whole_by_default():
+    a, truth = _front()
+    res = IRPlusDetector().process(Frame(gray_to_rgb(a), 0, 0.0, "f", "t", ir=a))
+    tp = (res.mask & truth).sum()
+    assert tp / truth.sum() > 0.99  # the whole burning region, not only the flaming line
+    assert (res.mask & ~truth).sum() == 0  # and nothing of the terrain
+    assert len(res.detections) == 1
+    assert res.stages["spots"].sum() == res.mask.sum() > 5 * res.stages["spot_core"].sum()
+    off = IRPlusDetector(_with_ir(Config(), spot_grow="off")).process(
+        Frame(gray_to_rgb(a), 0, 0.0, "f", "t", ir=a))
+    assert (off.mask & truth).sum() < 0.2 * truth.sum()  # the old default: the hot line only
+
+
+def test_small_spot_kept_whole_by_the_default_growth():
+    a = scene(1)[0]
+    sp = hot_spots(a)
+    grown = grow_spots(a, sp.mask)
+    np.testing.assert_array_equal(grown, sp.mask)  # nothing around the 4×4 fire is hot enough
+    res = IRPlusDetector().process(_frames([a])[0])
+    assert [d.bbox for d in res.detections] == [(30, 30, 4, 4)]
+
+
+def test_growth_does_not_enter_a_bright_terrain_split():
+    # a fire on bright terrain next to dark sky: the terrain is far hotter than the local
+    # background but the fire is its summit only by a spot's margin; the terrain region also
+    # covers > spot_grow_max of the frame
+    a = np.full((120, 160), 40, np.uint8)
+    a[:, 80:] = 200
+    a[60:63, 100:103] = 255
+    sp = hot_spots(a)
+    assert sp.mask.sum() == 9
+    np.testing.assert_array_equal(grow_spots(a, sp.mask), sp.mask)
+    # a small warm patch of textured terrain next to a fire (the Lepton's case): the level is at
+    # least spread·D above the background, so the patch (within the terrain's texture) stays out
+    rng = np.random.default_rng(3)
+    n = cv2.GaussianBlur(rng.standard_normal((120, 160)), (0, 0), 2)
+    b = np.clip(170 + 12 * n / n.std(), 0, 255).astype(np.uint8)  # terrain 170 ± 12
+    b[58:61, 78:81] = 255
+    b[61:70, 75:90] = np.maximum(b[61:70, 75:90], 185)  # a warm patch touching the fire
+    sp = hot_spots(b)
+    assert sp.mask[58:61, 78:81].all()
+    assert not grow_spots(b, sp.mask)[61:70, 75:90].any()
+    assert grow_spots(b, sp.mask, spread=0)[61:70, 75:90].all()  # without the texture floor
+
+
+def test_grow_dim_spot_next_to_a_hotter_one_keeps_its_extent():
+    # summit rule: a spot grows only into a region whose hottest pixel is its own peak
+    a = np.full((200, 300), 20, np.uint8)
+    a[40:60, 10:90] = 60  # a warm band linking both (2.7 % of the frame)
+    a[48:51, 20:23] = 110  # a dim spot (grown alone its level would take the band)
+    a[48:51, 70:73] = 250  # the hot spot
+    sp = hot_spots(a)
+    grown = grow_spots(a, sp.mask)
+    assert grown[40:60, 10:90].all()  # the hot spot's region (level 20 + 0.14·230 ≈ 52)
+    lone = sp.mask.copy()
+    lone[48:51, 70:73] = False  # seed the dim spot alone: its region holds a hotter pixel
+    np.testing.assert_array_equal(grow_spots(a, lone), lone)
+
+
+def test_grow_bad_input():
+    for key, value in (("spot_grow", "otsu"), ("spot_grow_fraction", 1.0),
+                       ("spot_grow_spread", -1.0), ("spot_grow_scale", 4)):
+        with pytest.raises(ConfigError, match=f"ir.{key}"):
+            config_from_dict({"ir": {key: value}})
+
+
+@pytest.mark.realdata
+def test_ir_plus_masks_a_wilamette_fire_front():
+    folder = require_data("uav-rgb-thermal", "flame3-wilamette-00002")
+    # held out for the growth settings (tuned on -00001 and FLAME-T a + b; docs/infrared.md)
+    scores = evaluate_uav(folder, Config(), ["ir-plus"])
+    assert scores is not None
+    got = scores["ir-plus"]
+    assert got["f1"] >= 0.85 and got["precision"] >= 0.9
+    off = evaluate_uav(folder, _with_ir(Config(), spot_grow="off"), ["ir-plus"])
+    assert off is not None and off["ir-plus"]["recall"] < 0.2  # cores only without growth
