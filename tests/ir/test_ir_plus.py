@@ -299,7 +299,19 @@ def test_grow_dim_spot_next_to_a_hotter_one_keeps_its_extent():
     assert grown[40:60, 10:90].all()  # the hot spot's region (level 20 + 0.14·230 ≈ 52)
     lone = sp.mask.copy()
     lone[48:51, 70:73] = False  # seed the dim spot alone: its region holds a hotter pixel
-    np.testing.assert_array_equal(grow_spots(a, lone), lone)
+    np.testing.assert_array_equal(grow_spots(a, lone, summit="image"), lone)
+    assert grow_spots(a, lone, summit="spots")[40:60, 10:90].all()  # no hotter *spot* there
+    assert grow_spots(a, sp.mask, summit="off")[40:60, 10:90].all()
+    # a hot plateau too wide to be a spot (no core of its own) does not stop the growth of the
+    # spots around it under the default summit = "spots", but does under "image"
+    b = np.full((200, 300), 20, np.uint8)
+    b[40:60, 10:90] = 60
+    b[48:51, 20:23] = 250  # a spot
+    b[40:60, 50:90] = 255  # a saturated plateau 20 × 40 px (ring r ≤ 16 is inside it)
+    sp = hot_spots(b)
+    assert not sp.core[40:60, 55:85].any()
+    assert grow_spots(b, sp.mask)[40:60, 10:90].all()
+    assert not grow_spots(b, sp.mask, summit="image")[40:60, 55:85].any()
 
 
 def test_grow_bad_input():

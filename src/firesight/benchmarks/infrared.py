@@ -23,7 +23,7 @@ from ..ir.thermal import gray_to_rgb
 from ..types import Frame
 from . import Row
 
-__all__ = ["run", "thermal_frames"]
+__all__ = ["run", "thermal_frames", "fire_front_frames"]
 
 
 def thermal_frames(size: tuple[int, int], n: int, seed: int = 0,
@@ -47,6 +47,25 @@ def thermal_frames(size: tuple[int, int], n: int, seed: int = 0,
         img[(xx - 0.6 * w) ** 2 + (yy - 0.5 * h) ** 2 < r * r] = 230 + 20 * rng.random()
         x0 = int(0.1 * w + 2 * k) % (w - 40)
         img[int(0.3 * h):int(0.3 * h) + 30, x0:x0 + 30] = 200
+        ir = np.clip(img, 0, 255).astype(np.uint8)
+        frames.append(Frame(gray_to_rgb(ir), k, k / 25.0, f"{k:06d}", "bench", ir=ir))
+    return frames
+
+
+def fire_front_frames(size: tuple[int, int], n: int, seed: int = 0) -> list[Frame]:
+    """``n`` synthetic 8-bit UAV stills of a fire front: warm terrain ≈ 40 ± 2, a burning band
+    (≈ 3 % of the frame, 90–140 grey levels) ending in a flaming line with hotter cores, so
+    ``ir-plus`` grows every core into the band (the default ``spot_grow = "relative"``)."""
+    h, w = size
+    rng = np.random.default_rng(seed)
+    frames = []
+    y0, y1, x0, x1 = int(0.4 * h), int(0.48 * h), int(0.2 * w), int(0.8 * w)
+    for k in range(n):
+        img = 40 + 2 * rng.standard_normal((h, w)).astype(np.float32)
+        img[y0:y1, x0:x1] = 90 + 50 * rng.random((y1 - y0, x1 - x0))
+        img[y1 - 4:y1, x0:x1] = 200 + 20 * rng.random((4, x1 - x0))
+        for x in range(x0 + 10, x1 - 10, max(20, (x1 - x0) // 8)):
+            img[y1 - 5:y1 + 1, x:x + 6] = 255
         ir = np.clip(img, 0, 255).astype(np.uint8)
         frames.append(Frame(gray_to_rgb(ir), k, k / 25.0, f"{k:06d}", "bench", ir=ir))
     return frames
@@ -89,8 +108,9 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
         wall, cpu = _median_ms(det.process, spread[2:])
         rows.append(Row("ir (thesis), hot spread", size, wall,
                         f"cpu {cpu:.2f} ms, hot class {hot:.0%} of the frame"))
-        for name, var in (("ir-plus", {}), ("ir-plus (spot_min_flicker=1)",
-                                             {"spot_min_flicker": 1.0})):
+        for name, var in (("ir-plus", {}), ("ir-plus (spot_grow=off)", {"spot_grow": "off"}),
+                          ("ir-plus (spot_grow=hot)", {"spot_grow": "hot"}),
+                          ("ir-plus (spot_min_flicker=1)", {"spot_min_flicker": 1.0})):
             cfg = Config()
             cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **var))
             det = make_detector("ir-plus", cfg)
@@ -99,6 +119,11 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
         det = make_detector("ir-plus", Config())
         det.process(spread[0])
         rows.append(_row("ir-plus, hot spread", size, _median_ms(det.process, spread[1:])))
+        front = fire_front_frames((h, w), frames + 1)
+        det = make_detector("ir-plus", Config())
+        det.process(front[0])
+        rows.append(_row("ir-plus, fire front (relative growth)", size,
+                         _median_ms(det.process, front[1:])))
         rows.append(_row("spot score alone (radii 1-16)", size,
                          _median_ms(lambda f: spot_score(f.ir), fr[1:])))
         pairs = list(zip(fr[:-1], fr[1:], strict=True))

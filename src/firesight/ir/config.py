@@ -91,6 +91,7 @@ class IRConfig:
     spot_grow_fraction: float = 0.14
     spot_grow_spread: float = 2.0
     spot_grow_scale: int = 64
+    spot_grow_summit: str = "spots"
 
     def __post_init__(self) -> None:
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
@@ -142,6 +143,9 @@ class IRConfig:
                              f"got {self.spot_grow_fraction}")
         if self.spot_grow_spread < 0:
             raise ValueError(f"ir.spot_grow_spread must be ≥ 0, got {self.spot_grow_spread}")
+        if self.spot_grow_summit not in ("image", "spots", "off"):
+            raise ValueError(f"ir.spot_grow_summit must be image, spots or off, "
+                             f"got {self.spot_grow_summit!r}")
         if self.spot_grow_scale < 8:
             raise ValueError(f"ir.spot_grow_scale must be ≥ 8 px, got {self.spot_grow_scale}")
         if not 0 < self.spot_grow_max <= 1:

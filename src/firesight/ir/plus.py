@@ -96,7 +96,8 @@ class IRPlusDetector(Detector):
             mask = mask | self._grown(th, spots.core)
         elif cfg.spot_grow == "relative" and spots.core.any():
             mask = grow_spots(a, mask, cfg.spot_grow_fraction, cfg.spot_grow_spread,
-                              cfg.spot_grow_scale, cfg.spot_grow_max)
+                              cfg.spot_grow_scale, cfg.spot_grow_max,
+                              summit=cfg.spot_grow_summit)
         if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
             mask = mask & (th.temperature_c >= cfg.min_temperature_c)
         sw.lap("spots")

@@ -137,7 +137,7 @@ def grow_spots(
     max_fraction: float = 0.05,
     step: int = 4,
     block: int = 8,
-    summit: bool = True,
+    summit: str = "spots",
 ) -> np.ndarray:
     """Each spot of ``spots`` grown into the connected region hotter than its own level
     ``L = B + fraction · (P − B)`` (``P`` the spot's peak, ``B`` the local background
@@ -177,11 +177,15 @@ def grow_spots(
         keep &= stats[:, cv2.CC_STAT_AREA] <= limit
         keep[0] = False
         cand = np.nonzero(keep)[0]
-        if summit and cand.size:
-            # the region's hottest pixel must be the seeding spot's own peak
+        if summit != "off" and cand.size:
             own = np.zeros(n2, np.int32)
             np.maximum.at(own, comp, vals[sel])
-            top = np.asarray(ndimage.maximum(a, lab2, cand), np.int32)
+            if summit == "image":  # the region's hottest pixel is the seeding spot's peak
+                top = np.asarray(ndimage.maximum(a, lab2, cand), np.int32)
+            else:  # "spots": no other spot in the region has a higher peak
+                top_all = np.zeros(n2, np.int32)
+                np.maximum.at(top_all, lab2[ys, xs], vals)
+                top = top_all[cand]
             keep[cand[top > own[cand]]] = False
         out |= keep[lab2]
     return out
