@@ -56,9 +56,15 @@ class IRConfig:
     ``spot_history`` — frames over which a spot's flicker is measured (5); ``spot_min_flicker``
     — optional flicker gate in grey levels (0 = off); ``spot_motion`` — ``off`` or
     ``incoherent`` (also require the LK blob decision on the spots; measured, off by default);
-    ``spot_grow`` — ``off`` or ``hot``: a spot also takes the whole Otsu hot object α (44)–(50)
-    it lies in when that object covers at most ``spot_grow_max`` of the frame (0.05) — for large
-    fire fronts (UAV stills), which are ridges, not spots; off by default.
+    ``spot_grow`` — how far a spot extends: ``relative`` (default) grows it into the connected
+    region hotter than the local background (median over ≈ 2·``spot_grow_scale`` px, 64) by
+    ``spot_grow_fraction`` of the spot's own contrast (0.14) and by ``spot_grow_spread`` times
+    the background's spread (median absolute deviation; 2.0), when that region covers at most
+    ``spot_grow_max`` of the frame (0.05) and the spot is its summit (``spot_grow_summit``:
+    ``spots`` — no hotter spot in it, default; ``image`` — no hotter pixel; ``off``); ``off`` —
+    the spot's own hysteresis extent (the default before); ``hot`` — the whole Otsu hot object
+    α (44)–(50) it lies in when that object covers at most ``spot_grow_max`` of the frame.
+    For large fire fronts (UAV stills), which are ridges, not spots (``docs/infrared.md``).
     """
 
     celsius_range: tuple[float, float] = (0.0, 500.0)

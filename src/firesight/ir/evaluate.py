@@ -17,7 +17,8 @@ sequence has no flow, so ``ir`` cannot detect there; it counts as a miss.
 
 ``uav`` — ``uav-rgb-thermal/<id>/`` (``temperature_c.tiff`` + ``thermal_mask.png``): pixel
 precision, recall, F1 and IoU of the Otsu hot mask α (single stills: no previous frame, so no
-motion rule) with and without a °C floor.
+motion rule) with and without a °C floor; ``--methods`` also scores the final mask of registered
+methods (e.g. ``ir-otsu,ir-plus``) on the same still.
 
 ``registration`` — ``registration/<pair>/correspondences.json``: H (visible → thermal) fitted by
 normalised DLT on all 54 corners; mean and max transfer error in the thermal plane (px) and

@@ -10,10 +10,15 @@ Per frame:
 2. hot spots (:func:`firesight.ir.spots.hot_spots`): a spot's core is ≥ ``ir.spot_prominence``
    grey levels hotter than every pixel on a ring around it (radii ``ir.spot_radii``), its extent
    the connected region scoring ≥ ``ir.spot_extent`` of that; each spot is kept or dropped
-   whole; optionally (``ir.spot_grow = "hot"``, off by default) a spot also takes the Otsu hot
-   object α (44)–(50) it lies in, when that object covers at most ``ir.spot_grow_max`` of the
-   frame (a large fire front is a hot ridge, not a spot: only its hottest cores pass the ring
-   test; a hot object covering much of the frame is Otsu's terrain/sky split, not an object);
+   whole; then each spot grows into the region around it that is itself clearly hot
+   (``ir.spot_grow = "relative"``, default; :func:`firesight.ir.spots.grow_spots`): the
+   connected region hotter than the local background by ``ir.spot_grow_fraction`` of the spot's
+   own contrast and by ``ir.spot_grow_spread`` times the background's spread, taken when it
+   covers at most ``ir.spot_grow_max`` of the frame and the spot is its summit
+   (``ir.spot_grow_summit``) — a large fire front is a hot ridge, not a spot, and only its
+   hottest cores pass the ring test. ``"off"``: the spot's own hysteresis extent (the default
+   before); ``"hot"``: the whole Otsu hot object α (44)–(50) the spot lies in, when that object
+   covers at most ``ir.spot_grow_max`` of the frame;
 3. optional temporal gates, both off by default (measured, ``docs/infrared.md``): flicker —
    a spot's mean temporal standard deviation of A over the last ``ir.spot_history`` frames must
    be ≥ ``ir.spot_min_flicker`` grey levels; motion — ``ir.spot_motion = "incoherent"`` also

@@ -21,7 +21,24 @@ separable, OpenCV), so the cost is independent of the image content.
 extent is the connected component of ``S ≥ extent · prominence`` that contains it (so a fire is
 kept or dropped whole, with its fringe). Components without a core pixel are dropped.
 
-Everything is vectorised (dilations, one labelling, NumPy indexing); no per-pixel loop.
+**Spot growth** (:func:`grow_spots`, ``ir.spot_grow = "relative"``, the default of ``ir-plus``):
+a large fire front is a hot *ridge*, not a spot — only its hottest cores pass the ring test. Each
+spot (peak ``P``) is grown into the connected region ``{A ≥ L}`` around it, with its own level
+
+    L = B + max(f · (P − B), k · D)
+
+where ``B`` is the local background (median of A over ≈ 2·scale px, :func:`local_background`)
+and ``D`` that background's own spread (median absolute deviation): the grown region must be
+hotter than the ground around it by a fraction ``f`` of the spot's own contrast *and* by more than
+the ground's texture. The region is taken only when (a) it covers at most ``max_fraction`` of the
+frame (a bigger one is terrain or sky) and (b) the spot is its summit: no other spot in the region
+has a higher peak (``summit = "spots"``; ``"image"``: no pixel at all is hotter). Otherwise the
+spot keeps its own extent. On a UAV still of a front over cool forest (D ≈ 0) this takes the
+whole burning region; on an 8-bit ground camera whose terrain is bright and textured the level
+sits above the terrain's texture and a small distant fire stays its own size.
+
+Everything is vectorised (dilations, one labelling per distinct level, NumPy indexing); no
+per-pixel loop.
 """
 
 from __future__ import annotations
@@ -140,11 +157,13 @@ def grow_spots(
     summit: str = "spots",
 ) -> np.ndarray:
     """Each spot of ``spots`` grown into the connected region hotter than its own level
-    ``L = B + fraction · (P − B)`` (``P`` the spot's peak, ``B`` the local background
-    :func:`local_background` under it, the lowest over the spot's pixels), when that region
-    covers at most ``max_fraction`` of the frame; otherwise the spot keeps its own extent.
-    Levels are rounded up to multiples of ``step`` grey levels (one labelling per distinct
-    level)."""
+    ``L = B + max(fraction · (P − B), spread · D)`` (module docstring: ``P`` the spot's peak,
+    ``B`` and ``D`` the local background and its spread :func:`local_background` under it, the
+    lowest ``B`` and highest ``D`` over the spot's pixels), when that region covers at most
+    ``max_fraction`` of the frame and the spot is its summit (``summit``: ``"spots"`` — no other
+    spot in it has a higher peak; ``"image"`` — no pixel in it is hotter than the spot's peak;
+    ``"off"``); otherwise the spot keeps its own extent. Levels are rounded up to multiples of
+    ``step`` grey levels (one labelling per distinct level)."""
     out = spots.copy()
     n, lab = cv2.connectedComponents(spots.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
     if n <= 1:
