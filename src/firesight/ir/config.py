@@ -12,6 +12,7 @@ __all__ = ["IRConfig", "FusionConfig"]
 _RULES = ("literal", "circular")
 _SCOPES = ("frame", "blob")
 _FLOW_INPUTS = ("hot", "image")
+_GROW = ("off", "hot", "relative")
 
 
 @dataclass(frozen=True)
@@ -55,9 +56,15 @@ class IRConfig:
     ``spot_history`` — frames over which a spot's flicker is measured (5); ``spot_min_flicker``
     — optional flicker gate in grey levels (0 = off); ``spot_motion`` — ``off`` or
     ``incoherent`` (also require the LK blob decision on the spots; measured, off by default);
-    ``spot_grow`` — ``off`` or ``hot``: a spot also takes the whole Otsu hot object α (44)–(50)
-    it lies in when that object covers at most ``spot_grow_max`` of the frame (0.05) — for large
-    fire fronts (UAV stills), which are ridges, not spots; off by default.
+    ``spot_grow`` — how far a spot extends: ``relative`` (default) grows it into the connected
+    region hotter than the local background (median over ≈ 2·``spot_grow_scale`` px, 64) by
+    ``spot_grow_fraction`` of the spot's own contrast (0.14) and by ``spot_grow_spread`` times
+    the background's spread (median absolute deviation; 2.0), when that region covers at most
+    ``spot_grow_max`` of the frame (0.05) and the spot is its summit (``spot_grow_summit``:
+    ``spots`` — no hotter spot in it, default; ``image`` — no hotter pixel; ``off``); ``off`` —
+    the spot's own hysteresis extent (the default before); ``hot`` — the whole Otsu hot object
+    α (44)–(50) it lies in when that object covers at most ``spot_grow_max`` of the frame.
+    For large fire fronts (UAV stills), which are ridges, not spots (``docs/infrared.md``).
     """
 
     celsius_range: tuple[float, float] = (0.0, 500.0)
@@ -85,8 +92,12 @@ class IRConfig:
     spot_history: int = 5
     spot_min_flicker: float = 0.0
     spot_motion: str = "off"
-    spot_grow: str = "off"
+    spot_grow: str = "relative"
     spot_grow_max: float = 0.05
+    spot_grow_fraction: float = 0.14
+    spot_grow_spread: float = 2.0
+    spot_grow_scale: int = 64
+    spot_grow_summit: str = "spots"
 
     def __post_init__(self) -> None:
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
@@ -131,8 +142,18 @@ class IRConfig:
             raise ValueError(f"ir.spot_history must be ≥ 2 frames, got {self.spot_history}")
         if self.spot_min_flicker < 0:
             raise ValueError(f"ir.spot_min_flicker must be ≥ 0, got {self.spot_min_flicker}")
-        if self.spot_grow not in ("off", "hot"):
-            raise ValueError(f"ir.spot_grow must be 'off' or 'hot', got {self.spot_grow!r}")
+        if self.spot_grow not in _GROW:
+            raise ValueError(f"ir.spot_grow must be one of {_GROW}, got {self.spot_grow!r}")
+        if not 0 < self.spot_grow_fraction < 1:
+            raise ValueError(f"ir.spot_grow_fraction must be in (0, 1), "
+                             f"got {self.spot_grow_fraction}")
+        if self.spot_grow_spread < 0:
+            raise ValueError(f"ir.spot_grow_spread must be ≥ 0, got {self.spot_grow_spread}")
+        if self.spot_grow_summit not in ("image", "spots", "off"):
+            raise ValueError(f"ir.spot_grow_summit must be image, spots or off, "
+                             f"got {self.spot_grow_summit!r}")
+        if self.spot_grow_scale < 8:
+            raise ValueError(f"ir.spot_grow_scale must be ≥ 8 px, got {self.spot_grow_scale}")
         if not 0 < self.spot_grow_max <= 1:
             raise ValueError(f"ir.spot_grow_max must be in (0, 1], got {self.spot_grow_max}")
         if self.spot_motion not in ("off", "incoherent"):

@@ -10,10 +10,15 @@ Per frame:
 2. hot spots (:func:`firesight.ir.spots.hot_spots`): a spot's core is ≥ ``ir.spot_prominence``
    grey levels hotter than every pixel on a ring around it (radii ``ir.spot_radii``), its extent
    the connected region scoring ≥ ``ir.spot_extent`` of that; each spot is kept or dropped
-   whole; optionally (``ir.spot_grow = "hot"``, off by default) a spot also takes the Otsu hot
-   object α (44)–(50) it lies in, when that object covers at most ``ir.spot_grow_max`` of the
-   frame (a large fire front is a hot ridge, not a spot: only its hottest cores pass the ring
-   test; a hot object covering much of the frame is Otsu's terrain/sky split, not an object);
+   whole; then each spot grows into the region around it that is itself clearly hot
+   (``ir.spot_grow = "relative"``, default; :func:`firesight.ir.spots.grow_spots`): the
+   connected region hotter than the local background by ``ir.spot_grow_fraction`` of the spot's
+   own contrast and by ``ir.spot_grow_spread`` times the background's spread, taken when it
+   covers at most ``ir.spot_grow_max`` of the frame and the spot is its summit
+   (``ir.spot_grow_summit``) — a large fire front is a hot ridge, not a spot, and only its
+   hottest cores pass the ring test. ``"off"``: the spot's own hysteresis extent (the default
+   before); ``"hot"``: the whole Otsu hot object α (44)–(50) the spot lies in, when that object
+   covers at most ``ir.spot_grow_max`` of the frame;
 3. optional temporal gates, both off by default (measured, ``docs/infrared.md``): flicker —
    a spot's mean temporal standard deviation of A over the last ``ir.spot_history`` frames must
    be ≥ ``ir.spot_min_flicker`` grey levels; motion — ``ir.spot_motion = "incoherent"`` also
@@ -27,7 +32,7 @@ Per frame:
    (``[alarm] n`` of ``m`` frames) is the temporal evidence for alarms; its ``min_area`` is
    lowered to ``ir.spot_min_area`` for the same reason.
 
-Stages: ``spot_core``, ``spots`` (after hysteresis), ``candidate`` (after the gates).
+Stages: ``spot_core``, ``spots`` (after hysteresis and growth), ``candidate`` (after the gates).
 Per-detection features: ``spot_prominence`` (max S over the blob, grey levels), ``spot_peak``
 (max A), ``ir_flicker`` (mean temporal std of A over the blob, grey levels; ≥ 2 frames of
 history) and, for °C input, ``temp_max_c``.
@@ -48,7 +53,7 @@ from ..types import Blob, Frame, FrameResult
 from .detector import thermal_frame, thermal_of_frame
 from .hot import hot_objects
 from .motion_rule import incoherent_blobs
-from .spots import hot_spots
+from .spots import grow_spots, hot_spots
 from .thermal import ThermalImage
 
 __all__ = ["IRPlusDetector", "plus_tail_config"]
@@ -94,6 +99,10 @@ class IRPlusDetector(Detector):
         mask = spots.mask
         if cfg.spot_grow == "hot" and spots.core.any():
             mask = mask | self._grown(th, spots.core)
+        elif cfg.spot_grow == "relative" and spots.core.any():
+            mask = grow_spots(a, mask, cfg.spot_grow_fraction, cfg.spot_grow_spread,
+                              cfg.spot_grow_scale, cfg.spot_grow_max,
+                              summit=cfg.spot_grow_summit)
         if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
             mask = mask & (th.temperature_c >= cfg.min_temperature_c)
         sw.lap("spots")
