@@ -13,6 +13,12 @@ moving object is an outlier rather than a bias.
 The result uses the convention of :func:`~firesight.detect.motion.fit_affine_flow`: the 2×3
 ``[A | c]`` of the flow ``u(x) = A·x + c`` at the *current* frame's pixel ``x`` (full-resolution
 pixel centres at integer coordinates), the scene point seen at ``x`` having been at ``x − u(x)``.
+
+:func:`fit_homography_features` fits a homography to the same tracked corners instead
+(``camera_model = "homography"``): the 3×3 ``M`` with ``x_prev ~ M·[x; 1]``. A camera over flat
+ground (a UAV at altitude) maps one frame onto the next exactly by a homography; when the vehicle
+pitches and rolls, the perspective terms an affine model lacks reach tens of pixels at the frame
+edges (docs/motion.md, "Static fire-coloured objects under UAV motion").
 """
 
 from __future__ import annotations
@@ -24,18 +30,39 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["CameraFit", "fit_affine_features"]
+__all__ = ["CameraFit", "fit_affine_features", "fit_homography_features", "affine_map"]
 
 
 @dataclass(frozen=True)
 class CameraFit:
     """A feature-based camera model: ``affine`` (2×3 ``[A | c]``, full-resolution px/frame),
     ``tracked`` corners followed into the current frame and the RANSAC ``inliers`` among them.
-    ``affine`` is None when too few corners were tracked or RANSAC found no model."""
+    ``affine`` is None when too few corners were tracked or RANSAC found no model.
+
+    ``homography`` (:func:`fit_homography_features` only): the 3×3 map current → previous
+    full-resolution pixel, ``x_prev ~ H·[x; 1]``, or None. ``residual``: the median distance
+    between the model's and the tracked previous position over the RANSAC inliers
+    (full-resolution px; NaN without a model) — the registration error level of the fit."""
 
     affine: np.ndarray | None
     tracked: int
     inliers: int
+    homography: np.ndarray | None = None
+    residual: float = float("nan")
+
+    @property
+    def map(self) -> np.ndarray | None:
+        """The model as a 3×3 map current → previous pixel (either kind), or None."""
+        if self.homography is not None:
+            return self.homography
+        return None if self.affine is None else affine_map(self.affine)
+
+
+def affine_map(affine: np.ndarray) -> np.ndarray:
+    """The 3×3 map current → previous pixel of the affine flow ``u(x) = A·x + c``:
+    ``x_prev = x − u(x) = (I − A)·x − c``."""
+    a = np.asarray(affine, np.float64)
+    return np.vstack([np.hstack([np.eye(2) - a[:, :2], -a[:, 2:]]), [0.0, 0.0, 1.0]])
 
 
 def fit_affine_features(
@@ -54,6 +81,48 @@ def fit_affine_features(
     inliers give ``affine = None`` (a textureless or blurred view): the caller falls back to
     another estimate.
     """
+    tracks = _track(previous, current, max_corners, max_side, min_points)
+    if isinstance(tracks, CameraFit):
+        return tracks
+    a, b, tracked, px = tracks
+    return _affine_fit(a, b, tracked, ransac_px * px, min_points)
+
+
+def fit_homography_features(
+    previous: np.ndarray,
+    current: np.ndarray,
+    max_corners: int = 300,
+    max_side: int = 400,
+    min_points: int = 12,
+    ransac_px: float = 1.0,
+) -> CameraFit:
+    """Homography camera model between two grey frames from the corners of
+    :func:`fit_affine_features` (same parameters), by RANSAC (``cv2.findHomography``).
+
+    A homography that is implausible as a camera motion — it folds the frame (a corner behind
+    the camera or the frame's orientation flipped) — or that has fewer than ``min_points``
+    inliers is replaced by the affine fit of the same corners (``homography`` None).
+    """
+    tracks = _track(previous, current, max_corners, max_side, min_points)
+    if isinstance(tracks, CameraFit):
+        return tracks
+    a, b, tracked, px = tracks
+    h, w = current.shape
+    hom, inl = cv2.findHomography(b, a, cv2.RANSAC, ransac_px * px)
+    n_in = 0 if inl is None else int(inl.sum())
+    if hom is None or n_in < min_points or not _plausible(hom, w, h):
+        return _affine_fit(a, b, tracked, ransac_px * px, min_points)
+    hom = hom / hom[2, 2]
+    keep = inl.ravel() == 1
+    q = np.c_[b[keep], np.ones(n_in)] @ hom.T
+    residual = float(np.median(np.hypot(*(q[:, :2] / q[:, 2:] - a[keep]).T)))
+    return CameraFit(None, tracked, n_in, hom, residual)
+
+
+def _track(previous, current, max_corners, max_side, min_points):
+    """Corners of ``previous`` tracked into ``current``: ``(previous positions, current
+    positions, number tracked, full-resolution px per working px)``, or a model-less
+    :class:`CameraFit` when too few corners were found or tracked."""
     if previous.shape != current.shape or previous.ndim != 2:
         raise InputError("current", f"expected two grey frames of one size, got "
                          f"{previous.shape} and {current.shape}")
@@ -77,14 +146,32 @@ def fit_affine_features(
     # Back to full-resolution pixel centres (level pixel i covers [i·s, (i+1)·s)).
     a = (a + 0.5) * (sx, sy) - 0.5
     b = (b + 0.5) * (sx, sy) - 0.5
+    return a, b, tracked, max(sx, sy)
+
+
+def _affine_fit(a: np.ndarray, b: np.ndarray, tracked: int, threshold: float,
+                min_points: int) -> CameraFit:
     # Map current → previous position: previous ≈ M·[x; 1], so u(x) = x − M·[x; 1].
-    m, inl = cv2.estimateAffine2D(b, a, method=cv2.RANSAC,
-                                  ransacReprojThreshold=ransac_px * max(sx, sy))
+    m, inl = cv2.estimateAffine2D(b, a, method=cv2.RANSAC, ransacReprojThreshold=threshold)
     n_in = 0 if inl is None else int(inl.sum())
     if m is None or n_in < min_points:
         return CameraFit(None, tracked, n_in)
+    keep = inl.ravel() == 1
+    residual = float(np.median(np.hypot(*(np.c_[b[keep], np.ones(n_in)] @ m.T - a[keep]).T)))
     affine = np.hstack([np.eye(2) - m[:, :2], -m[:, 2:]])
-    return CameraFit(affine, tracked, n_in)
+    return CameraFit(affine, tracked, n_in, None, residual)
+
+
+def _plausible(hom: np.ndarray, w: int, h: int) -> bool:
+    """The homography keeps the frame's corners in front of the camera and its orientation."""
+    c = np.array([[0, 0, 1], [w - 1, 0, 1], [w - 1, h - 1, 1], [0, h - 1, 1]], np.float64)
+    q = c @ hom.T
+    if not np.all(np.isfinite(q)) or np.any(q[:, 2] * hom[2, 2] <= 0):
+        return False
+    p = q[:, :2] / q[:, 2:]
+    e = np.roll(p, -1, axis=0) - p
+    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
+    return bool(np.all(cross > 0))
 
 
 def _as_u8(image: np.ndarray) -> np.ndarray:

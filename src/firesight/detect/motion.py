@@ -38,6 +38,9 @@ __all__ = [
     "fit_affine_flow",
     "compensate",
     "compensated_view",
+    "level_map",
+    "compensate_map",
+    "map_view",
 ]
 
 
@@ -211,3 +214,40 @@ def compensated_view(shape: tuple[int, int], affine: np.ndarray, scale: float = 
     sx = m[0, 0] * x + m[0, 1] * y + m[0, 2]
     sy = m[1, 0] * x + m[1, 1] * y + m[1, 2]
     return (sx >= margin) & (sx <= w - 1 - margin) & (sy >= margin) & (sy <= h - 1 - margin)
+
+
+def level_map(camera_map: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """A 3×3 map current → previous full-resolution pixel expressed on a grid ``scale`` times
+    coarser (level pixel ``i`` covers full-resolution pixels ``[i·s, (i+1)·s)``, its centre at
+    ``s·i + (s − 1)/2``)."""
+    s = float(scale)
+    to_full = np.array([[s, 0.0, 0.5 * (s - 1)], [0.0, s, 0.5 * (s - 1)], [0.0, 0.0, 1.0]])
+    return np.linalg.solve(to_full, np.asarray(camera_map, np.float64) @ to_full)
+
+
+def compensate_map(previous: np.ndarray, camera_map: np.ndarray,
+                   scale: float = 1.0) -> np.ndarray:
+    """:func:`compensate` for a camera model given as a 3×3 map current → previous
+    full-resolution pixel (a homography, ``x_prev ~ M·[x; 1]``; any affine model too, via
+    :func:`~firesight.detect.camera_motion.affine_map`). Bilinear, edges replicated."""
+    m = level_map(camera_map, scale)
+    h, w = previous.shape[:2]
+    return cv2.warpPerspective(previous, m, (w, h),
+                               flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                               borderMode=cv2.BORDER_REPLICATE)
+
+
+def map_view(shape: tuple[int, int], camera_map: np.ndarray, scale: float = 1.0,
+             margin: float = 1.0) -> np.ndarray:
+    """:func:`compensated_view` for a 3×3 camera map: pixels of the current frame (on the grid
+    ``scale`` times coarser) whose scene point was inside the previous frame, ``margin`` level
+    pixels from its edge."""
+    m = level_map(camera_map, scale)
+    h, w = shape
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    d = m[2, 0] * x + m[2, 1] * y + m[2, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sx = (m[0, 0] * x + m[0, 1] * y + m[0, 2]) / d
+        sy = (m[1, 0] * x + m[1, 1] * y + m[1, 2]) / d
+    return ((d > 0) & (sx >= margin) & (sx <= w - 1 - margin) & (sy >= margin)
+            & (sy <= h - 1 - margin))

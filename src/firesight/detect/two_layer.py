@@ -45,15 +45,15 @@ from ..flow.horn_schunck import horn_schunck_level
 from ..flow.omt import flame_mass, omt_flow, omt_flow_dual
 from ..flow.omt_features import source_matching, transport_energy
 from ..types import Blob, Frame, FrameResult
-from .camera_motion import CameraFit, fit_affine_features
+from .camera_motion import CameraFit, affine_map, fit_affine_features, fit_homography_features
 from .motion import (
     MotionConfig,
     MotionRuleResult,
     camera_flow,
     camera_orientation,
-    compensate,
-    compensated_view,
+    compensate_map,
     fit_affine_flow,
+    map_view,
     motion_rule,
     motion_rule_gated,
     pyramid_level,
@@ -114,6 +114,7 @@ class VisibleDetector(Detector):
         self._memory: list[np.ndarray] = []
         self._mu: np.ndarray | None = None
         self._gray_full: np.ndarray | None = None
+        self._img: np.ndarray | None = None
         self.last_camera_fit: CameraFit | None = None
         #: Diagnostics of the last frame (camera flow, f_α, CG iterations and residual).
         self.last: dict[str, float] = {}
@@ -162,9 +163,9 @@ class VisibleDetector(Detector):
         cam = camera_flow(hs_u * s_hs, hs_v * s_hs, m.camera_estimate)
         f_alpha = camera_orientation(hs_u, hs_v, m.camera_mean)
         self._gray, self._hs = gray, (hs_u, hs_v)
-        affine = None
+        cam_map = None
         if m.decision == "compensated":
-            affine = self._camera_affine(hs_u * s_hs, hs_v * s_hs, float(s_hs), img, first)
+            cam_map = self._camera_map(hs_u * s_hs, hs_v * s_hs, float(s_hs), img, first)
         sw.lap("flow_hs")
 
         mass = flame_mass(pyr[l_omt], m.mass_hc, m.mass_a, m.mass_b)
@@ -188,8 +189,13 @@ class VisibleDetector(Detector):
             if y1 - y0 >= 3 and x1 - x0 >= 3:
                 crop = (slice(y0, y1), slice(x0, x1))
                 prev_mass = self._mass
-                if affine is not None:
-                    prev_mass = compensate(prev_mass, affine, float(s))
+                if cam_map is not None:
+                    prev_mass = compensate_map(prev_mass, cam_map, float(s))
+                    if m.compensation == "frame" and self._img is not None:
+                        prev_mass[crop] = self._frame_mass(cam_map, l_omt, shape)[crop]
+                        # Ground the previous frame did not see: no mass change.
+                        unseen = ~map_view((hl, wl), cam_map, float(s), 8.0 / s)
+                        prev_mass[unseen] = mass[unseen]
                 m0, m1 = prev_mass[crop], mass[crop]
                 reg = region_l[crop] if m.omt_dilate > 0 else None
                 if m.omt_solver == "dual":
@@ -209,12 +215,14 @@ class VisibleDetector(Detector):
                 sw.lap("flow_omt")
                 rr = self._rule(res.u * s, res.v * s, cam, f_alpha, colour_l[crop])
                 motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
-                if affine is not None:
+                if cam_map is not None:
                     # Ground that just came into view has no motion evidence.
-                    motion_l &= compensated_view((hl, wl), affine, float(s), 8.0 / s)
+                    motion_l &= map_view((hl, wl), cam_map, float(s), 8.0 / s)
         else:
             sw.lap("flow_omt")
         self._mass, self._omt, self._mu = mass, (U, V), mu_l
+        if m.decision == "compensated" and m.compensation == "frame":
+            self._img = img
         self.last = {"camera_u": cam[0], "camera_v": cam[1], "f_alpha": f_alpha,
                      "omt_iterations": float(iters), "omt_residual": float(resid),
                      "hs_level": float(l_hs), "omt_level": float(l_omt)}
@@ -232,22 +240,39 @@ class VisibleDetector(Detector):
         stages = {"colour": colour, "motion": motion, "candidate": candidate}
         return self.tail(frame, candidate, sw, stages, blob_features=feats)
 
-    def _camera_affine(self, u: np.ndarray, v: np.ndarray, scale: float,
-                       img: np.ndarray, first: bool) -> np.ndarray | None:
-        """The affine camera flow of ``decision = "compensated"`` (``camera_model``); None on
-        the first frame of a source."""
+    def _camera_map(self, u: np.ndarray, v: np.ndarray, scale: float,
+                    img: np.ndarray, first: bool) -> np.ndarray | None:
+        """The camera model of ``decision = "compensated"`` (``camera_model``) as a 3×3 map
+        current → previous full-resolution pixel; None on the first frame of a source."""
+        model = self.config.motion.camera_model
         prev = self._gray_full
-        if self.config.motion.camera_model == "features":
+        if model != "hs":
             gray = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
             self._gray_full = gray
+        self.last_camera_fit = None
         if first:
             return None
-        if self.config.motion.camera_model == "features" and prev is not None:
-            fit = fit_affine_features(prev, gray)
+        if model != "hs" and prev is not None:
+            fitter = fit_homography_features if model == "homography" else fit_affine_features
+            fit = fitter(prev, gray)
             self.last_camera_fit = fit
-            if fit.affine is not None:
-                return fit.affine
-        return fit_affine_flow(u, v, scale)
+            if fit.map is not None:
+                return fit.map
+        return affine_map(fit_affine_flow(u, v, scale))
+
+    def _frame_mass(self, cam_map: np.ndarray, level: int,
+                    shape: tuple[int, int]) -> np.ndarray:
+        """``compensation = "frame"``: the mass (18)–(19) on the OMT level of the previous
+        full-resolution frame warped by the camera model (bilinear, edges replicated), built by
+        the same pyramid as the current frame's."""
+        m = self.config.motion
+        h, w = shape
+        warped = cv2.warpPerspective(self._img, cam_map, (w, h),
+                                     flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                     borderMode=cv2.BORDER_REPLICATE)
+        for _ in range(level):
+            warped = cv2.pyrDown(warped)
+        return flame_mass(warped, m.mass_hc, m.mass_a, m.mass_b)
 
     def _omt_region(
         self, colour: np.ndarray, shape_l: tuple[int, int], s: int
@@ -292,7 +317,11 @@ class VisibleDetector(Detector):
         m = self.config.motion
         if m.decision == "compensated":
             # The camera's motion is removed from the previous frame: only residual motion.
-            return motion_rule_gated(u, v, (0.0, 0.0), m.f_bar, m.c, m.min_speed, region,
+            speed = m.min_speed
+            fit = self.last_camera_fit
+            if m.residual_gate > 0 and fit is not None and np.isfinite(fit.residual):
+                speed = max(speed, m.residual_gate * fit.residual)
+            return motion_rule_gated(u, v, (0.0, 0.0), m.f_bar, m.c, speed, region,
                                      f_alpha, m.robust_max)
         if m.decision == "gated":
             return motion_rule_gated(u, v, cam, m.f_bar, m.c, m.min_speed, region, f_alpha,

@@ -57,7 +57,19 @@ class MotionConfig:
         ``"hs"`` — the affine camera model is fitted to the coarse HS flow
         (:func:`~firesight.detect.motion.fit_affine_flow`); ``"features"`` (``visible-plus``) —
         tracked corners and RANSAC (:func:`~firesight.detect.camera_motion.fit_affine_features`),
-        falling back to ``"hs"`` on a frame with too few trackable corners.
+        falling back to ``"hs"`` on a frame with too few trackable corners; ``"homography"``
+        (``visible-plus``) — the same corners, a RANSAC homography
+        (:func:`~firesight.detect.camera_motion.fit_homography_features`: exact for a camera
+        over flat ground that pitches and rolls), falling back to the affine fit of the corners
+        and then to ``"hs"``.
+    ``compensation`` (``"compensated"`` only):
+        ``"mass"`` — the previous frame's generalised mass (18)–(19) on the OMT level is warped
+        by the camera model; ``"frame"`` (``visible-plus``) — the previous *full-resolution*
+        frame is warped, and its pyramid level and mass are computed as for the current frame.
+        Resampling a coarse level shifts and blurs sharp colour edges by a fraction of a coarse
+        pixel, and the mass is a non-linear function of colour, so a rigid fire-coloured object
+        keeps a residual mass change along its outline, which the OMT flow spreads over its
+        whole area (docs/motion.md, "Static fire-coloured objects under UAV motion").
     ``region_fraction``:
         > 0 enables the region decision (``visible-plus``): a connected component of the colour
         mask is kept whole when at least this fraction of its pixels is fire-moving, dropped
@@ -90,6 +102,8 @@ class MotionConfig:
     motion_dilate: int = 0
     motion_density: float = 0.0
     camera_model: str = "hs"
+    compensation: str = "mass"
+    residual_gate: float = 0.0
 
     def __post_init__(self) -> None:
         if self.decision not in _DECISIONS:
@@ -117,9 +131,15 @@ class MotionConfig:
             raise ValueError(
                 f"motion.camera_estimate must be mean|median, got {self.camera_estimate!r}"
             )
-        if self.camera_model not in ("hs", "features"):
+        if self.camera_model not in ("hs", "features", "homography"):
             raise ValueError(
-                f"motion.camera_model must be hs|features, got {self.camera_model!r}"
+                f"motion.camera_model must be hs|features|homography, got {self.camera_model!r}"
+            )
+        if not self.residual_gate >= 0.0:
+            raise ValueError(f"motion.residual_gate must be ≥ 0, got {self.residual_gate}")
+        if self.compensation not in ("mass", "frame"):
+            raise ValueError(
+                f"motion.compensation must be mass|frame, got {self.compensation!r}"
             )
         if not 0.0 < self.robust_max <= 1.0:
             raise ValueError(f"motion.robust_max must be in (0, 1], got {self.robust_max}")
