@@ -6,8 +6,14 @@ import cv2
 import numpy as np
 import pytest
 
-from firesight.detect.camera_motion import fit_affine_features
-from firesight.detect.motion import compensate, compensated_view, fit_affine_flow
+from firesight.detect.camera_motion import affine_map, fit_affine_features, fit_homography_features
+from firesight.detect.motion import (
+    compensate,
+    compensate_map,
+    compensated_view,
+    fit_affine_flow,
+    map_view,
+)
 from firesight.errors import InputError
 
 
@@ -91,3 +97,100 @@ def test_compensated_view_marks_the_ground_that_came_into_view():
     moved = np.roll(tex, 6, axis=1)
     back = compensate(tex, pan, 1.0)
     assert np.allclose(back[view], moved[view])
+
+
+def _perspective(img: np.ndarray, hom: np.ndarray) -> np.ndarray:
+    """The next frame of a camera whose current → previous pixel map is ``hom`` (3×3)."""
+    h, w = img.shape[:2]
+    return cv2.warpPerspective(img, hom, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                               borderMode=cv2.BORDER_REFLECT)
+
+
+def _tilt(w: int = 640, h: int = 360, angle: float = 0.12, f: float = 480.0) -> np.ndarray:
+    """``K·R·K⁻¹`` of a camera pitching by ``angle`` rad (a nadir camera over flat ground):
+    current → previous pixel."""
+    k = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
+    c, s = np.cos(angle), np.sin(angle)
+    r = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    m = k @ r @ np.linalg.inv(k)
+    return m / m[2, 2]
+
+
+def test_homography_recovers_a_pitching_camera_the_affine_model_cannot():
+    img = _texture()
+    hom = _tilt(angle=0.06)   # ≈ 29 px/frame, the perspective terms reach ≈ 6 px at the edges
+    nxt = _perspective(img, hom)
+    fit = fit_homography_features(img, nxt)
+    assert fit.homography is not None and fit.affine is None and fit.inliers >= 200
+    assert fit.residual < 0.2
+    aff = fit_affine_features(img, nxt)
+    pts = np.array([[x, y, 1.0] for x in (40.0, 320.0, 600.0) for y in (30.0, 180.0, 330.0)])
+
+    def err(m):
+        q = pts @ m.T
+        p = pts @ hom.T
+        return np.hypot(*(q[:, :2] / q[:, 2:] - p[:, :2] / p[:, 2:]).T).max()
+
+    assert err(fit.map) < 0.3
+    assert err(aff.map) > 3.0          # the perspective terms an affine model lacks
+    assert aff.residual > fit.residual
+
+
+def test_homography_of_a_translation_and_no_texture():
+    img = _texture()
+    nxt = _move(img, np.array([[1, 0, -9.0], [0, 1, 4.0]]))
+    fit = fit_homography_features(img, nxt)
+    np.testing.assert_allclose(fit.map @ [320.0, 180.0, 1.0], [311.0, 184.0, 1.0], atol=0.3)
+    flat = np.full((240, 320), 128, np.uint8)
+    assert fit_homography_features(flat, flat).map is None
+    with pytest.raises(InputError, match="current"):
+        fit_homography_features(np.zeros((10, 10), np.uint8), np.zeros((12, 10), np.uint8))
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.0, 4.0])
+def test_map_functions_equal_the_affine_ones(scale):
+    rng = np.random.default_rng(0)
+    prev = rng.random((90, 160)).astype(np.float32)
+    a = np.array([[0.01, -0.02, 3.3], [0.015, 0.005, -2.1]])
+    np.testing.assert_allclose(compensate_map(prev, affine_map(a), scale),
+                               compensate(prev, a, scale), atol=1e-6)
+    np.testing.assert_array_equal(map_view(prev.shape, affine_map(a), scale, 2.0),
+                                  compensated_view(prev.shape, a, scale, 2.0))
+
+
+def test_map_view_under_a_homography():
+    hom = _tilt(160, 90, 0.1, 120.0)   # pitching: the top rows show ground not seen before
+    view = map_view((90, 160), hom, 1.0, margin=0.0)
+    y, x = np.mgrid[0:90, 0:160].astype(np.float64)
+    q = np.stack([x, y, np.ones_like(x)], -1) @ hom.T
+    px, py = q[..., 0] / q[..., 2], q[..., 1] / q[..., 2]
+    inside = (px >= 0) & (px <= 159) & (py >= 0) & (py <= 89)
+    np.testing.assert_array_equal(view, inside)
+    assert not view[0].any() and view[-1, 40:120].all()
+
+
+def test_frame_compensation_leaves_no_residual_mass_on_a_rigid_sharp_edged_object():
+    """Why ``compensation = "frame"``: warping the coarse-level mass of a sharp-edged rigid
+    object by a sub-pixel camera motion leaves a residual mass change along its outline
+    (bilinear resampling of a coarse level, and the mass is non-linear in colour); warping the
+    full-resolution frame and building its level as for the current frame does not."""
+    from firesight.flow.omt import flame_mass
+
+    rng = np.random.default_rng(1)
+    img = np.empty((240, 320, 3), np.uint8)
+    img[...] = (40, 90, 35)
+    img += rng.integers(0, 20, img.shape, dtype=np.uint8)
+    cv2.rectangle(img, (100, 60), (200, 150), (165, 55, 40), -1, cv2.LINE_AA)
+    hom = _tilt(320, 240, 0.01, 240.0) @ np.array([[1, 0, 1.37], [0, 1, -0.61], [0, 0, 1.0]])
+    nxt = _perspective(img, hom)
+
+    def level(x):
+        return cv2.pyrDown(cv2.pyrDown(x))
+
+    cur = flame_mass(level(nxt))
+    by_mass = compensate_map(flame_mass(level(img)), hom, 4.0)
+    by_frame = flame_mass(level(_perspective(img, hom)))
+    inner = (slice(5, -5), slice(5, -5))
+    assert np.abs(cur - by_frame)[inner].max() < 1e-6
+    assert np.abs(cur - by_mass)[inner].sum() > 20 * max(np.abs(cur - by_frame)[inner].sum(),
+                                                         1e-3)

@@ -173,3 +173,53 @@ def test_visible_plus_beats_the_thesis_colour_rule_on_a_real_clip():
     p_plus, r_plus = _precision_recall("visible-plus", imgs, masks)
     assert p_plus > p_rule + 0.1
     assert r_plus >= 0.9 * r_rule
+
+
+@pytest.mark.parametrize("method", ["visible-plus", "visible-plus-lab"])
+def test_static_roof_under_uav_pitch_and_roll_is_rejected(method):
+    """A body-fixed camera on a pitching/rolling quadrotor (the simulator's forest missions):
+    a static red roof entering through the frame border must not be detected; the flickering
+    patch still is (docs/motion.md, "Static fire-coloured objects under UAV motion")."""
+    from .motion_scene import render_uav_scene
+
+    scene = render_uav_scene()
+    det = make_detector(method)
+    rigid = flick = 0
+    for f, r_mask, f_mask in zip(frames_of(scene.frames), scene.rigid, scene.flicker,
+                                 strict=True):
+        m = det.process(f).mask
+        rigid += int((m & r_mask).sum())
+        flick += int((m & f_mask).sum())
+    assert sum(int(r.sum()) for r in scene.rigid) > 15000     # the roof is in view
+    assert flick > 0.7 * sum(int(f.sum()) for f in scene.flicker[1:])
+    assert rigid <= 0.02 * flick
+
+
+def test_the_affine_level_compensation_lets_the_roof_through():
+    """The failure this guards against: the previous settings (affine camera model, the
+    previous frame's mass warped on the coarse OMT level, a fixed residual speed) flag the
+    static roof as fire on most frames it is in view."""
+    from .motion_scene import render_uav_scene
+
+    scene = render_uav_scene()
+    old = config_from_dict({"motion": {"camera_model": "features", "compensation": "mass",
+                                       "residual_gate": 0.0}})
+    det = make_detector("visible-plus", old)
+    rigid = sum(int((det.process(f).mask & r).sum())
+                for f, r in zip(frames_of(scene.frames), scene.rigid, strict=True))
+    assert rigid > 0.5 * sum(int(r.sum()) for r in scene.rigid)
+
+
+def test_uav_motion_keys_of_the_motion_section():
+    cfg = config_from_dict({"motion": {"camera_model": "homography", "compensation": "frame",
+                                       "residual_gate": 2.0}})
+    assert cfg.motion.compensation == "frame" and cfg.motion.residual_gate == 2.0
+    for bad in ({"compensation": "image"}, {"residual_gate": -1.0},
+                {"camera_model": "projective"}):
+        with pytest.raises(ConfigError, match="motion"):
+            config_from_dict({"motion": bad})
+    plus = make_detector("visible-plus").config.motion
+    assert (plus.camera_model, plus.compensation, plus.residual_gate) == (
+        "homography", "frame", 0.75)
+    thesis = make_detector("visible").config.motion       # the thesis method is unchanged
+    assert (thesis.camera_model, thesis.compensation, thesis.residual_gate) == ("hs", "mass", 0.0)

@@ -41,6 +41,7 @@ __all__ = [
     "level_map",
     "compensate_map",
     "map_view",
+    "compensate_frame",
 ]
 
 
@@ -251,3 +252,39 @@ def map_view(shape: tuple[int, int], camera_map: np.ndarray, scale: float = 1.0,
         sy = (m[1, 0] * x + m[1, 1] * y + m[1, 2]) / d
     return ((d > 0) & (sx >= margin) & (sx <= w - 1 - margin) & (sy >= margin)
             & (sy <= h - 1 - margin))
+
+
+def compensate_frame(previous: np.ndarray, camera_map: np.ndarray, level: int,
+                     box: tuple[slice, slice] | None = None) -> np.ndarray:
+    """The previous *full-resolution* frame warped by a 3×3 camera map (current → previous
+    pixel; bilinear, edges replicated), then reduced to pyramid ``level`` by ``level``
+    ``cv2.pyrDown`` steps — the same pyramid as the current frame's, so a rigid object matches
+    its current appearance on that level exactly.
+
+    ``box`` (two slices on the level grid) restricts the work to that part of the level: only
+    the full-resolution pixels it depends on are warped (aligned to the level grid, padded by
+    3 level pixels, where it reaches the image edge the edge is the pyramid's own border), and
+    the result equals the whole-frame result inside ``box`` (tested). Returns the level image
+    (whole level, or the ``box`` part).
+    """
+    h, w = previous.shape[:2]
+    s = 2 ** level
+    if box is None:
+        y0, x0, y1, x1 = 0, 0, h, w
+    else:
+        pad = 3 * s
+        y0 = max(0, box[0].start * s - pad)
+        x0 = max(0, box[1].start * s - pad)
+        y1 = min(h, box[0].stop * s + pad)
+        x1 = min(w, box[1].stop * s + pad)
+    shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
+    out = cv2.warpPerspective(previous, np.asarray(camera_map, np.float64) @ shift,
+                              (x1 - x0, y1 - y0),
+                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_REPLICATE)
+    for _ in range(level):
+        out = cv2.pyrDown(out)
+    if box is None:
+        return out
+    ly, lx = y0 // s, x0 // s
+    return out[box[0].start - ly:box[0].stop - ly, box[1].start - lx:box[1].stop - lx]

@@ -51,6 +51,7 @@ from .motion import (
     MotionRuleResult,
     camera_flow,
     camera_orientation,
+    compensate_frame,
     compensate_map,
     fit_affine_flow,
     map_view,
@@ -61,7 +62,8 @@ from .motion import (
 from .pipeline import Detector, MaskTracker, Stopwatch
 
 PLUS = dict(decision="compensated", camera_estimate="median", robust_max=0.95, memory=3,
-            motion_dilate=8, motion_density=0.2, region_fraction=0.15, camera_model="features")
+            motion_dilate=8, motion_density=0.2, region_fraction=0.15,
+            camera_model="homography", compensation="frame", residual_gate=0.75)
 """The ``[motion]`` settings of ``visible-plus`` (applied when the section is left at defaults)."""
 
 PLUS_COLOUR_RULE = "chen"
@@ -192,7 +194,7 @@ class VisibleDetector(Detector):
                 if cam_map is not None:
                     prev_mass = compensate_map(prev_mass, cam_map, float(s))
                     if m.compensation == "frame" and self._img is not None:
-                        prev_mass[crop] = self._frame_mass(cam_map, l_omt, shape)[crop]
+                        prev_mass[crop] = self._frame_mass(cam_map, l_omt, crop)
                         # Ground the previous frame did not see: no mass change.
                         unseen = ~map_view((hl, wl), cam_map, float(s), 8.0 / s)
                         prev_mass[unseen] = mass[unseen]
@@ -261,18 +263,14 @@ class VisibleDetector(Detector):
         return affine_map(fit_affine_flow(u, v, scale))
 
     def _frame_mass(self, cam_map: np.ndarray, level: int,
-                    shape: tuple[int, int]) -> np.ndarray:
-        """``compensation = "frame"``: the mass (18)–(19) on the OMT level of the previous
-        full-resolution frame warped by the camera model (bilinear, edges replicated), built by
-        the same pyramid as the current frame's."""
+                    crop: tuple[slice, slice]) -> np.ndarray:
+        """``compensation = "frame"``: the mass (18)–(19), on the OMT level's ``crop``, of the
+        previous full-resolution frame warped by the camera model and reduced by the same
+        pyramid as the current frame (:func:`~firesight.detect.motion.compensate_frame`)."""
         m = self.config.motion
-        h, w = shape
-        warped = cv2.warpPerspective(self._img, cam_map, (w, h),
-                                     flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                     borderMode=cv2.BORDER_REPLICATE)
-        for _ in range(level):
-            warped = cv2.pyrDown(warped)
-        return flame_mass(warped, m.mass_hc, m.mass_a, m.mass_b)
+        assert self._img is not None
+        level_img = compensate_frame(self._img, cam_map, level, crop)
+        return flame_mass(level_img, m.mass_hc, m.mass_a, m.mass_b)
 
     def _omt_region(
         self, colour: np.ndarray, shape_l: tuple[int, int], s: int
