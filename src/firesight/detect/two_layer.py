@@ -26,9 +26,10 @@ Defined behaviours:
 
 Two methods share this class: ``visible`` (the thesis's colour rule (11)–(12) and motion rule
 (24), ``decision = "thesis"``, per-pixel AND) and ``visible-plus`` (:data:`PLUS_COLOUR_RULE`
-Chen et al.'s colour rule instead of the thesis's, and :data:`PLUS`: affine camera-motion
-compensation before the OMT flow, a residual-speed rule, spatio-temporal support and the region
-decision; see ``docs/motion.md``).
+Chen et al.'s colour rule instead of the thesis's, and :data:`PLUS`: camera-motion compensation
+before the OMT flow (a homography from tracked corners, the previous full-resolution frame warped
+by it), a residual-speed rule gated by the fit's registration error, spatio-temporal support and
+the region decision; see ``docs/motion.md``).
 """
 
 from __future__ import annotations

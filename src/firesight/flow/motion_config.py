@@ -70,6 +70,12 @@ class MotionConfig:
         pixel, and the mass is a non-linear function of colour, so a rigid fire-coloured object
         keeps a residual mass change along its outline, which the OMT flow spreads over its
         whole area (docs/motion.md, "Static fire-coloured objects under UAV motion").
+    ``residual_gate`` (``"compensated"`` only; ``visible-plus``: 0.75):
+        > 0 raises the residual speed a pixel needs to ``max(min_speed, residual_gate × r)``,
+        with ``r`` the camera fit's registration error level — the median distance of its
+        RANSAC inliers from the model, full-resolution px (``CameraFit.residual``; 0.01–0.1 px
+        for a still or slowly panning camera, 0.3–0.6 px while a UAV swings 50–100 px/frame).
+        A residual flow below the registration error cannot be told from misregistration.
     ``region_fraction``:
         > 0 enables the region decision (``visible-plus``): a connected component of the colour
         mask is kept whole when at least this fraction of its pixels is fire-moving, dropped
