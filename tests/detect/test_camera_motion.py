@@ -194,3 +194,20 @@ def test_frame_compensation_leaves_no_residual_mass_on_a_rigid_sharp_edged_objec
     assert np.abs(cur - by_frame)[inner].max() < 1e-6
     assert np.abs(cur - by_mass)[inner].sum() > 20 * max(np.abs(cur - by_frame)[inner].sum(),
                                                          1e-3)
+
+
+def test_registration_slack_removes_the_change_a_misregistration_explains():
+    from firesight.detect.motion import registration_slack
+
+    x = np.arange(40, dtype=np.float32)
+    cur = np.tile(np.clip((x - 20) / 4 + 0.5, 0, 1), (10, 1))       # a ramp edge, |∇I| = 1/4
+    prev = np.tile(np.clip((x - 20.4) / 4 + 0.5, 0, 1), (10, 1))    # the edge 0.4 px away
+    full = registration_slack(prev, cur, 0.5)                      # inside the ramp: all of it
+    np.testing.assert_allclose(full[:, 19:22], cur[:, 19:22], atol=1e-6)
+    assert np.abs(cur - full).max() < np.abs(cur - prev).max()
+    part = registration_slack(prev, cur, 0.2)                      # half of it is explained
+    np.testing.assert_allclose((cur - part)[:, 19:22], 0.05, atol=1e-6)
+    flicker = cur + np.float32(0.3) * (np.abs(x - 5) < 3)          # a change on a flat part
+    kept = registration_slack(prev, flicker, 0.5)
+    np.testing.assert_allclose((flicker - kept)[:, 4:7], 0.3, atol=1e-6)
+    assert registration_slack(prev, cur, 0.0) is prev

@@ -42,6 +42,7 @@ __all__ = [
     "compensate_map",
     "map_view",
     "compensate_frame",
+    "registration_slack",
 ]
 
 
@@ -288,3 +289,23 @@ def compensate_frame(previous: np.ndarray, camera_map: np.ndarray, level: int,
         return out
     ly, lx = y0 // s, x0 // s
     return out[box[0].start - ly:box[0].stop - ly, box[1].start - lx:box[1].stop - lx]
+
+
+def registration_slack(previous: np.ndarray, current: np.ndarray, px: float) -> np.ndarray:
+    """The compensated ``previous`` mass with the change a misregistration explains removed.
+
+    A camera model that is off by ``px`` pixels (on this grid) changes the mass of a rigid
+    object by up to ``|∇I|·px`` — along its outline, where the gradient is large. The temporal
+    change ``I_t = current − previous`` is soft-thresholded by that amount,
+    ``I_t' = sign(I_t)·max(|I_t| − px·|∇I|, 0)`` (``∇`` by central differences of ``current``),
+    and ``current − I_t'`` is returned: what is left is change no misregistration of ``px``
+    explains (a flame's flicker; its interior has little gradient). ``px`` ≤ 0 returns
+    ``previous`` unchanged.
+    """
+    if px <= 0:
+        return previous
+    gy, gx = np.gradient(current)
+    slack = np.float32(px) * np.hypot(gx, gy)
+    change = current - previous
+    return (current - np.sign(change) * np.maximum(np.abs(change) - slack, 0)).astype(
+        np.float32)

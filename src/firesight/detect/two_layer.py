@@ -59,6 +59,7 @@ from .motion import (
     motion_rule,
     motion_rule_gated,
     pyramid_level,
+    registration_slack,
 )
 from .pipeline import Detector, MaskTracker, Stopwatch
 
@@ -200,6 +201,10 @@ class VisibleDetector(Detector):
                         unseen = ~map_view((hl, wl), cam_map, float(s), 8.0 / s)
                         prev_mass[unseen] = mass[unseen]
                 m0, m1 = prev_mass[crop], mass[crop]
+                fit = self.last_camera_fit
+                if (m.registration_slack > 0 and cam_map is not None and fit is not None
+                        and np.isfinite(fit.residual)):
+                    m0 = registration_slack(m0, m1, m.registration_slack * fit.residual / s)
                 reg = region_l[crop] if m.omt_dilate > 0 else None
                 if m.omt_solver == "dual":
                     warm_mu = None if self._mu is None else self._mu[crop]

@@ -76,6 +76,12 @@ class MotionConfig:
         RANSAC inliers from the model, full-resolution px (``CameraFit.residual``; 0.01–0.1 px
         for a still or slowly panning camera, 0.3–0.6 px while a UAV swings 50–100 px/frame).
         A residual flow below the registration error cannot be told from misregistration.
+    ``registration_slack`` (``"compensated"`` only; ``visible-plus``: 1):
+        > 0 removes from the temporal mass change, before the OMT flow, the part a
+        misregistration of ``registration_slack × r`` px (``r`` as above) explains:
+        ``|∇I|·registration_slack·r``, a soft threshold
+        (:func:`~firesight.detect.motion.registration_slack`). A rigid object's residual change
+        lies on its outline, where ``|∇I|`` is large; a flame's flicker does not.
     ``region_fraction``:
         > 0 enables the region decision (``visible-plus``): a connected component of the colour
         mask is kept whole when at least this fraction of its pixels is fire-moving, dropped
@@ -110,6 +116,7 @@ class MotionConfig:
     camera_model: str = "hs"
     compensation: str = "mass"
     residual_gate: float = 0.0
+    registration_slack: float = 0.0
 
     def __post_init__(self) -> None:
         if self.decision not in _DECISIONS:
@@ -141,6 +148,9 @@ class MotionConfig:
             raise ValueError(
                 f"motion.camera_model must be hs|features|homography, got {self.camera_model!r}"
             )
+        if not self.registration_slack >= 0.0:
+            raise ValueError(
+                f"motion.registration_slack must be ≥ 0, got {self.registration_slack}")
         if not self.residual_gate >= 0.0:
             raise ValueError(f"motion.residual_gate must be ≥ 0, got {self.residual_gate}")
         if self.compensation not in ("mass", "frame"):
