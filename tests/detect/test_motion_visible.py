@@ -215,7 +215,7 @@ def test_uav_motion_keys_of_the_motion_section():
                                        "residual_gate": 2.0}})
     assert cfg.motion.compensation == "frame" and cfg.motion.residual_gate == 2.0
     for bad in ({"compensation": "image"}, {"residual_gate": -1.0},
-                {"camera_model": "projective"}):
+                {"camera_model": "projective"}, {"registration_slack": -0.5}):
         with pytest.raises(ConfigError, match="motion"):
             config_from_dict({"motion": bad})
     plus = make_detector("visible-plus").config.motion
