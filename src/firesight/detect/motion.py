@@ -38,6 +38,11 @@ __all__ = [
     "fit_affine_flow",
     "compensate",
     "compensated_view",
+    "level_map",
+    "compensate_map",
+    "map_view",
+    "compensate_frame",
+    "registration_slack",
 ]
 
 
@@ -211,3 +216,96 @@ def compensated_view(shape: tuple[int, int], affine: np.ndarray, scale: float = 
     sx = m[0, 0] * x + m[0, 1] * y + m[0, 2]
     sy = m[1, 0] * x + m[1, 1] * y + m[1, 2]
     return (sx >= margin) & (sx <= w - 1 - margin) & (sy >= margin) & (sy <= h - 1 - margin)
+
+
+def level_map(camera_map: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """A 3×3 map current → previous full-resolution pixel expressed on a grid ``scale`` times
+    coarser (level pixel ``i`` covers full-resolution pixels ``[i·s, (i+1)·s)``, its centre at
+    ``s·i + (s − 1)/2``)."""
+    s = float(scale)
+    to_full = np.array([[s, 0.0, 0.5 * (s - 1)], [0.0, s, 0.5 * (s - 1)], [0.0, 0.0, 1.0]])
+    return np.linalg.solve(to_full, np.asarray(camera_map, np.float64) @ to_full)
+
+
+def compensate_map(previous: np.ndarray, camera_map: np.ndarray,
+                   scale: float = 1.0) -> np.ndarray:
+    """:func:`compensate` for a camera model given as a 3×3 map current → previous
+    full-resolution pixel (a homography, ``x_prev ~ M·[x; 1]``; any affine model too, via
+    :func:`~firesight.detect.camera_motion.affine_map`). Bilinear, edges replicated."""
+    m = level_map(camera_map, scale)
+    h, w = previous.shape[:2]
+    return cv2.warpPerspective(previous, m, (w, h),
+                               flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                               borderMode=cv2.BORDER_REPLICATE)
+
+
+def map_view(shape: tuple[int, int], camera_map: np.ndarray, scale: float = 1.0,
+             margin: float = 1.0) -> np.ndarray:
+    """:func:`compensated_view` for a 3×3 camera map: pixels of the current frame (on the grid
+    ``scale`` times coarser) whose scene point was inside the previous frame, ``margin`` level
+    pixels from its edge."""
+    m = level_map(camera_map, scale)
+    h, w = shape
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    d = m[2, 0] * x + m[2, 1] * y + m[2, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sx = (m[0, 0] * x + m[0, 1] * y + m[0, 2]) / d
+        sy = (m[1, 0] * x + m[1, 1] * y + m[1, 2]) / d
+    return ((d > 0) & (sx >= margin) & (sx <= w - 1 - margin) & (sy >= margin)
+            & (sy <= h - 1 - margin))
+
+
+def compensate_frame(previous: np.ndarray, camera_map: np.ndarray, level: int,
+                     box: tuple[slice, slice] | None = None) -> np.ndarray:
+    """The previous *full-resolution* frame warped by a 3×3 camera map (current → previous
+    pixel; bilinear, edges replicated), then reduced to pyramid ``level`` by ``level``
+    ``cv2.pyrDown`` steps — the same pyramid as the current frame's, so a rigid object matches
+    its current appearance on that level exactly.
+
+    ``box`` (two slices on the level grid) restricts the work to that part of the level: only
+    the full-resolution pixels it depends on are warped (aligned to the level grid, padded by
+    3 level pixels, where it reaches the image edge the edge is the pyramid's own border), and
+    the result equals the whole-frame result inside ``box`` (tested). Returns the level image
+    (whole level, or the ``box`` part).
+    """
+    h, w = previous.shape[:2]
+    s = 2 ** level
+    if box is None:
+        y0, x0, y1, x1 = 0, 0, h, w
+    else:
+        pad = 3 * s
+        y0 = max(0, box[0].start * s - pad)
+        x0 = max(0, box[1].start * s - pad)
+        y1 = min(h, box[0].stop * s + pad)
+        x1 = min(w, box[1].stop * s + pad)
+    shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
+    out = cv2.warpPerspective(previous, np.asarray(camera_map, np.float64) @ shift,
+                              (x1 - x0, y1 - y0),
+                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_REPLICATE)
+    for _ in range(level):
+        out = cv2.pyrDown(out)
+    if box is None:
+        return out
+    ly, lx = y0 // s, x0 // s
+    return out[box[0].start - ly:box[0].stop - ly, box[1].start - lx:box[1].stop - lx]
+
+
+def registration_slack(previous: np.ndarray, current: np.ndarray, px: float) -> np.ndarray:
+    """The compensated ``previous`` mass with the change a misregistration explains removed.
+
+    A camera model that is off by ``px`` pixels (on this grid) changes the mass of a rigid
+    object by up to ``|∇I|·px`` — along its outline, where the gradient is large. The temporal
+    change ``I_t = current − previous`` is soft-thresholded by that amount,
+    ``I_t' = sign(I_t)·max(|I_t| − px·|∇I|, 0)`` (``∇`` by central differences of ``current``),
+    and ``current − I_t'`` is returned: what is left is change no misregistration of ``px``
+    explains (a flame's flicker; its interior has little gradient). ``px`` ≤ 0 returns
+    ``previous`` unchanged.
+    """
+    if px <= 0:
+        return previous
+    gy, gx = np.gradient(current)
+    slack = np.float32(px) * np.hypot(gx, gy)
+    change = current - previous
+    return (current - np.sign(change) * np.maximum(np.abs(change) - slack, 0)).astype(
+        np.float32)
