@@ -74,6 +74,12 @@ def test_fusion_detector_on_aligned_synthetic_pair():
     truth_ir = warp_mask(clip.masks[-1], HALF, (48, 80))
     assert (r.mask & truth_ir).sum() > 0.4 * truth_ir.sum()
     assert r.detections and colour.any()
+    # ir_mask="spots" (the ir-plus candidate) also drops the roof and keeps the fire
+    det3 = FusionDetector(_config(ir_mask="spots"), calibration=cal)
+    r3 = [det3.process(f) for f in frames][-1]
+    np.testing.assert_array_equal(r3.stages["fused"], r3.stages["visible"] & r3.stages["ir"])
+    assert not r3.mask[2:10, 2:12].any()
+    assert (r3.mask & truth_ir).sum() > 0.4 * truth_ir.sum()
     # default ir_mask="fire": the first frame has no flow, so nothing can be fused there
     det2 = FusionDetector(_config(), calibration=cal)
     assert not det2.process(frames[0]).mask.any()
@@ -155,3 +161,21 @@ def test_fusion_on_flame3_triplet():
     # the hot mask itself follows the radiometric fire mask
     hot = st["hot"]
     assert (hot & truth).sum() / truth.sum() > 0.5
+
+
+@pytest.mark.realdata
+def test_fusion_with_spots_on_flame3_triplet():
+    """``ir_mask = "spots"``: the IR side of the fusion is the ir-plus mask (works on a still)."""
+    d = require_data("uav-rgb-thermal", "flame3-wilamette-00002")
+    from firesight.io.sources import read_image
+    from firesight.ir.thermal import read_thermal
+
+    rgb = read_image(d / "rgb.jpg")
+    temp = read_thermal(d / "temperature_c.tiff")
+    truth = cv2.imread(str(d / "thermal_mask.png"), cv2.IMREAD_GRAYSCALE) > 127
+    cal = Calibration(np.eye(3), (640, 512), (640, 512), "identity")
+    st = FusionDetector(_config(ir_mask="spots"), calibration=cal).process(
+        Frame(rgb, 0, 0.0, "00002", d.name, ir=temp)).stages
+    ir = st["ir"]
+    assert (ir & truth).sum() > 0.9 * truth.sum() and (ir & truth).sum() > 0.9 * ir.sum()
+    assert not (st["fused"] & ~ir).any() and not (st["fused"] & ~st["visible"]).any()

@@ -7,7 +7,7 @@ Per frame (``Frame.image`` = visible RGB, ``Frame.ir`` = the paired thermal fram
 2. warped into the IR plane with H of the calibration file (``cv2.warpPerspective``, nearest
    neighbour; ``s·q_IR = H·q_vis`` (55));
 3. the IR mask = ``config.fusion.ir_mask``: ``fire`` (Otsu α ∧ LK motion rule (51)–(54), the
-   ``ir`` candidate) or ``hot`` (α only);
+   ``ir`` candidate), ``hot`` (α only) or ``spots`` (the ``ir-plus`` candidate, this project's);
 4. fused = warped visible ∧ IR, then opening (25), blob counter, tracking, alarm (§4).
 
 Results are in the IR image plane: the result's frame shows the thermal intensity as grey RGB
@@ -25,6 +25,7 @@ import numpy as np
 from ..config import Config
 from ..errors import ConfigError, InputError
 from ..ir.detector import IRCore, thermal_frame
+from ..ir.plus import IRPlusDetector
 from ..register.calibration import Calibration, load_calibration
 from ..types import Frame, FrameResult
 from .pipeline import Detector, MaskTracker, Stopwatch
@@ -70,11 +71,14 @@ class FusionDetector(Detector):
         self.visible = make_detector(fc.visible_method, self.config)
         self.core = IRCore(self.config.ir, motion=fc.ir_mask == "fire")
         self.needs_motion = fc.ir_mask == "fire"
+        self.spots = IRPlusDetector(self.config) if fc.ir_mask == "spots" else None
         self.tail = MaskTracker(self.config, "fire")
 
     def reset(self) -> None:
         self.visible.reset()
         self.core.reset()
+        if self.spots is not None:
+            self.spots.reset()
         self.tail.reset()
 
     def process(self, frame: Frame) -> FrameResult:
@@ -86,7 +90,10 @@ class FusionDetector(Detector):
         self.calibration.check_sizes(frame.shape, st.thermal.intensity.shape)
         vis = self.visible.process(frame).mask
         sw.lap("visible")
-        ir_mask = st.fire if self.config.fusion.ir_mask == "fire" else st.hot.alpha
+        if self.spots is not None:
+            ir_mask = self.spots.process(frame).stages["candidate"]
+        else:
+            ir_mask = st.fire if self.config.fusion.ir_mask == "fire" else st.hot.alpha
         warped, fused = fuse_masks(vis, ir_mask, self.calibration.H)
         sw.lap("fusion")
         out_frame = thermal_frame(frame, st.thermal.intensity, always=True)

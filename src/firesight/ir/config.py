@@ -169,7 +169,8 @@ class FusionConfig:
     sizes (``firesight calibrate`` writes it; ``detect --calib`` sets this). ``visible_method``:
     the ``--method`` whose final mask is the visible candidate. ``ir_mask``: which IR mask the
     warped visible mask is intersected with — ``fire`` (Otsu ∧ LK motion rule, the ``ir``
-    candidate, thesis) or ``hot`` (Otsu α only; for single still frames, where no flow exists).
+    candidate, thesis), ``hot`` (Otsu α only; for single still frames, where no flow exists) or
+    ``spots`` (the ``ir-plus`` candidate: hot spots and their grown extent; works on stills).
     """
 
     calibration: str = ""
@@ -177,7 +178,9 @@ class FusionConfig:
     ir_mask: str = "fire"
 
     def __post_init__(self) -> None:
-        if self.ir_mask not in ("fire", "hot"):
-            raise ValueError(f"fusion.ir_mask must be 'fire' or 'hot', got {self.ir_mask!r}")
+        if self.ir_mask not in ("fire", "hot", "spots"):
+            raise ValueError(
+                f"fusion.ir_mask must be 'fire', 'hot' or 'spots', got {self.ir_mask!r}"
+            )
         if self.visible_method in ("fusion", "ir"):
             raise ValueError(f"fusion.visible_method cannot be {self.visible_method!r}")
