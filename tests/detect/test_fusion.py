@@ -140,18 +140,22 @@ def test_cli_bad_pairs(tmp_path, capsys):
     assert "made for 640x480" in capsys.readouterr().err
 
 
-@pytest.mark.realdata
-def test_fusion_on_flame3_triplet():
-    d = require_data("uav-rgb-thermal", "flame3-wilamette-00001")
+def _flame3(name: str):
+    """A FLAME 3 triplet: folder, RGB, °C image, thermal-plane truth mask, and H = identity —
+    FLAME 3 gives no calibration: RGB and thermal are 640×512 with roughly the same view (not
+    pixel-registered), so identity is a coarse registration for these smoke tests."""
     from firesight.io.sources import read_image
     from firesight.ir.thermal import read_thermal
 
-    rgb = read_image(d / "rgb.jpg")
-    temp = read_thermal(d / "temperature_c.tiff")
+    d = require_data("uav-rgb-thermal", name)
     truth = cv2.imread(str(d / "thermal_mask.png"), cv2.IMREAD_GRAYSCALE) > 127
-    # FLAME 3 gives no calibration: RGB and thermal are 640×512 with roughly the same view (not
-    # pixel-registered), so H = identity is a coarse registration for this smoke test
     cal = Calibration(np.eye(3), (640, 512), (640, 512), "identity")
+    return d, read_image(d / "rgb.jpg"), read_thermal(d / "temperature_c.tiff"), truth, cal
+
+
+@pytest.mark.realdata
+def test_fusion_on_flame3_triplet():
+    d, rgb, temp, truth, cal = _flame3("flame3-wilamette-00001")
     det = FusionDetector(_config(ir_mask="hot"), calibration=cal)
     r = det.process(Frame(rgb, 0, 0.0, "00001", d.name, ir=temp))
     st = r.stages
@@ -166,14 +170,7 @@ def test_fusion_on_flame3_triplet():
 @pytest.mark.realdata
 def test_fusion_with_spots_on_flame3_triplet():
     """``ir_mask = "spots"``: the IR side of the fusion is the ir-plus mask (works on a still)."""
-    d = require_data("uav-rgb-thermal", "flame3-wilamette-00002")
-    from firesight.io.sources import read_image
-    from firesight.ir.thermal import read_thermal
-
-    rgb = read_image(d / "rgb.jpg")
-    temp = read_thermal(d / "temperature_c.tiff")
-    truth = cv2.imread(str(d / "thermal_mask.png"), cv2.IMREAD_GRAYSCALE) > 127
-    cal = Calibration(np.eye(3), (640, 512), (640, 512), "identity")
+    d, rgb, temp, truth, cal = _flame3("flame3-wilamette-00002")
     st = FusionDetector(_config(ir_mask="spots"), calibration=cal).process(
         Frame(rgb, 0, 0.0, "00002", d.name, ir=temp)).stages
     ir = st["ir"]

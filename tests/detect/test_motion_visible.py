@@ -123,6 +123,17 @@ def test_visible_beats_the_colour_rule_precision_on_a_real_clip():
     assert p_vis > p_rule + 0.05
 
 
+def _detected_on(det, scene) -> tuple[int, int]:
+    """Pixels ``det`` detects on the scene's rigid and on its flickering object, all frames."""
+    rigid = flick = 0
+    for f, r_mask, f_mask in zip(frames_of(scene.frames), scene.rigid, scene.flicker,
+                                 strict=True):
+        m = det.process(f).mask
+        rigid += int((m & r_mask).sum())
+        flick += int((m & f_mask).sum())
+    return rigid, flick
+
+
 @pytest.mark.parametrize("method, pan", [
     ("visible", (1.5, 0.5)),
     ("visible-plus", (1.5, 0.5)),
@@ -136,12 +147,7 @@ def test_visible_beats_the_colour_rule_precision_on_a_real_clip():
 def test_methods_reject_the_rigid_patch_and_keep_the_flickering_one(method, pan):
     scene = render_scene(n=7, pan=pan)
     det = make_detector(method)
-    rigid = flick = 0
-    for f, r_mask, f_mask in zip(frames_of(scene.frames), scene.rigid, scene.flicker,
-                                 strict=True):
-        m = det.process(f).mask
-        rigid += int((m & r_mask).sum())
-        flick += int((m & f_mask).sum())
+    rigid, flick = _detected_on(det, scene)
     assert flick > 200
     assert rigid <= 0.02 * flick
 
@@ -184,12 +190,7 @@ def test_static_roof_under_uav_pitch_and_roll_is_rejected(method):
 
     scene = render_uav_scene()
     det = make_detector(method)
-    rigid = flick = 0
-    for f, r_mask, f_mask in zip(frames_of(scene.frames), scene.rigid, scene.flicker,
-                                 strict=True):
-        m = det.process(f).mask
-        rigid += int((m & r_mask).sum())
-        flick += int((m & f_mask).sum())
+    rigid, flick = _detected_on(det, scene)
     assert sum(int(r.sum()) for r in scene.rigid) > 15000     # the roof is in view
     assert flick > 0.7 * sum(int(f.sum()) for f in scene.flicker[1:])
     assert rigid <= 0.02 * flick

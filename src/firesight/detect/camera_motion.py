@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from .motion import affine_map
 
 __all__ = ["CameraFit", "fit_affine_features", "fit_homography_features", "affine_map"]
 
@@ -56,13 +57,6 @@ class CameraFit:
         if self.homography is not None:
             return self.homography
         return None if self.affine is None else affine_map(self.affine)
-
-
-def affine_map(affine: np.ndarray) -> np.ndarray:
-    """The 3×3 map current → previous pixel of the affine flow ``u(x) = A·x + c``:
-    ``x_prev = x − u(x) = (I − A)·x − c``."""
-    a = np.asarray(affine, np.float64)
-    return np.vstack([np.hstack([np.eye(2) - a[:, :2], -a[:, 2:]]), [0.0, 0.0, 1.0]])
 
 
 def fit_affine_features(

@@ -90,8 +90,8 @@ class FusionDetector(Detector):
         self.calibration.check_sizes(frame.shape, st.thermal.intensity.shape)
         vis = self.visible.process(frame).mask
         sw.lap("visible")
-        if self.spots is not None:
-            ir_mask = self.spots.process(frame).stages["candidate"]
+        if self.spots is not None:  # the ir-plus candidate, on the thermal image IRCore read
+            ir_mask = self.spots.spot_stages(st.thermal, sw).candidate
         else:
             ir_mask = st.fire if self.config.fusion.ir_mask == "fire" else st.hot.alpha
         warped, fused = fuse_masks(vis, ir_mask, self.calibration.H)

@@ -36,6 +36,7 @@ __all__ = [
     "motion_rule",
     "motion_rule_gated",
     "fit_affine_flow",
+    "affine_map",
     "compensate",
     "compensated_view",
     "level_map",
@@ -182,21 +183,22 @@ def fit_affine_flow(u: np.ndarray, v: np.ndarray, scale: float = 1.0) -> np.ndar
     return coef.T.copy()
 
 
+def affine_map(affine: np.ndarray) -> np.ndarray:
+    """The 3×3 map current → previous pixel of the affine flow ``u(x) = A·x + c``:
+    ``x_prev = x − u(x) = (I − A)·x − c``."""
+    a = np.asarray(affine, np.float64)
+    return np.vstack([np.hstack([np.eye(2) - a[:, :2], -a[:, 2:]]), [0.0, 0.0, 1.0]])
+
+
 def compensate(previous: np.ndarray, affine: np.ndarray, scale: float = 1.0) -> np.ndarray:
     """``previous`` warped by the affine camera flow so it aligns with the current frame.
 
     ``affine`` is the 2×3 ``[A | c]`` of :func:`fit_affine_flow` in full-resolution pixels;
     ``previous`` is on a grid ``scale`` times coarser. The current frame sees the scene point
     of ``x − u(x)`` in the previous one, so the result samples ``previous`` there (bilinear,
-    edges replicated).
+    edges replicated): :func:`compensate_map` of :func:`affine_map`.
     """
-    a = np.asarray(affine, np.float64)
-    lin = a[:, :2]
-    off = a[:, 2] / scale + lin @ np.full(2, 0.5 - 0.5 / scale)
-    m = np.hstack([np.eye(2) - lin, -off[:, None]])
-    h, w = previous.shape[:2]
-    return cv2.warpAffine(previous, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                          borderMode=cv2.BORDER_REPLICATE)
+    return compensate_map(previous, affine_map(affine), scale)
 
 
 def compensated_view(shape: tuple[int, int], affine: np.ndarray, scale: float = 1.0,
@@ -205,17 +207,10 @@ def compensated_view(shape: tuple[int, int], affine: np.ndarray, scale: float = 
 
     Where the camera's motion brings new ground into view, :func:`compensate` can only
     replicate the previous frame's edge, so any change there is an artefact, not motion: the
-    mask is False at those pixels (and within ``margin`` level pixels of them).
+    mask is False at those pixels (and within ``margin`` level pixels of them). :func:`map_view`
+    of :func:`affine_map`.
     """
-    a = np.asarray(affine, np.float64)
-    lin = a[:, :2]
-    off = a[:, 2] / scale + lin @ np.full(2, 0.5 - 0.5 / scale)
-    m = np.hstack([np.eye(2) - lin, -off[:, None]])
-    h, w = shape
-    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
-    sx = m[0, 0] * x + m[0, 1] * y + m[0, 2]
-    sy = m[1, 0] * x + m[1, 1] * y + m[1, 2]
-    return (sx >= margin) & (sx <= w - 1 - margin) & (sy >= margin) & (sy <= h - 1 - margin)
+    return map_view(shape, affine_map(affine), scale, margin)
 
 
 def level_map(camera_map: np.ndarray, scale: float = 1.0) -> np.ndarray:
@@ -231,7 +226,7 @@ def compensate_map(previous: np.ndarray, camera_map: np.ndarray,
                    scale: float = 1.0) -> np.ndarray:
     """:func:`compensate` for a camera model given as a 3×3 map current → previous
     full-resolution pixel (a homography, ``x_prev ~ M·[x; 1]``; any affine model too, via
-    :func:`~firesight.detect.camera_motion.affine_map`). Bilinear, edges replicated."""
+    :func:`affine_map`). Bilinear, edges replicated."""
     m = level_map(camera_map, scale)
     h, w = previous.shape[:2]
     return cv2.warpPerspective(previous, m, (w, h),

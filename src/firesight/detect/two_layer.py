@@ -193,13 +193,15 @@ class VisibleDetector(Detector):
             if y1 - y0 >= 3 and x1 - x0 >= 3:
                 crop = (slice(y0, y1), slice(x0, x1))
                 prev_mass = self._mass
+                view = None
                 if cam_map is not None:
+                    # Pixels whose scene point the previous frame saw (8 px from its edge).
+                    view = map_view((hl, wl), cam_map, float(s), 8.0 / s)
                     prev_mass = compensate_map(prev_mass, cam_map, float(s))
                     if m.compensation == "frame" and self._img is not None:
                         prev_mass[crop] = self._frame_mass(cam_map, l_omt, crop)
                         # Ground the previous frame did not see: no mass change.
-                        unseen = ~map_view((hl, wl), cam_map, float(s), 8.0 / s)
-                        prev_mass[unseen] = mass[unseen]
+                        prev_mass[~view] = mass[~view]
                 m0, m1 = prev_mass[crop], mass[crop]
                 fit = self.last_camera_fit
                 if (m.registration_slack > 0 and cam_map is not None and fit is not None
@@ -223,9 +225,9 @@ class VisibleDetector(Detector):
                 sw.lap("flow_omt")
                 rr = self._rule(res.u * s, res.v * s, cam, f_alpha, colour_l[crop])
                 motion_l[crop], delta_l[crop], ess_l[crop] = rr.mask, rr.delta_f, rr.essential
-                if cam_map is not None:
+                if view is not None:
                     # Ground that just came into view has no motion evidence.
-                    motion_l &= map_view((hl, wl), cam_map, float(s), 8.0 / s)
+                    motion_l &= view
         else:
             sw.lap("flow_omt")
         self._mass, self._omt, self._mu = mass, (U, V), mu_l

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -53,10 +54,22 @@ from ..types import Blob, Frame, FrameResult
 from .detector import thermal_frame, thermal_of_frame
 from .hot import hot_objects
 from .motion_rule import incoherent_blobs
-from .spots import grow_spots, hot_spots
+from .spots import HotSpots, grow_spots, hot_spots
 from .thermal import ThermalImage
 
-__all__ = ["IRPlusDetector", "plus_tail_config"]
+__all__ = ["IRPlusDetector", "SpotStages", "plus_tail_config"]
+
+
+@dataclass(frozen=True)
+class SpotStages:
+    """One frame's spots (:func:`~firesight.ir.spots.hot_spots`), their extent after growth
+    (``mask``), the ``candidate`` after the temporal gates, and the temporal std of A
+    (``flicker``; None with fewer than 2 frames of history)."""
+
+    spots: HotSpots
+    mask: np.ndarray
+    candidate: np.ndarray
+    flicker: np.ndarray | None
 
 
 def plus_tail_config(config: Config) -> Config:
@@ -86,15 +99,38 @@ class IRPlusDetector(Detector):
         self.tail.reset()
 
     def process(self, frame: Frame) -> FrameResult:
-        cfg = self.config.ir
         sw = Stopwatch()
-        th = thermal_of_frame(frame, cfg)
+        th = thermal_of_frame(frame, self.config.ir)
+        sw.lap("thermal")
+        st = self.spot_stages(th, sw)
+        a, flicker = th.intensity, st.flicker
+        stages = {"spot_core": st.spots.core, "spots": st.mask, "candidate": st.candidate}
+        score, temp = st.spots.score, th.temperature_c
+
+        def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
+            x, y, w, h = blob.bbox
+            box = (slice(y, y + h), slice(x, x + w))
+            out = {"spot_prominence": float(score[box][region].max()),
+                   "spot_peak": float(a[box][region].max())}
+            if flicker is not None:
+                out["ir_flicker"] = float(flicker[box][region].mean())
+            if temp is not None:
+                out["temp_max_c"] = float(temp[box][region].max())
+            return out
+
+        return self.tail(thermal_frame(frame, a), st.candidate, sw, stages,
+                         blob_features=features)
+
+    def spot_stages(self, th: ThermalImage, sw: Stopwatch) -> SpotStages:
+        """Steps 2–3 of the module docstring on one normalised thermal image (stateful: the
+        history for the temporal gates); :meth:`process` adds the tail, method ``fusion``
+        (``ir_mask = "spots"``) takes the candidate."""
+        cfg = self.config.ir
         a = th.intensity
         if self._history and self._history[-1].shape != a.shape:
             self._history.clear()
         prev = self._history[-1] if self._history else None
         self._history.append(a)
-        sw.lap("thermal")
         spots = hot_spots(a, cfg.spot_prominence, cfg.spot_extent, cfg.spot_radii)
         mask = spots.mask
         if cfg.spot_grow == "hot" and spots.core.any():
@@ -123,21 +159,7 @@ class IRPlusDetector(Detector):
             cand, _ = incoherent_blobs(cand, flow, cfg.blob_min_dir_var, cfg.blob_min_speed,
                                        cfg.blob_min_pixels, self.config.blobs.connectivity)
         sw.lap("temporal")
-        stages = {"spot_core": spots.core, "spots": mask, "candidate": cand}
-        score, temp = spots.score, th.temperature_c
-
-        def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
-            x, y, w, h = blob.bbox
-            box = (slice(y, y + h), slice(x, x + w))
-            out = {"spot_prominence": float(score[box][region].max()),
-                   "spot_peak": float(a[box][region].max())}
-            if flicker is not None:
-                out["ir_flicker"] = float(flicker[box][region].mean())
-            if temp is not None:
-                out["temp_max_c"] = float(temp[box][region].max())
-            return out
-
-        return self.tail(thermal_frame(frame, a), cand, sw, stages, blob_features=features)
+        return SpotStages(spots, mask, cand, flicker)
 
     def _grown(self, th: ThermalImage, core: np.ndarray) -> np.ndarray:
         """The Otsu hot objects that contain a spot core and cover ≤ ``spot_grow_max`` of the
