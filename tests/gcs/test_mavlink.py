@@ -70,7 +70,10 @@ def test_round_trip_udp(store: Store, georef: GeoRef | None) -> None:
         conf = Alarm("ignored", "uav-7", 2.0, state="confirmed", track_id=12,
                      position=(121.0, -40.0), position_sigma=2.0)
         em.send(conf)
-        assert _wait(lambda: store.get_alarm("mav-7-191-T12")["uav_state"] == "confirmed")
+        # STATUSTEXT (the state) is ingested before CAMERA_TRACKING_GEO_STATUS (the position,
+        # which adds the history entry): wait for both, not just the first
+        assert _wait(lambda: store.get_alarm("mav-7-191-T12")["uav_state"] == "confirmed"
+                     and len(store.get_alarm("mav-7-191-T12")["history"]) >= 2)
         assert store.count_alarms() == 1
         assert len(store.get_alarm("mav-7-191-T12")["history"]) == 2  # type: ignore[index]
         assert ing.heartbeats.get(7, 0) >= 1  # the onboard computer's HEARTBEAT arrived
