@@ -11,14 +11,13 @@ angle test (f̄ = 0: essential pixels (20) only), and with neither (f̄ = 0, c =
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
 from motion_eval import load_clip
 
-from firesight.config import Config
-from firesight.detect.two_layer import VisibleDetector
+from firesight.config import config_from_dict
+from firesight.methods.visible import VisibleDetector
 from firesight.types import Frame
 
 VARIANTS = {
@@ -40,8 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         imgs, masks = load_clip(clip, args.limit)
         cells = []
         for kw in VARIANTS.values():
-            cfg = Config()
-            cfg = dataclasses.replace(cfg, motion=dataclasses.replace(cfg.motion, **kw))
+            cfg = config_from_dict({"motion": {"rule": kw}})
             det = VisibleDetector(cfg)
             found = kept = final = 0
             for k, (img, gt) in enumerate(zip(imgs, masks, strict=True)):

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from firesight.config import Config, load_config
-from firesight.detect.methods import make_detector
+from firesight.methods.registry import make_detector
 from firesight.types import Frame
 
 

@@ -1,7 +1,7 @@
 """firesight — forest-fire detection from UAVs (visible, infrared, fusion, smoke, mission).
 
 See the README for the command line; the main entry points of the API are
-:func:`firesight.detect.make_detector`, :func:`firesight.io.open_source` and the colour rules in
+:func:`firesight.methods.make_detector`, :func:`firesight.io.open_source` and the colour rules in
 :mod:`firesight.color`.
 """
 

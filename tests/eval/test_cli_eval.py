@@ -136,8 +136,8 @@ def test_report_of_a_score_map_method_has_pixel_pr(tmp_path: Path) -> None:
 
     fx.frame_mask_clip(tmp_path / "v" / "c", n=4)
     (c,) = open_dataset(tmp_path / "v").clips
-    from firesight.detect import methods as reg
-    from firesight.detect.visible import ColourDetector
+    from firesight.methods import registry as reg
+    from firesight.methods.colour import ColourDetector
 
     class Scored(ColourDetector):
         def process(self, frame):  # noqa: ANN001, ANN202

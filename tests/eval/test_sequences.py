@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from firesight.cli import main
-from firesight.detect.methods import register_method
-from firesight.detect.pipeline import Detector
 from firesight.eval.datasets import YoloSequenceClip, open_dataset
 from firesight.io.sequences import camera_frame, camera_sequences, group_by_camera
+from firesight.methods.registry import register_method
+from firesight.pipeline.detector import Detector
 from firesight.types import Detection, Frame, FrameResult
 from tests.conftest import require_data
 from tests.eval import fixtures as fx

@@ -49,8 +49,9 @@ def test_geojson_rfc7946(fires: Store) -> None:
     lon, lat = by["local-1"]["geometry"]["coordinates"]
     assert (lon, lat) == pytest.approx(g.to_lonlat(100.0, 200.0), abs=1e-7)  # [lon, lat] order
     assert by["nopos-1"]["geometry"] is None  # RFC 7946 §3.2: unlocated feature
-    assert geojson(fires.list_alarms())["features"][0]["geometry"] is None or True
     unref = {f["id"]: f for f in geojson(fires.list_alarms())["features"]}
+    # without a georeference: WGS84 positions stay, local metres have no geometry
+    assert unref["geo-1"]["geometry"] == {"type": "Point", "coordinates": [-8.5, 42.1]}
     assert unref["local-1"]["geometry"] is None
     assert unref["local-1"]["properties"]["local_position_m"] == [100.0, 200.0]
 

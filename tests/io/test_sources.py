@@ -60,8 +60,8 @@ def test_non_image_file_among_frames_strict_and_lenient(tmp_path):
 
 
 def test_frame_of_other_size_starts_a_new_sequence(tmp_path):
-    from firesight.detect.visible import ColourDetector
-    from firesight.run import run_detection
+    from firesight.methods.colour import ColourDetector
+    from firesight.pipeline.run import run_detection
 
     write_frames(tmp_path / "f", n=4)
     write_png(tmp_path / "f" / "3.png", np.zeros((10, 10, 3), np.uint8))

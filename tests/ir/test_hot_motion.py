@@ -11,10 +11,10 @@ import pytest
 from firesight.config import Config
 from firesight.errors import InputError
 from firesight.flow.lucas_kanade import Flow
-from firesight.ir.detector import IRDetector
 from firesight.ir.hot import hot_objects
 from firesight.ir.motion_rule import incoherent_blobs, motion_rule
 from firesight.ir.thermal import gray_to_rgb
+from firesight.methods.ir import IRDetector
 from firesight.segment.otsu import otsu_threshold
 from firesight.types import Frame
 

@@ -8,7 +8,7 @@ import json
 import cv2
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from firesight.cli import main
@@ -193,14 +193,16 @@ def test_real_calibrate_cli_reads_sizes_from_pair(tmp_path, capsys):
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**31 - 1))
 def test_dlt_property_random_homographies(seed):
+    """Any well-conditioned homography is recovered from exact correspondences. The draw is
+    never degenerate: the four corners of the image are always among the points (no three
+    collinear), the rest random; only homographies that send a point (near) to infinity are
+    skipped (``assume``), so a fitter that refuses good data fails here."""
     rng = np.random.default_rng(seed)
     h = np.eye(3) + rng.normal(0, [[0.2, 0.2, 20], [0.2, 0.2, 20], [1e-4, 1e-4, 0]])
-    src = rng.uniform(0, 640, (int(rng.integers(4, 40)), 2))
+    corners = np.array([[0.0, 0.0], [640.0, 0.0], [640.0, 640.0], [0.0, 640.0]])
+    src = np.vstack([corners, rng.uniform(0, 640, (int(rng.integers(0, 36)), 2))])
     dst = apply_homography(h, src)
-    if not np.isfinite(dst).all() or np.abs(dst).max() > 1e5:
-        return  # a point mapped (near) to infinity: not a fair case
-    try:
-        fit = fit_homography_dlt(src, dst)
-    except InputError:
-        return  # a degenerate random draw is refused, which is correct
+    w = (src @ h[2, :2]) + h[2, 2]
+    assume(np.isfinite(dst).all() and np.abs(dst).max() < 1e5 and np.abs(w).min() > 0.05)
+    fit = fit_homography_dlt(src, dst)
     assert transfer_errors(fit, src, dst).max() < 1e-5 * max(1.0, np.abs(dst).max())

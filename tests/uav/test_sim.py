@@ -174,8 +174,8 @@ def test_any_registered_method_drives_the_loop(tmp_path):
     """``--method visible`` works the same way once that method is registered."""
     import dataclasses
 
-    from firesight.detect.methods import register_method
-    from firesight.detect.visible import ColourDetector
+    from firesight.methods.colour import ColourDetector
+    from firesight.methods.registry import register_method
 
     seen = []
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..color.rules import RULES
 from ..config import Config
-from ..detect.methods import make_detector
+from ..methods.registry import make_detector
 from ..synth import render_clip
 from ..types import Frame
 from . import Row

@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 
 from ..config import Config
-from ..detect.methods import make_detector
 from ..flow.lucas_kanade import lucas_kanade_dense
 from ..ir.spots import spot_score
 from ..ir.thermal import gray_to_rgb
+from ..methods.registry import make_detector
 from ..types import Frame
 from . import Row
 

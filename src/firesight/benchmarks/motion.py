@@ -13,8 +13,8 @@ import time
 import numpy as np
 
 from ..config import Config
-from ..detect.two_layer import VisibleDetector, plus_config
 from ..flow.omt import flame_mass, omt_flow, omt_flow_dual, omt_flow_reference
+from ..methods.visible import VisibleDetector, plus_config
 from ..synth import render_clip
 from ..types import Frame
 from . import Row

@@ -63,7 +63,7 @@ def _stage_rows(frame: Frame, model, size: str, reps: int) -> list[Row]:
 
 def _cpu_ms(method: str, frames: list[Frame], cfg: Config) -> float:
     """Median *CPU* (process) time per frame: robust to other processes sharing the core."""
-    from ..detect.methods import make_detector
+    from ..methods.registry import make_detector
 
     det = make_detector(method, cfg)
     det.process(frames[0])
@@ -76,7 +76,7 @@ def _cpu_ms(method: str, frames: list[Frame], cfg: Config) -> float:
 
 
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
-    from ..smoke.detector import SmokeDetector, load_smoke_model
+    from ..methods.smoke import SmokeDetector, load_smoke_model
 
     rows = []
     cfg = Config()

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ..detect.methods import make_detector
+from ..methods.registry import make_detector
 from ..types import Frame
 from ..uav.camera import Pose
 from ..uav.scenario import load_scenario

@@ -63,8 +63,8 @@ def expand_inputs(inputs: list[str]) -> list[Path]:
 
 
 def batch(args: argparse.Namespace) -> int:
-    from ..detect.methods import make_detector
     from ..eval.runner import BatchTask, run_batch_task, slug, write_json_atomic
+    from ..methods.registry import make_detector
 
     config = load_config(args.config)
     make_detector(args.method, config)  # unknown method → error before any work

@@ -8,11 +8,11 @@ import sys
 from pathlib import Path
 
 from ..config import Config, load_config
-from ..detect.methods import make_detector
 from ..errors import InputError
 from ..io.sinks import JsonlSink, MaskSink, Sink, VideoSink
 from ..io.sources import Source, open_source
-from ..run import run_detection
+from ..methods.registry import make_detector
+from ..pipeline.run import run_detection
 
 __all__ = ["register", "detect"]
 

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..config import load_config
-from ..detect.methods import method_names
+from ..methods.registry import method_names
 
 __all__ = ["register", "evaluate"]
 

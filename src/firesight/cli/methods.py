@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..detect.methods import method_names
+from ..methods.registry import method_names
 
 __all__ = ["register"]
 

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..detect.tracking import bbox_iou
 from ..errors import InputError
+from ..pipeline.tracking import bbox_iou
 
 __all__ = [
     "Counts",

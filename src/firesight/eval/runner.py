@@ -147,7 +147,7 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
     methods need both). With ``masks_out`` the tasks also write their predicted masks to
     ``masks_out/masks/<method>/<dataset>/<clip>/``.
     """
-    from ..detect.methods import make_detector
+    from ..methods.registry import make_detector
     from .scoring import method_profile
 
     config = config or Config()
@@ -419,10 +419,10 @@ def run_batch_task(task: BatchTask) -> dict[str, Any]:
     """
     import shutil
 
-    from ..detect.methods import make_detector
     from ..io.sinks import JsonlSink, MaskSink, Sink, VideoSink
     from ..io.sources import open_source
-    from ..run import run_detection
+    from ..methods.registry import make_detector
+    from ..pipeline.run import run_detection
 
     final = Path(task.out_dir)
     part = final.with_name(final.name + ".partial")

@@ -33,10 +33,10 @@ import cv2
 import numpy as np
 
 from ..config import Config
-from ..detect.methods import make_detector
-from ..detect.pipeline import Detector
 from ..io.draw import annotate
 from ..io.sinks import write_png
+from ..methods.registry import make_detector
+from ..pipeline.detector import Detector
 from ..types import Frame, FrameResult
 from . import metrics as M
 from .datasets import Clip, Plane, Sample

@@ -24,6 +24,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..config.motion import HSConfig
 from ..errors import InputError
 from ..validate import check_gray
 
@@ -44,6 +45,8 @@ HS_AVERAGE_KERNEL = np.array(
 _KX = np.array([[-1.0, 1.0], [-1.0, 1.0]], np.float32) * 0.25
 _KY = np.array([[-1.0, -1.0], [1.0, 1.0]], np.float32) * 0.25
 _KT = np.ones((2, 2), np.float32) * 0.25
+
+_HS = HSConfig()  # α and the sweep count default to the [motion.hs] section's
 
 
 def _as_float(image: np.ndarray, name: str) -> np.ndarray:
@@ -90,8 +93,8 @@ def hs_derivatives(
 def horn_schunck_level(
     i0: np.ndarray,
     i1: np.ndarray,
-    alpha: float = 0.01,
-    n_iter: int = 50,
+    alpha: float = _HS.alpha,
+    n_iter: int = _HS.iter,
     u0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -133,8 +136,8 @@ def horn_schunck_coarse(
     i0: np.ndarray,
     i1: np.ndarray,
     level: int = 2,
-    alpha: float = 0.01,
-    n_iter: int = 50,
+    alpha: float = _HS.alpha,
+    n_iter: int = _HS.iter,
     u0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -157,8 +160,8 @@ def horn_schunck(
     i0: np.ndarray,
     i1: np.ndarray,
     level: int = 0,
-    alpha: float = 0.01,
-    n_iter: int = 50,
+    alpha: float = _HS.alpha,
+    n_iter: int = _HS.iter,
     u0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:

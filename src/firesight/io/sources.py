@@ -123,7 +123,7 @@ class FolderSource(Source):
     """A folder of frame images, read in natural sorted order; frame names are file stems.
 
     Files without an image extension are ignored (and logged). Frames may change size (a folder
-    of stills, or several cameras one after the other): :func:`firesight.run.run_detection`
+    of stills, or several cameras one after the other): :func:`firesight.pipeline.run.run_detection`
     then resets the detector, so a size change starts a new sequence.
     """
 

@@ -40,12 +40,12 @@ import cv2
 import numpy as np
 
 from ..config import Config
-from ..detect.methods import make_detector
-from ..detect.tracking import bbox_iou
 from ..io.sequences import group_by_camera
 from ..io.sources import list_frames
+from ..methods.ir import IRDetector
+from ..methods.registry import make_detector
+from ..pipeline.tracking import bbox_iou
 from ..types import Frame
-from .detector import IRDetector
 from .motion_rule import motion_rule
 from .thermal import gray_to_rgb, read_thermal
 
@@ -174,8 +174,8 @@ def blob_flow_statistics(site: Path, config: Config, max_frames: int | None = No
     the per-blob circular statistics (51), (53) of its LK flow (blobs more than 20× the box's
     area, i.e. merged with terrain, are skipped). Shows whether fire blobs move more
     incoherently than hot non-fire objects, the premise of the motion rule."""
-    from ..detect.pipeline import Stopwatch
-    from .detector import IRCore
+    from ..methods.ir import IRCore
+    from ..pipeline.detector import Stopwatch
 
     rows = []
     for files in _sequences(site).values():

@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from ..config import Config
-from ..detect.methods import make_detector
-from ..detect.pipeline import Detector
 from ..errors import SourceError
 from ..io.sources import VideoSource, read_image
+from ..methods.registry import make_detector
+from ..pipeline.detector import Detector
 from ..types import Frame
 from .data import find_mask_pairs, find_polygon_images, load_pair, split_pairs
 from .ekf import TrainingPool, train_supervised
@@ -163,7 +163,7 @@ def _video(variant: Variant, path: Path, last: int = 81, settle: int = 10,
     appears, rather than the static scene); first alarm-worthy track overlapping the plume
     zone (box IoU ≥ 0.1, so the whole-width horizon band does not count). The alarm rule (N of
     M frames with area ≥ min_area) is replayed per track."""
-    from ..detect.tracking import bbox_iou
+    from ..pipeline.tracking import bbox_iou
 
     zone_first = zone_bbox = None
     cfg = variant.config()

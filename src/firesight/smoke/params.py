@@ -19,15 +19,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
 from ..tomlfile import read_toml
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .fuzzy import RuleBase
+from .rules import N_SETS, RULE_TABLES, RuleBase
 
 __all__ = [
     "SetParams",
@@ -43,9 +41,6 @@ __all__ = [
     "model_to_toml",
     "model_from_dict",
 ]
-
-N_SETS = 5
-"""Fuzzy sets per variable (ZE, PS, PM, PB, PVB / Z, S, M, B, VB)."""
 
 VARIABLES = ("intensity", "spread", "output")
 """Section names: input z1 = I, input z2 = Ts, output y."""
@@ -266,8 +261,6 @@ def _floats(data: dict[str, Any], var: str, key: str, where: str) -> np.ndarray:
 
 def model_from_dict(data: dict[str, Any], where: str = "") -> SmokeModel:
     """A validated :class:`SmokeModel` from parsed TOML (errors name the field)."""
-    from .fuzzy import RULE_TABLES, RuleBase
-
     pre = f"{where}: " if where else ""
     known = set(VARIABLES) | {"rules", "meta"}
     for k in data:

@@ -81,7 +81,7 @@ class SimParams:
     """Simulation settings.
 
     ``physics_hz``: RK4 and control rate (≥ 200, spec §8). ``log_hz``: trajectory.csv rate.
-    ``method``: the detector (a name of :func:`firesight.detect.methods.make_detector`).
+    ``method``: the detector (a name of :func:`firesight.methods.registry.make_detector`).
     ``ir``: also render the IR view into ``Frame.ir``. ``noise``: sensor noise σ [grey levels].
     ``px_per_m``: ground-raster resolution (0 = automatic). ``position_sigma`` [m] and
     ``attitude_sigma`` [rad]: noise on the pose the geolocation uses (the true pose when 0).

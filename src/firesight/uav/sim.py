@@ -1,6 +1,6 @@
 """The simulation loop: physics + control at ``physics_hz``, camera + detector at the frame rate.
 
-Every rendered frame goes through the real detector (:func:`firesight.detect.methods.
+Every rendered frame goes through the real detector (:func:`firesight.methods.registry.
 make_detector` with the scenario's ``sim.method``); its detections are geolocated
 (:mod:`firesight.uav.geo`) and drive the :class:`~firesight.uav.mission.Mission`. Alarms go to
 every alarm sink (callables taking :class:`firesight.types.Alarm` — e.g. a ground-station
@@ -21,9 +21,9 @@ import cv2
 import numpy as np
 
 from ..config import Config
-from ..detect.methods import make_detector
-from ..detect.pipeline import Detector
 from ..io.draw import annotate
+from ..methods.registry import make_detector
+from ..pipeline.detector import Detector
 from ..types import Frame, FrameResult
 from .camera import Camera, Pose
 from .control import Controller
