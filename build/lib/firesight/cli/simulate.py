@@ -1,0 +1,108 @@
+"""``firesight simulate``: fly a scenario with the detector in the loop and write its outputs.
+
+    firesight simulate [--scenario NAME|FILE] --out DIR [--method M] [--no-render] [--no-video]
+                       [--gcs URL --token T]
+
+Outputs in DIR: ``trajectory.csv``, ``trajectory_{3d,x,y,z}.png`` (Figs. 3.17–3.19),
+``onboard.mp4`` (annotated onboard view), ``mission.jsonl``, ``alarms/`` (evidence images and
+records) and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+
+__all__ = ["register", "simulate", "run_scenario"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="fly a UAV mission scenario with the detector in the loop")
+    p.add_argument("--scenario", default="lab",
+                   help="built-in scenario name (lab, forest, nofire) or a TOML file "
+                        "(default: lab)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--method", default=None,
+                   help="detection method (default: the scenario's sim.method, visible)")
+    p.add_argument("--config", type=Path, default=None, help="detector config TOML")
+    p.add_argument("--no-render", action="store_true",
+                   help="dynamics, control and the search path only (no camera, no detector)")
+    p.add_argument("--no-video", action="store_true", help="do not write onboard.mp4")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--duration", type=float, default=None, help="override the scenario duration")
+    p.add_argument("--gcs", metavar="URL", default=None,
+                   help="also send each alarm to this ground station (firesight gcs)")
+    p.add_argument("--token", default=None, help="ground-station upload token (with --gcs)")
+    p.add_argument("--gcs-wait", type=float, default=15.0, metavar="S",
+                   help="seconds to wait for queued alarms to be delivered at the end")
+    p.set_defaults(func=simulate)
+
+
+def run_scenario(scenario: str | Path, out: Path, method: str | None = None,
+                 render: bool = True, video: bool = True, plots: bool = True,
+                 duration: float | None = None, config_path: Path | None = None,
+                 alarm_sinks: list | None = None) -> tuple[Any, dict[str, Path]]:
+    """Load, fly and write one scenario; returns the :class:`SimResult` and the output paths."""
+    from ..config import Config, load_config
+    from ..uav.outputs import AlarmFolder, OnboardVideo, write_outputs
+    from ..uav.scenario import load_scenario
+    from ..uav.sim import Simulator
+
+    sc = load_scenario(scenario)
+    if duration is not None:
+        if not duration > 0:
+            raise ConfigError("--duration", f"must be > 0, got {duration}")
+        sc = dataclasses.replace(sc, duration=duration)
+    config = load_config(config_path) if config_path else Config()
+    out.mkdir(parents=True, exist_ok=True)
+    alarms = AlarmFolder(out / "alarms")
+    frame_sinks = []
+    vid = None
+    if render and video:
+        vid = OnboardVideo(out / "onboard.mp4", sc.camera.fps)
+        frame_sinks.append(vid)
+    sim = Simulator(sc, render=render, method=method, config=config,
+                    alarm_sinks=[alarms, *(alarm_sinks or [])], frame_sinks=frame_sinks)
+    try:
+        res = sim.run()
+    finally:
+        if vid is not None:
+            vid.close()
+    paths = write_outputs(out, res, plots=plots)
+    if vid is not None:
+        paths["video"] = vid.path
+    if alarms.records:
+        paths["alarms"] = alarms.folder
+    return res, paths
+
+
+def simulate(args: argparse.Namespace) -> int:
+    from ..uav.outputs import summary_lines
+
+    sinks = []
+    client = None
+    if args.gcs:
+        from ..errors import InputError
+        from ..gcs.client import GcsClient
+
+        if not args.token:
+            raise InputError("--token", "--gcs needs an upload token")
+        args.out.mkdir(parents=True, exist_ok=True)
+        client = GcsClient(args.gcs, args.token, args.out / "gcs-outbox.sqlite")
+        sinks.append(client)  # GcsClient is a callable alarm sink (Alarm -> queued upload)
+    try:
+        res, paths = run_scenario(args.scenario, args.out, args.method, not args.no_render,
+                                  not args.no_video, not args.no_plots, args.duration,
+                                  args.config, alarm_sinks=sinks)
+    finally:
+        if client is not None:
+            client.close(flush_timeout=args.gcs_wait)
+    for line in summary_lines(res.summary):
+        print(line)
+    for name, p in paths.items():
+        print(f"{name + ':':13s} {p}")
+    return 0

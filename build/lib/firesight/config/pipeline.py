@@ -1,0 +1,56 @@
+"""The sections of the pipeline tail every mask-producing method shares (spec §4):
+``[opening]``, ``[blobs]``, ``[tracker]``, ``[alarm]``. These are the one source of the tail's
+defaults (:class:`~firesight.pipeline.tracking.Tracker` and
+:class:`~firesight.pipeline.tracking.AlarmLogic` take theirs from here)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from .section import Section
+
+__all__ = ["OpeningConfig", "BlobConfig", "TrackerConfig", "AlarmConfig"]
+
+
+@dataclass(frozen=True)
+class OpeningConfig(Section):
+    """Opening (25): structuring element C, ``size``×``size`` px, shape ellipse/rect/cross."""
+
+    SECTION = "opening"
+    size: int = 3
+    shape: Literal["ellipse", "rect", "cross"] = "ellipse"
+
+
+@dataclass(frozen=True)
+class BlobConfig(Section):
+    """Blob counter (§4): components smaller than ``min_area`` pixels are ignored."""
+
+    SECTION = "blobs"
+    min_area: int = 10
+    connectivity: Literal[4, 8] = 8
+
+
+@dataclass(frozen=True)
+class TrackerConfig(Section):
+    """Blob association across frames (§4): IoU first, then centroid distance in pixels.
+
+    ``group_gap``: blobs whose boxes are within this many pixels of each other are fragments of
+    one fire and share a track (its area is their sum); negative = every blob is its own unit.
+    """
+
+    SECTION = "tracker"
+    iou_min: float = 0.1
+    max_distance: float = 40.0
+    max_missed: int = 10
+    group_gap: float = 8.0
+
+
+@dataclass(frozen=True)
+class AlarmConfig(Section):
+    """Persistence alarm (§4): seen in ``n`` of the last ``m`` frames with area ≥ ``min_area``."""
+
+    SECTION = "alarm"
+    n: int = 6
+    m: int = 10
+    min_area: int = 30

@@ -1,0 +1,271 @@
+"""Scoring functions of the evaluation harness: pixels, frames, boxes, alarms, speed.
+
+Every function is pure (arrays or counts in, numbers out). A value that is undefined — a ratio
+whose denominator is zero, e.g. precision of an empty prediction — is ``None`` (``null`` in JSON),
+never a silent 0 or 1, so a table shows "–" instead of a number that was never measured.
+
+Notation: for binary label ``G`` and prediction ``P`` over pixels (or frames),
+``TP = |P ∧ G|``, ``FP = |P ∧ ¬G|``, ``FN = |¬P ∧ G|``, ``TN = |¬P ∧ ¬G|``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..pipeline.tracking import bbox_iou
+
+__all__ = [
+    "Counts",
+    "ratio",
+    "pixel_counts",
+    "precision",
+    "recall",
+    "f1_score",
+    "iou",
+    "mcc",
+    "fpr",
+    "counts_metrics",
+    "mean_defined",
+    "box_iou",
+    "box_centre_inside",
+    "BoxMatch",
+    "match_boxes",
+    "frames_to_first_alarm",
+    "false_alarms_per_1000",
+    "frames_per_second",
+    "pr_curve",
+]
+
+BoxT = tuple[float, float, float, float]
+"""``(x, y, w, h)`` with top-left origin, pixels."""
+
+
+def ratio(num: float, den: float) -> float | None:
+    """``num / den``, or ``None`` when ``den == 0`` (undefined)."""
+    return None if den == 0 else float(num) / float(den)
+
+
+@dataclass(frozen=True)
+class Counts:
+    """Confusion counts of a binary decision (pixels or frames)."""
+
+    tp: int = 0
+    fp: int = 0
+    fn: int = 0
+    tn: int = 0
+
+    def __add__(self, other: Counts) -> Counts:
+        return Counts(self.tp + other.tp, self.fp + other.fp, self.fn + other.fn,
+                      self.tn + other.tn)
+
+    @property
+    def total(self) -> int:
+        return self.tp + self.fp + self.fn + self.tn
+
+    def to_json(self) -> dict[str, int]:
+        return {"tp": self.tp, "fp": self.fp, "fn": self.fn, "tn": self.tn}
+
+
+def pixel_counts(pred: np.ndarray, label: np.ndarray) -> Counts:
+    """Pixel confusion counts of a bool prediction against a bool label of the same shape.
+
+    ``TP = Σ P·G``, ``FP = Σ P·(1−G)``, ``FN = Σ (1−P)·G``, ``TN = N − TP − FP − FN``.
+    """
+    if pred.shape != label.shape:
+        raise InputError("prediction", f"shape {pred.shape} differs from label {label.shape}")
+    p = np.asarray(pred, dtype=bool)
+    g = np.asarray(label, dtype=bool)
+    tp = int(np.count_nonzero(p & g))
+    np_ = int(np.count_nonzero(p))
+    ng = int(np.count_nonzero(g))
+    fp = np_ - tp
+    fn = ng - tp
+    return Counts(tp, fp, fn, int(p.size) - tp - fp - fn)
+
+
+def precision(c: Counts) -> float | None:
+    """Precision ``TP / (TP + FP)``; undefined (None) for an empty prediction."""
+    return ratio(c.tp, c.tp + c.fp)
+
+
+def recall(c: Counts) -> float | None:
+    """Recall (= TPR, hit rate) ``TP / (TP + FN)``; undefined (None) for an empty label."""
+    return ratio(c.tp, c.tp + c.fn)
+
+
+def f1_score(c: Counts) -> float | None:
+    """F1 ``2·TP / (2·TP + FP + FN)`` (harmonic mean of precision and recall).
+
+    Undefined (None) when label and prediction are both empty.
+    """
+    return ratio(2 * c.tp, 2 * c.tp + c.fp + c.fn)
+
+
+def iou(c: Counts) -> float | None:
+    """Intersection over union (Jaccard) ``TP / (TP + FP + FN)``; None when both are empty."""
+    return ratio(c.tp, c.tp + c.fp + c.fn)
+
+
+def fpr(c: Counts) -> float | None:
+    """False-positive rate ``FP / (FP + TN)``; None when there are no negatives."""
+    return ratio(c.fp, c.fp + c.tn)
+
+
+def mcc(c: Counts) -> float | None:
+    """Matthews correlation coefficient.
+
+    ``MCC = (TP·TN − FP·FN) / √((TP+FP)(TP+FN)(TN+FP)(TN+FN))`` in [−1, 1]; None when any of
+    the four sums is zero (e.g. an empty prediction, or a label without negatives).
+    """
+    den = (c.tp + c.fp) * (c.tp + c.fn) * (c.tn + c.fp) * (c.tn + c.fn)
+    if den == 0:
+        return None
+    return (c.tp * c.tn - c.fp * c.fn) / math.sqrt(float(den))
+
+
+def counts_metrics(c: Counts) -> dict[str, float | None]:
+    """Precision, recall, F1, IoU, MCC and FPR of one set of counts."""
+    return {"precision": precision(c), "recall": recall(c), "f1": f1_score(c), "iou": iou(c),
+            "mcc": mcc(c), "fpr": fpr(c)}
+
+
+def mean_defined(values: Iterable[float | None]) -> tuple[float | None, int]:
+    """Mean of the defined (non-None) values and how many there were: ``(Σ v / n, n)``.
+
+    The per-frame mean of a metric is taken over the frames where it is defined, e.g. the mean
+    per-frame F1 skips frames whose label and prediction are both empty.
+    """
+    vals = [v for v in values if v is not None]
+    return (float(np.mean(vals)) if vals else None), len(vals)
+
+
+# ----------------------------------------------------------------------------------------- boxes
+
+
+def box_iou(a: BoxT, b: BoxT) -> float:
+    """IoU of two ``(x, y, w, h)`` boxes: ``|A ∩ B| / (|A| + |B| − |A ∩ B|)`` (0 if disjoint)."""
+    return bbox_iou(a, b)
+
+
+def box_centre_inside(det: BoxT, label: BoxT) -> bool:
+    """True when the centre ``(x + w/2, y + h/2)`` of ``det`` lies inside ``label``."""
+    cx, cy = det[0] + det[2] / 2.0, det[1] + det[3] / 2.0
+    x, y, w, h = label
+    return x <= cx <= x + w and y <= cy <= y + h
+
+
+@dataclass(frozen=True)
+class BoxMatch:
+    """Box scoring of one frame.
+
+    ``hits`` labelled boxes hit by at least one detection, out of ``labels``; ``false_boxes``
+    detections that hit no labelled box, out of ``detections``.
+    """
+
+    labels: int
+    hits: int
+    detections: int
+    false_boxes: int
+
+
+def _hit(det: BoxT, lab: BoxT, iou_min: float) -> bool:
+    return box_iou(det, lab) >= iou_min or box_centre_inside(det, lab)
+
+
+def match_boxes(dets: Sequence[BoxT], labels: Sequence[BoxT], iou_min: float = 0.1) -> BoxMatch:
+    """Score detections against labelled boxes of one frame.
+
+    A detection *hits* a labelled box when ``IoU ≥ iou_min`` (0.1) or when the detection's centre
+    falls inside the labelled box. ``hits = #{labelled boxes hit by ≥ 1 detection}``,
+    ``false_boxes = #{detections hitting no labelled box}``. Hit rate = Σ hits / Σ labels and
+    false boxes per frame = Σ false_boxes / frames are formed over a clip.
+    """
+    hit = [False] * len(labels)
+    false = 0
+    for d in dets:
+        any_hit = False
+        for j, lab in enumerate(labels):
+            if _hit(d, lab, iou_min):
+                hit[j] = True
+                any_hit = True
+        if not any_hit:
+            false += 1
+    return BoxMatch(len(labels), sum(hit), len(dets), false)
+
+
+# ---------------------------------------------------------------------------------------- alarms
+
+
+def frames_to_first_alarm(label_fire: Sequence[bool | None], alarm: Sequence[bool]) -> int | None:
+    """Frames from the first labelled fire frame ``f0`` to the first alarm at or after it.
+
+    ``latency = min{k ≥ f0 : alarm[k]} − f0`` (0 = alarm on the first fire frame). None when the
+    clip has no fire frame or no alarm after ``f0`` (a missed fire; count those separately).
+    Unlabelled frames (None) are neither fire nor fire-free.
+    """
+    f0 = next((k for k, f in enumerate(label_fire) if f), None)
+    if f0 is None:
+        return None
+    a = next((k for k in range(f0, len(alarm)) if alarm[k]), None)
+    return None if a is None else a - f0
+
+
+def false_alarms_per_1000(label_fire: Sequence[bool | None],
+                          alarm: Sequence[bool]) -> tuple[float | None, int, int]:
+    """False alarms per 1000 fire-free frames: ``1000 · A / F``.
+
+    ``A`` counts alarm *onsets* (frames where the alarm turns on: ``alarm[k] ∧ ¬alarm[k−1]``) on
+    frames labelled fire-free, ``F`` the frames labelled fire-free. Returns ``(rate, A, F)``;
+    rate is None when ``F = 0``.
+    """
+    onsets = 0
+    free = 0
+    prev = False
+    for f, a in zip(label_fire, alarm, strict=True):
+        if f is False:
+            free += 1
+            if a and not prev:
+                onsets += 1
+        prev = a
+    r = ratio(1000 * onsets, free)
+    return r, onsets, free
+
+
+def frames_per_second(frames: int, seconds: float) -> float | None:
+    """Throughput ``frames / seconds`` of a detector's ``process`` calls (None if no time)."""
+    return ratio(frames, seconds) if seconds > 0 else None
+
+
+def pr_curve(scores: Sequence[float | None], positive: Sequence[bool],
+             ) -> tuple[list[float], list[float], list[float]]:
+    """Precision–recall points from sweeping a threshold ``τ`` over per-item scores.
+
+    An item is predicted positive when its score ``≥ τ`` (``None`` = never positive). For each
+    distinct score ``τ`` (descending): ``P(τ) = TP(τ) / (TP(τ) + FP(τ))``,
+    ``R(τ) = TP(τ) / #positives``. Returns ``(thresholds, precision, recall)``.
+    """
+    pos_total = int(sum(bool(p) for p in positive))
+    pairs = [(float(s), bool(p)) for s, p in zip(scores, positive, strict=True) if s is not None]
+    if not pairs or pos_total == 0:
+        return [], [], []
+    pairs.sort(key=lambda t: -t[0])
+    thr: list[float] = []
+    prec: list[float] = []
+    rec: list[float] = []
+    tp = fp = 0
+    i = 0
+    while i < len(pairs):
+        s = pairs[i][0]
+        while i < len(pairs) and pairs[i][0] == s:
+            tp += pairs[i][1]
+            fp += not pairs[i][1]
+            i += 1
+        thr.append(s)
+        prec.append(tp / (tp + fp))
+        rec.append(tp / pos_total)
+    return thr, prec, rec

@@ -1,0 +1,174 @@
+"""The camera's own motion between two frames as an affine flow, from tracked corner features.
+
+``visible-plus`` removes the camera's motion from the previous frame's mass before the OMT flow
+(:func:`~firesight.flow.motion_rule.compensate`). The thesis's camera estimate is a Horn–Schunck
+flow on a coarse pyramid level (:func:`~firesight.flow.motion_rule.fit_affine_flow` fits an affine
+model to it); HS linearises brightness constancy, so it underestimates displacements beyond about
+one pixel of its level — a UAV turning or a hand-held pan moves the image 5–20 px per frame.
+:func:`fit_affine_features` is the standard video-stabilisation estimate instead (this project's
+choice, not the thesis's): Shi–Tomasi corners of the previous frame, tracked by OpenCV's
+pyramidal Lucas–Kanade, and an affine model fitted with RANSAC, so a moving fire or another
+moving object is an outlier rather than a bias.
+
+The result uses the convention of :func:`~firesight.flow.motion_rule.fit_affine_flow`: the 2×3
+``[A | c]`` of the flow ``u(x) = A·x + c`` at the *current* frame's pixel ``x`` (full-resolution
+pixel centres at integer coordinates), the scene point seen at ``x`` having been at ``x − u(x)``.
+
+:func:`fit_homography_features` fits a homography to the same tracked corners instead
+(``camera_model = "homography"``): the 3×3 ``M`` with ``x_prev ~ M·[x; 1]``. A camera over flat
+ground (a UAV at altitude) maps one frame onto the next exactly by a homography; when the vehicle
+pitches and rolls, the perspective terms an affine model lacks reach tens of pixels at the frame
+edges (docs/motion.md, "Static fire-coloured objects under UAV motion").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from .motion_rule import affine_map
+
+__all__ = ["CameraFit", "fit_affine_features", "fit_homography_features", "affine_map"]
+
+
+@dataclass(frozen=True)
+class CameraFit:
+    """A feature-based camera model: ``affine`` (2×3 ``[A | c]``, full-resolution px/frame),
+    ``tracked`` corners followed into the current frame and the RANSAC ``inliers`` among them.
+    ``affine`` is None when too few corners were tracked or RANSAC found no model.
+
+    ``homography`` (:func:`fit_homography_features` only): the 3×3 map current → previous
+    full-resolution pixel, ``x_prev ~ H·[x; 1]``, or None. ``residual``: the median distance
+    between the model's and the tracked previous position over the RANSAC inliers
+    (full-resolution px; NaN without a model) — the registration error level of the fit."""
+
+    affine: np.ndarray | None
+    tracked: int
+    inliers: int
+    homography: np.ndarray | None = None
+    residual: float = float("nan")
+
+    @property
+    def map(self) -> np.ndarray | None:
+        """The model as a 3×3 map current → previous pixel (either kind), or None."""
+        if self.homography is not None:
+            return self.homography
+        return None if self.affine is None else affine_map(self.affine)
+
+
+def fit_affine_features(
+    previous: np.ndarray,
+    current: np.ndarray,
+    max_corners: int = 300,
+    max_side: int = 400,
+    min_points: int = 12,
+    ransac_px: float = 1.0,
+) -> CameraFit:
+    """Affine camera flow between two grey frames (uint8 or float in [0, 1]) from corners.
+
+    Both frames are first resized so their longer side is at most ``max_side`` px (corners and
+    tracking there, the model returned in full-resolution px); ``ransac_px`` is the RANSAC
+    reprojection threshold at that size. Fewer than ``min_points`` tracked corners or RANSAC
+    inliers give ``affine = None`` (a textureless or blurred view): the caller falls back to
+    another estimate.
+    """
+    tracks = _track(previous, current, max_corners, max_side, min_points)
+    if isinstance(tracks, CameraFit):
+        return tracks
+    a, b, tracked, px = tracks
+    return _affine_fit(a, b, tracked, ransac_px * px, min_points)
+
+
+def fit_homography_features(
+    previous: np.ndarray,
+    current: np.ndarray,
+    max_corners: int = 300,
+    max_side: int = 400,
+    min_points: int = 12,
+    ransac_px: float = 1.0,
+) -> CameraFit:
+    """Homography camera model between two grey frames from the corners of
+    :func:`fit_affine_features` (same parameters), by RANSAC (``cv2.findHomography``).
+
+    A homography that is implausible as a camera motion — it folds the frame (a corner behind
+    the camera or the frame's orientation flipped) — or that has fewer than ``min_points``
+    inliers is replaced by the affine fit of the same corners (``homography`` None).
+    """
+    tracks = _track(previous, current, max_corners, max_side, min_points)
+    if isinstance(tracks, CameraFit):
+        return tracks
+    a, b, tracked, px = tracks
+    h, w = current.shape
+    hom, inl = cv2.findHomography(b, a, cv2.RANSAC, ransac_px * px)
+    n_in = 0 if inl is None else int(inl.sum())
+    if hom is None or n_in < min_points or not _plausible(hom, w, h):
+        return _affine_fit(a, b, tracked, ransac_px * px, min_points)
+    hom = hom / hom[2, 2]
+    keep = inl.ravel() == 1
+    q = np.c_[b[keep], np.ones(n_in)] @ hom.T
+    residual = float(np.median(np.hypot(*(q[:, :2] / q[:, 2:] - a[keep]).T)))
+    return CameraFit(None, tracked, n_in, hom, residual)
+
+
+def _track(previous, current, max_corners, max_side, min_points):
+    """Corners of ``previous`` tracked into ``current``: ``(previous positions, current
+    positions, number tracked, full-resolution px per working px)``, or a model-less
+    :class:`CameraFit` when too few corners were found or tracked."""
+    if previous.shape != current.shape or previous.ndim != 2:
+        raise InputError("current", f"expected two grey frames of one size, got "
+                         f"{previous.shape} and {current.shape}")
+    h, w = current.shape
+    scale = max(1.0, max(h, w) / float(max_side))
+    size = (max(8, round(w / scale)), max(8, round(h / scale)))
+    p0_img, p1_img = (_as_u8(cv2.resize(x, size, interpolation=cv2.INTER_AREA))
+                      for x in (previous, current))
+    sx, sy = w / size[0], h / size[1]
+    corners = cv2.goodFeaturesToTrack(p0_img, max_corners, 0.01, 7, blockSize=7)
+    if corners is None or len(corners) < min_points:
+        return CameraFit(None, 0 if corners is None else len(corners), 0)
+    p1, status, _err = cv2.calcOpticalFlowPyrLK(p0_img, p1_img, corners, None,
+                                                winSize=(21, 21), maxLevel=3)
+    ok = status.ravel() == 1
+    tracked = int(ok.sum())
+    if tracked < min_points:
+        return CameraFit(None, tracked, 0)
+    a = corners.reshape(-1, 2)[ok].astype(np.float64)
+    b = p1.reshape(-1, 2)[ok].astype(np.float64)
+    # Back to full-resolution pixel centres (level pixel i covers [i·s, (i+1)·s)).
+    a = (a + 0.5) * (sx, sy) - 0.5
+    b = (b + 0.5) * (sx, sy) - 0.5
+    return a, b, tracked, max(sx, sy)
+
+
+def _affine_fit(a: np.ndarray, b: np.ndarray, tracked: int, threshold: float,
+                min_points: int) -> CameraFit:
+    # Map current → previous position: previous ≈ M·[x; 1], so u(x) = x − M·[x; 1].
+    m, inl = cv2.estimateAffine2D(b, a, method=cv2.RANSAC, ransacReprojThreshold=threshold)
+    n_in = 0 if inl is None else int(inl.sum())
+    if m is None or n_in < min_points:
+        return CameraFit(None, tracked, n_in)
+    keep = inl.ravel() == 1
+    residual = float(np.median(np.hypot(*(np.c_[b[keep], np.ones(n_in)] @ m.T - a[keep]).T)))
+    affine = np.hstack([np.eye(2) - m[:, :2], -m[:, 2:]])
+    return CameraFit(affine, tracked, n_in, None, residual)
+
+
+def _plausible(hom: np.ndarray, w: int, h: int) -> bool:
+    """The homography keeps the frame's corners in front of the camera and its orientation."""
+    c = np.array([[0, 0, 1], [w - 1, 0, 1], [w - 1, h - 1, 1], [0, h - 1, 1]], np.float64)
+    q = c @ hom.T
+    if not np.all(np.isfinite(q)) or np.any(q[:, 2] * hom[2, 2] <= 0):
+        return False
+    p = q[:, :2] / q[:, 2:]
+    e = np.roll(p, -1, axis=0) - p
+    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
+    return bool(np.all(cross > 0))
+
+
+def _as_u8(image: np.ndarray) -> np.ndarray:
+    if image.dtype == np.uint8:
+        return image
+    return np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)

@@ -1,0 +1,378 @@
+"""UAV side: a durable outbox (a local SQLite queue) that delivers alarms and their evidence images
+to the ground station, retrying with exponential back-off until the server acknowledges them.
+
+- :meth:`GcsClient.send` (also the object itself, as an alarm sink ``client(alarm)``) encodes
+  the evidence images as JPEG and commits alarm + images to the outbox in one transaction before
+  returning: a dropped link, a crashed server or a restart of the UAV process loses nothing.
+- A background thread uploads each queued alarm: images first (``PUT /api/v1/images/<sha256>``,
+  idempotent), then the alarm (``POST /api/v1/alarms``, idempotent by ``alarm_id``), and removes
+  it from the outbox only after the server's 2xx. Delivery is at-least-once on the wire and
+  exactly-once in the ground station's database.
+- Link errors, 5xx, 429 and 401/403 (a token being fixed) are retried with back-off (doubling from
+  ``backoff_min`` to ``backoff_max``, with jitter); a request the server refuses for its content
+  (413, 422, 409) is moved to the ``dead`` table and logged, so it cannot block the queue.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import random
+import sqlite3
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from ..types import Alarm
+from .images import encode_jpeg
+
+__all__ = ["Outbox", "GcsClient", "alarm_payload", "ClientStats"]
+
+log = logging.getLogger(__name__)
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS items (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT, alarm_id TEXT NOT NULL, payload TEXT NOT NULL,
+    created REAL NOT NULL, attempts INTEGER NOT NULL DEFAULT 0, next_try REAL NOT NULL,
+    last_error TEXT);
+CREATE TABLE IF NOT EXISTS blobs (sha256 TEXT PRIMARY KEY, data BLOB NOT NULL);
+CREATE TABLE IF NOT EXISTS item_blobs (seq INTEGER NOT NULL, sha256 TEXT NOT NULL,
+    PRIMARY KEY (seq, sha256));
+CREATE TABLE IF NOT EXISTS dead (seq INTEGER PRIMARY KEY, alarm_id TEXT NOT NULL,
+    payload TEXT NOT NULL, error TEXT NOT NULL, at REAL NOT NULL);
+"""
+
+
+@dataclass
+class QueuedItem:
+    seq: int
+    alarm_id: str
+    payload: dict[str, Any]
+    created: float
+    attempts: int
+
+
+class Outbox:
+    """The SQLite queue file: ``put`` (one transaction), ``due``, ``done``, ``retry``, ``dead``."""
+
+    def __init__(self, path: str | Path, synchronous: str = "NORMAL"):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._db = sqlite3.connect(self.path, check_same_thread=False, timeout=30,
+                                   isolation_level=None)
+        self._lock = threading.Lock()
+        self._db.execute("PRAGMA journal_mode=WAL")
+        # WAL + NORMAL survives a crash of this process (not a power cut mid-commit); FULL
+        # also survives power loss at one fsync per alarm.
+        self._db.execute(f"PRAGMA synchronous={synchronous}")
+        self._db.executescript(_SCHEMA)
+
+    def put(self, payload: dict[str, Any], blobs: dict[str, bytes]) -> int:
+        """Queue one alarm with its images; returns its sequence number."""
+        with self._lock:
+            cur = self._db.cursor()
+            cur.execute("BEGIN IMMEDIATE")
+            try:
+                now = time.time()
+                cur.execute("INSERT INTO items (alarm_id, payload, created, next_try) "
+                            "VALUES (?, ?, ?, ?)",
+                            (payload["alarm_id"], json.dumps(payload), now, now))
+                seq = int(cur.lastrowid or 0)
+                for sha, data in blobs.items():
+                    cur.execute("INSERT OR IGNORE INTO blobs VALUES (?, ?)", (sha, data))
+                    cur.execute("INSERT OR IGNORE INTO item_blobs VALUES (?, ?)", (seq, sha))
+                cur.execute("COMMIT")
+            except BaseException:
+                cur.execute("ROLLBACK")
+                raise
+        return seq
+
+    def due(self, now: float | None = None, limit: int = 50) -> list[QueuedItem]:
+        """Queued items whose retry time has come, oldest first."""
+        now = time.time() if now is None else now
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT seq, alarm_id, payload, created, attempts FROM items WHERE next_try <= ? "
+                "ORDER BY seq LIMIT ?", (now, limit)).fetchall()
+        return [QueuedItem(r[0], r[1], json.loads(r[2]), r[3], r[4]) for r in rows]
+
+    def next_due_time(self) -> float | None:
+        with self._lock:
+            r = self._db.execute("SELECT MIN(next_try) FROM items").fetchone()
+        return None if r[0] is None else float(r[0])
+
+    def blob(self, sha: str) -> bytes:
+        with self._lock:
+            r = self._db.execute("SELECT data FROM blobs WHERE sha256 = ?", (sha,)).fetchone()
+        if r is None:
+            raise KeyError(sha)
+        return bytes(r[0])
+
+    def _drop(self, cur: sqlite3.Cursor, seq: int) -> None:
+        shas = [r[0] for r in cur.execute("SELECT sha256 FROM item_blobs WHERE seq = ?", (seq,))]
+        cur.execute("DELETE FROM item_blobs WHERE seq = ?", (seq,))
+        cur.execute("DELETE FROM items WHERE seq = ?", (seq,))
+        for sha in shas:
+            if cur.execute("SELECT 1 FROM item_blobs WHERE sha256 = ? LIMIT 1", (sha,)).fetchone() \
+                    is None:
+                cur.execute("DELETE FROM blobs WHERE sha256 = ?", (sha,))
+
+    def done(self, seq: int) -> None:
+        """The server acknowledged item ``seq``: remove it and its now-unused images."""
+        with self._lock:
+            cur = self._db.cursor()
+            cur.execute("BEGIN IMMEDIATE")
+            self._drop(cur, seq)
+            cur.execute("COMMIT")
+
+    def retry(self, seq: int, delay: float, error: str) -> None:
+        """Try item ``seq`` again after ``delay`` seconds."""
+        with self._lock:
+            self._db.execute("UPDATE items SET attempts = attempts + 1, next_try = ?, "
+                             "last_error = ? WHERE seq = ?", (time.time() + delay, error, seq))
+
+    def dead(self, item: QueuedItem, error: str) -> None:
+        """The server refused item ``seq`` for its content: keep it aside, off the queue."""
+        with self._lock:
+            cur = self._db.cursor()
+            cur.execute("BEGIN IMMEDIATE")
+            cur.execute("INSERT OR REPLACE INTO dead VALUES (?, ?, ?, ?, ?)",
+                        (item.seq, item.alarm_id, json.dumps(item.payload), error, time.time()))
+            self._drop(cur, item.seq)
+            cur.execute("COMMIT")
+
+    def pending(self) -> int:
+        with self._lock:
+            return int(self._db.execute("SELECT COUNT(*) FROM items").fetchone()[0])
+
+    def dead_items(self) -> list[tuple[str, str]]:
+        with self._lock:
+            return [(r[0], r[1]) for r in self._db.execute("SELECT alarm_id, error FROM dead")]
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+
+def alarm_payload(alarm: Alarm, uav_position: tuple[float, ...] | None = None,
+                  jpeg_quality: int = 90) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """The JSON body of ``POST /api/v1/alarms`` and the encoded images ``{sha256: jpeg}``."""
+    blobs: dict[str, bytes] = {}
+    shas: list[str] = []
+    for img in alarm.evidence:
+        data = encode_jpeg(img, jpeg_quality)
+        sha = hashlib.sha256(data).hexdigest()
+        blobs[sha] = data
+        shas.append(sha)
+    per_image = len(alarm.detections) == len(alarm.evidence) and len(alarm.evidence) > 1
+    dets = []
+    for k, d in enumerate(alarm.detections[:64]):
+        j = d.to_json()
+        j["centroid"] = [float(d.centroid[0]), float(d.centroid[1])]
+        j["image_index"] = k if per_image else 0
+        if j.get("score") is None:
+            j.pop("score", None)
+        # the server refuses non-finite numbers: a NaN feature must not cost the whole alarm
+        feats = {str(n)[:64]: v for n, v in j.get("features", {}).items() if math.isfinite(v)}
+        j["features"] = dict(list(feats.items())[:32])
+        if j.get("position") is not None and not all(map(math.isfinite, j["position"])):
+            j.pop("position")
+            j.pop("position_sigma", None)
+        if j.get("position_sigma") is not None and not math.isfinite(j["position_sigma"]):
+            j["position_sigma"] = None
+        if not all(map(math.isfinite, j["centroid"])):
+            j.pop("centroid")
+        dets.append(j)
+    state = "confirmed" if alarm.state == "confirmed" else "candidate"
+    pos = alarm.position
+    if pos is not None and not all(math.isfinite(float(v)) for v in pos):
+        pos = None
+    sigma = alarm.position_sigma
+    if sigma is not None and not math.isfinite(float(sigma)):
+        sigma = None
+    payload: dict[str, Any] = {
+        "alarm_id": alarm.alarm_id, "uav_id": alarm.uav_id, "t": float(alarm.t),
+        "kind": alarm.kind, "state": state, "track_id": alarm.track_id,
+        "position": None if pos is None else [float(v) for v in pos],
+        "position_sigma": None if sigma is None else float(sigma), "geo": bool(alarm.geo),
+        "detections": dets,
+        "images": shas, "message": alarm.message[:500],
+    }
+    if uav_position is not None:
+        payload["uav_position"] = [float(v) for v in uav_position]
+    return payload, blobs
+
+
+@dataclass
+class ClientStats:
+    """What the sender has done (for load tests and logs)."""
+
+    delivered: int = 0
+    retries: int = 0
+    dead: int = 0
+    request_latency: list[float] = field(default_factory=list)  # images + alarm upload, s
+    delivery_latency: list[float] = field(default_factory=list)  # queued → acknowledged
+
+
+class _Permanent(Exception):
+    pass
+
+
+class GcsClient:
+    """Durable alarm uploader; call it with a :class:`~firesight.types.Alarm` to queue one.
+
+    Parameters
+    ----------
+    url:
+        Ground station base URL, e.g. ``http://127.0.0.1:8600``.
+    token:
+        A ``uav`` (or stronger) token.
+    outbox:
+        Path of the SQLite outbox file (reopened after a restart: its queue is sent).
+    start:
+        Start the sender thread now (else call :meth:`start`).
+    """
+
+    def __init__(self, url: str, token: str, outbox: str | Path, *, timeout: float = 10.0,
+                 backoff_min: float = 0.2, backoff_max: float = 30.0, start: bool = True,
+                 on_delivered: Callable[[str, dict[str, Any]], None] | None = None):
+        self.url = url.rstrip("/")
+        self.outbox = Outbox(outbox)
+        self.backoff_min = backoff_min
+        self.backoff_max = backoff_max
+        self.stats = ClientStats()
+        self.on_delivered = on_delivered
+        self._http = httpx.Client(timeout=timeout, headers={"Authorization": f"Bearer {token}"})
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._idle = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._link_failures = 0
+        if start:
+            self.start()
+
+    # --- queueing --------------------------------------------------------------------------
+
+    def send(self, alarm: Alarm, uav_position: tuple[float, ...] | None = None) -> int:
+        """Queue ``alarm`` durably (returns once it is on disk) and wake the sender."""
+        payload, blobs = alarm_payload(alarm, uav_position)
+        return self.send_payload(payload, blobs)
+
+    __call__ = send
+
+    def send_payload(self, payload: dict[str, Any], blobs: dict[str, bytes]) -> int:
+        """Queue an already-encoded alarm (``payload`` as in :func:`alarm_payload`)."""
+        seq = self.outbox.put(payload, blobs)
+        self._idle.clear()
+        self._wake.set()
+        return seq
+
+    def pending(self) -> int:
+        """Alarms queued and not yet acknowledged."""
+        return self.outbox.pending()
+
+    # --- sending ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="gcs-outbox", daemon=True)
+            self._thread.start()
+
+    def flush(self, timeout: float = 30.0) -> bool:
+        """Wait until the outbox is empty (True) or ``timeout`` seconds pass (False)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.outbox.pending() == 0:
+                return True
+            self._wake.set()
+            self._idle.wait(min(0.05, max(0.0, end - time.monotonic())))
+        return self.outbox.pending() == 0
+
+    def close(self, flush_timeout: float = 0.0) -> None:
+        """Stop the sender (after trying to flush for ``flush_timeout`` s); the queue stays on
+        disk for the next start."""
+        if flush_timeout > 0:
+            self.flush(flush_timeout)
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+        self._http.close()
+        self.outbox.close()
+
+    def _backoff(self, attempts: int) -> float:
+        d = min(self.backoff_max, self.backoff_min * (2 ** min(attempts, 20)))
+        return d * (0.5 + random.random() / 2)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            items = self.outbox.due()
+            if not items:
+                self._idle.set()
+                nxt = self.outbox.next_due_time()
+                wait = 1.0 if nxt is None else max(0.0, min(1.0, nxt - time.time()))
+                self._wake.wait(wait)
+                self._wake.clear()
+                continue
+            for item in items:
+                if self._stop.is_set():
+                    return
+                if not self._deliver(item):
+                    # the link (or server) is down: back off as a whole, not item by item
+                    self._stop.wait(self._backoff(self._link_failures - 1))
+                    break
+                self._link_failures = 0
+
+    def _deliver(self, item: QueuedItem) -> bool:
+        """Try one item; False when the link (not the item) failed."""
+        t0 = time.perf_counter()
+        try:
+            for sha in dict.fromkeys(item.payload.get("images", [])):
+                r = self._http.put(f"{self.url}/api/v1/images/{sha}",
+                                   content=self.outbox.blob(sha),
+                                   headers={"Content-Type": "image/jpeg"})
+                self._check(r)
+            r = self._http.post(f"{self.url}/api/v1/alarms", json=item.payload)
+            self._check(r)
+            self.stats.request_latency.append(time.perf_counter() - t0)
+        except _Permanent as exc:
+            log.error("ground station refused alarm %s: %s (kept in the dead table)",
+                      item.alarm_id, exc)
+            self.outbox.dead(item, str(exc))
+            self.stats.dead += 1
+            return True
+        except (httpx.HTTPError, _Retry, OSError) as exc:
+            self._link_failures += 1
+            delay = self._backoff(item.attempts)
+            if item.attempts == 0 or item.attempts % 10 == 0:
+                log.warning("alarm %s not delivered (%s); retrying in %.1f s", item.alarm_id,
+                            exc, delay)
+            self.outbox.retry(item.seq, delay, str(exc)[:500])
+            self.stats.retries += 1
+            return False
+        self.outbox.done(item.seq)
+        self.stats.delivered += 1
+        self.stats.delivery_latency.append(time.time() - item.created)
+        if self.on_delivered is not None:
+            self.on_delivered(item.alarm_id, r.json())
+        return True
+
+    @staticmethod
+    def _check(r: httpx.Response) -> None:
+        if r.status_code < 300:
+            return
+        detail = r.text[:300]
+        if r.status_code in (409, 413, 422) or (r.status_code == 400):
+            raise _Permanent(f"HTTP {r.status_code}: {detail}")
+        raise _Retry(f"HTTP {r.status_code}: {detail}")
+
+
+class _Retry(Exception):
+    pass

@@ -1,0 +1,668 @@
+"""The ground station's SQL store: alarms, their evidence images, track history and operator
+decisions, and the (hashed) access tokens.
+
+- SQLite in WAL mode by default (one file next to an ``<name>.images/`` folder); PostgreSQL by
+  URL (``postgresql://…``) when several ground stations share one store.
+- Every query is parametrised (SQLAlchemy ``text()`` with bound values); ids are validated by
+  :func:`valid_id` before they reach SQL or the file system.
+- Schema migrations: :data:`MIGRATIONS`, applied in order and recorded in ``schema_migrations``.
+- Alarms are idempotent by the UAV-assigned ``alarm_id``: a retried upload changes nothing, a
+  later upload of the same alarm (e.g. candidate → confirmed) updates it and appends to its
+  track history.
+- Evidence images live on disk content-addressed by SHA-256 (``ab/cdef….jpg``), written to a
+  temporary file, fsynced and renamed, so a failed write (full disk, oversized image) leaves
+  nothing half-written.
+- Tokens are random 256-bit secrets; only their SHA-256 is stored.
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import re
+import secrets
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import create_engine, event, text
+from sqlalchemy.engine import Connection, Engine
+
+from ..errors import FiresightError, InputError
+from .images import MAX_PIXELS, ImageInfo, check_image, image_header
+
+__all__ = [
+    "Store", "AlarmUpload", "TokenInfo", "StoreError", "StoreFull", "NotFound", "Conflict",
+    "MIGRATIONS", "ROLES", "STATUSES", "valid_id", "valid_sha256", "MAX_IMAGE_BYTES",
+]
+
+MAX_IMAGE_BYTES = 8 * 1024 * 1024
+"""Default size limit of one evidence image."""
+
+ROLES = ("viewer", "uav", "operator", "admin")
+"""Token roles, each allowed what the ones before it are: read; + upload; + confirm/dismiss."""
+
+STATUSES = ("new", "confirmed", "dismissed")
+"""Operator status of an alarm."""
+
+_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$")
+_SHA = re.compile(r"^[0-9a-f]{64}$")
+
+
+class StoreError(FiresightError):
+    """A store operation failed."""
+
+
+class StoreFull(StoreError):
+    """The image folder's disk is full (nothing was stored)."""
+
+
+class NotFound(StoreError):
+    """No such alarm or image."""
+
+
+class Conflict(StoreError):
+    """The request contradicts what is stored (e.g. another UAV's alarm id)."""
+
+
+def valid_id(kind: str, value: str) -> str:
+    """``value`` if it is a safe identifier (letters, digits, ``._:-``, ≤ 128), else InputError."""
+    if not isinstance(value, str) or not _ID.match(value):
+        raise InputError(kind, "must be 1–128 characters of letters, digits and . _ : -")
+    return value
+
+
+def valid_sha256(value: str) -> str:
+    """``value`` if it is 64 lower-case hex digits, else InputError."""
+    if not isinstance(value, str) or not _SHA.match(value):
+        raise InputError("image id", "must be 64 lower-case hex digits (SHA-256)")
+    return value
+
+
+@dataclass(frozen=True)
+class TokenInfo:
+    """Who a token belongs to and what it may do."""
+
+    name: str
+    role: str
+
+    def allows(self, role: str) -> bool:
+        """True when this token's role includes ``role``."""
+        return ROLES.index(self.role) >= ROLES.index(role)
+
+
+@dataclass(frozen=True)
+class AlarmUpload:
+    """One alarm as a UAV uploads it (validated by the server's schema)."""
+
+    alarm_id: str
+    uav_id: str
+    t: float
+    kind: str = "fire"
+    uav_state: str = "candidate"
+    track_id: int | None = None
+    position: tuple[float, float] | None = None
+    position_sigma: float | None = None
+    geo: bool = False
+    detections: list[dict[str, Any]] = field(default_factory=list)
+    images: list[str] = field(default_factory=list)
+    message: str = ""
+    uav_position: tuple[float, float, float] | None = None
+    evidence_urls: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        valid_id("alarm_id", self.alarm_id)
+        valid_id("uav_id", self.uav_id)
+        for sha in self.images:
+            valid_sha256(sha)
+        if self.kind not in ("fire", "smoke"):
+            raise InputError("kind", f"must be fire or smoke, got {self.kind!r}")
+        if self.uav_state not in ("candidate", "confirmed"):
+            raise InputError("uav_state", f"must be candidate or confirmed, got {self.uav_state!r}")
+
+
+# --- migrations --------------------------------------------------------------------------------
+
+def _m1(dialect: str) -> list[str]:
+    autoid = "INTEGER PRIMARY KEY AUTOINCREMENT" if dialect == "sqlite" else "BIGSERIAL PRIMARY KEY"
+    return [
+        """CREATE TABLE tokens (
+            name VARCHAR(128) PRIMARY KEY, token_hash CHAR(64) NOT NULL UNIQUE,
+            role VARCHAR(16) NOT NULL, created_at DOUBLE PRECISION NOT NULL)""",
+        """CREATE TABLE images (
+            sha256 CHAR(64) PRIMARY KEY, mime VARCHAR(32) NOT NULL, width INTEGER NOT NULL,
+            height INTEGER NOT NULL, size INTEGER NOT NULL,
+            created_at DOUBLE PRECISION NOT NULL)""",
+        """CREATE TABLE alarms (
+            alarm_id VARCHAR(128) PRIMARY KEY, uav_id VARCHAR(128) NOT NULL,
+            t DOUBLE PRECISION NOT NULL, kind VARCHAR(8) NOT NULL, uav_state VARCHAR(16) NOT NULL,
+            status VARCHAR(16) NOT NULL DEFAULT 'new', status_by VARCHAR(128),
+            status_at DOUBLE PRECISION, track_id BIGINT, x DOUBLE PRECISION, y DOUBLE PRECISION,
+            sigma DOUBLE PRECISION, geo INTEGER NOT NULL DEFAULT 0, message TEXT NOT NULL,
+            detections TEXT NOT NULL, received_at DOUBLE PRECISION NOT NULL,
+            updated_at DOUBLE PRECISION NOT NULL)""",
+        "CREATE INDEX alarms_updated_at ON alarms (updated_at)",
+        """CREATE TABLE alarm_images (
+            alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
+            sha256 CHAR(64) NOT NULL REFERENCES images (sha256), idx INTEGER NOT NULL,
+            PRIMARY KEY (alarm_id, sha256))""",
+        """CREATE TABLE alarm_positions (
+            alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
+            t DOUBLE PRECISION NOT NULL, x DOUBLE PRECISION NOT NULL, y DOUBLE PRECISION NOT NULL,
+            sigma DOUBLE PRECISION, PRIMARY KEY (alarm_id, t))""",
+        f"""CREATE TABLE state_changes (
+            id {autoid}, alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
+            status VARCHAR(16) NOT NULL, changed_by VARCHAR(128) NOT NULL,
+            changed_at DOUBLE PRECISION NOT NULL, note TEXT NOT NULL)""",
+        """CREATE TABLE uav_positions (
+            uav_id VARCHAR(128) NOT NULL, t DOUBLE PRECISION NOT NULL, x DOUBLE PRECISION NOT NULL,
+            y DOUBLE PRECISION NOT NULL, alt DOUBLE PRECISION, geo INTEGER NOT NULL DEFAULT 0,
+            PRIMARY KEY (uav_id, t))""",
+    ]
+
+
+def _m2(dialect: str) -> list[str]:
+    return ["ALTER TABLE alarms ADD COLUMN evidence_urls TEXT NOT NULL DEFAULT '[]'"]
+
+
+MIGRATIONS: list[tuple[int, str, Callable[[str], list[str]]]] = [
+    (1, "initial schema", _m1),
+    (2, "evidence URLs (MAVLink CAMERA_IMAGE_CAPTURED)", _m2),
+]
+"""``(version, description, statements(dialect))``, applied in order by :meth:`Store.migrate`."""
+
+
+def _hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode("utf-8")).hexdigest()
+
+
+def _url_of(db: str | os.PathLike[str]) -> tuple[str, Path | None]:
+    s = str(db)
+    if "://" in s:
+        if s.startswith("postgresql://"):
+            s = "postgresql+psycopg://" + s[len("postgresql://"):]
+        return s, None
+    path = Path(s).expanduser().resolve()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return f"sqlite:///{path}", path
+
+
+class Store:
+    """The ground station's database and image folder.
+
+    Parameters
+    ----------
+    db:
+        A file path (SQLite, WAL mode) or an SQLAlchemy URL (``postgresql://user@host/db``).
+    image_dir:
+        Folder of evidence images; default ``<db file>.images/`` for SQLite, required for
+        PostgreSQL when stations do not share a working folder (default ``./gcs-images``).
+    max_image_bytes, max_pixels:
+        Upload limits of one image.
+    migrate:
+        Apply pending migrations on open (default); ``upto`` stops at a version (tests).
+    """
+
+    def __init__(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None = None,
+                 max_image_bytes: int = MAX_IMAGE_BYTES, max_pixels: int = MAX_PIXELS,
+                 migrate: bool = True, upto: int | None = None, synchronous: str = "FULL"):
+        url, path = _url_of(db)
+        self.url = url
+        self.max_image_bytes = int(max_image_bytes)
+        self.max_pixels = int(max_pixels)
+        if image_dir is None:
+            image_dir = path.with_name(path.name + ".images") if path else Path("gcs-images")
+        self.image_dir = Path(image_dir).resolve()
+        self.image_dir.mkdir(parents=True, exist_ok=True)
+        if url.startswith("sqlite"):
+            self.engine: Engine = create_engine(
+                url, connect_args={"check_same_thread": False, "timeout": 30},
+                pool_size=8, max_overflow=32)
+            sync = synchronous.upper()
+            if sync not in ("OFF", "NORMAL", "FULL"):
+                raise InputError("synchronous", f"must be OFF, NORMAL or FULL, got {synchronous}")
+
+            @event.listens_for(self.engine, "connect")
+            def _pragmas(dbapi_conn: Any, _rec: Any) -> None:
+                cur = dbapi_conn.cursor()
+                cur.execute("PRAGMA journal_mode=WAL")
+                cur.execute(f"PRAGMA synchronous={sync}")
+                cur.execute("PRAGMA foreign_keys=ON")
+                cur.close()
+
+            self.dialect = "sqlite"
+            # SQLite has one writer: serialise this process's writers instead of spinning on
+            # SQLITE_BUSY (several processes still work, waiting on the busy timeout).
+            self._write_lock: threading.Lock | None = threading.Lock()
+        else:
+            self.engine = create_engine(url, pool_size=8, max_overflow=32, pool_pre_ping=True)
+            self.dialect = self.engine.dialect.name
+            self._write_lock = None
+        self._listeners: list[Callable[[dict[str, Any]], None]] = []
+        if migrate:
+            self.migrate(upto)
+
+    # --- plumbing --------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Release all database connections."""
+        self.engine.dispose()
+
+    def _write(self) -> _WriteTx:
+        return _WriteTx(self)
+
+    def subscribe(self, listener: Callable[[dict[str, Any]], None]) -> None:
+        """Call ``listener(event)`` after each committed change (alarm, status, position)."""
+        self._listeners.append(listener)
+
+    def _emit(self, ev: dict[str, Any]) -> None:
+        for fn in list(self._listeners):
+            try:
+                fn(ev)
+            except Exception:  # a broken listener must not fail the write that was committed
+                import logging
+
+                logging.getLogger(__name__).exception("event listener failed")
+
+    def schema_version(self) -> int:
+        """The highest applied migration (0 for an empty database)."""
+        with self.engine.connect() as c:
+            if not self._has_table(c, "schema_migrations"):
+                return 0
+            v = c.execute(text("SELECT MAX(version) FROM schema_migrations")).scalar()
+            return int(v or 0)
+
+    def _has_table(self, c: Connection, name: str) -> bool:
+        from sqlalchemy import inspect
+
+        return inspect(c).has_table(name)
+
+    def migrate(self, upto: int | None = None) -> list[int]:
+        """Apply pending migrations (up to ``upto``); returns the versions applied."""
+        applied: list[int] = []
+        with self._write() as c:
+            if not self._has_table(c, "schema_migrations"):
+                c.execute(text("CREATE TABLE schema_migrations (version INTEGER PRIMARY KEY, "
+                               "description TEXT NOT NULL, applied_at DOUBLE PRECISION NOT NULL)"))
+            if self.dialect == "postgresql":  # one migrating station at a time
+                c.execute(text("LOCK TABLE schema_migrations IN EXCLUSIVE MODE"))
+            done = {int(r[0]) for r in c.execute(text("SELECT version FROM schema_migrations"))}
+            for version, desc, statements in MIGRATIONS:
+                if version in done or (upto is not None and version > upto):
+                    continue
+                for sql in statements(self.dialect):
+                    c.execute(text(sql))
+                c.execute(text("INSERT INTO schema_migrations VALUES (:v, :d, :t)"),
+                          {"v": version, "d": desc, "t": time.time()})
+                applied.append(version)
+        return applied
+
+    # --- tokens ----------------------------------------------------------------------------
+
+    def create_token(self, name: str, role: str = "uav") -> str:
+        """Create a token for ``name`` and return it (shown once; only its hash is stored)."""
+        valid_id("token name", name)
+        if role not in ROLES:
+            raise InputError("role", f"must be one of {', '.join(ROLES)}, got {role!r}")
+        token = f"fs_{secrets.token_urlsafe(32)}"
+        with self._write() as c:
+            exists = c.execute(text("SELECT 1 FROM tokens WHERE name = :n"), {"n": name}).first()
+            if exists:
+                raise Conflict(f"token {name!r} exists (revoke it first)")
+            c.execute(text("INSERT INTO tokens VALUES (:n, :h, :r, :t)"),
+                      {"n": name, "h": _hash_token(token), "r": role, "t": time.time()})
+        return token
+
+    def check_token(self, token: str | None) -> TokenInfo | None:
+        """Who ``token`` belongs to, or ``None`` for a missing/unknown token."""
+        if not token or len(token) > 200:
+            return None
+        with self.engine.connect() as c:
+            row = c.execute(text("SELECT name, role FROM tokens WHERE token_hash = :h"),
+                            {"h": _hash_token(token)}).first()
+        return TokenInfo(row[0], row[1]) if row else None
+
+    def list_tokens(self) -> list[dict[str, Any]]:
+        """Token names, roles and creation times (never the secrets)."""
+        with self.engine.connect() as c:
+            rows = c.execute(text("SELECT name, role, created_at FROM tokens ORDER BY name"))
+            return [{"name": r[0], "role": r[1], "created_at": r[2]} for r in rows]
+
+    def revoke_token(self, name: str) -> bool:
+        """Delete the token ``name``; True when it existed."""
+        with self._write() as c:
+            return c.execute(text("DELETE FROM tokens WHERE name = :n"), {"n": name}).rowcount > 0
+
+    # --- images ----------------------------------------------------------------------------
+
+    def image_path(self, sha256: str) -> Path:
+        """Where the image with this SHA-256 is (or would be) stored."""
+        valid_sha256(sha256)
+        return self.image_dir / sha256[:2] / sha256[2:]
+
+    def put_image(self, data: bytes,
+                  expect_sha256: str | None = None) -> tuple[str, ImageInfo, bool]:
+        """Verify and store one evidence image; returns ``(sha256, info, created)``.
+
+        Refused (nothing written) when larger than ``max_image_bytes``, not a decodable PNG/JPEG,
+        not matching ``expect_sha256``, or the disk is full (:class:`StoreFull`).
+        """
+        if len(data) > self.max_image_bytes:
+            raise InputError("image", f"{len(data)} bytes exceeds the {self.max_image_bytes} "
+                             "byte limit")
+        sha = hashlib.sha256(data).hexdigest()
+        if expect_sha256 is not None and sha != expect_sha256:
+            raise InputError("image", "content does not match its SHA-256 id")
+        info = check_image(data, self.max_pixels)
+        path = self.image_path(sha)
+        created = not path.exists()
+        if created:
+            self._write_file(path, data)
+        # The ``images`` row is added by the alarm that references it (one commit per alarm,
+        # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
+        return sha, info, created
+
+    def _write_file(self, path: Path, data: bytes) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+                raise StoreFull(f"image store {self.image_dir} is full: {exc.strerror}") from exc
+            raise StoreError(f"cannot write image: {exc}") from exc
+
+    def _file_info(self, sha256: str) -> dict[str, Any] | None:
+        """Metadata of an uploaded image file from its header (it was verified on upload)."""
+        path = self.image_path(sha256)
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(65536)
+            size = path.stat().st_size
+        except FileNotFoundError:
+            return None
+        try:
+            info = image_header(head)
+        except InputError:
+            return None
+        return {"sha256": sha256, "mime": info.mime, "width": info.width,
+                "height": info.height, "size": size}
+
+    def image_info(self, sha256: str) -> dict[str, Any] | None:
+        """The metadata of one stored image, or ``None``."""
+        valid_sha256(sha256)
+        with self.engine.connect() as c:
+            r = c.execute(text("SELECT mime, width, height, size FROM images WHERE sha256 = :s"),
+                          {"s": sha256}).first()
+        if r is None:
+            return self._file_info(sha256)
+        return {"sha256": sha256, "mime": r[0], "width": r[1], "height": r[2], "size": r[3]}
+
+    # --- alarms ----------------------------------------------------------------------------
+
+    def upsert_alarm(self, a: AlarmUpload) -> tuple[bool, bool]:
+        """Store an uploaded alarm; returns ``(created, changed)``.
+
+        A retry of the same upload is ``(False, False)``. A later upload of the same alarm id by
+        the same UAV updates it (UAV state only escalates candidate → confirmed; position and
+        detections from the newest ``t``; new images appended; position appended to the track
+        history). Another UAV's id raises :class:`Conflict`; unknown images :class:`NotFound`.
+        """
+        now = time.time()
+        pos = a.position
+        with self._write() as c:
+            if a.images:
+                shas = sorted(set(a.images))
+                known = {r[0] for r in c.execute(text(
+                    "SELECT sha256 FROM images WHERE sha256 IN :shas").bindparams(
+                    _expanding("shas")), {"shas": shas})}
+                for sha in shas:
+                    if sha in known:
+                        continue
+                    info = self._file_info(sha)
+                    if info is None:
+                        raise NotFound("an evidence image of this alarm was not uploaded first")
+                    c.execute(text("INSERT INTO images VALUES (:s, :m, :w, :h, :n, :t) "
+                                   "ON CONFLICT (sha256) DO NOTHING"),
+                              {"s": sha, "m": info["mime"], "w": info["width"],
+                               "h": info["height"], "n": info["size"], "t": now})
+            params = {
+                "id": a.alarm_id, "u": a.uav_id, "t": a.t, "k": a.kind, "s": a.uav_state,
+                "tr": a.track_id, "x": pos[0] if pos else None, "y": pos[1] if pos else None,
+                "sg": a.position_sigma, "g": int(a.geo), "m": a.message,
+                "d": json.dumps(a.detections, separators=(",", ":")),
+                "eu": json.dumps(a.evidence_urls), "now": now,
+            }
+            res = c.execute(text(
+                "INSERT INTO alarms (alarm_id, uav_id, t, kind, uav_state, track_id, x, y, sigma, "
+                "geo, message, detections, evidence_urls, received_at, updated_at) VALUES "
+                "(:id, :u, :t, :k, :s, :tr, :x, :y, :sg, :g, :m, :d, :eu, :now, :now) "
+                "ON CONFLICT (alarm_id) DO NOTHING"), params)
+            created = res.rowcount == 1
+            changed = created
+            if not created:
+                lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
+                row = c.execute(text(
+                    "SELECT uav_id, t, uav_state, x, y, sigma, message, detections, evidence_urls, "
+                    f"geo FROM alarms WHERE alarm_id = :id{lock}"), {"id": a.alarm_id}).first()
+                if row is None:  # pragma: no cover - the insert just conflicted
+                    raise StoreError("alarm vanished during update")
+                if row[0] != a.uav_id:
+                    raise Conflict(f"alarm id {a.alarm_id!r} belongs to another UAV")
+                state = "confirmed" if "confirmed" in (row[2], a.uav_state) else "candidate"
+                newer = a.t >= row[1]
+                take = pos is not None and (newer or row[3] is None)  # position from upload
+                upd = {
+                    "t": max(a.t, row[1]), "s": state,
+                    "x": params["x"] if take else row[3],
+                    "y": params["y"] if take else row[4],
+                    "sg": a.position_sigma if take else row[5],
+                    "g": int(a.geo) if take else row[9],
+                    "m": a.message if newer and a.message else row[6],
+                    "d": params["d"] if newer and a.detections else row[7],
+                    "eu": json.dumps(sorted(set(json.loads(row[8])) | set(a.evidence_urls))),
+                }
+                old = {"t": row[1], "s": row[2], "x": row[3], "y": row[4], "sg": row[5],
+                       "g": row[9], "m": row[6], "d": row[7],
+                       "eu": json.dumps(sorted(json.loads(row[8])))}
+                if upd != old:
+                    changed = True
+                    c.execute(text(
+                        "UPDATE alarms SET t = :t, uav_state = :s, x = :x, y = :y, sigma = :sg, "
+                        "geo = :g, message = :m, detections = :d, evidence_urls = :eu, "
+                        "updated_at = :now WHERE alarm_id = :id"),
+                        {**upd, "now": now, "id": a.alarm_id})
+            if pos is not None:
+                r = c.execute(text("INSERT INTO alarm_positions VALUES (:id, :t, :x, :y, :sg) "
+                                   "ON CONFLICT (alarm_id, t) DO NOTHING"),
+                              {"id": a.alarm_id, "t": a.t, "x": pos[0], "y": pos[1],
+                               "sg": a.position_sigma})
+                changed = changed or r.rowcount == 1
+            if a.images:
+                base = int(c.execute(text("SELECT COUNT(*) FROM alarm_images WHERE alarm_id = :id"),
+                                     {"id": a.alarm_id}).scalar() or 0)
+                for k, sha in enumerate(dict.fromkeys(a.images)):
+                    r = c.execute(text("INSERT INTO alarm_images VALUES (:id, :s, :i) "
+                                       "ON CONFLICT (alarm_id, sha256) DO NOTHING"),
+                                  {"id": a.alarm_id, "s": sha, "i": base + k})
+                    changed = changed or r.rowcount == 1
+            if a.uav_position is not None:
+                self._insert_uav_position(c, a.uav_id, a.t, *a.uav_position, a.geo)
+            if changed and not created:
+                c.execute(text("UPDATE alarms SET updated_at = :now WHERE alarm_id = :id"),
+                          {"now": now, "id": a.alarm_id})
+        if changed:
+            self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created})
+        return created, changed
+
+    def set_status(self, alarm_id: str, status: str, by: str, note: str = "") -> dict[str, Any]:
+        """Operator decision: set ``status`` (new/confirmed/dismissed), recording who and when."""
+        valid_id("alarm_id", alarm_id)
+        if status not in STATUSES:
+            raise InputError("status", f"must be one of {', '.join(STATUSES)}, got {status!r}")
+        now = time.time()
+        with self._write() as c:
+            r = c.execute(text("UPDATE alarms SET status = :s, status_by = :b, status_at = :t, "
+                               "updated_at = :t WHERE alarm_id = :id"),
+                          {"s": status, "b": by, "t": now, "id": alarm_id})
+            if r.rowcount == 0:
+                raise NotFound(f"no alarm {alarm_id!r}")
+            c.execute(text("INSERT INTO state_changes (alarm_id, status, changed_by, changed_at, "
+                           "note) VALUES (:id, :s, :b, :t, :n)"),
+                      {"id": alarm_id, "s": status, "b": by, "t": now, "n": note})
+        self._emit({"type": "status", "alarm_id": alarm_id, "status": status, "by": by})
+        alarm = self.get_alarm(alarm_id)
+        assert alarm is not None
+        return alarm
+
+    _COLS = ("alarm_id, uav_id, t, kind, uav_state, status, status_by, status_at, track_id, x, y, "
+             "sigma, geo, message, detections, received_at, updated_at, evidence_urls")
+
+    @staticmethod
+    def _row(r: Any) -> dict[str, Any]:
+        d = dict(r._mapping)
+        d["position"] = None if d["x"] is None else [d.pop("x"), d.pop("y")]
+        d.pop("x", None)
+        d.pop("y", None)
+        d["position_sigma"] = d.pop("sigma")
+        d["geo"] = bool(d["geo"])
+        d["detections"] = json.loads(d["detections"])
+        d["evidence_urls"] = json.loads(d["evidence_urls"])
+        return d
+
+    def get_alarm(self, alarm_id: str) -> dict[str, Any] | None:
+        """One alarm with its images, track history and status changes, or ``None``."""
+        valid_id("alarm_id", alarm_id)
+        with self.engine.connect() as c:
+            r = c.execute(text(f"SELECT {self._COLS} FROM alarms WHERE alarm_id = :id"),
+                          {"id": alarm_id}).first()
+            if r is None:
+                return None
+            d = self._row(r)
+            d["images"] = [
+                {"sha256": i[0], "width": i[1], "height": i[2], "mime": i[3]}
+                for i in c.execute(text(
+                    "SELECT ai.sha256, im.width, im.height, im.mime FROM alarm_images ai JOIN "
+                    "images im ON im.sha256 = ai.sha256 WHERE ai.alarm_id = :id ORDER BY ai.idx"),
+                    {"id": alarm_id})]
+            d["history"] = [
+                {"t": h[0], "position": [h[1], h[2]], "position_sigma": h[3]}
+                for h in c.execute(text("SELECT t, x, y, sigma FROM alarm_positions WHERE "
+                                        "alarm_id = :id ORDER BY t"), {"id": alarm_id})]
+            d["status_changes"] = [
+                {"status": s[0], "by": s[1], "at": s[2], "note": s[3]}
+                for s in c.execute(text("SELECT status, changed_by, changed_at, note FROM "
+                                        "state_changes WHERE alarm_id = :id ORDER BY changed_at"),
+                                   {"id": alarm_id})]
+        return d
+
+    def list_alarms(self, status: str | None = None, limit: int = 200, offset: int = 0,
+                    since: float | None = None, uav_id: str | None = None) -> list[dict[str, Any]]:
+        """Alarms, most recently updated first, each with its first image id as ``thumb``."""
+        where, p = [], {"lim": int(limit), "off": int(offset)}
+        if status is not None:
+            if status not in STATUSES:
+                raise InputError("status", f"must be one of {', '.join(STATUSES)}")
+            where.append("status = :st")
+            p["st"] = status
+        if since is not None:
+            where.append("updated_at > :since")
+            p["since"] = float(since)
+        if uav_id is not None:
+            where.append("uav_id = :uav")
+            p["uav"] = valid_id("uav_id", uav_id)
+        clause = ("WHERE " + " AND ".join(where)) if where else ""
+        with self.engine.connect() as c:
+            rows = c.execute(text(
+                f"SELECT {self._COLS}, (SELECT sha256 FROM alarm_images ai WHERE ai.alarm_id = "
+                f"alarms.alarm_id ORDER BY idx LIMIT 1) AS thumb FROM alarms {clause} "
+                "ORDER BY updated_at DESC, alarm_id LIMIT :lim OFFSET :off"), p)
+            return [self._row(r) for r in rows]
+
+    def count_alarms(self, status: str | None = None) -> int:
+        """Number of stored alarms (with ``status`` when given)."""
+        with self.engine.connect() as c:
+            if status is None:
+                return int(c.execute(text("SELECT COUNT(*) FROM alarms")).scalar() or 0)
+            return int(c.execute(text("SELECT COUNT(*) FROM alarms WHERE status = :s"),
+                                 {"s": status}).scalar() or 0)
+
+    def all_alarm_ids(self) -> list[str]:
+        """Every stored alarm id (tests and exports)."""
+        with self.engine.connect() as c:
+            return [r[0] for r in c.execute(text("SELECT alarm_id FROM alarms"))]
+
+    # --- UAV tracks ------------------------------------------------------------------------
+
+    def _insert_uav_position(self, c: Connection, uav_id: str, t: float, x: float, y: float,
+                             alt: float | None, geo: bool) -> None:
+        c.execute(text("INSERT INTO uav_positions VALUES (:u, :t, :x, :y, :a, :g) "
+                       "ON CONFLICT (uav_id, t) DO NOTHING"),
+                  {"u": uav_id, "t": t, "x": x, "y": y, "a": alt, "g": int(geo)})
+
+    def record_uav_positions(self, uav_id: str,
+                             points: Iterable[tuple[float, float, float, float | None]],
+                             geo: bool = False) -> int:
+        """Append UAV telemetry ``(t, x, y, alt)`` points; returns how many were new."""
+        valid_id("uav_id", uav_id)
+        pts = list(points)
+        with self._write() as c:
+            for t, x, y, alt in pts:
+                self._insert_uav_position(c, uav_id, t, x, y, alt, geo)
+        if pts:
+            self._emit({"type": "track", "uav_id": uav_id})
+        return len(pts)
+
+    def uav_tracks(self, per_uav: int = 2000) -> dict[str, list[list[float | None]]]:
+        """The latest ``per_uav`` positions ``[t, x, y, alt, geo]`` of every UAV, oldest first."""
+        out: dict[str, list[list[float | None]]] = {}
+        with self.engine.connect() as c:
+            uavs = [r[0] for r in c.execute(text("SELECT DISTINCT uav_id FROM uav_positions"))]
+            for u in uavs:
+                rows = c.execute(text("SELECT t, x, y, alt, geo FROM uav_positions WHERE "
+                                      "uav_id = :u ORDER BY t DESC LIMIT :n"),
+                                 {"u": u, "n": int(per_uav)}).all()
+                out[u] = [[r[0], r[1], r[2], r[3], float(r[4])] for r in reversed(rows)]
+        return out
+
+
+def _expanding(name: str) -> Any:
+    from sqlalchemy import bindparam
+
+    return bindparam(name, expanding=True)
+
+
+class _WriteTx:
+    """``with store._write() as conn``: one transaction, serialised per process on SQLite."""
+
+    def __init__(self, store: Store):
+        self.store = store
+        self._cm: Any = None
+
+    def __enter__(self) -> Connection:
+        if self.store._write_lock is not None:
+            self.store._write_lock.acquire()
+        try:
+            self._cm = self.store.engine.begin()
+            return self._cm.__enter__()
+        except BaseException:
+            if self.store._write_lock is not None:
+                self.store._write_lock.release()
+            raise
+
+    def __exit__(self, *exc: Any) -> None:
+        try:
+            self._cm.__exit__(*exc)
+        finally:
+            if self.store._write_lock is not None:
+                self.store._write_lock.release()

@@ -1,0 +1,135 @@
+"""The detector interface and the post-processing every mask-producing detector shares.
+
+A detector is a small stateful object (it may keep the previous frame, a flow warm start, the
+tracker): ``process(frame) -> FrameResult``, ``reset()`` between sources. Compute only — no I/O.
+
+:class:`MaskTracker` is the tail of every pipeline: opening (25) → blob counter → tracker →
+alarm logic (§4) → :class:`~firesight.types.Detection` records.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+import numpy as np
+
+from ..config import Config
+from ..types import Blob, Detection, Frame, FrameResult, Kind
+from .blobs import label_blobs
+from .morphology import opening
+from .tracking import AlarmLogic, Tracker
+
+__all__ = ["Detector", "MaskTracker", "Stopwatch"]
+
+
+class Stopwatch:
+    """Collects per-stage wall times (seconds) for :attr:`FrameResult.timings`."""
+
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        """Charge the time since the previous lap to ``stage``."""
+        now = time.perf_counter()
+        self.timings[stage] = self.timings.get(stage, 0.0) + now - self._t
+        self._t = now
+
+
+class Detector(ABC):
+    """A detection method: frames in, :class:`FrameResult` out."""
+
+    #: The method's CLI name (``--method``).
+    name: str = ""
+    #: What the method reads: ``"visible"`` (RGB frames), ``"thermal"`` (``Frame.ir`` or a
+    #: thermal image), ``"fusion"`` (both). The evaluation harness uses it to pick the data.
+    modality: str = "visible"
+    #: True when the method needs a previous frame (a motion rule): on a single still or on
+    #: the first frame of a sequence it detects nothing by construction.
+    needs_motion: bool = False
+
+    @abstractmethod
+    def process(self, frame: Frame) -> FrameResult:
+        """Detect in one frame (frames of one source must come in order)."""
+
+    def reset(self) -> None:  # noqa: B027 - optional hook
+        """Forget all state (call between unrelated sources)."""
+
+
+class MaskTracker:
+    """Opening → blobs → tracking → alarm on a candidate mask (spec §4).
+
+    Parameters
+    ----------
+    config:
+        Uses its ``opening``, ``blobs``, ``tracker`` and ``alarm`` sections.
+    kind:
+        The detection kind written in the records (``"fire"`` or ``"smoke"``).
+    apply_opening:
+        False for raw rule methods (``rule:<name>``): the mask is kept as the rule gave it.
+    """
+
+    def __init__(self, config: Config, kind: Kind = "fire", apply_opening: bool = True):
+        self.config = config
+        self.kind: Kind = kind
+        self.apply_opening = apply_opening
+        self.alarm_logic = AlarmLogic(config.alarm.n, config.alarm.m, config.alarm.min_area)
+        self.tracker = Tracker(
+            iou_min=config.tracker.iou_min,
+            max_distance=config.tracker.max_distance,
+            max_missed=config.tracker.max_missed,
+            window=config.alarm.m,
+            group_gap=config.tracker.group_gap,
+        )
+
+    def reset(self) -> None:
+        self.tracker.reset()
+
+    def __call__(
+        self,
+        frame: Frame,
+        candidate: np.ndarray,
+        stopwatch: Stopwatch,
+        stages: dict[str, np.ndarray] | None = None,
+        score: np.ndarray | None = None,
+        blob_features: Callable[[Blob, np.ndarray], dict[str, float]] | None = None,
+    ) -> FrameResult:
+        """Finish a frame from its candidate mask.
+
+        ``score`` (optional float H×W in [0, 1]) gives each detection the mean score over its
+        blob's pixels; ``blob_features(blob, region)`` adds per-blob descriptors (e.g. OMT f1,
+        f2), where ``region`` is the blob's bool mask cropped to its bbox.
+        """
+        stages = dict(stages or {})
+        cfg = self.config
+        if self.apply_opening:
+            mask = opening(candidate, cfg.opening.size, cfg.opening.shape)  # type: ignore[arg-type]
+            stages["opening"] = mask
+            stopwatch.lap("opening")
+        else:
+            mask = candidate
+        blobs, labels = label_blobs(mask, cfg.blobs.min_area, cfg.blobs.connectivity)
+        stopwatch.lap("blobs")
+        detections = []
+        alarm = False
+        for blob, track in self.tracker.update(blobs, frame.index):
+            if self.alarm_logic.check(track):
+                track.alarmed = True
+                alarm = True
+            s = None
+            feats: dict[str, float] = dict(blob.features)
+            if score is not None or blob_features is not None:
+                x, y, w, h = blob.bbox
+                box = (slice(y, y + h), slice(x, x + w))
+                region = labels[box] == blob.label
+                if score is not None:
+                    s = float(np.clip(score[box][region].mean(), 0.0, 1.0))
+                if blob_features is not None:
+                    feats.update(blob_features(blob, region))
+            detections.append(
+                Detection(self.kind, track.id, blob.bbox, blob.area, s, blob.centroid, feats)
+            )
+        stopwatch.lap("tracking")
+        return FrameResult(frame, mask, tuple(detections), alarm, stages, stopwatch.timings)

@@ -1,0 +1,129 @@
+"""The thesis's combined controller (§3.2.2): LQR position loop + sliding-mode inner loops.
+
+- Outer loop (39)–(41): LQR on the hover linearisation (36) ``ẍ = g·θ, ÿ = −g·φ``.
+  **Choice (spec §8):** designed on the double integrator, state ``(x, ẋ, y, ẏ)``, input
+  ``(θ_r, φ_r)``, gain from the continuous algebraic Riccati equation
+  (:func:`scipy.linalg.solve_continuous_are`); the references are clipped to ``±max_tilt``.
+- Inner loops (32)–(35), (42)–(43): sliding-mode control of altitude, yaw, roll and pitch on
+  surfaces ``s = ė + λ·e`` with the equivalent control from the model (26) plus the switching term
+  ``k·sat(s/ε)`` (boundary layer, default) or ``k·sgn(s)`` (35).
+- The four demands go through the inverse mixer (27) to PWM commands saturated to [0, 1].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .dynamics import thrusts_to_commands, unmix
+from .params import ControlParams, VehicleParams
+
+__all__ = ["Reference", "Controller", "ControlOutput", "double_integrator", "lqr_gain",
+           "switch"]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the mission asks of the controller at one instant (earth frame, SI units)."""
+
+    pos: tuple[float, float, float]
+    vel: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    acc: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """PWM commands and the intermediate demands (for logs and plots)."""
+
+    commands: tuple[float, float, float, float]
+    theta_r: float
+    phi_r: float
+    u_z: float
+    u_theta: float
+    u_phi: float
+    u_psi: float
+
+
+def double_integrator(g: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of the hover model (36) for state ``(x, ẋ, y, ẏ)`` and input ``(θ, φ)``."""
+    A = np.zeros((4, 4))
+    A[0, 1] = 1.0
+    A[2, 3] = 1.0
+    B = np.zeros((4, 2))
+    B[1, 0] = g
+    B[3, 1] = -g
+    return A, B
+
+
+def lqr_gain(params: ControlParams, g: float) -> np.ndarray:
+    """The 2×4 LQR gain ``K = R⁻¹BᵀP`` minimising (41), ``P`` from the CARE."""
+    A, B = double_integrator(g)
+    Q = np.diag([params.q_pos, params.q_vel, params.q_pos, params.q_vel])
+    R = np.diag([params.r_att, params.r_att])
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    return np.linalg.solve(R, B.T @ P)
+
+
+def switch(s: float, eps: float, mode: str = "sat") -> float:
+    """Switching function of (34): ``sat(s/ε)`` (boundary layer) or ``sgn(s)`` (35)."""
+    if mode == "sgn":
+        return 1.0 if s > 0 else (-1.0 if s < 0 else 0.0)
+    v = s / eps
+    return 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Controller:
+    """State + :class:`Reference` → motor commands (a pure function but for cached gains)."""
+
+    def __init__(self, vehicle: VehicleParams | None = None, params: ControlParams | None = None):
+        self.vehicle = vehicle or VehicleParams()
+        self.params = params or ControlParams()
+        self.K = lqr_gain(self.params, self.vehicle.g)
+        self._k = [float(v) for v in self.K.ravel()]
+
+    def __call__(self, s: tuple[float, ...], ref: Reference) -> ControlOutput:
+        p, c = self.vehicle, self.params
+        g = p.g
+        # outer loop: LQR on the position error, plus the reference acceleration feed-forward
+        ex, evx = s[0] - ref.pos[0], s[6] - ref.vel[0]
+        ey, evy = s[1] - ref.pos[1], s[7] - ref.vel[1]
+        k = self._k
+        th0 = -(k[0] * ex + k[1] * evx + k[2] * ey + k[3] * evy) + ref.acc[0] / g
+        ph0 = -(k[4] * ex + k[5] * evx + k[6] * ey + k[7] * evy) - ref.acc[1] / g
+        # (θ0, φ0) are the demands at ψ = 0; rotate the demanded acceleration into the body yaw
+        axd, ayd = g * th0, -g * ph0
+        psi = s[5]
+        cps, sps = math.cos(psi), math.sin(psi)
+        tmax = c.max_tilt
+        theta_r = max(-tmax, min(tmax, (cps * axd + sps * ayd) / g))
+        phi_r = max(-tmax, min(tmax, (sps * axd - cps * ayd) / g))
+        mode = c.switching
+        # altitude (32) + (34)
+        phi, th = s[3], s[4]
+        cc = max(0.5, math.cos(th) * math.cos(phi))
+        ez = ref.pos[2] - s[2]
+        dez = ref.vel[2] - s[8]
+        sz = dez + c.lam_z * ez
+        u_z = (p.mass * (g + ref.acc[2] + c.lam_z * dez + c.k_z * switch(sz, c.eps_z, mode))
+               + p.K3 * s[8]) / cc
+        # yaw (33) + (34)
+        epsi = _wrap(ref.yaw - psi)
+        depsi = -s[11]
+        spsi = depsi + c.lam_psi * epsi
+        u_psi = p.Iz * (c.lam_psi * depsi + c.k_psi * switch(spsi, c.eps_psi, mode)) + p.K6 * s[11]
+        # roll (42) and pitch (43) + (34); the references are treated as slowly varying
+        la, ka, ea = c.lam_att, c.k_att, c.eps_att
+        eph, deph = phi_r - phi, -s[9]
+        u_phi = p.Ix * (la * deph + ka * switch(deph + la * eph, ea, mode)) + p.K4 * s[9]
+        eth, deth = theta_r - th, -s[10]
+        u_theta = p.Iy * (la * deth + ka * switch(deth + la * eth, ea, mode)) + p.K5 * s[10]
+        cmds = thrusts_to_commands(p, unmix(p, u_z, u_theta, u_phi, u_psi))
+        return ControlOutput(cmds, theta_r, phi_r, u_z, u_theta, u_phi, u_psi)  # type: ignore[arg-type]

@@ -1,0 +1,288 @@
+"""Scenario files (TOML): field, fires, distractors, wind, vehicle, camera, control, mission.
+
+Example (every section and key optional except ``[field]``; see ``scenarios/*.toml``)::
+
+    name = "lab"
+    duration = 150.0          # longest simulated time [s]
+    seed = 0
+    home = [0.0, 0.0]         # take-off point (default: the field's corner)
+
+    [field]
+    x = 0.0
+    y = 0.0
+    width = 4.0
+    height = 4.0
+    ground = "lab"            # "lab" | "forest"
+
+    [[fires]]
+    x = 2.6
+    y = 1.7
+    start = 0.0               # [s]
+    size = 0.3                # diameter [m]
+    growth = 0.0              # [m/s]
+    smoke = false
+
+    [[distractors]]
+    kind = "roof"             # "roof" | "autumn_tree" | "tarp"
+    x = 30.0
+    y = 60.0
+    size = 10.0
+    angle = 20.0
+
+    [wind]
+    speed = 1.0               # [m/s]
+    direction = 45.0          # [deg] the direction it blows towards, counter-clockwise from east
+    gust = 0.0                # σ of the gust speed [m/s]
+
+    [vehicle]   # VehicleParams keys     [control]  # ControlParams keys
+    [camera]    # CameraParams keys      [mission]  # MissionParams keys
+    [sim]       # SimParams keys
+
+Unknown keys, wrong types, a fire or distractor outside the field and negative sizes raise
+:class:`~firesight.errors.ConfigError` naming the key (e.g. ``fires[0].x``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from .mission import MissionParams
+from .params import CameraParams, ControlParams, VehicleParams
+from .scene import DISTRACTOR_KINDS, GROUNDS, Distractor, Field, Fire
+
+__all__ = ["Scenario", "SimParams", "Wind", "load_scenario", "parse_scenario",
+           "builtin_scenarios"]
+
+
+@dataclass(frozen=True)
+class Wind:
+    """Wind: ``speed`` [m/s] towards ``direction`` [deg, CCW from east]; ``gust`` σ [m/s]."""
+
+    speed: float = 0.0
+    direction: float = 0.0
+    gust: float = 0.0
+
+    @property
+    def vector(self) -> tuple[float, float]:
+        a = math.radians(self.direction)
+        return (self.speed * math.cos(a), self.speed * math.sin(a))
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Simulation settings.
+
+    ``physics_hz``: RK4 and control rate (≥ 200, spec §8). ``log_hz``: trajectory.csv rate.
+    ``method``: the detector (a name of :func:`firesight.methods.registry.make_detector`).
+    ``ir``: also render the IR view into ``Frame.ir``. ``noise``: sensor noise σ [grey levels].
+    ``px_per_m``: ground-raster resolution (0 = automatic). ``position_sigma`` [m] and
+    ``attitude_sigma`` [rad]: noise on the pose the geolocation uses (the true pose when 0).
+    ``pixel_sigma``: centroid uncertainty [px] in the geolocation's error budget.
+    """
+
+    physics_hz: float = 200.0
+    log_hz: float = 50.0
+    method: str = "visible"
+    ir: bool = False
+    noise: float = 2.0
+    px_per_m: float = 0.0
+    position_sigma: float = 0.0
+    attitude_sigma: float = 0.0
+    pixel_sigma: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not self.physics_hz >= 200:
+            raise ConfigError("sim.physics_hz", f"must be ≥ 200 (spec §8), got {self.physics_hz}")
+        for name in ("log_hz",):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"sim.{name}", "must be > 0")
+        for name in ("noise", "px_per_m", "position_sigma", "attitude_sigma", "pixel_sigma"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"sim.{name}", f"must be ≥ 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete simulation set-up (see the module docstring for the file format)."""
+
+    name: str = "scenario"
+    description: str = ""
+    duration: float = 150.0
+    seed: int = 0
+    field: Field = dataclasses.field(default_factory=Field)
+    ground: str = "lab"
+    home: tuple[float, float] | None = None
+    fires: tuple[Fire, ...] = ()
+    distractors: tuple[Distractor, ...] = ()
+    wind: Wind = dataclasses.field(default_factory=Wind)
+    vehicle: VehicleParams = dataclasses.field(default_factory=VehicleParams)
+    control: ControlParams = dataclasses.field(default_factory=ControlParams)
+    camera: CameraParams = dataclasses.field(default_factory=CameraParams)
+    mission: MissionParams = dataclasses.field(default_factory=MissionParams)
+    sim: SimParams = dataclasses.field(default_factory=SimParams)
+
+    @property
+    def home_xy(self) -> tuple[float, float]:
+        return self.home if self.home is not None else (self.field.x, self.field.y)
+
+    def with_overrides(self, **kw: Any) -> Scenario:
+        return dataclasses.replace(self, **kw)
+
+
+def _check_value(key: str, value: Any, hint: Any) -> Any:
+    origin = typing.get_origin(hint)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(key, f"expected true/false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(key, f"expected an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(key, f"expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(key, f"expected a finite number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(key, f"expected a string, got {value!r}")
+        return value
+    if origin is tuple or hint == tuple[float, float] or "tuple" in str(hint):
+        if not (isinstance(value, list) and len(value) == 2):
+            raise ConfigError(key, f"expected a list of two numbers, got {value!r}")
+        return tuple(_check_value(f"{key}[{i}]", v, float) for i, v in enumerate(value))
+    return value
+
+
+def _build(cls: type, table: Any, section: str, skip: tuple[str, ...] = ()) -> Any:
+    """Dataclass ``cls`` from a TOML table, naming ``section.key`` in every error."""
+    if not isinstance(table, dict):
+        raise ConfigError(section, f"expected a table, got {type(table).__name__}")
+    hints = typing.get_type_hints(cls)
+    known = [f.name for f in fields(cls) if f.name not in skip]
+    kw = {}
+    for key, value in table.items():
+        if key not in known:
+            raise ConfigError(f"{section}.{key}",
+                              f"unknown key; known keys: {', '.join(known)}")
+        kw[key] = _check_value(f"{section}.{key}", value, hints[key])
+    try:
+        return cls(**kw)
+    except ConfigError as exc:
+        if exc.key.split(".")[-1] in kw and not exc.key.startswith(section):
+            raise ConfigError(f"{section}.{exc.key.split('.')[-1]}", exc.problem) from None
+        raise
+
+
+_TOP = ("name", "description", "duration", "seed", "home", "field", "fires", "distractors",
+        "wind", "vehicle", "control", "camera", "mission", "sim")
+
+
+def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
+    """A validated :class:`Scenario` from a parsed TOML document."""
+    for key in data:
+        if key not in _TOP:
+            raise ConfigError(key, f"unknown key in {source}; known keys: {', '.join(_TOP)}")
+    if "field" not in data:
+        raise ConfigError("field", f"missing in {source}")
+    ftab = dict(data["field"]) if isinstance(data["field"], dict) else data["field"]
+    ground = "lab"
+    if isinstance(ftab, dict) and "ground" in ftab:
+        ground = _check_value("field.ground", ftab.pop("ground"), str)
+        if ground not in GROUNDS:
+            raise ConfigError("field.ground", f"must be one of {', '.join(GROUNDS)}, got "
+                              f"{ground!r}")
+    fld: Field = _build(Field, ftab, "field")
+    for k in ("width", "height"):
+        if not getattr(fld, k) > 0:
+            raise ConfigError(f"field.{k}", f"must be > 0, got {getattr(fld, k)}")
+    fires = []
+    raw_fires = data.get("fires", [])
+    if not isinstance(raw_fires, list):
+        raise ConfigError("fires", "expected an array of tables ([[fires]])")
+    for i, t in enumerate(raw_fires):
+        f: Fire = _build(Fire, t, f"fires[{i}]")
+        if not fld.x <= f.x <= fld.x + fld.width:
+            raise ConfigError(f"fires[{i}].x", f"{f.x} is outside the field "
+                              f"[{fld.x}, {fld.x + fld.width}]")
+        if not fld.y <= f.y <= fld.y + fld.height:
+            raise ConfigError(f"fires[{i}].y", f"{f.y} is outside the field "
+                              f"[{fld.y}, {fld.y + fld.height}]")
+        if not f.size > 0:
+            raise ConfigError(f"fires[{i}].size", f"must be > 0, got {f.size}")
+        if not f.growth >= 0:
+            raise ConfigError(f"fires[{i}].growth", f"must be ≥ 0, got {f.growth}")
+        if not f.start >= 0:
+            raise ConfigError(f"fires[{i}].start", f"must be ≥ 0, got {f.start}")
+        fires.append(f)
+    dis = []
+    raw_d = data.get("distractors", [])
+    if not isinstance(raw_d, list):
+        raise ConfigError("distractors", "expected an array of tables ([[distractors]])")
+    for i, t in enumerate(raw_d):
+        if isinstance(t, dict) and "kind" not in t:
+            raise ConfigError(f"distractors[{i}].kind", "missing")
+        d: Distractor = _build(Distractor, t, f"distractors[{i}]")
+        if d.kind not in DISTRACTOR_KINDS:
+            raise ConfigError(f"distractors[{i}].kind", f"must be one of "
+                              f"{', '.join(DISTRACTOR_KINDS)}, got {d.kind!r}")
+        if not d.size > 0:
+            raise ConfigError(f"distractors[{i}].size", f"must be > 0, got {d.size}")
+        dis.append(d)
+    kw: dict[str, Any] = {"field": fld, "ground": ground, "fires": tuple(fires),
+                          "distractors": tuple(dis)}
+    for key, cls in (("wind", Wind), ("vehicle", VehicleParams), ("control", ControlParams),
+                     ("camera", CameraParams), ("mission", MissionParams), ("sim", SimParams)):
+        if key in data:
+            kw[key] = _build(cls, data[key], key)
+    if kw.get("wind") is not None and (kw["wind"].speed < 0 or kw["wind"].gust < 0):
+        raise ConfigError("wind.speed" if kw["wind"].speed < 0 else "wind.gust", "must be ≥ 0")
+    for key, hint in (("name", str), ("description", str), ("duration", float), ("seed", int)):
+        if key in data:
+            kw[key] = _check_value(key, data[key], hint)
+    if "duration" in kw and not kw["duration"] > 0:
+        raise ConfigError("duration", f"must be > 0, got {kw['duration']}")
+    if "home" in data:
+        kw["home"] = _check_value("home", data["home"], tuple[float, float])
+    return Scenario(**kw)
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the scenarios shipped in ``firesight/uav/scenarios/``."""
+    folder = resources.files(__package__) / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name (``lab``, ``forest``, ``nofire``) or a TOML file."""
+    path = Path(name_or_path)
+    if path.is_file():
+        text, source = path.read_text(encoding="utf-8"), str(path)
+    else:
+        name = str(name_or_path)
+        if name not in builtin_scenarios():
+            raise ConfigError("scenario", f"{name!r} is neither a file nor a built-in scenario "
+                              f"({', '.join(builtin_scenarios())})")
+        text = (resources.files(__package__) / "scenarios" / f"{name}.toml").read_text("utf-8")
+        source = f"built-in scenario {name}"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("scenario", f"{source}: {exc}") from None
+    sc = parse_scenario(data, source)
+    if "name" not in data:
+        sc = dataclasses.replace(sc, name=path.stem)
+    return sc
+
+
+

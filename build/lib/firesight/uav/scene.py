@@ -1,0 +1,362 @@
+"""Synthetic ground scenes for the simulator: forest or lab floor, distractors, fire, smoke, IR.
+
+The ground is a flat raster (RGB, and a grey-level IR raster) in earth coordinates; the camera
+sees it through a homography (:meth:`Camera.render`). Fires and smoke are animated small patches
+rendered per frame and warped into the image region they cover:
+
+- **fire** (spec §9, "fire simulator on the floor"): a flame blob whose radius flickers (two
+  incommensurate sines + per-frame jitter), whose outline moves irregularly (angular harmonics
+  with drifting phases) and whose centre wanders; white-yellow core → orange → red rim.
+- **smoke**: puffs emitted from the fire every 0.5 s that drift with the wind, grow and fade.
+- **distractors**: fire-coloured but static objects — red roofs, autumn trees and bright orange
+  tarpaulins.
+- **IR** (optional): warm distractors and roads, cool canopy, the fire saturating (255).
+
+All randomness comes from ``seed``: the same scene and times render the same frames.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .camera import Camera, Pose, raster_affine
+
+__all__ = ["Field", "Fire", "Distractor", "Scene", "DISTRACTOR_KINDS", "GROUNDS"]
+
+DISTRACTOR_KINDS = ("roof", "autumn_tree", "tarp")
+GROUNDS = ("forest", "lab")
+
+
+@dataclass(frozen=True)
+class Field:
+    """The rectangular search field ``[x, x + width] × [y, y + height]`` [m]."""
+
+    x: float = 0.0
+    y: float = 0.0
+    width: float = 4.0
+    height: float = 4.0
+
+    def contains(self, px: float, py: float) -> bool:
+        return self.x <= px <= self.x + self.width and self.y <= py <= self.y + self.height
+
+
+@dataclass(frozen=True)
+class Fire:
+    """A fire at ``(x, y)`` [m] from ``start`` [s]; ``size`` = diameter [m] growing by ``growth``
+    [m/s]; ``smoke`` adds a drifting plume."""
+
+    x: float
+    y: float
+    start: float = 0.0
+    size: float = 0.3
+    growth: float = 0.0
+    smoke: bool = False
+
+    def diameter(self, t: float) -> float:
+        """Diameter [m] at time ``t`` (0 before it starts)."""
+        return 0.0 if t < self.start else self.size + self.growth * (t - self.start)
+
+
+@dataclass(frozen=True)
+class Distractor:
+    """A static fire-coloured object: ``kind`` in :data:`DISTRACTOR_KINDS`, ``size`` [m]
+    (roof length or crown diameter), ``angle`` [deg]."""
+
+    kind: str
+    x: float
+    y: float
+    size: float = 8.0
+    angle: float = 0.0
+
+
+def _smooth_noise(rng: np.random.Generator, h: int, w: int, cells: float) -> np.ndarray:
+    """Smooth noise in [0, 1] with about ``cells`` pixels per feature."""
+    n = rng.standard_normal((max(2, int(h / cells)), max(2, int(w / cells)))).astype(np.float32)
+    n = cv2.resize(n, (w, h), interpolation=cv2.INTER_CUBIC)
+    n -= n.min()
+    return n / max(float(n.max()), 1e-6)
+
+
+class Scene:
+    """A renderable world: ground rasters + animated fires and smoke.
+
+    Parameters
+    ----------
+    field:
+        The search field; the rasters extend ``margin`` [m] beyond it on every side.
+    ground:
+        ``"forest"`` (canopy, clearings, paths) or ``"lab"`` (grey floor mats, as in the thesis's
+        indoor experiment).
+    px_per_m:
+        Raster resolution; default chooses ≤ 2500 px per side.
+    wind:
+        ``(wx, wy)`` [m/s], drives the smoke.
+    noise:
+        Standard deviation of the per-frame sensor noise [grey levels] (0 disables).
+    """
+
+    def __init__(self, field: Field, fires: tuple[Fire, ...] = (),
+                 distractors: tuple[Distractor, ...] = (), ground: str = "forest",
+                 wind: tuple[float, float] = (0.0, 0.0), seed: int = 0,
+                 px_per_m: float | None = None, margin: float | None = None,
+                 noise: float = 2.0):
+        self.field = field
+        self.fires = tuple(fires)
+        self.distractors = tuple(distractors)
+        self.ground = ground
+        self.wind = wind
+        self.seed = seed
+        self.noise = noise
+        if margin is None:
+            margin = max(2.0, 0.5 * max(field.width, field.height))
+        self.margin = margin
+        ext = max(field.width, field.height) + 2 * margin
+        self.px_per_m = float(px_per_m or min(400.0, 2500.0 / ext))
+        self.x_min = field.x - margin
+        self.y_max = field.y + field.height + margin
+        self.affine = raster_affine(self.x_min, self.y_max, self.px_per_m)
+        w = int(round((field.width + 2 * margin) * self.px_per_m))
+        h = int(round((field.height + 2 * margin) * self.px_per_m))
+        rng = np.random.default_rng(seed)
+        if ground == "lab":
+            self.rgb, self.ir = self._lab(rng, h, w)
+        else:
+            self.rgb, self.ir = self._forest(rng, h, w)
+        self._draw_distractors()
+        self._rng_fire = [np.random.default_rng(seed * 1000 + 17 + k) for k in range(len(fires))]
+        self._fire_phase = [r.uniform(0, 2 * math.pi, 12) for r in self._rng_fire]
+        self._frame_rng = np.random.default_rng(seed + 99)
+        self._noise_bank: list[tuple[np.ndarray, np.ndarray]] = []
+        self._noise_k = 0
+
+    # ----------------------------------------------------------------- raster construction
+    def _px(self, x: float, y: float) -> tuple[int, int]:
+        return (int(round((x - self.x_min) * self.px_per_m)),
+                int(round((self.y_max - y) * self.px_per_m)))
+
+    def _lab(self, rng: np.random.Generator, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+        """Grey floor mats (1 m tiles, grey-level only) with dark seams and white field tape."""
+        s = self.px_per_m
+        grey = 0.45 + 0.06 * _smooth_noise(rng, h, w, 0.3 * s) + 0.03 * _smooth_noise(rng, h, w,
+                                                                                        0.02 * s)
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        wx = (xx / s + self.x_min) % 1.0
+        wy = (self.y_max - yy / s) % 1.0
+        tile = (np.floor(xx / s + self.x_min) + np.floor(self.y_max - yy / s)) % 2
+        grey = grey + 0.04 * tile
+        seam = (np.minimum(wx, 1 - wx) < 0.004) | (np.minimum(wy, 1 - wy) < 0.004)
+        grey[seam] = 0.25
+        img = np.repeat((np.clip(grey, 0, 1) * 255).astype(np.uint8)[..., None], 3, axis=2)
+        f = self.field
+        p0, p1 = self._px(f.x, f.y), self._px(f.x + f.width, f.y + f.height)
+        cv2.rectangle(img, p0, p1, (60, 60, 60), max(1, int(0.03 * s)))
+        ir = np.full((h, w), 80, np.uint8)
+        return img, ir
+
+    def _forest(self, rng: np.random.Generator, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+        """Canopy of tree crowns over dark undergrowth, grassy clearings and dirt paths."""
+        s = self.px_per_m
+        coarse = _smooth_noise(rng, h, w, 15 * s)
+        mid = _smooth_noise(rng, h, w, 1.0 * s)
+        img = np.empty((h, w, 3), np.float32)
+        img[..., 0] = 0.10 + 0.05 * mid
+        img[..., 1] = 0.24 + 0.12 * mid
+        img[..., 2] = 0.10 + 0.04 * mid
+        img = (img * 255).astype(np.uint8)
+        ir = (60 + 15 * mid).astype(np.uint8)
+        area = (w / s) * (h / s)
+        # clearings: ellipses of grass
+        for _ in range(max(1, int(area / 900))):
+            c = (int(rng.uniform(0, w)), int(rng.uniform(0, h)))
+            ax = (int(rng.uniform(4, 12) * s), int(rng.uniform(3, 9) * s))
+            col = tuple(int(v) for v in rng.uniform([72, 95, 65], [82, 102, 75]))
+            ang = float(rng.uniform(0, 180))
+            cv2.ellipse(img, c, ax, ang, 0, 360, col, -1, cv2.LINE_AA)
+            cv2.ellipse(ir, c, ax, ang, 0, 360, 95, -1, cv2.LINE_AA)
+        # tree crowns, avoiding clearings where the coarse noise is low
+        n_trees = int(area / 6.0)
+        cx = rng.uniform(0, w, n_trees)
+        cy = rng.uniform(0, h, n_trees)
+        keep = coarse[cy.astype(int).clip(0, h - 1), cx.astype(int).clip(0, w - 1)] > 0.3
+        for x, y in zip(cx[keep], cy[keep], strict=True):
+            r = int(rng.uniform(0.8, 1.8) * s)
+            g = rng.uniform(0.7, 1.2)
+            col = (int(28 * g), int(78 * g), int(30 * g))
+            cv2.circle(img, (int(x), int(y)), r, col, -1, cv2.LINE_AA)
+            hl = (int(38 * g), int(100 * g), int(38 * g))
+            cv2.circle(img, (int(x - 0.25 * r), int(y - 0.25 * r)), max(1, r // 2), hl, -1,
+                       cv2.LINE_AA)
+        # dirt paths: gently curving polylines
+        for _ in range(max(1, int(math.sqrt(area) / 40))):
+            pts = []
+            x, y = rng.uniform(0, w), 0.0
+            ang = rng.uniform(math.pi / 3, 2 * math.pi / 3)
+            while 0 <= x < w and 0 <= y < h:
+                pts.append((int(x), int(y)))
+                ang += rng.normal(0, 0.15)
+                x += math.cos(ang) * 3 * s
+                y += math.sin(ang) * 3 * s
+            if len(pts) > 1:
+                p = np.array(pts, np.int32)
+                cv2.polylines(img, [p], False, (104, 97, 87), max(1, int(2.0 * s)), cv2.LINE_AA)
+                cv2.polylines(ir, [p], False, 110, max(1, int(2.0 * s)), cv2.LINE_AA)
+        return img, ir
+
+    def _draw_distractors(self) -> None:
+        s = self.px_per_m
+        rng = np.random.default_rng(self.seed + 7)
+        for d in self.distractors:
+            c = self._px(d.x, d.y)
+            if d.kind == "roof":
+                size = (d.size * s, 0.6 * d.size * s)
+                box = cv2.boxPoints((c, size, -d.angle)).astype(np.int32)
+                cv2.fillConvexPoly(self.rgb, box, (165, 55, 40), cv2.LINE_AA)
+                half = cv2.boxPoints((c, (size[0], size[1] / 2), -d.angle))
+                cv2.fillConvexPoly(self.rgb, half[:4].astype(np.int32), (185, 70, 50),
+                                   cv2.LINE_AA)
+                cv2.fillConvexPoly(self.ir, box, 150, cv2.LINE_AA)
+            elif d.kind == "autumn_tree":
+                r = max(1, int(d.size * s / 2))
+                col = [(205, 110, 30), (185, 60, 30), (215, 165, 45)][int(rng.integers(3))]
+                cv2.circle(self.rgb, c, r, col, -1, cv2.LINE_AA)
+                hl = tuple(min(255, int(v * 1.15)) for v in col)
+                cv2.circle(self.rgb, (int(c[0] - r / 4), int(c[1] - r / 4)), max(1, r // 2), hl,
+                           -1, cv2.LINE_AA)
+                cv2.circle(self.ir, c, r, 75, -1, cv2.LINE_AA)
+            elif d.kind == "tarp":
+                box = cv2.boxPoints((c, (d.size * s, 0.7 * d.size * s), -d.angle))
+                cv2.fillConvexPoly(self.rgb, box.astype(np.int32), (255, 175, 40), cv2.LINE_AA)
+                cv2.fillConvexPoly(self.ir, box.astype(np.int32), 120, cv2.LINE_AA)
+
+    # ----------------------------------------------------------------- animation
+    def _fire_patch(self, k: int, t: float, n: int = 128) -> tuple[np.ndarray, float, float,
+                                                                      float]:
+        """RGBA patch (n×n, float32) of fire ``k`` at ``t``, with its centre and half-size."""
+        f = self.fires[k]
+        d = f.diameter(t)
+        ph = self._fire_phase[k]
+        rng = self._rng_fire[k]
+        r = 0.5 * d * (1.0 + 0.12 * math.sin(2 * math.pi * 1.7 * t + ph[0])
+                       + 0.08 * math.sin(2 * math.pi * 4.3 * t + ph[1])
+                       + 0.05 * rng.standard_normal())
+        wander = 0.08 * d
+        cx = f.x + wander * math.sin(0.9 * t + ph[2]) + 0.02 * d * rng.standard_normal()
+        cy = f.y + wander * math.sin(1.3 * t + ph[3]) + 0.02 * d * rng.standard_normal()
+        half = 1.6 * 0.5 * d
+        g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
+        gx, gy = np.meshgrid(g, -g)
+        rho = np.hypot(gx, gy) * half / max(r, 1e-6)
+        ang = np.arctan2(gy, gx)
+        edge = np.ones_like(ang)
+        for m, amp in ((2, 0.10), (3, 0.08), (5, 0.06), (7, 0.04)):
+            edge += amp * np.sin(m * ang + ph[4 + m % 8] + (1.5 + 0.7 * m) * t)
+        q = rho / edge
+        alpha = np.clip((1.0 - q) * 5.0, 0.0, 1.0)
+        core = np.clip(1.0 - q / 0.55, 0.0, 1.0)[..., None]
+        rim = np.clip((q - 0.55) / 0.45, 0.0, 1.0)[..., None]
+        mid_c = np.array([255, 185, 40], np.float32)
+        rgb = (core * np.array([255, 245, 190], np.float32) + (1 - core) * mid_c) * (1 - rim) \
+            + rim * np.array([235, 90, 20], np.float32)
+        patch = np.concatenate([rgb, alpha[..., None] * 255.0], axis=-1)
+        return patch, cx, cy, half
+
+    def _smoke_patch(self, k: int, t: float, n: int = 96) -> tuple[np.ndarray, float, float,
+                                                                       float] | None:
+        """Grey RGBA patch of fire ``k``'s plume: puffs every 0.5 s, drifting, growing, fading."""
+        f = self.fires[k]
+        if not f.smoke or t < f.start:
+            return None
+        d = max(f.diameter(t), 0.05)
+        wx, wy = self.wind
+        life = 8.0
+        ages = np.arange(0.0, min(life, t - f.start) + 1e-9, 0.5)
+        if ages.size == 0:
+            return None
+        births = t - ages
+        jit = np.sin(births[:, None] * np.array([[1.7, 2.3]]) + k)
+        px = f.x + wx * ages + 0.3 * d * jit[:, 0] * ages / life
+        py = f.y + wy * ages + 0.3 * d * jit[:, 1] * ages / life
+        rad = 0.5 * d * (1.0 + 0.5 * ages)
+        op = 0.35 * np.exp(-ages / 3.0)
+        cx, cy = float(px.mean()), float(py.mean())
+        half = float(np.max(np.hypot(px - cx, py - cy) + 2 * rad))
+        g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
+        gx, gy = np.meshgrid(g * half + cx, -g * half + cy)
+        a = np.zeros((n, n), np.float32)
+        for x, y, r, o in zip(px, py, rad, op, strict=True):
+            a = a + o * np.exp(-((gx - x) ** 2 + (gy - y) ** 2) / (2 * r * r))
+        a = 1.0 - np.exp(-a)
+        rgb = np.empty((n, n, 3), np.float32)
+        rgb[...] = (185.0, 185.0, 190.0)
+        return np.concatenate([rgb, a[..., None] * 255.0], axis=-1), cx, cy, half
+
+    def _blend(self, camera: Camera, pose: Pose, img: np.ndarray, ir: np.ndarray | None,
+               patch: np.ndarray, cx: float, cy: float, half: float, hot: bool) -> None:
+        n = patch.shape[0]
+        aff = raster_affine(cx - half, cy + half, n / (2 * half))
+        hmat = camera.ground_homography(pose) @ aff
+        corners = np.array([[0, 0, 1], [n, 0, 1], [n, n, 1], [0, n, 1]], float).T
+        pc = hmat @ corners
+        if np.any(pc[2] <= 0):
+            return
+        uv = pc[:2] / pc[2]
+        hgt, wid = img.shape[:2]
+        x0, y0 = max(0, int(np.floor(uv[0].min()))), max(0, int(np.floor(uv[1].min())))
+        x1, y1 = min(wid, int(np.ceil(uv[0].max())) + 1), min(hgt, int(np.ceil(uv[1].max())) + 1)
+        if x1 <= x0 or y1 <= y0:
+            return
+        shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
+        warped = cv2.warpPerspective(patch, shift @ hmat, (x1 - x0, y1 - y0),
+                                     flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                                     borderValue=(0, 0, 0, 0))
+        a = warped[..., 3:4] * (1.0 / 255.0)
+        roi = img[y0:y1, x0:x1].astype(np.float32)
+        img[y0:y1, x0:x1] = (roi * (1 - a) + warped[..., :3] * a).astype(np.uint8)
+        if ir is not None and hot:
+            r = ir[y0:y1, x0:x1].astype(np.float32)
+            ir[y0:y1, x0:x1] = (r * (1 - a[..., 0]) + 255.0 * a[..., 0]).astype(np.uint8)
+
+    def active_fires(self, t: float) -> list[int]:
+        """Indices of the fires burning at ``t``."""
+        return [k for k, f in enumerate(self.fires) if f.diameter(t) > 0]
+
+    def render(self, camera: Camera, pose: Pose, t: float,
+               ir: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+        """The onboard RGB view (uint8 H×W×3) at ``pose`` and time ``t``, and the IR view
+        (uint8 H×W) when ``ir``."""
+        img = camera.render(self.rgb, self.affine, pose, border=(0, 0, 0))
+        irimg = camera.render(self.ir, self.affine, pose, border=0) if ir else None
+        for k in self.active_fires(t):
+            f = self.fires[k]
+            # patch resolution ≈ its size in the image (1.6 × diameter), within [24, 160] px
+            depth = max(0.1, camera.center(pose)[2])
+            n = int(np.clip(1.6 * f.diameter(t) * camera.K[0, 0] / depth, 24, 160))
+            self._blend(camera, pose, img, irimg, *self._fire_patch(k, t, n), hot=True)
+        for k in self.active_fires(t):
+            sp = self._smoke_patch(k, t)
+            if sp is not None:
+                self._blend(camera, pose, img, None, *sp, hot=False)
+        if self.noise > 0:
+            pos, neg = self._sensor_noise(img.shape)
+            img = cv2.subtract(cv2.add(img, pos), neg)
+        return img, irimg
+
+    def _sensor_noise(self, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Gaussian luminance noise (σ = ``noise``, the same on R, G and B) as saturating +/−
+        uint8 pairs, drawn once into a bank of 6 and cycled with a random shift (drawing the
+        normals for every frame would cost more than the rendering)."""
+        if not self._noise_bank or self._noise_bank[0][0].shape != shape:
+            self._noise_bank = []
+            for _ in range(6):
+                nz = np.rint(self._frame_rng.normal(0.0, self.noise, shape[:2]))
+                nz = np.repeat(nz[..., None], shape[2], axis=2)
+                self._noise_bank.append((np.clip(nz, 0, 255).astype(np.uint8),
+                                         np.clip(-nz, 0, 255).astype(np.uint8)))
+        self._noise_k += 1
+        pos, neg = self._noise_bank[self._noise_k % len(self._noise_bank)]
+        sh = int(self._frame_rng.integers(0, shape[1]))
+        return np.roll(pos, sh, axis=1), np.roll(neg, sh, axis=1)

@@ -1,0 +1,293 @@
+"""The simulation loop: physics + control at ``physics_hz``, camera + detector at the frame rate.
+
+Every rendered frame goes through the real detector (:func:`firesight.methods.registry.
+make_detector` with the scenario's ``sim.method``); its detections are geolocated
+(:mod:`firesight.uav.geo`) and drive the :class:`~firesight.uav.mission.Mission`. Alarms go to
+every alarm sink (callables taking :class:`firesight.types.Alarm` — e.g. a ground-station
+client). Frame sinks (callables taking ``(FrameResult, annotated RGB image, Mission)``) receive
+every processed frame (the onboard video writer is one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ..config import Config
+from ..io.draw import annotate
+from ..methods.registry import make_detector
+from ..pipeline.detector import Detector
+from ..types import Frame, FrameResult
+from .camera import Camera, Pose
+from .control import Controller
+from .dynamics import rk4_step
+from .geo import geolocate
+from .mission import AlarmSink, Mission, Sighting
+from .planner import lawnmower
+from .scenario import Scenario
+from .scene import Scene
+
+__all__ = ["Simulator", "SimResult", "LOG_COLUMNS", "FrameSink", "build_scene"]
+
+FrameSink = Callable[[FrameResult, np.ndarray, Mission], None]
+
+LOG_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
+               "x_ref", "y_ref", "z_ref", "theta_ref", "phi_ref", "uc1", "uc2", "uc3", "uc4",
+               "state", "hover")
+STATES = ("takeoff", "search", "confirm", "observe", "return", "done")
+
+
+@dataclass
+class SimResult:
+    """What one run produced: the trajectory log, the mission log, alarms and the summary."""
+
+    scenario: Scenario
+    log: np.ndarray
+    records: list[dict[str, Any]]
+    alarms: list
+    summary: dict[str, Any]
+    path_waypoints: np.ndarray
+    detector_ms: list[float] = field(default_factory=list)
+
+
+def build_scene(sc: Scenario) -> Scene:
+    """The :class:`Scene` of a scenario."""
+    return Scene(sc.field, sc.fires, sc.distractors, ground=sc.ground, wind=sc.wind.vector,
+                 seed=sc.seed, px_per_m=sc.sim.px_per_m or None, noise=sc.sim.noise)
+
+
+class Simulator:
+    """Runs one scenario.
+
+    Parameters
+    ----------
+    scenario:
+        What to fly.
+    render:
+        False skips the camera, the detector and the mission's perception (dynamics, control and
+        the search only: the speed case of ≥ 50× real time).
+    method, config:
+        Override the scenario's detector method / give its :class:`~firesight.config.Config`.
+    alarm_sinks, frame_sinks:
+        Receive alarms / processed frames.
+    """
+
+    def __init__(self, scenario: Scenario, render: bool = True, method: str | None = None,
+                 config: Config | None = None, alarm_sinks: Sequence[AlarmSink] = (),
+                 frame_sinks: Sequence[FrameSink] = (), detector: Detector | None = None):
+        self.sc = scenario
+        self.render = render
+        self.method = method or scenario.sim.method
+        self.camera = Camera(scenario.camera)
+        self.controller = Controller(scenario.vehicle, scenario.control)
+        m = scenario.mission
+        self.home = (*scenario.home_xy, 0.0)
+        self.path = lawnmower(scenario.field, m.spacing, m.altitude, m.speed, m.path_margin,
+                              start=scenario.home_xy)
+        self.mission = Mission(self.path, m, self.home, alarm_sinks)
+        self.frame_sinks = list(frame_sinks)
+        self.scene = build_scene(scenario) if render else None
+        self.detector = detector or (make_detector(self.method, config) if render else None)
+        self._rng = np.random.default_rng(scenario.seed + 5)
+
+    # ------------------------------------------------------------------ perception
+    def _measured_pose(self, s: Sequence[float]) -> Pose:
+        sp = self.sc.sim
+        pose = Pose.from_state(tuple(s))
+        if sp.position_sigma > 0 or sp.attitude_sigma > 0:
+            n = self._rng.standard_normal(6)
+            pose = Pose(pose.x + sp.position_sigma * n[0], pose.y + sp.position_sigma * n[1],
+                        pose.z + sp.position_sigma * n[2], pose.roll + sp.attitude_sigma * n[3],
+                        pose.pitch + sp.attitude_sigma * n[4], pose.yaw + sp.attitude_sigma * n[5])
+        return pose
+
+    def _sightings(self, result: FrameResult, pose: Pose) -> tuple[FrameResult, list[Sighting]]:
+        """Geolocate every detection: the result with positions filled in, and the sightings."""
+        sp = self.sc.sim
+        cam = self.camera
+        out = []
+        depth = max(1e-3, cam.center(pose)[2])
+        px_area = (depth / cam.params.fx) * (depth / cam.params.fy) / max(
+            1e-3, math.cos(math.radians(cam.params.tilt_deg))) ** 2
+        dets = []
+        for det in result.detections:
+            try:
+                geo = geolocate(cam, pose, det.centroid[0], det.centroid[1],
+                                pixel_sigma=sp.pixel_sigma, position_sigma=sp.position_sigma,
+                                attitude_sigma=sp.attitude_sigma)
+            except Exception:  # a ray above the horizon: not on the ground
+                dets.append(det)
+                continue
+            det = dataclasses.replace(det, position=(geo.x, geo.y), position_sigma=geo.sigma)
+            dets.append(det)
+            x, y, w, h = det.bbox
+            clipped = x <= 0 or y <= 0 or x + w >= cam.params.width or y + h >= cam.params.height
+            out.append(Sighting(det, geo, det.area * px_area, clipped))
+        return dataclasses.replace(result, detections=tuple(dets)), out
+
+    # ------------------------------------------------------------------ loop
+    def run(self, progress: Callable[[float], None] | None = None) -> SimResult:
+        sc, mission, ctl = self.sc, self.mission, self.controller
+        veh = sc.vehicle
+        dt = 1.0 / sc.sim.physics_hz
+        n_steps = int(math.ceil(sc.duration / dt))
+        frame_period = 1.0 / sc.camera.fps
+        log_every = max(1, int(round(sc.sim.physics_hz / sc.sim.log_hz)))
+        wx, wy = sc.wind.vector
+        gust = sc.wind.gust
+        gx = gy = 0.0
+        tau_g = 2.0
+        state: tuple[float, ...] = (self.home[0], self.home[1], 0.0) + (0.0,) * 13
+        rows: list[tuple[float, ...]] = []
+        records: list[dict[str, Any]] = []
+        n_events = 0
+        next_frame = 0.0
+        frame_idx = 0
+        det_ms: list[float] = []
+        first_fire_t: float | None = None
+        hover_err: list[float] = []
+        wall0 = time.perf_counter()
+        t = 0.0
+        state_code = {s: i for i, s in enumerate(STATES)}
+        done_at: float | None = None
+        for k in range(n_steps):
+            t = k * dt
+            ref = mission.reference(t, state[:3])
+            out = ctl(state, ref)
+            if gust > 0:
+                a = dt / tau_g
+                n1, n2 = self._rng.standard_normal(2)
+                gx += -a * gx + gust * math.sqrt(2 * a) * n1
+                gy += -a * gy + gust * math.sqrt(2 * a) * n2
+            state = rk4_step(state, out.commands, dt, veh, (wx + gx, wy + gy, 0.0))
+            if state[2] < 0.0:  # ground contact
+                st = list(state)
+                st[2] = 0.0
+                st[8] = max(0.0, st[8])
+                state = tuple(st)
+            mission.update_done(t + dt, state[:3])
+            hovering = mission.state == "confirm" and mission._phase == "hover"
+            if hovering:
+                hover_err.append((state[0] - ref.pos[0]) ** 2 + (state[1] - ref.pos[1]) ** 2)
+            if k % log_every == 0:
+                rows.append((t + dt, *state[:9], *ref.pos, out.theta_r, out.phi_r,
+                             *out.commands, state_code[mission.state], float(hovering)))
+            if self.render and t + dt >= next_frame - 1e-9:
+                next_frame += frame_period
+                ms, fire_seen = self._frame(t + dt, frame_idx, state, records)
+                det_ms.append(ms)
+                if fire_seen and first_fire_t is None:
+                    first_fire_t = t + dt
+                frame_idx += 1
+            if len(mission.events) > n_events:
+                records.extend(mission.events[n_events:])
+                n_events = len(mission.events)
+            if progress is not None and k % 2000 == 0:
+                progress(t)
+            if mission.done:
+                done_at = done_at if done_at is not None else t
+                if t - done_at > 1.0:
+                    break
+        wall = time.perf_counter() - wall0
+        log = np.array(rows, float)
+        summary = self._summary(log, t + dt, wall, frame_idx, det_ms, first_fire_t, hover_err)
+        records.append({"t": round(t + dt, 4), "type": "summary", **summary})
+        return SimResult(sc, log, records, mission.alarms, summary, self.path.waypoints, det_ms)
+
+    def _frame(self, t: float, idx: int, state: tuple[float, ...],
+               records: list[dict[str, Any]]) -> tuple[float, bool]:
+        assert self.scene is not None and self.detector is not None
+        true_pose = Pose.from_state(state)
+        img, ir = self.scene.render(self.camera, true_pose, t, ir=self.sc.sim.ir)
+        pose = self._measured_pose(state)
+        frame = Frame(img, idx, t, f"{idx:06d}", self.sc.name, ir, pose)
+        t0 = time.perf_counter()
+        result = self.detector.process(frame)
+        ms = (time.perf_counter() - t0) * 1e3
+        result, sightings = self._sightings(result, pose)
+        annotated = self._overlay(result, sightings)
+        self.mission.on_frame(t, sightings, annotated)
+        fire_seen = False
+        gate = self.sc.mission.gate
+        for s in sightings:
+            for f in self.sc.fires:
+                if f.diameter(t) > 0 and math.hypot(s.geo.x - f.x, s.geo.y - f.y) <= gate:
+                    fire_seen = True
+        if result.detections:
+            records.append({"t": round(t, 4), "type": "detection", "frame": idx,
+                            "pose": {k: round(v, 4) for k, v in pose.to_json().items()},
+                            "detections": [d.to_json() for d in result.detections]})
+        for sink in self.frame_sinks:
+            sink(result, annotated, self.mission)
+        return ms, fire_seen
+
+    def _overlay(self, result: FrameResult, sightings: list[Sighting]) -> np.ndarray:
+        img = annotate(result)
+        m = self.mission
+        for s in sightings:
+            x, y, w, h = s.detection.bbox
+            cv2.putText(img, f"({s.geo.x:.2f}, {s.geo.y:.2f}) m", (x, min(img.shape[0] - 4,
+                        y + h + 14)), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 0), 1,
+                        cv2.LINE_AA)
+        p = result.frame.pose
+        text = f"t={result.frame.t:6.2f}s  {m.state.upper()}"
+        if m.state == "confirm":
+            text += f" view {m._view_k + 1}/{m.p.n_views} {m._phase}"
+        if p is not None:
+            text += f"  pos ({p.x:.2f}, {p.y:.2f}, {p.z:.2f})"
+        cv2.putText(img, text, (6, img.shape[0] - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+        return img
+
+    def _summary(self, log: np.ndarray, t_end: float, wall: float, frames: int,
+                 det_ms: list[float], first_fire_t: float | None,
+                 hover_err: list[float]) -> dict[str, Any]:
+        m = self.mission
+        sc = self.sc
+        geo_err = []
+        false_alarms = 0
+        for a in m.alarms:
+            d = [math.hypot(a.position[0] - f.x, a.position[1] - f.y) for f in sc.fires]
+            if d and min(d) <= max(sc.mission.reject_radius, 2 * sc.mission.gate):
+                geo_err.append(min(d))
+            else:
+                false_alarms += 1
+        search = log[log[:, LOG_COLUMNS.index("state")] == STATES.index("search")] \
+            if len(log) else log
+        track_rms = float(np.sqrt(np.mean((search[:, 1] - search[:, 10]) ** 2
+                                          + (search[:, 2] - search[:, 11]) ** 2))) \
+            if len(search) else None
+
+        def r(v: float | None, nd: int = 3) -> float | None:
+            return None if v is None else round(float(v), nd)
+
+        return {
+            "scenario": sc.name,
+            "method": self.method if self.render else None,
+            "rendered": self.render,
+            "sim_time_s": r(t_end, 2),
+            "wall_time_s": r(wall, 2),
+            "realtime_factor": r(t_end / wall if wall > 0 else float("inf"), 2),
+            "frames": frames,
+            "detector_ms_mean": r(float(np.mean(det_ms)) if det_ms else None, 2),
+            "fires": len(sc.fires),
+            "time_to_first_detection_s": r(first_fire_t, 2),
+            "time_to_first_candidate_s": r(m.candidate_t, 2),
+            "time_to_confirmation_s": r(m.confirmed_t, 2),
+            "alarms": len(m.alarms),
+            "false_alarms": false_alarms,
+            "rejected_candidates": len(m.rejected),
+            "geolocation_error_m": [r(e, 4) for e in geo_err],
+            "alarm_positions": [[r(a.position[0], 4), r(a.position[1], 4)] for a in m.alarms],
+            "alarm_sigma_m": [r(a.position_sigma, 4) for a in m.alarms],
+            "hover_rms_m": r(math.sqrt(np.mean(hover_err)) if hover_err else None, 4),
+            "search_tracking_rms_m": r(track_rms, 4),
+            "final_state": m.state,
+        }
