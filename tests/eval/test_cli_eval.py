@@ -90,12 +90,12 @@ def test_alarm_metrics_on_a_clip_with_known_fire_onset(tmp_path: Path) -> None:
     (c,) = open_dataset(tmp_path / "vid").clips
     tasks, _ = plan_tasks([c], ["colour"])
     (res,), _, _ = run_tasks(tasks, tmp_path / "o", scheduler="serial", progress=False)
-    frames = res["frames_detail"]
-    first_fire = next(k for k, f in enumerate(frames) if f["label"])
+    frames = res.frames
+    first_fire = next(k for k, f in enumerate(frames) if f.label)
     assert first_fire == 6
-    first_alarm = next(k for k, f in enumerate(frames) if f["alarm"] and k >= first_fire)
-    assert res["alarm"]["frames_to_first_alarm"] == first_alarm - first_fire
-    assert res["alarm"]["fire_free_frames"] == 6
+    first_alarm = next(k for k, f in enumerate(frames) if f.alarm and k >= first_fire)
+    assert res.scores.alarm.frames_to_first_alarm == first_alarm - first_fire
+    assert res.scores.alarm.fire_free_frames == 6
 
 
 def test_malformed_dataset_gives_per_file_errors(tmp_path: Path) -> None:
@@ -147,8 +147,7 @@ def test_report_of_a_score_map_method_has_pixel_pr(tmp_path: Path) -> None:
 
     reg.register_method("test-scored", Scored)
     res = evaluate_clip("test-scored", c)
-    assert sum(res["score_hist"]["pos"]) == sum(int(s["px"][0] + s["px"][2])
-                                                for s in res["frames_detail"])
+    assert sum(res.score_hist[0]) == sum(int(s.px.tp + s.px.fn) for s in res.frames)
     doc = build_metrics([res])
     write_report(tmp_path / "o", [res], doc)
     assert (tmp_path / "o" / "figures" / "pr-pixel-test-scored-v.png").is_file()

@@ -11,6 +11,7 @@ import pytest
 from firesight.cli import main
 from firesight.eval.datasets import open_dataset
 from firesight.eval.report import build_metrics
+from firesight.eval.results import ClipResult
 from firesight.eval.runner import Task, plan_tasks, run_task, run_tasks
 from tests.eval import fixtures as fx
 
@@ -65,8 +66,8 @@ def test_failed_task_is_retried_and_reported(data: Path, tmp_path: Path) -> None
     bad = Task("no-such-method", ds.clips[1], "visible")
     results, failures, info = run_tasks([*tasks, bad], tmp_path, workers=2, retries=1,
                                         progress=False)
-    assert info["workers"] == 2 and info["scheduler"] == "local"
-    assert [r["clip"] for r in results] == [ds.clips[0].name]
+    assert info.workers == 2 and info.scheduler == "local"
+    assert [r.clip for r in results] == [ds.clips[0].name]
     assert len(failures) == 1 and failures[0].method == "no-such-method"
     assert "unknown method" in failures[0].error
     # a failed clip leaves no result file, so a rerun tries it again
@@ -78,7 +79,7 @@ def test_serial_retry_then_success(data: Path, tmp_path: Path) -> None:
     tasks, _ = plan_tasks(ds.clips[:1], ["colour"])
     calls = {"n": 0}
 
-    def flaky(task: Task) -> dict:
+    def flaky(task: Task) -> ClipResult:
         calls["n"] += 1
         if calls["n"] == 1:
             raise RuntimeError("transient")
@@ -97,7 +98,7 @@ def test_interrupted_run_resumes_with_the_same_result(data: Path, tmp_path: Path
 
     done: list[str] = []
 
-    def crash_after_four(task: Task) -> dict:
+    def crash_after_four(task: Task) -> ClipResult:
         if len(done) == 4:
             raise KeyboardInterrupt  # the run dies here
         done.append(task.key)
@@ -111,15 +112,16 @@ def test_interrupted_run_resumes_with_the_same_result(data: Path, tmp_path: Path
 
     recomputed: list[str] = []
 
-    def counting(task: Task) -> dict:
+    def counting(task: Task) -> ClipResult:
         recomputed.append(task.key)
         return run_task(task)
 
     resumed, failures, info = run_tasks(tasks, tmp_path / "crash", scheduler="serial",
                                         progress=False, task_fn=counting)
-    assert not failures and info["resumed"] == 4 and info["computed"] == 6
+    assert not failures and info.resumed == 4 and info.computed == 6
     assert set(recomputed).isdisjoint(done) and len(recomputed) == 6
-    assert strip_timing(build_metrics(resumed)) == strip_timing(build_metrics(full))
+    assert (strip_timing(build_metrics(resumed).to_json())
+            == strip_timing(build_metrics(full).to_json()))
 
 
 def test_changed_config_is_recomputed(data: Path, tmp_path: Path) -> None:
@@ -130,7 +132,7 @@ def test_changed_config_is_recomputed(data: Path, tmp_path: Path) -> None:
     t2, _ = plan_tasks(ds.clips[:1], ["colour"], Config(opening=OpeningConfig(size=5)))
     run_tasks(t1, tmp_path, scheduler="serial", progress=False)
     _, _, info = run_tasks(t2, tmp_path, scheduler="serial", progress=False)
-    assert info["resumed"] == 0 and info["computed"] == 1
+    assert info.resumed == 0 and info.computed == 1
 
 
 def test_batch_on_the_cluster(data: Path, tmp_path: Path, cluster) -> None:

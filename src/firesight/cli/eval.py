@@ -79,7 +79,7 @@ def evaluate(args: argparse.Namespace) -> int:
     command = "firesight " + " ".join(shlex.quote(a) for a in sys.argv[1:]) \
         if Path(sys.argv[0]).name == "firesight" else ""
     paths = write_report(args.out, results, doc, command)
-    print(f"{len(results)} clip results ({info['resumed']} resumed), {len(failures)} failed; "
+    print(f"{len(results)} clip results ({info.resumed} resumed), {len(failures)} failed; "
           f"wrote {paths['metrics']}, {paths['md']}, {paths['html']}")
     for f in failures:
         print(f"FAILED {f.method} on {f.dataset}/{f.clip}: {f.error}", file=sys.stderr)

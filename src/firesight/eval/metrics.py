@@ -1,8 +1,15 @@
-"""Scoring functions of the evaluation harness: pixels, frames, boxes, alarms, speed.
+"""Scoring functions of firesight: pixels, frames, boxes, alarms, speed — the only place a
+score is computed (the harness of :mod:`.scoring` and every protocol of :mod:`.protocols` use
+these).
 
-Every function is pure (arrays or counts in, numbers out). A value that is undefined — a ratio
-whose denominator is zero, e.g. precision of an empty prediction — is ``None`` (``null`` in JSON),
-never a silent 0 or 1, so a table shows "–" instead of a number that was never measured.
+Every function is pure (arrays or counts in, numbers out).
+
+**Empty denominators.** A value that is undefined — a ratio whose denominator is zero, e.g.
+precision of an empty prediction, a hit rate without labelled boxes, a rate per frame over no
+frames — is ``None`` (``null`` in JSON), never a silent 0, 1 or NaN, so a table shows "–"
+instead of a number that was never measured. Means over items skip the undefined values and say
+how many were defined (:func:`mean_defined`). :func:`ratio` is the one division; rounding for
+display (:func:`rounded`) keeps ``None``.
 
 Notation: for binary label ``G`` and prediction ``P`` over pixels (or frames),
 ``TP = |P ∧ G|``, ``FP = |P ∧ ¬G|``, ``FN = |¬P ∧ G|``, ``TN = |¬P ∧ ¬G|``.
@@ -22,6 +29,7 @@ from ..errors import InputError
 __all__ = [
     "Counts",
     "ratio",
+    "rounded",
     "pixel_counts",
     "precision",
     "recall",
@@ -33,8 +41,11 @@ __all__ = [
     "mean_defined",
     "box_iou",
     "box_centre_inside",
+    "boxes_overlap",
+    "HIT_RULES",
     "BoxMatch",
     "match_boxes",
+    "TrackAlarmReplay",
     "frames_to_first_alarm",
     "false_alarms_per_1000",
     "frames_per_second",
@@ -46,8 +57,13 @@ BoxT = tuple[float, float, float, float]
 
 
 def ratio(num: float, den: float) -> float | None:
-    """``num / den``, or ``None`` when ``den == 0`` (undefined)."""
+    """``num / den``, or ``None`` when ``den == 0`` (undefined; module doc)."""
     return None if den == 0 else float(num) / float(den)
+
+
+def rounded(value: float | None, digits: int) -> float | None:
+    """``round(value, digits)`` for display; ``None`` (undefined) stays ``None``."""
+    return None if value is None else round(value, digits)
 
 
 @dataclass(frozen=True)
@@ -159,43 +175,78 @@ def box_centre_inside(det: BoxT, label: BoxT) -> bool:
     return x <= cx <= x + w and y <= cy <= y + h
 
 
+def boxes_overlap(a: BoxT, b: BoxT) -> bool:
+    """True when two ``(x, y, w, h)`` boxes share an area > 0 (touching edges do not count)."""
+    return (min(a[0] + a[2], b[0] + b[2]) > max(a[0], b[0])
+            and min(a[1] + a[3], b[1] + b[3]) > max(a[1], b[1]))
+
+
+HIT_RULES = ("iou-or-centre", "iou", "overlap")
+"""When a detection *hits* a labelled box: ``iou-or-centre`` — ``IoU ≥ iou_min`` or the
+detection's centre inside the box (the harness); ``iou`` — ``IoU ≥ iou_min`` only (the strict hit
+of the IR protocols); ``overlap`` — any shared area (the IR protocols' "touches")."""
+
+
 @dataclass(frozen=True)
 class BoxMatch:
     """Box scoring of one frame.
 
-    ``hits`` labelled boxes hit by at least one detection, out of ``labels``; ``false_boxes``
-    detections that hit no labelled box, out of ``detections``.
+    ``hits`` labelled target boxes hit by at least one detection, out of ``labels``;
+    ``false_boxes`` detections that hit no target box, out of ``detections``. Labelled
+    distractors (non-target objects, e.g. class 0 "hot non-fire object" of the thermal sets) are
+    their own category: ``distractor_hits`` of the ``distractors`` are hit by some detection, and
+    ``on_distractors`` of the false boxes hit a distractor (so ``false_boxes − on_distractors``
+    hit no labelled object at all).
     """
 
     labels: int
     hits: int
     detections: int
     false_boxes: int
+    distractors: int = 0
+    distractor_hits: int = 0
+    on_distractors: int = 0
+
+    @property
+    def other_false(self) -> int:
+        """False boxes on no labelled object (neither target nor distractor)."""
+        return self.false_boxes - self.on_distractors
 
 
-def _hit(det: BoxT, lab: BoxT, iou_min: float) -> bool:
-    return box_iou(det, lab) >= iou_min or box_centre_inside(det, lab)
+def _hit_matrix(dets: Sequence[BoxT], labels: Sequence[BoxT], iou_min: float,
+                rule: str) -> np.ndarray:
+    """``hit[i, j]``: detection ``i`` hits labelled box ``j`` under ``rule`` (:data:`HIT_RULES`)."""
+    if rule not in HIT_RULES:
+        raise InputError("box hit rule", f"unknown {rule!r} (known: {', '.join(HIT_RULES)})")
+    out = np.zeros((len(dets), len(labels)), bool)
+    for i, d in enumerate(dets):
+        for j, lab in enumerate(labels):
+            if rule == "overlap":
+                out[i, j] = boxes_overlap(d, lab)
+            elif rule == "iou":
+                out[i, j] = box_iou(d, lab) >= iou_min
+            else:
+                out[i, j] = box_iou(d, lab) >= iou_min or box_centre_inside(d, lab)
+    return out
 
 
-def match_boxes(dets: Sequence[BoxT], labels: Sequence[BoxT], iou_min: float = 0.1) -> BoxMatch:
-    """Score detections against labelled boxes of one frame.
+def match_boxes(dets: Sequence[BoxT], labels: Sequence[BoxT], iou_min: float = 0.1,
+                distractors: Sequence[BoxT] = (), rule: str = "iou-or-centre") -> BoxMatch:
+    """Score detections against the labelled target boxes (and distractors) of one frame.
 
-    A detection *hits* a labelled box when ``IoU ≥ iou_min`` (0.1) or when the detection's centre
-    falls inside the labelled box. ``hits = #{labelled boxes hit by ≥ 1 detection}``,
-    ``false_boxes = #{detections hitting no labelled box}``. Hit rate = Σ hits / Σ labels and
+    By default a detection *hits* a labelled box when ``IoU ≥ iou_min`` (0.1) or when the
+    detection's centre falls inside the labelled box (other rules: :data:`HIT_RULES`).
+    ``hits = #{target boxes hit by ≥ 1 detection}``, ``false_boxes = #{detections hitting no
+    target box}``, ``distractor_hits = #{distractor boxes hit by ≥ 1 detection}``,
+    ``on_distractors = #{false boxes hitting ≥ 1 distractor}``. Hit rate = Σ hits / Σ labels and
     false boxes per frame = Σ false_boxes / frames are formed over a clip.
     """
-    hit = [False] * len(labels)
-    false = 0
-    for d in dets:
-        any_hit = False
-        for j, lab in enumerate(labels):
-            if _hit(d, lab, iou_min):
-                hit[j] = True
-                any_hit = True
-        if not any_hit:
-            false += 1
-    return BoxMatch(len(labels), sum(hit), len(dets), false)
+    ht = _hit_matrix(dets, labels, iou_min, rule)
+    hd = _hit_matrix(dets, distractors, iou_min, rule)
+    false = ~ht.any(axis=1)
+    return BoxMatch(len(labels), int(ht.any(axis=0).sum()), len(dets), int(false.sum()),
+                    len(distractors), int(hd.any(axis=0).sum()),
+                    int((false & hd.any(axis=1)).sum()))
 
 
 # ---------------------------------------------------------------------------------------- alarms
@@ -234,6 +285,35 @@ def false_alarms_per_1000(label_fire: Sequence[bool | None],
         prev = a
     r = ratio(1000 * onsets, free)
     return r, onsets, free
+
+
+class TrackAlarmReplay:
+    """The N-of-M alarm condition replayed per track on a method's detections, to say *which*
+    track an alarm is on (a :class:`~firesight.types.FrameResult` only says that one is).
+
+    A detection makes its track *alarm-worthy* at frame ``k`` when the track had area
+    ``≥ min_area`` in at least ``n`` of the frames ``k − m + 1 … k``. (The pipeline's own alarm
+    counts the frames a track was seen at any area and asks for ``≥ min_area`` only now; the
+    replay is the stricter reading, used by the ``smoke-video`` protocol.) Also remembers the
+    frame each track was first seen (:meth:`born`).
+    """
+
+    def __init__(self, n: int, m: int, min_area: int):
+        self.n, self.m, self.min_area = n, m, min_area
+        self._born: dict[int, int] = {}
+        self._seen: dict[int, list[int]] = {}
+
+    def update(self, index: int, track_id: int, area: int) -> bool:
+        """Record a detection of ``track_id`` at frame ``index``; True when alarm-worthy."""
+        self._born.setdefault(track_id, index)
+        if area >= self.min_area:
+            self._seen.setdefault(track_id, []).append(index)
+        hits = [f for f in self._seen.get(track_id, []) if f > index - self.m]
+        return len(hits) >= self.n
+
+    def born(self, track_id: int) -> int:
+        """The first frame ``track_id`` was recorded in."""
+        return self._born[track_id]
 
 
 def frames_per_second(frames: int, seconds: float) -> float | None:

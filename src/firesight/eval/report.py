@@ -28,97 +28,76 @@ import numpy as np
 from .. import __version__
 from . import metrics as M
 from .datasets import Issue
+from .results import (
+    ClipResult,
+    DatasetSummary,
+    FrameScore,
+    GalleryItem,
+    MetricsDoc,
+    Panel,
+    PooledAlarm,
+    RunInfo,
+    Speed,
+)
 from .runner import HARNESS_VERSION, Failure, slug, write_json_atomic
 from .scoring import SCORE_BINS, summarise
 
 __all__ = ["build_metrics", "write_report", "headline"]
 
-_HEAVY = ("frames_detail", "gallery", "panel", "key")
+Row = ClipResult | DatasetSummary
 
 
-def _scoring(e: dict[str, Any]) -> str:
-    if "box" in e:
-        return "box"
-    if "pixel" in e:
-        return "pixel"
-    return "image"
-
-
-def headline(e: dict[str, Any]) -> tuple[str, float | None]:
+def headline(e: Row) -> tuple[str, float | None]:
     """The one number shown per cell: pixel F1 (pooled), box hit rate, or frame-level F1."""
-    s = _scoring(e)
-    if s == "pixel":
-        return "pixel F1", e["pixel"]["pooled"]["f1"]
-    if s == "box":
-        return "box hit rate", e["box"]["hit_rate"]
-    return "image F1", e["frame"]["f1"]
+    return e.headline()
 
 
-def _pool(entries: list[dict[str, Any]], results: list[dict[str, Any]]) -> dict[str, Any]:
-    frames = [f for r in results for f in r.get("frames_detail", [])]
-    out = summarise(frames, sequential=False)
-    alarms = [e["alarm"] for e in entries if "alarm" in e]
+def _pool(results: list[ClipResult]) -> DatasetSummary:
+    """One method × dataset: the clips' frames pooled, their alarms and speed summed."""
+    scores = summarise([f for r in results for f in r.frames], sequential=False)
+    alarms = [r.scores.alarm for r in results if r.scores.alarm is not None]
+    pooled = None
     if alarms:
-        lat = [a["frames_to_first_alarm"] for a in alarms if a["frames_to_first_alarm"] is not None]
-        onsets = sum(a["false_alarm_onsets"] for a in alarms)
-        free = sum(a["fire_free_frames"] for a in alarms)
-        out["alarm"] = {
-            "clips": len(alarms),
-            "clips_with_fire": sum(a["has_fire"] for a in alarms),
-            "missed_clips": sum(a["missed"] for a in alarms),
-            "mean_frames_to_first_alarm": float(np.mean(lat)) if lat else None,
-            "median_frames_to_first_alarm": float(np.median(lat)) if lat else None,
-            "max_frames_to_first_alarm": max(lat) if lat else None,
-            "false_alarm_onsets": onsets, "fire_free_frames": free,
-            "false_alarms_per_1000": M.ratio(1000 * onsets, free),
-        }
-    secs = sum(e["speed"]["seconds"] for e in entries)
-    out["speed"] = {"seconds": secs, "fps": M.frames_per_second(out["frames"], secs)}
-    out["clips"] = len(entries)
-    hist = [r["score_hist"] for r in results if "score_hist" in r]
-    if hist:
-        out["score_hist"] = {k: np.sum([h[k] for h in hist], axis=0).tolist()
-                             for k in ("pos", "neg")}
-    return out
+        lat = [a.frames_to_first_alarm for a in alarms if a.frames_to_first_alarm is not None]
+        onsets = sum(a.false_alarm_onsets for a in alarms)
+        free = sum(a.fire_free_frames for a in alarms)
+        pooled = PooledAlarm(
+            len(alarms), sum(a.has_fire for a in alarms), sum(a.missed for a in alarms),
+            float(np.mean(lat)) if lat else None, float(np.median(lat)) if lat else None,
+            max(lat) if lat else None, onsets, free, M.ratio(1000 * onsets, free))
+    secs = sum(r.speed.seconds for r in results)
+    hist = [r.score_hist for r in results if r.score_hist is not None]
+    score_hist = (np.sum([h[0] for h in hist], axis=0).tolist(),
+                  np.sum([h[1] for h in hist], axis=0).tolist()) if hist else None
+    first = results[0]
+    return DatasetSummary(first.method, first.dataset, first.target, first.plane, scores, pooled,
+                          Speed(secs, M.frames_per_second(scores.frames, secs)), len(results),
+                          score_hist)
 
 
-def build_metrics(results: Sequence[dict[str, Any]], failures: Sequence[Failure] = (),
+def build_metrics(results: Sequence[ClipResult], failures: Sequence[Failure] = (),
                   not_applicable: Sequence[Issue] = (), issues: Sequence[Issue] = (),
-                  run: dict[str, Any] | None = None, dataset: str = "",
-                  methods: Sequence[str] = ()) -> dict[str, Any]:
+                  run: RunInfo | None = None, dataset: str = "",
+                  methods: Sequence[str] = ()) -> MetricsDoc:
     """The ``metrics.json`` document from per-clip results (order-independent)."""
-    res = sorted(results, key=lambda r: (r["method"], r["dataset"], r["clip"]))
-    entries = [{k: v for k, v in r.items() if k not in _HEAVY} for r in res]
-    groups: dict[tuple[str, str], list[int]] = defaultdict(list)
-    for i, e in enumerate(entries):
-        groups[(e["method"], e["dataset"])].append(i)
-    summary = []
-    for (m, d), idx in sorted(groups.items()):
-        s = _pool([entries[i] for i in idx], [res[i] for i in idx])
-        s.update({"method": m, "dataset": d, "scoring": _scoring(s),
-                  "target": entries[idx[0]]["target"], "plane": entries[idx[0]]["plane"]})
-        summary.append(s)
-    for e in entries:
-        e["scoring"] = _scoring(e)
+    res = sorted(results, key=lambda r: (r.method, r.dataset, r.clip))
+    groups: dict[tuple[str, str], list[ClipResult]] = defaultdict(list)
+    for r in res:
+        groups[(r.method, r.dataset)].append(r)
+    summary = [_pool(rs) for _, rs in sorted(groups.items())]
     seen = set()
     all_issues = []
-    for i in [*issues, *(Issue(**x) for e in entries for x in e.get("issues", []))]:
+    for i in [*issues, *(x for r in res for x in r.issues)]:
         if (i.path, i.problem) not in seen:
             seen.add((i.path, i.problem))
-            all_issues.append(i.to_json())
-    all_issues.sort(key=lambda x: (x["path"], x["problem"]))
-    for e in entries:
-        e.pop("issues", None)
-    return {
-        "firesight": __version__, "harness": HARNESS_VERSION, "dataset": dataset,
-        "methods": sorted(methods) if methods else sorted({e["method"] for e in entries}),
-        "entries": entries, "summary": summary,
-        "not_applicable": sorted((i.to_json() for i in not_applicable),
-                                 key=lambda x: (x["path"], x["problem"])),
-        "failures": [f.to_json() for f in failures],
-        "issues": all_issues,
-        "run": run or {},
-    }
+            all_issues.append(i)
+    all_issues.sort(key=lambda x: (x.path, x.problem))
+    return MetricsDoc(
+        __version__, HARNESS_VERSION, dataset,
+        tuple(sorted(methods) if methods else sorted({r.method for r in res})),
+        tuple(res), tuple(summary),
+        tuple(sorted(not_applicable, key=lambda x: (x.path, x.problem))),
+        tuple(failures), tuple(all_issues), run)
 
 
 # ------------------------------------------------------------------------------------- figures
@@ -141,29 +120,30 @@ def _png(fig) -> bytes:  # noqa: ANN001
     return buf.getvalue()
 
 
-def _frame_pr(frames: list[dict[str, Any]]) -> tuple[str, list[float], list[float], list[float]]:
-    labelled = [f for f in frames if f["label"] is not None]
-    if any(f.get("max_score") is not None for f in labelled):
+def _frame_pr(frames: list[FrameScore]) -> tuple[str, list[float], list[float], list[float]]:
+    labelled = [f for f in frames if f.label is not None]
+    scores: list[float | None]
+    if any(f.max_score is not None for f in labelled):
         var = "detection score"
-        scores = [f["max_score"] for f in labelled]
+        scores = [f.max_score for f in labelled]
     else:
         var = "min detection area (px)"
-        scores = [float(f["max_area"]) if f["max_area"] > 0 else None for f in labelled]
-    thr, p, r = M.pr_curve(scores, [bool(f["label"]) for f in labelled])
+        scores = [float(f.max_area) if f.max_area > 0 else None for f in labelled]
+    thr, p, r = M.pr_curve(scores, [bool(f.label) for f in labelled])
     return var, thr, p, r
 
 
-def _pr_figures(results: list[dict[str, Any]], summary: list[dict[str, Any]]
+def _pr_figures(results: Sequence[ClipResult], summary: Sequence[DatasetSummary]
                 ) -> dict[str, bytes]:
     plt = _plt()
-    by_ds: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    by_ds: dict[str, list[ClipResult]] = defaultdict(list)
     for r in results:
-        by_ds[r["dataset"]].append(r)
+        by_ds[r.dataset].append(r)
     figs: dict[str, bytes] = {}
     for d, rs in sorted(by_ds.items()):
-        by_m: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        by_m: dict[str, list[FrameScore]] = defaultdict(list)
         for r in rs:
-            by_m[r["method"]].extend(r.get("frames_detail", []))
+            by_m[r.method].extend(r.frames)
         fig, ax = plt.subplots(figsize=(7.6, 4.2))
         variables = set()
         for m, frames in sorted(by_m.items()):
@@ -185,11 +165,11 @@ def _pr_figures(results: list[dict[str, Any]], summary: list[dict[str, Any]]
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         figs[f"pr-frame-{slug(d)}"] = _png(fig)
     for s in summary:
-        h = s.get("score_hist")
+        h = s.score_hist
         if not h:
             continue
-        pos = np.cumsum(np.asarray(h["pos"])[::-1])
-        neg = np.cumsum(np.asarray(h["neg"])[::-1])
+        pos = np.cumsum(np.asarray(h[0])[::-1])
+        neg = np.cumsum(np.asarray(h[1])[::-1])
         with np.errstate(invalid="ignore", divide="ignore"):
             prec = pos / (pos + neg)
             rec = pos / max(pos[-1], 1)
@@ -197,22 +177,22 @@ def _pr_figures(results: list[dict[str, Any]], summary: list[dict[str, Any]]
         ax.plot(rec, prec, lw=1.5)
         ax.set_xlabel("pixel recall")
         ax.set_ylabel("pixel precision")
-        ax.set_title(f"{s['method']} on {s['dataset']}: pixel PR (score map, "
+        ax.set_title(f"{s.method} on {s.dataset}: pixel PR (score map, "
                      f"{SCORE_BINS} thresholds)")
         ax.grid(alpha=0.3)
-        figs[f"pr-pixel-{slug(s['method'])}-{slug(s['dataset'])}"] = _png(fig)
+        figs[f"pr-pixel-{slug(s.method)}-{slug(s.dataset)}"] = _png(fig)
     return figs
 
 
-def _bar_figures(entries: list[dict[str, Any]]) -> dict[str, bytes]:
+def _bar_figures(entries: Sequence[ClipResult]) -> dict[str, bytes]:
     plt = _plt()
-    by_ds: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    by_ds: dict[str, list[ClipResult]] = defaultdict(list)
     for e in entries:
-        by_ds[e["dataset"]].append(e)
+        by_ds[e.dataset].append(e)
     figs = {}
     for d, es in sorted(by_ds.items()):
-        clips = sorted({e["clip"] for e in es})
-        methods = sorted({e["method"] for e in es})
+        clips = sorted({e.clip for e in es})
+        methods = sorted({e.method for e in es})
         if len(clips) < 1:
             continue
         names = {headline(e)[0] for e in es}
@@ -224,7 +204,7 @@ def _bar_figures(entries: list[dict[str, Any]]) -> dict[str, bytes]:
         for k, m in enumerate(methods):
             vals = []
             for c in clips:
-                e = next((e for e in es if e["method"] == m and e["clip"] == c), None)
+                e = next((e for e in es if e.method == m and e.clip == c), None)
                 v = headline(e)[1] if e else None
                 vals.append(np.nan if v is None else v)
             ax.bar(x + (k - (len(methods) - 1) / 2) * w, vals, w, label=m)
@@ -239,7 +219,7 @@ def _bar_figures(entries: list[dict[str, Any]]) -> dict[str, bytes]:
     return figs
 
 
-def _panel_figure(rows: list[tuple[str, dict[str, Any]]], title: str) -> bytes:
+def _panel_figure(rows: list[tuple[str, Panel]], title: str) -> bytes:
     """Grid of panel tiles (rows = frames) with column heads, composed with OpenCV (PNG)."""
     import cv2
 
@@ -248,13 +228,13 @@ def _panel_figure(rows: list[tuple[str, dict[str, Any]]], title: str) -> bytes:
     grid_rows = []
     for clip, panel in rows:
         tiles = []
-        for b64 in panel["tiles"]:
+        for b64 in panel.tiles:
             buf = np.frombuffer(base64.b64decode(b64), np.uint8)
             img = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
             w = max(1, round(img.shape[1] * th / img.shape[0]))
             tiles.append(cv2.resize(img, (w, th), interpolation=cv2.INTER_AREA))
         label = np.full((th, label_w, 3), 255, np.uint8)
-        for k, text in enumerate((clip[:22], panel["name"][:22])):
+        for k, text in enumerate((clip[:22], panel.name[:22])):
             cv2.putText(label, text, (4, th // 2 - 6 + 18 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.42,
                         (30, 30, 30), 1, cv2.LINE_AA)
         sep = np.full((th, pad, 3), 255, np.uint8)
@@ -280,14 +260,15 @@ def _panel_figure(rows: list[tuple[str, dict[str, Any]]], title: str) -> bytes:
     return png.tobytes()
 
 
-def _panel_figures(results: list[dict[str, Any]]) -> dict[str, bytes]:
-    groups: dict[tuple[str, str], list[tuple[str, dict[str, Any]]]] = defaultdict(list)
+def _panel_figures(results: Sequence[ClipResult]) -> dict[str, bytes]:
+    groups: dict[tuple[str, str], list[tuple[str, Panel]]] = defaultdict(list)
     for r in results:
-        if r.get("panel"):
-            groups[(r["method"], r["dataset"])].append((r["clip"], r["panel"]))
+        if r.panel is not None:
+            groups[(r.method, r.dataset)].append((r.clip, r.panel))
     out = {}
     for (m, d), rows in sorted(groups.items()):
-        rows = sorted(rows)[:: max(1, math.ceil(len(rows) / 3))][:3]
+        rows = sorted(rows, key=lambda cp: cp[0])
+        rows = rows[:: max(1, math.ceil(len(rows) / 3))][:3]
         out[f"panel-{slug(m)}-{slug(d)}"] = _panel_figure(
             rows, f"{m} on {d}: original | colour | motion | tracking (cf. thesis Figs. 3.13-3.15)")
     return out
@@ -339,7 +320,8 @@ _DIGITS = {"frames to alarm": 1, "false alarms/1000": 1, "frames/s": 1,
            "false boxes/frame": 2}
 
 
-def _get(d: dict[str, Any], path: tuple[str, ...]) -> Any:
+def _get(d: Any, path: tuple[str, ...]) -> Any:
+    """The value at ``path`` in a JSON document (None when a key is missing)."""
     for k in path:
         if not isinstance(d, dict) or k not in d:
             return None
@@ -347,40 +329,43 @@ def _get(d: dict[str, Any], path: tuple[str, ...]) -> Any:
     return d
 
 
-def _summary_tables(doc: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
+def _summary_tables(doc: MetricsDoc) -> list[tuple[str, list[str], list[list[str]]]]:
     """(title, header, rows) per dataset."""
-    by_ds: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    for s in doc["summary"]:
-        by_ds[s["dataset"]].append(s)
+    by_ds: dict[str, list[DatasetSummary]] = defaultdict(list)
+    for s in doc.summary:
+        by_ds[s.dataset].append(s)
     tables = []
     for d, ss in sorted(by_ds.items()):
         for scoring in ("pixel", "box", "image"):
-            group = [s for s in ss if s["scoring"] == scoring]
+            group = [s for s in ss if s.scoring == scoring]
             if not group:
                 continue
-            seq = any("alarm" in s for s in group)
+            seq = any(s.sequential for s in group)
             cols = _columns(scoring, seq)
             head = ["method", *(c for c, _ in cols)]
-            rows = [[s["method"], *(_f(_get(s, p), _DIGITS.get(c, 3)) for c, p in cols)]
-                    for s in group]
-            n = group[0]["clips"]
-            extra = f" (plane: {group[0]['plane']}, target: {group[0]['target']}, " \
-                    f"{n} clip{'s' if n != 1 else ''}, {group[0]['labelled']} labelled frames)"
+            rows = []
+            for s in group:
+                js = s.to_json()
+                rows.append([s.method, *(_f(_get(js, p), _DIGITS.get(c, 3)) for c, p in cols)])
+            g0 = group[0]
+            n = g0.clips
+            extra = f" (plane: {g0.plane}, target: {g0.target}, " \
+                    f"{n} clip{'s' if n != 1 else ''}, {g0.scores.labelled} labelled frames)"
             tables.append((f"{d} — {scoring}-level{extra}", head, rows))
     return tables
 
 
-def _matrix(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
-    na = [i["path"].partition(" × ") for i in doc.get("not_applicable", [])]
-    datasets = sorted({s["dataset"] for s in doc["summary"]}
+def _matrix(doc: MetricsDoc) -> tuple[list[str], list[list[str]]]:
+    na = [i.path.partition(" × ") for i in doc.not_applicable]
+    datasets = sorted({s.dataset for s in doc.summary}
                       | {clip.split("/", 1)[0] for _, _, clip in na})
-    methods = sorted({s["method"] for s in doc["summary"]} | {m for m, _, _ in na})
+    methods = sorted({s.method for s in doc.summary} | {m for m, _, _ in na})
     head = ["method", *datasets]
     rows = []
     for m in methods:
         row = [m]
         for d in datasets:
-            s = next((s for s in doc["summary"] if s["method"] == m and s["dataset"] == d), None)
+            s = next((s for s in doc.summary if s.method == m and s.dataset == d), None)
             if s is None:
                 row.append("n/a")
             else:
@@ -390,32 +375,36 @@ def _matrix(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
-def _run_line(run: dict[str, Any]) -> str:
-    if not run.get("computed"):
-        return f"all {run.get('resumed', 0)} clip results resumed from clips/"
-    return (f"{run['computed']} tasks computed on {run.get('workers', '?')} worker(s) "
-            f"({run.get('scheduler', '?')}), {run.get('resumed', 0)} resumed")
+def _run_line(run: RunInfo | None) -> str:
+    if run is None:
+        return "all 0 clip results resumed from clips/"
+    if not run.computed:
+        return f"all {run.resumed} clip results resumed from clips/"
+    return (f"{run.computed} tasks computed on {run.workers} worker(s) "
+            f"({run.scheduler}), {run.resumed} resumed")
 
 
-def _clip_rows(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+def _clip_rows(doc: MetricsDoc) -> tuple[list[str], list[list[str]]]:
     head = ["method", "dataset", "clip", "metric", "value", "frame TPR", "frame FPR",
             "frames to alarm", "FA/1000", "labelled", "frames/s"]
     rows = []
-    for e in doc["entries"]:
+    for e in doc.entries:
         name, v = headline(e)
-        rows.append([e["method"], e["dataset"], e["clip"], name, _f(v), _f(e["frame"]["tpr"]),
-                     _f(e["frame"]["fpr"]), _f(_get(e, ("alarm", "frames_to_first_alarm"))),
-                     _f(_get(e, ("alarm", "false_alarms_per_1000")), 1),
-                     f"{e['labelled']}/{e['frames']}", _f(e["speed"]["fps"], 1)])
+        sc = e.scores
+        al = sc.alarm
+        rows.append([e.method, e.dataset, e.clip, name, _f(v), _f(sc.frame.tpr),
+                     _f(sc.frame.fpr), _f(None if al is None else al.frames_to_first_alarm),
+                     _f(None if al is None else al.false_alarms_per_1000, 1),
+                     f"{sc.labelled}/{sc.frames}", _f(e.speed.fps, 1)])
     return head, rows
 
 
-def _grouped_na(items: list[dict[str, str]]) -> list[str]:
+def _grouped_na(items: Sequence[Issue]) -> list[str]:
     """Not-applicable pairs as one line per (clip, reason) listing the methods."""
     groups: dict[tuple[str, str], list[str]] = defaultdict(list)
     for i in items:
-        method, _, clip = i["path"].partition(" × ")
-        groups[(clip, i["problem"])].append(method)
+        method, _, clip = i.path.partition(" × ")
+        groups[(clip, i.problem)].append(method)
     return [f"- {clip} — {reason}: {', '.join(ms)}"
             for (clip, reason), ms in sorted(groups.items())]
 
@@ -434,22 +423,25 @@ def _html_table(head: list[str], rows: list[list[str]]) -> str:
     return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _gallery(results: list[dict[str, Any]]) -> dict[tuple[str, str], dict[str, list]]:
+GalleryEntry = tuple[GalleryItem, str, str]
+"""A gallery thumbnail with its clip and frame name."""
+
+
+def _gallery(results: Sequence[ClipResult]
+             ) -> dict[tuple[str, str], dict[str, list[GalleryEntry]]]:
     """Best and worst frames per method × dataset over all its clips."""
-    out: dict[tuple[str, str], dict[str, list]] = {}
+    out: dict[tuple[str, str], dict[str, list[GalleryEntry]]] = {}
     for r in results:
-        g = r.get("gallery")
-        if not g:
+        if r.gallery is None:
             continue
-        slot = out.setdefault((r["method"], r["dataset"]), {"best": [], "worst": []})
-        for kind in ("best", "worst"):
-            for item in g[kind]:
-                name = next((f["name"] for f in r["frames_detail"] if f["i"] == item["i"]),
-                            str(item["i"]))
-                slot[kind].append({**item, "clip": r["clip"], "name": name})
+        slot = out.setdefault((r.method, r.dataset), {"best": [], "worst": []})
+        for kind, items in zip(("best", "worst"), r.gallery, strict=True):
+            for item in items:
+                name = next((f.name for f in r.frames if f.i == item.i), str(item.i))
+                slot[kind].append((item, r.clip, name))
     for slot in out.values():
-        slot["best"] = sorted(slot["best"], key=lambda x: (-x["q"], x["clip"], x["i"]))[:3]
-        slot["worst"] = sorted(slot["worst"], key=lambda x: (x["q"], x["clip"], x["i"]))[:3]
+        slot["best"] = sorted(slot["best"], key=lambda x: (-x[0].q, x[1], x[0].i))[:3]
+        slot["worst"] = sorted(slot["worst"], key=lambda x: (x[0].q, x[1], x[0].i))[:3]
     return out
 
 
@@ -493,16 +485,16 @@ def _b64jpg(png: bytes) -> str:
     return "data:image/jpeg;base64," + base64.b64encode(buf.tobytes()).decode("ascii")
 
 
-def _html_panels(results: list[dict[str, Any]], figs: dict[str, bytes]) -> list[str]:
+def _html_panels(results: Sequence[ClipResult], figs: dict[str, bytes]) -> list[str]:
     """Panel figure names for the HTML: per method, its first video dataset (else any)."""
     chosen: dict[str, tuple[bool, str]] = {}
     for r in results:
-        name = f"panel-{slug(r['method'])}-{slug(r['dataset'])}"
+        name = f"panel-{slug(r.method)}-{slug(r.dataset)}"
         if name not in figs:
             continue
-        cand = (not r["sequential"], name)
-        if r["method"] not in chosen or cand < chosen[r["method"]]:
-            chosen[r["method"]] = cand
+        cand = (not r.sequential, name)
+        if r.method not in chosen or cand < chosen[r.method]:
+            chosen[r.method] = cand
     return [n for _, (_, n) in sorted(chosen.items())]
 
 
@@ -510,16 +502,16 @@ def _b64png(data: bytes) -> str:
     return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 
-def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, Any],
+def write_report(out: Path, results: Sequence[ClipResult], doc: MetricsDoc,
                  command: str = "") -> dict[str, Path]:
     """Write ``metrics.json``, ``report.md``, ``report.html`` and ``figures/*.png`` to ``out``."""
     out = Path(out)
-    res = sorted(results, key=lambda r: (r["method"], r["dataset"], r["clip"]))
-    write_json_atomic(out / "metrics.json", doc)
+    res = sorted(results, key=lambda r: (r.method, r.dataset, r.clip))
+    write_json_atomic(out / "metrics.json", doc.to_json())
     figs: dict[str, bytes] = {}
     if res:
-        figs.update(_pr_figures(res, doc["summary"]))
-        figs.update(_bar_figures(doc["entries"]))
+        figs.update(_pr_figures(res, doc.summary))
+        figs.update(_bar_figures(doc.entries))
         figs.update(_panel_figures(res))
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
@@ -529,14 +521,17 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
     mhead, mrows = _matrix(doc)
     tables = _summary_tables(doc)
     chead, crows = _clip_rows(doc)
-    run = doc.get("run", {})
+    run = doc.run
+    failures = [f.to_json() for f in doc.failures]
+    issues = [i.to_json() for i in doc.issues]
+    not_applicable = [i.to_json() for i in doc.not_applicable]
 
     # ---- markdown
-    md = [f"# firesight evaluation: {doc['dataset']}", ""]
+    md = [f"# firesight evaluation: {doc.dataset}", ""]
     if command:
         md += ["Command:", "", "```", command, "```", ""]
-    md += [f"Methods: {', '.join(doc['methods'])}. firesight {doc['firesight']}, harness "
-           f"{doc['harness']}. Run: {_run_line(run)}.", "",
+    md += [f"Methods: {', '.join(doc.methods)}. firesight {doc.firesight}, harness "
+           f"{doc.harness}. Run: {_run_line(run)}.", "",
            "Frame-level: a frame counts as *detected* when the method's final mask has any "
            "pixel (det TPR/FPR: at least one detection of the target kind). Box hits: IoU ≥ "
            "0.1 or detection centre inside the labelled box. Undefined values (zero "
@@ -549,34 +544,34 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
     for name in figs:
         md += [f"![{name}](figures/{name}.png)", ""]
     md += ["## Per clip", "", _md_table(chead, crows), ""]
-    if doc["failures"]:
+    if failures:
         md += ["## Failed tasks", ""] + [f"- {f['method']} on {f['dataset']}/{f['clip']}: "
-                                         f"{f['error']}" for f in doc["failures"]] + [""]
-    if doc["not_applicable"]:
-        md += ["## Not applicable", ""] + _grouped_na(doc["not_applicable"]) + [""]
-    md += [f"## Dataset issues ({len(doc['issues'])})", ""]
-    md += [f"- `{i['path']}`: {i['problem']}" for i in doc["issues"]] or ["none"]
+                                         f"{f['error']}" for f in failures] + [""]
+    if not_applicable:
+        md += ["## Not applicable", ""] + _grouped_na(doc.not_applicable) + [""]
+    md += [f"## Dataset issues ({len(issues)})", ""]
+    md += [f"- `{i['path']}`: {i['problem']}" for i in issues] or ["none"]
     (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
 
     # ---- html
     e = html.escape
     h = [f"<!doctype html><html><head><meta charset='utf-8'><title>firesight evaluation: "
-         f"{e(doc['dataset'])}</title><style>{_CSS}</style></head><body>",
-         f"<h1>firesight evaluation: {e(doc['dataset'])}</h1>"]
+         f"{e(doc.dataset)}</title><style>{_CSS}</style></head><body>",
+         f"<h1>firesight evaluation: {e(doc.dataset)}</h1>"]
     if command:
         h.append(f"<p>Command: <code>{e(command)}</code></p>")
-    h.append(f"<p class='small'>Methods: {e(', '.join(doc['methods']))}. firesight "
-             f"{e(str(doc['firesight']))}, harness {e(str(doc['harness']))}. "
+    h.append(f"<p class='small'>Methods: {e(', '.join(doc.methods))}. firesight "
+             f"{e(str(doc.firesight))}, harness {e(str(doc.harness))}. "
              f"Run: {e(_run_line(run))}. "
              "A frame is <i>detected</i> when the method's final mask has any pixel (det: ≥ 1 "
              "detection of the target kind); a box is hit at IoU ≥ 0.1 or when a detection's "
              "centre lies inside it; "
              "– = undefined (zero denominator). Frames/s measures the detector's "
              "<code>process</code> calls only, on a shared machine.</p>")
-    if doc["failures"]:
+    if failures:
         h.append("<h2>Failed tasks</h2><ul>" + "".join(
             f"<li>{e(f['method'])} on {e(f['dataset'])}/{e(f['clip'])}: {e(f['error'])}</li>"
-            for f in doc["failures"]) + "</ul>")
+            for f in failures) + "</ul>")
     h.append("<h2>Summary: methods × datasets</h2>" + _html_table(mhead, mrows))
     h.append("<details><summary>Definitions</summary><ul>"
              + "".join(f"<li>{e(d)}</li>" for d in DEFINITIONS) + "</ul></details>")
@@ -614,20 +609,20 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
             h.append(f"<details{' open' if k == 0 else ''}><summary><b>{e(m)} on {e(d)}</b>"
                      "</summary>")
             for kind in ("best", "worst"):
-                for it in g[kind]:
-                    h.append(f"<figure><img src='data:image/jpeg;base64,{it['jpg']}'>"
-                             f"<figcaption>{kind}: {e(it['clip'])} {e(it['name'])} "
-                             f"(score {it['q']:.2f})</figcaption></figure>")
+                for it, clip, name in g[kind]:
+                    h.append(f"<figure><img src='data:image/jpeg;base64,{it.jpg}'>"
+                             f"<figcaption>{kind}: {e(clip)} {e(name)} "
+                             f"(score {it.q:.2f})</figcaption></figure>")
             h.append("</details>")
-    if doc["not_applicable"]:
+    if not_applicable:
         h.append("<details><summary>Not applicable method × clip pairs "
-                 f"({len(doc['not_applicable'])})</summary><ul>" + "".join(
+                 f"({len(not_applicable)})</summary><ul>" + "".join(
                      f"<li>{e(i['path'])}: {e(i['problem'])}</li>"
-                     for i in doc["not_applicable"]) + "</ul></details>")
-    h.append(f"<h2>Dataset issues ({len(doc['issues'])})</h2>")
-    if doc["issues"]:
+                     for i in not_applicable) + "</ul></details>")
+    h.append(f"<h2>Dataset issues ({len(issues)})</h2>")
+    if issues:
         h.append("<details open><summary>file by file</summary><ul>" + "".join(
-            f"<li><code>{e(i['path'])}</code>: {e(i['problem'])}</li>" for i in doc["issues"])
+            f"<li><code>{e(i['path'])}</code>: {e(i['problem'])}</li>" for i in issues)
             + "</ul></details>")
     else:
         h.append("<p>none</p>")

@@ -17,6 +17,7 @@ orders results by (method, dataset, clip).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -33,6 +34,7 @@ from typing import Any
 from ..config import Config, config_to_toml
 from ..errors import FiresightError, InputError, MethodError
 from .datasets import Clip, Issue, Plane
+from .results import ClipResult, RunInfo
 
 __all__ = [
     "HARNESS_VERSION",
@@ -192,8 +194,8 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
 PROGRESS_TOPIC = "firesight-eval-progress"
 
 
-def run_task(task: Task, progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    """Evaluate one task (the function Dask workers run); returns the JSON-ready result.
+def run_task(task: Task, progress: Callable[[int], None] | None = None) -> ClipResult:
+    """Evaluate one task (the function Dask workers run); the result carries the task key.
 
     On a Dask worker, progress is published as events on :data:`PROGRESS_TOPIC`
     (``{"key", "n"}``) for the client's progress bar; in-process, ``progress(n)`` is called.
@@ -214,21 +216,26 @@ def run_task(task: Task, progress: Callable[[int], None] | None = None) -> dict[
 
     res = evaluate_clip(task.method, task.clip, task.config, task.plane, task.max_frames,
                         progress=progress, mask_dir=task.mask_dir)
-    res["key"] = task.key
-    return res
+    return dataclasses.replace(res, key=task.key)
 
 
-def load_done(task: Task, out: Path) -> dict[str, Any] | None:
-    """The stored result of ``task`` when present and made by the same task key, else None."""
+def load_done(task: Task, out: Path) -> ClipResult | None:
+    """The stored result of ``task`` when present and made by the same task key, else None.
+
+    The key hashes :data:`HARNESS_VERSION`, so a file of an older harness is recomputed; a file
+    that is unreadable or not a result (e.g. cut short) is recomputed with a warning.
+    """
     p = task.result_path(out)
     if not p.is_file():
         return None
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        if not isinstance(data, dict) or data.get("key") != task.key:
+            return None
+        return ClipResult.from_json(data)
+    except (OSError, ValueError, KeyError, TypeError):
         log.warning("%s: unreadable result file, recomputing", p)
         return None
-    return data if data.get("key") == task.key else None
 
 
 def open_client(scheduler: str | None, workers: int | None):  # noqa: ANN201 - dask types
@@ -294,8 +301,8 @@ def run_tasks(
     retries: int = 2,
     progress: bool = True,
     resume: bool = True,
-    task_fn: Callable[[Task], dict[str, Any]] = run_task,
-) -> tuple[list[dict[str, Any]], list[Failure], dict[str, Any]]:
+    task_fn: Callable[[Task], ClipResult] = run_task,
+) -> tuple[list[ClipResult], list[Failure], RunInfo]:
     """Run every task (skipping those already done in ``out``); results, failures, run info.
 
     ``scheduler``: None → local cluster of ``workers`` processes (default: one per core);
@@ -303,7 +310,7 @@ def run_tasks(
     A task that raises is retried ``retries`` times, then reported as a :class:`Failure`.
     """
     out = Path(out)
-    results: dict[int, dict[str, Any]] = {}
+    results: dict[int, ClipResult] = {}
     todo: list[int] = []
     for i, t in enumerate(tasks):
         done = load_done(t, out) if resume else None
@@ -325,8 +332,8 @@ def run_tasks(
         shown[key] = done + step
         bar.update(step, note)
 
-    def store(i: int, res: dict[str, Any]) -> None:
-        write_json_atomic(tasks[i].result_path(out), res)
+    def store(i: int, res: ClipResult) -> None:
+        write_json_atomic(tasks[i].result_path(out), res.to_json())
         results[i] = res
         info["computed"] += 1
         advance(tasks[i].key, _frames_of(tasks[i]), _frames_of(tasks[i]), tasks[i].label)
@@ -393,7 +400,7 @@ def run_tasks(
         bar.close()
     info["seconds"] = time.perf_counter() - t0
     failures.sort(key=lambda f: (f.method, f.dataset, f.clip))
-    return [results[i] for i in sorted(results)], failures, info
+    return [results[i] for i in sorted(results)], failures, RunInfo(**info)
 
 
 # ----------------------------------------------------------------------------------------- batch

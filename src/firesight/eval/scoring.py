@@ -1,8 +1,9 @@
 """Score one method on one clip: run the detector item by item and accumulate every metric.
 
-:func:`evaluate_clip` is the unit of work the runner distributes. It returns a plain-JSON dict:
-the clip's metrics (see :func:`summarise`), one record per frame, and small JPEG thumbnails for
-the report's gallery (best/worst frames with overlays) and the thesis's per-frame panel figure.
+:func:`evaluate_clip` is the unit of work the runner distributes. It returns a
+:class:`~.results.ClipResult`: the clip's metrics (see :func:`summarise`), one
+:class:`~.results.FrameScore` per frame, and small JPEG thumbnails for the report's gallery
+(best/worst frames with overlays) and the thesis's per-frame panel figure.
 
 Scoring per layout (decided by the labels, in the plane the method reads):
 
@@ -24,10 +25,9 @@ import base64
 import os
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
@@ -40,6 +40,18 @@ from ..io.sinks import write_png
 from ..types import Frame, FrameResult
 from . import metrics as M
 from .datasets import Clip, Plane, Sample
+from .results import (
+    AlarmSummary,
+    BoxSummary,
+    ClipResult,
+    ClipScores,
+    FrameLevel,
+    FrameScore,
+    GalleryItem,
+    Panel,
+    PixelSummary,
+    Speed,
+)
 
 __all__ = ["MethodProfile", "method_profile", "evaluate_clip", "summarise", "overlay",
            "panel_tiles", "SCORE_BINS", "PANEL_STAGES"]
@@ -154,18 +166,18 @@ def panel_tiles(result: FrameResult) -> list[str]:
 # -------------------------------------------------------------------------------------- scoring
 
 
-def _frame_quality(rec: dict[str, Any]) -> float | None:
+def _frame_quality(rec: FrameScore) -> float | None:
     """Gallery ranking of one frame: per-frame F1 (pixels), box score, or 1/0 correct."""
-    if rec["label"] is None:
+    if rec.label is None:
         return None
-    if "px" in rec:
-        return M.f1_score(M.Counts(*rec["px"]))
-    if "box" in rec:
-        labels, hits, _dets, false = rec["box"]
+    if rec.px is not None:
+        return M.f1_score(rec.px)
+    if rec.box is not None:
+        labels, hits, _dets, false = rec.box
         if labels == 0 and false == 0:
             return None
         return (hits - false) / max(labels, 1)
-    return 1.0 if rec["pred"] == rec["label"] else 0.0
+    return 1.0 if rec.pred == rec.label else 0.0
 
 
 def _frame_for(sample: Sample, clip: Clip) -> Frame:
@@ -176,7 +188,7 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
                   plane: Plane = "visible", max_frames: int | None = None,
                   images: bool = True,
                   progress: Callable[[int], None] | None = None,
-                  mask_dir: str | Path | None = None) -> dict[str, Any]:
+                  mask_dir: str | Path | None = None) -> ClipResult:
     """Run ``method`` over ``clip`` in ``plane`` and return its scores, frames and thumbnails.
 
     With ``mask_dir``, every predicted mask is also written as ``<mask_dir>/<item>.png``
@@ -188,7 +200,7 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
     config = config or Config()
     det = make_detector(method, config)
     target = clip.target
-    frames: list[dict[str, Any]] = []
+    frames: list[FrameScore] = []
     hist_pos = np.zeros(SCORE_BINS, np.int64)
     hist_neg = np.zeros(SCORE_BINS, np.int64)
     has_score_map = False
@@ -196,7 +208,7 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
     n_len = len(clip) if max_frames is None else min(len(clip), max_frames)
     best: list[tuple[float, int, str]] = []
     worst: list[tuple[float, int, str]] = []
-    panel: dict[str, Any] | None = None
+    panel: Panel | None = None
     panel_from = n_len // 2
     part = None
     if mask_dir is not None:
@@ -219,18 +231,10 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
             p.parent.mkdir(parents=True, exist_ok=True)
             write_png(p, result.mask.astype(np.uint8) * 255)
         lab = sample.label
-        rec: dict[str, Any] = {
-            "i": sample.index, "name": sample.name,
-            "label": None if lab is None else bool(lab.fire),
-            "pred": bool(result.mask.any()), "pred_det": bool(dets),
-            "alarm": bool(result.alarm), "n_det": len(dets),
-            "max_area": max((d.area for d in dets), default=0),
-            "max_score": max((d.score for d in dets if d.score is not None), default=None),
-        }
+        px = box = distractor = None
         if lab is not None and lab.plane == sample.plane:
             if lab.mask is not None:
-                c = M.pixel_counts(result.mask, lab.mask)
-                rec["px"] = [c.tp, c.fp, c.fn, c.tn]
+                px = M.pixel_counts(result.mask, lab.mask)
                 score = result.stages.get("score")
                 if score is not None and np.issubdtype(np.asarray(score).dtype, np.floating) \
                         and score.shape == lab.mask.shape:
@@ -240,11 +244,17 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
                     hist_pos += np.bincount(b[lab.mask], minlength=SCORE_BINS)
                     hist_neg += np.bincount(b[~lab.mask], minlength=SCORE_BINS)
             if lab.boxes is not None:
-                bm = M.match_boxes([d.bbox for d in dets], lab.boxes)
-                rec["box"] = [bm.labels, bm.hits, bm.detections, bm.false_boxes]
+                bm = M.match_boxes([d.bbox for d in dets], lab.boxes,
+                                   distractors=lab.distractors)
+                box = (bm.labels, bm.hits, bm.detections, bm.false_boxes)
                 if lab.distractors:
-                    dm = M.match_boxes([d.bbox for d in dets], lab.distractors)
-                    rec["distractor"] = [dm.labels, dm.hits]
+                    distractor = (bm.distractors, bm.distractor_hits)
+        rec = FrameScore(
+            sample.index, sample.name, None if lab is None else bool(lab.fire),
+            bool(result.mask.any()), bool(dets), bool(result.alarm), len(dets),
+            max((d.area for d in dets), default=0),
+            max((d.score for d in dets if d.score is not None), default=None),
+            px, box, distractor)
         frames.append(rec)
         if progress is not None and len(frames) % PROGRESS_EVERY == 0:
             progress(PROGRESS_EVERY)
@@ -266,87 +276,64 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
                     del worst[GALLERY_K:]
             if panel is None and result.stages and len(frames) - 1 >= panel_from and \
                     (lab is None or lab.fire or len(frames) >= n_len):
-                panel = {"i": sample.index, "name": sample.name, "tiles": panel_tiles(result)}
+                panel = Panel(sample.index, sample.name, tuple(panel_tiles(result)))
     if part is not None and mask_dir is not None:
         final = Path(mask_dir)
         if final.exists():
             shutil.rmtree(final)
         os.replace(part, final)
-    out = summarise(frames, clip.sequential)
-    out.update({
-        "method": method, "dataset": clip.dataset, "clip": clip.name, "layout": clip.layout,
-        "target": target, "plane": plane, "sequential": clip.sequential,
-        "issues": [i.to_json() for i in (*clip.issues, *clip.read_issues)],
-        "speed": {"seconds": seconds, "fps": M.frames_per_second(len(frames), seconds)},
-        "frames_detail": frames,
-    })
-    if has_score_map:
-        out["score_hist"] = {"pos": hist_pos.tolist(), "neg": hist_neg.tolist()}
-    if images:
-        out["gallery"] = {
-            "best": [{"i": i, "q": q, "jpg": b} for q, i, b in best],
-            "worst": [{"i": i, "q": q, "jpg": b} for q, i, b in worst],
-        }
-        out["panel"] = panel
-    return out
+    return ClipResult(
+        method, clip.dataset, clip.name, clip.layout, target, plane, clip.sequential,
+        summarise(frames, clip.sequential),
+        Speed(seconds, M.frames_per_second(len(frames), seconds)), tuple(frames),
+        (*clip.issues, *clip.read_issues),
+        (tuple(hist_pos.tolist()), tuple(hist_neg.tolist())) if has_score_map else None,
+        (tuple(GalleryItem(i, q, b) for q, i, b in best),
+         tuple(GalleryItem(i, q, b) for q, i, b in worst)) if images else None,
+        panel if images else None)
 
 
-def summarise(frames: list[dict[str, Any]], sequential: bool) -> dict[str, Any]:
-    """Metrics of a list of per-frame records (one clip, or several pooled).
+def summarise(frames: Sequence[FrameScore], sequential: bool) -> ClipScores:
+    """Metrics of a list of per-frame scores (one clip, or several pooled).
 
-    Returns ``frames``/``labelled``/``fire_frames`` counts and the sections ``frame`` and
+    ``frames``/``labelled``/``fire_frames`` counts and the sections ``frame`` and
     ``frame_detections`` (always), ``pixel`` and ``box`` (when those labels exist) and
     ``alarm`` (sequential clips).
     """
-    labelled = [f for f in frames if f["label"] is not None]
+    labelled = [f for f in frames if f.label is not None]
 
-    def frame_level(key: str) -> dict[str, Any]:
-        fc = M.Counts(
-            sum(1 for f in labelled if f[key] and f["label"]),
-            sum(1 for f in labelled if f[key] and not f["label"]),
-            sum(1 for f in labelled if not f[key] and f["label"]),
-            sum(1 for f in labelled if not f[key] and not f["label"]),
-        )
-        return {**fc.to_json(), "tpr": M.recall(fc), "fpr": M.fpr(fc),
-                "precision": M.precision(fc), "f1": M.f1_score(fc),
-                "accuracy": M.ratio(fc.tp + fc.tn, fc.total)}
+    def frame_level(detected: Callable[[FrameScore], bool]) -> FrameLevel:
+        return FrameLevel.of(M.Counts(
+            sum(1 for f in labelled if detected(f) and f.label),
+            sum(1 for f in labelled if detected(f) and not f.label),
+            sum(1 for f in labelled if not detected(f) and f.label),
+            sum(1 for f in labelled if not detected(f) and not f.label),
+        ))
 
-    out: dict[str, Any] = {
-        "frames": len(frames), "labelled": len(labelled),
-        "fire_frames": sum(1 for f in labelled if f["label"]),
-        "frame": frame_level("pred"),
-        "frame_detections": frame_level("pred_det"),
-    }
-    px = [f["px"] for f in frames if "px" in f]
+    pixel = box = alarm = None
+    px = [f.px for f in frames if f.px is not None]
     if px:
-        pooled = M.Counts(*np.asarray(px, dtype=np.int64).sum(axis=0).tolist())
-        per = [M.Counts(*p) for p in px]
-        mean: dict[str, Any] = {}
+        pooled = sum(px, M.Counts())
+        mean: dict[str, float | int | None] = {}
         for name, fn in (("precision", M.precision), ("recall", M.recall), ("f1", M.f1_score),
                          ("iou", M.iou), ("mcc", M.mcc)):
-            mean[name], mean[f"n_{name}"] = M.mean_defined(fn(c) for c in per)
-        out["pixel"] = {"pooled": M.counts_metrics(pooled), "counts": pooled.to_json(),
-                        "per_frame_mean": mean, "frames": len(px)}
-    bx = [f["box"] for f in frames if "box" in f]
+            mean[name], mean[f"n_{name}"] = M.mean_defined(fn(c) for c in px)
+        pixel = PixelSummary(M.counts_metrics(pooled), pooled, mean, len(px))
+    bx = [f.box for f in frames if f.box is not None]
     if bx:
         labels, hits, dets, false = (int(v) for v in np.asarray(bx).sum(axis=0))
-        dis = [f["distractor"] for f in frames if "distractor" in f]
+        dis = [f.distractor for f in frames if f.distractor is not None]
         d_lab, d_hit = (int(v) for v in np.asarray(dis).sum(axis=0)) if dis else (0, 0)
-        out["box"] = {"labels": labels, "hits": hits, "detections": dets, "false_boxes": false,
-                      "hit_rate": M.ratio(hits, labels),
-                      "false_boxes_per_frame": M.ratio(false, len(bx)),
-                      "distractors": d_lab, "distractor_hits": d_hit,
-                      "distractor_hit_rate": M.ratio(d_hit, d_lab), "frames": len(bx)}
+        box = BoxSummary(labels, hits, dets, false, M.ratio(hits, labels),
+                         M.ratio(false, len(bx)), d_lab, d_hit, M.ratio(d_hit, d_lab), len(bx))
     if sequential:
-        lab = [f["label"] for f in frames]
-        al = [f["alarm"] for f in frames]
+        lab = [f.label for f in frames]
+        al = [f.alarm for f in frames]
         rate, onsets, free = M.false_alarms_per_1000(lab, al)
         has_fire = any(lab)
         latency = M.frames_to_first_alarm(lab, al)
-        out["alarm"] = {"frames_to_first_alarm": latency,
-                        "missed": bool(has_fire and latency is None),
-                        "has_fire": bool(has_fire),
-                        "false_alarms_per_1000": rate, "false_alarm_onsets": onsets,
-                        "fire_free_frames": free,
-                        "alarm_frames": sum(al)}
-    return out
+        alarm = AlarmSummary(latency, bool(has_fire and latency is None), bool(has_fire), rate,
+                             onsets, free, sum(al))
+    return ClipScores(len(frames), len(labelled), sum(1 for f in labelled if f.label),
+                      frame_level(lambda f: f.pred), frame_level(lambda f: f.pred_det),
+                      pixel, box, alarm)
