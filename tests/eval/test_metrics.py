@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firesight.errors import InputError
 from firesight.eval import metrics as M
@@ -140,3 +142,94 @@ def test_pr_curve_known_answer() -> None:
     assert p == pytest.approx([1.0, 2 / 3, 3 / 4])
     assert r == pytest.approx([1 / 4, 2 / 4, 3 / 4])
     assert M.pr_curve([0.5], [False]) == ([], [], [])
+
+
+# ------------------------------------------------------------- the empty-denominator rule
+
+
+EMPTY = M.Counts(0, 0, 0, 0)
+
+
+@pytest.mark.parametrize(("fn", "counts"), [
+    (M.precision, M.Counts(0, 0, 3, 5)),      # nothing predicted
+    (M.recall, M.Counts(0, 2, 0, 5)),         # nothing labelled
+    (M.f1_score, M.Counts(0, 0, 0, 9)),       # both empty
+    (M.iou, M.Counts(0, 0, 0, 9)),
+    (M.fpr, M.Counts(4, 0, 1, 0)),            # no negatives
+    (M.mcc, M.Counts(0, 0, 3, 5)),            # a zero factor in the denominator
+])
+def test_every_ratio_with_an_empty_denominator_is_none(fn, counts) -> None:
+    assert fn(counts) is None
+    assert fn(EMPTY) is None
+
+
+def test_none_is_never_zero_nan_or_one() -> None:
+    assert M.ratio(0, 0) is None and M.ratio(0, 5) == 0.0
+    assert M.rounded(None, 3) is None and M.rounded(2 / 3, 3) == 0.667
+    assert M.mean_defined([None, None]) == (None, 0)
+    assert M.mean_defined([None, 1.0, 0.0]) == (0.5, 2)
+    assert all(v is None for v in M.counts_metrics(EMPTY).values())
+    assert M.false_alarms_per_1000([True, None], [True, True]) == (None, 0, 0)
+    assert M.frames_per_second(10, 0.0) is None
+    assert M.pr_curve([0.5], [False]) == ([], [], [])  # no positives: no curve, not a 0 line
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 20), st.integers(0, 20), st.integers(0, 20), st.integers(0, 20))
+def test_ratios_are_none_exactly_when_their_denominator_is_zero(tp, fp, fn, tn) -> None:
+    c = M.Counts(tp, fp, fn, tn)
+    for value, den in ((M.precision(c), tp + fp), (M.recall(c), tp + fn),
+                       (M.f1_score(c), 2 * tp + fp + fn), (M.iou(c), tp + fp + fn),
+                       (M.fpr(c), fp + tn)):
+        assert (value is None) == (den == 0)
+        assert value is None or (0.0 <= value <= 1.0 and not math.isnan(value))
+
+
+# ------------------------------------------------------------------- the distractor category
+
+
+def test_hits_on_distractors_are_their_own_category() -> None:
+    fire = [(10, 10, 6, 6)]
+    hot = [(50, 50, 10, 10), (80, 0, 10, 10)]
+    dets = [(11, 11, 4, 4),      # on the fire
+            (52, 52, 5, 5),      # on hot object 0: a false box, on a distractor
+            (100, 100, 5, 5),    # on nothing
+            (8, 8, 60, 60)]      # covers the fire, IoU 36/3600, centre (38, 38) outside
+    m = M.match_boxes(dets, fire, distractors=hot)
+    assert (m.labels, m.hits, m.detections) == (1, 1, 4)
+    assert m.false_boxes == 3                       # everything not on the fire box
+    assert m.distractors == 2 and m.distractor_hits == 1
+    assert m.on_distractors == 1 and m.other_false == 2   # 52,52 is on hot object 0
+    touch = M.match_boxes(dets, fire, distractors=hot, rule="overlap")
+    assert touch.hits == 1 and touch.false_boxes == 2    # the big box touches the fire now
+    assert touch.on_distractors == 1 and touch.other_false == 1
+    # target and distractor counts do not mix: without distractors nothing else changes
+    plain = M.match_boxes(dets, fire)
+    assert (plain.hits, plain.false_boxes, plain.on_distractors) == (1, 3, 0)
+
+
+def test_a_detection_on_target_and_distractor_is_a_hit_not_a_false_box() -> None:
+    m = M.match_boxes([(0, 0, 20, 20)], [(0, 0, 10, 10)], distractors=[(10, 10, 10, 10)])
+    assert m.hits == 1 and m.false_boxes == 0 and m.on_distractors == 0
+    assert m.distractor_hits == 1           # the distractor was hit all the same
+
+
+def test_hit_rules() -> None:
+    fire = [(10, 10, 6, 6)]
+    big = [(0, 0, 80, 80)]     # touches the fire, IoU 36/6400, centre (40, 40) outside
+    assert M.match_boxes(big, fire, rule="overlap").hits == 1
+    assert M.match_boxes(big, fire, rule="iou").hits == 0
+    assert M.match_boxes(big, fire).hits == 0
+    edge = [(16, 10, 5, 5)]    # shares only an edge: no area
+    assert M.match_boxes(edge, fire, rule="overlap").hits == 0
+    with pytest.raises(InputError, match="hit rule"):
+        M.match_boxes(big, fire, rule="touch")
+
+
+def test_track_alarm_replay_n_of_m() -> None:
+    r = M.TrackAlarmReplay(n=2, m=3, min_area=10)
+    assert not r.update(0, 7, 50)
+    assert not r.update(1, 7, 5)        # too small: not counted
+    assert r.update(2, 7, 50)           # frames 0 and 2 within the last 3
+    assert not r.update(3, 7, 5)        # frames 1..3: only frame 2 counts
+    assert r.born(7) == 0

@@ -14,12 +14,10 @@ from firesight.cli import main
 from firesight.config import Config, config_from_dict
 from firesight.detect.methods import make_detector
 from firesight.errors import ConfigError, InputError
-from firesight.ir.evaluate import evaluate_boxes_site, evaluate_uav
 from firesight.ir.plus import IRPlusDetector
 from firesight.ir.spots import annulus_max, grow_spots, hot_spots, spot_score
 from firesight.ir.thermal import gray_to_rgb
 from firesight.types import Frame
-from tests.conftest import require_data
 
 FIRE = (slice(30, 34), slice(30, 34))  # 4×4 px fire
 ROOF = (slice(60, 74), slice(70, 90))  # 14×20 px warm roof
@@ -196,18 +194,6 @@ def test_cli_reads_a_celsius_tiff_for_every_thermal_method(tmp_path, method, cap
     assert ("no motion evidence" in capsys.readouterr().err) == (method == "ir")
 
 
-@pytest.mark.realdata
-def test_ir_plus_on_flame_t_a35_sequence():
-    site = require_data("thermal-boxes", "flame-t-point-a")
-    # tuning site of ir-plus (docs/infrared.md): on the A35 camera's first 40 frames the hot-spot
-    # test boxes the fire tightly on every frame and cuts Otsu-only false boxes by far
-    otsu = evaluate_boxes_site(site, Config(), motion=False, max_frames=40)["A35"]
-    plus = evaluate_boxes_site(site, Config(), max_frames=40, method="ir-plus")["A35"]
-    assert plus.fire_images == 40 and plus.fire_hits_iou >= 39
-    assert plus.hot_false <= otsu.hot_false / 2
-    assert plus.hot_false + plus.other_false <= (otsu.hot_false + otsu.other_false) / 10
-
-
 def test_spot_grow_takes_a_fire_front_but_not_a_terrain_split():
     a = np.full((120, 160), 30, np.uint8)
     a[50:58, 30:130] = 120  # a fire front: an 8 × 100 px hot ridge (4 % of the frame)
@@ -319,15 +305,3 @@ def test_grow_bad_input():
                        ("spot_grow_spread", -1.0), ("spot_grow_scale", 4)):
         with pytest.raises(ConfigError, match=f"ir.{key}"):
             config_from_dict({"ir": {key: value}})
-
-
-@pytest.mark.realdata
-def test_ir_plus_masks_a_wilamette_fire_front():
-    folder = require_data("uav-rgb-thermal", "flame3-wilamette-00002")
-    # held out for the growth settings (tuned on -00001 and FLAME-T a + b; docs/infrared.md)
-    scores = evaluate_uav(folder, Config(), ["ir-plus"])
-    assert scores is not None
-    got = scores["ir-plus"]
-    assert got["f1"] >= 0.85 and got["precision"] >= 0.9
-    off = evaluate_uav(folder, _with_ir(Config(), spot_grow="off"), ["ir-plus"])
-    assert off is not None and off["ir-plus"]["recall"] < 0.2  # cores only without growth

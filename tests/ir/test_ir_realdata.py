@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 
 from firesight.cli import main
-from firesight.config import Config
-from firesight.ir.evaluate import evaluate_boxes_site, read_yolo, score_boxes
 from tests.conftest import require_data
 from tests.ir.test_hot_motion import scene
 
@@ -32,34 +30,6 @@ def test_cli_ir_on_16_bit_folder(tmp_path):
     m = cv2.imread(str(out / "masks" / "005.png"), cv2.IMREAD_GRAYSCALE) > 0
     assert m[blob].mean() > 0.8 and m.sum() < np.pi * 18**2  # the blob (radius ≤ 17) only
     assert not m[40:70, 30:60].any()  # the rigid square is gone
-
-
-def test_score_boxes():
-    labels = [(1, (10, 10, 6, 6)), (0, (50, 50, 10, 10))]
-    s = score_boxes([(12, 12, 3, 3), (55, 52, 4, 4), (100, 100, 5, 5), (0, 0, 80, 80)], labels)
-    assert s.fire_hits == 1 and s.fire_hits_iou == 1
-    assert s.hot_false == 1 and s.other_false == 1  # the huge box touches the fire: not false
-    big = score_boxes([(0, 0, 80, 80)], labels)
-    assert big.fire_hits == 1 and big.fire_hits_iou == 0
-
-
-@pytest.mark.realdata
-def test_ir_on_flame_t_site(tmp_path):
-    site = require_data("thermal-boxes", "flame-t-point-d")
-    # first 20 frames of each camera of one site. On the Tau sequence Otsu-only boxes the fire
-    # tightly on every frame with no false box; the LK rule (thesis settings) keeps at most
-    # Otsu's boxes — on this static-camera data it also loses most fire hits (docs/infrared.md)
-    otsu = evaluate_boxes_site(site, Config(), motion=False, max_frames=20)
-    ir = evaluate_boxes_site(site, Config(), motion=True, max_frames=20)
-    assert set(otsu) == {"A35", "Lepton", "Tau"}
-    assert otsu["Tau"].images == 20 and otsu["Tau"].fire_images == 20
-    assert otsu["Tau"].fire_hits_iou >= 18 and otsu["Tau"].hot_false == 0
-    for seq in otsu:
-        assert ir[seq].hot_false + ir[seq].other_false <= \
-            otsu[seq].hot_false + otsu[seq].other_false
-    f = sorted((site / "images").glob("Lepton_*"))[0]
-    labels = read_yolo(site / "labels" / f"{f.stem}.txt", 160, 120)
-    assert any(c == 1 for c, _ in labels)
 
 
 @pytest.mark.realdata

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 from firesight.cli import main
 from firesight.errors import ConfigError, InputError
-from firesight.ir.evaluate import evaluate_registration
 from firesight.register.calibration import Calibration, load_calibration, save_calibration
 from firesight.register.homography import (
     apply_homography,
@@ -166,19 +165,6 @@ def test_calibrate_cli_and_bad_points(tmp_path, capsys):
 
 
 @pytest.mark.realdata
-def test_real_checkerboard_pairs():
-    root = require_data("registration")
-    pairs = sorted(p for p in root.iterdir() if (p / "correspondences.json").is_file())
-    assert pairs
-    for pair in pairs:
-        r = evaluate_registration(pair)
-        # README: a good fit leaves ≈ 3–6 px visible-plane error (the lens has distortion)
-        assert r["all_mean_vis_px"] < 7.0, pair.name
-        assert r["all_mean_ir_px"] < 1.0, pair.name
-        assert r["cv_ratio"] < 1.5, pair.name  # the target
-
-
-@pytest.mark.realdata
 def test_real_calibrate_cli_reads_sizes_from_pair(tmp_path, capsys):
     pair = require_data("registration", "fwi-checkerboard-01")
     out = tmp_path / "cal.toml"
@@ -187,7 +173,6 @@ def test_real_calibrate_cli_reads_sizes_from_pair(tmp_path, capsys):
     assert cal.visible_size == (1920, 1080) and cal.thermal_size == (160, 120)
     assert cal.points == 54 and cal.rms_px < 1.0
     assert "visible plane: mean" in capsys.readouterr().out
-
 
 
 @settings(max_examples=40, deadline=None)

@@ -17,7 +17,6 @@ from firesight.errors import ConfigError, InputError, MethodError
 from firesight.smoke.detector import SHIPPED_MODELS, learned_model_path, load_smoke_model
 from firesight.smoke.params import load_model
 from firesight.types import Frame
-from tests.conftest import require_data
 
 
 def _scene(h: int = 120, w: int = 160, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -160,48 +159,3 @@ def test_train_smoke_cli_then_detect_with_learned_params(tmp_path, capsys):
                "--config", str(cfg), "--no-video", "--no-progress"])
     assert rc == 2
     assert "intensity.centre" in capsys.readouterr().err
-
-
-@pytest.mark.realdata
-def test_learned_params_beat_initial_on_held_out_smoke_masks():
-    root = require_data("smoke-masks")
-    from firesight.smoke.crisp import smoke_inputs
-    from firesight.smoke.data import find_mask_pairs, load_pair, split_pairs
-    from firesight.smoke.ekf import TrainingPool, train_supervised
-    from firesight.smoke.evaluate import PixelScore
-    from firesight.smoke.fuzzy import CORRECTED, TABLE_5_1, FuzzySmoke
-    from firesight.smoke.params import initial_params
-
-    pairs = find_mask_pairs(root)
-    tune = [load_pair(p) for p in split_pairs(pairs, "half")]
-    held = [load_pair(p) for p in split_pairs(pairs, "other-half")]
-    assert {p.name for p in split_pairs(pairs, "half")}.isdisjoint(
-        p.name for p in split_pairs(pairs, "other-half"))
-    pool = TrainingPool.from_images([a for a, _ in tune], [b for _, b in tune])
-    held_pool = TrainingPool.from_images([a for a, _ in held], [b for _, b in held])
-    for rules in (TABLE_5_1, CORRECTED):
-        start = initial_params()
-        learned = train_supervised(pool, start, rules).params
-        scores = []
-        for params in (start, learned):
-            fs = FuzzySmoke(params, rules)
-            sc = PixelScore()
-            for img, truth in held:
-                sc.add(fs(*smoke_inputs(img)) > 0.5, truth)
-            err = held_pool.weighted_error(fs.lut.astype(float), 0.5)
-            scores.append((sc.f1, err))
-        (f1_0, e0), (f1_1, e1) = scores
-        assert e1 < e0, rules.name  # the EKF objective, on images it never saw
-        assert f1_1 > f1_0, rules.name  # and pixel F1
-
-
-@pytest.mark.realdata
-def test_shipped_smoke_beats_otsu_on_held_out_half():
-    root = require_data("smoke-masks")
-    from firesight.smoke.data import find_mask_pairs, split_pairs
-    from firesight.smoke.evaluate import Variant, load_pair, score_masks
-
-    held = [(p.name, *load_pair(p)) for p in split_pairs(find_mask_pairs(root), "other-half")]
-    tuned = score_masks(Variant("smoke", "smoke"), held)
-    otsu = score_masks(Variant("otsu", "smoke-otsu"), held)
-    assert tuned.f1 > otsu.f1

@@ -1,4 +1,8 @@
-"""``firesight eval DATASET``: score detection methods on labelled data; metrics and report."""
+"""``firesight eval DATASET``: score detection methods on labelled data; metrics and report.
+
+``firesight eval --protocol NAME [ARGS…]`` runs a named evaluation protocol instead
+(:mod:`firesight.eval.protocols`; ``--protocol list`` lists them).
+"""
 
 from __future__ import annotations
 
@@ -21,9 +25,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "image/mask folders, YOLO boxes, FURG XML, VIA polygons, class folders, thermal/RGB "
         "triplets; see docs/evaluation.md), run each method on each applicable clip as Dask "
         "tasks, and write DIR/metrics.json, DIR/report.md and a self-contained DIR/report.html. "
-        "Finished clips are kept in DIR/clips/ and not recomputed by a rerun.",
+        "Finished clips are kept in DIR/clips/ and not recomputed by a rerun. "
+        "With --protocol NAME, runs the named evaluation protocol instead (its own arguments "
+        "follow the name; `--protocol list` lists the protocols, `--protocol NAME --help` shows "
+        "a protocol's arguments).",
     )
-    p.add_argument("dataset", type=Path, help="dataset folder (or a folder of datasets)")
+    p.add_argument("dataset", type=Path, nargs="?",
+                   help="dataset folder (or a folder of datasets)")
+    p.add_argument("--protocol", nargs=argparse.REMAINDER, metavar="NAME [ARGS]",
+                   help="run the named evaluation protocol with ARGS (`list`: list them); "
+                   "must come after any other option")
     p.add_argument("--methods", help="comma-separated methods (default: every registered "
                    "method, see `firesight methods`)")
     p.add_argument("--out", type=Path, default=Path("eval-output"),
@@ -51,6 +62,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def evaluate(args: argparse.Namespace) -> int:
     from ..errors import InputError
+
+    if args.protocol is not None:
+        from ..eval.protocols import run_protocol
+
+        if not args.protocol:
+            raise InputError("--protocol", "needs a protocol name (or `list`)")
+        return run_protocol(args.protocol[0], args.protocol[1:])
+    if args.dataset is None:
+        raise InputError("firesight eval", "needs a DATASET folder (or --protocol NAME)")
     from ..eval.datasets import open_dataset
     from ..eval.report import build_metrics, write_report
     from ..eval.runner import plan_tasks, run_tasks

@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def train_smoke(args: argparse.Namespace) -> int:
     from ..errors import InputError
-    from ..smoke.data import find_mask_pairs, load_pair, split_pairs
+    from ..eval.datasets.smoke_sets import find_mask_pairs, load_pair, split_pairs
     from ..smoke.ekf import TrainingPool, train_supervised
     from ..smoke.fuzzy import get_rules
     from ..smoke.params import SmokeModel, initial_params, save_model

@@ -1,6 +1,7 @@
-"""Evaluation of the smoke methods on the real data (issue 6; numbers in ``docs/smoke.md``).
+"""``smoke-split``: the smoke methods on the real data, tuned and scored on disjoint halves
+(issue 6; numbers in ``docs/smoke.md``).
 
-``python -m firesight.smoke.evaluate --data ../shared/data --out smoke-eval`` runs everything:
+``firesight eval --protocol smoke-split --data ../shared/data --out smoke-eval`` runs:
 
 1. ``smoke-masks/``: supervised EKF tuning on split ``half`` (sorted positions 0, 2, 4, …) for
    both rule tables; pixel precision / recall / F1 of every method on split ``other-half``
@@ -9,12 +10,16 @@
 2. ``smoke-polygons/``: region hit rate — an image is a hit when at least one detected blob has
    at least half of its area inside the (coarse) smoke polygon; also the share of detected
    pixels inside the polygons.
-3. ``smoke-video/``: frames until the first smoke alarm, frames 0–81 only.
+3. ``smoke-video/``: frames until the first smoke alarm, up to the video's ``last_frame``, and
+   the first alarm on a track overlapping the plume zone; both from
+   ``smoke_video_zones.toml`` (package data), not code.
 4. ``image-labels/*/nofire|normal``: false smoke alarms per image — an image counts when the
    detector (fresh for each image) reports a smoke region of at least ``alarm.min_area`` pixels.
 
-Writes ``results.json``, ``results.md``, the membership-function figures (Figs. 5.4/5.6) and the
-comparison figure (Fig. 5.5).
+Scores come from :mod:`firesight.eval.metrics`; an undefined ratio (e.g. precision of a method
+that marks no pixel) is ``null`` in ``results.json`` and ``–`` in ``results.md``. Writes
+``results.json``, ``results.md``, the tuned models ``tuned-<rules>.toml``, the
+membership-function figures (Figs. 5.4/5.6) and the comparison figure (Fig. 5.5).
 """
 
 from __future__ import annotations
@@ -23,59 +28,61 @@ import argparse
 import dataclasses
 import json
 import time
+import tomllib
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from ..config import Config
-from ..detect.methods import make_detector
-from ..detect.pipeline import Detector
-from ..errors import SourceError
-from ..io.sources import VideoSource, read_image
-from ..types import Frame
-from .data import find_mask_pairs, find_polygon_images, load_pair, split_pairs
-from .ekf import TrainingPool, train_supervised
-from .fuzzy import RULE_TABLES
-from .params import SmokeModel, initial_params, save_model
+from ...config import Config
+from ...detect.methods import make_detector
+from ...detect.pipeline import Detector
+from ...errors import InputError, SourceError
+from ...io.sources import VideoSource, read_image
+from ...smoke.ekf import TrainingPool, train_supervised
+from ...smoke.fuzzy import RULE_TABLES
+from ...smoke.params import SmokeModel, initial_params, save_model
+from ...types import Frame
+from .. import metrics as M
+from ..datasets.smoke_sets import find_mask_pairs, find_polygon_images, load_pair, split_pairs
+from . import Protocol
+from ._common import default_data, fmt
 
-__all__ = ["PixelScore", "Variant", "score_masks", "evaluate", "main"]
+__all__ = ["PixelScore", "Variant", "VideoZone", "video_zones", "score_masks", "evaluate",
+           "to_markdown", "PROTOCOL"]
 
 
 @dataclass
 class PixelScore:
-    """Pixel counts summed over images, plus the mean of per-image F1."""
+    """Pixel counts summed over images, plus the per-image F1 (None where undefined)."""
 
-    tp: int = 0
-    fp: int = 0
-    fn: int = 0
-    per_image_f1: list[float] = dataclasses.field(default_factory=list)
+    counts: M.Counts = field(default_factory=M.Counts)
+    per_image_f1: list[float | None] = field(default_factory=list)
 
     def add(self, pred: np.ndarray, truth: np.ndarray) -> None:
-        tp = int((pred & truth).sum())
-        fp = int((pred & ~truth).sum())
-        fn = int((~pred & truth).sum())
-        self.tp += tp
-        self.fp += fp
-        self.fn += fn
-        self.per_image_f1.append(2 * tp / max(2 * tp + fp + fn, 1))
+        c = M.pixel_counts(pred, truth)
+        self.counts = self.counts + c
+        self.per_image_f1.append(M.f1_score(c))
 
     @property
-    def precision(self) -> float:
-        return self.tp / max(self.tp + self.fp, 1)
+    def precision(self) -> float | None:
+        return M.precision(self.counts)
 
     @property
-    def recall(self) -> float:
-        return self.tp / max(self.tp + self.fn, 1)
+    def recall(self) -> float | None:
+        return M.recall(self.counts)
 
     @property
-    def f1(self) -> float:
-        return 2 * self.tp / max(2 * self.tp + self.fp + self.fn, 1)
+    def f1(self) -> float | None:
+        return M.f1_score(self.counts)
 
-    def row(self) -> dict[str, float]:
+    def row(self) -> dict[str, float | None]:
+        """Pooled precision, recall, F1 and the mean per-image F1 over the images where it is
+        defined."""
         return {"precision": self.precision, "recall": self.recall, "f1": self.f1,
-                "mean_image_f1": float(np.mean(self.per_image_f1)) if self.per_image_f1 else 0.0}
+                "mean_image_f1": M.mean_defined(self.per_image_f1)[0]}
 
 
 @dataclass(frozen=True)
@@ -96,6 +103,32 @@ class Variant:
         return make_detector(self.method, self.config())
 
 
+@dataclass(frozen=True)
+class VideoZone:
+    """The hand-read annotation of one smoke video (``smoke_video_zones.toml``)."""
+
+    video: str
+    zone: tuple[int, int, int, int]
+    last_frame: int
+    note: str = ""
+
+
+def video_zones(path: Path | None = None) -> dict[str, VideoZone]:
+    """The smoke-video annotations: ``path``, or the shipped ``smoke_video_zones.toml``."""
+    if path is None:
+        text = resources.files(__package__).joinpath("smoke_video_zones.toml").read_text(
+            encoding="utf-8")
+        where = "smoke_video_zones.toml"
+    else:
+        text, where = Path(path).read_text(encoding="utf-8"), str(path)
+    try:
+        data = tomllib.loads(text)
+        return {k: VideoZone(k, tuple(int(v) for v in d["zone"]), int(d["last_frame"]),  # type: ignore[arg-type]
+                             str(d.get("note", ""))) for k, d in data.items()}
+    except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise InputError(where, f"not a smoke-video zone file ({exc})") from None
+
+
 def _frames(images: Iterable[tuple[str, np.ndarray]], source: str) -> Iterable[Frame]:
     for k, (name, img) in enumerate(images):
         yield Frame(img, k, float(k), name, source)
@@ -113,7 +146,7 @@ def score_masks(variant: Variant, data: list[tuple[str, np.ndarray, np.ndarray]]
 
 def _train(pool: TrainingPool, rules: str, files: list[str], out: Path) -> Path:
     res = train_supervised(pool, initial_params(), RULE_TABLES[rules])
-    meta = {"source": "firesight.smoke.evaluate", "split": "half", "files": files,
+    meta = {"source": "firesight eval --protocol smoke-split", "split": "half", "files": files,
             "error_before": res.errors[0], "error_after": res.errors[-1]}
     return save_model(out, SmokeModel(res.params, RULE_TABLES[rules], meta))
 
@@ -128,7 +161,7 @@ def _variants(models: dict[str, Path]) -> list[Variant]:
     return out
 
 
-def _polygons(variant: Variant, root: Path) -> dict[str, float]:
+def _polygons(variant: Variant, root: Path) -> dict[str, float | None]:
     det = variant.detector()
     hits = 0
     inside = total = 0
@@ -147,35 +180,26 @@ def _polygons(variant: Variant, root: Path) -> dict[str, float]:
             if (blob & truth[y:y + h, x:x + w]).sum() >= 0.5 * blob.sum():
                 hits += 1
                 break
-    return {"images": n, "hit_rate": hits / max(n, 1),
-            "detected_inside_polygon": inside / max(total, 1)}
+    return {"images": n, "hit_rate": M.ratio(hits, n),
+            "detected_inside_polygon": M.ratio(inside, total)}
 
 
-PLUME_ZONE = (148, 323, 122, 37)
-"""``(x, y, w, h)`` of the smoke plume in ``hpwren-timelapse.mp4``, read off the green boxes
-burned into frames ≥ 82 by someone else's detector (frame 120); approximate, used only to say
-whether an alarm in frames 0–81 is on the plume's place."""
-
-
-def _video(variant: Variant, path: Path, last: int = 81, settle: int = 10,
-           zone: tuple[int, int, int, int] = PLUME_ZONE) -> dict[str, object]:
+def _video(variant: Variant, path: Path, zone: VideoZone, settle: int = 10
+           ) -> dict[str, object]:
     """First alarm; first alarm-worthy track *born after* frame ``settle`` (a region that
     appears, rather than the static scene); first alarm-worthy track overlapping the plume
-    zone (box IoU ≥ 0.1, so the whole-width horizon band does not count). The alarm rule (N of
-    M frames with area ≥ min_area) is replayed per track."""
-    from ..detect.tracking import bbox_iou
-
-    zone_first = zone_bbox = None
+    zone (box IoU ≥ 0.1, so the whole-width horizon band does not count). Alarm-worthiness is
+    :class:`~firesight.eval.metrics.TrackAlarmReplay` with the ``[alarm]`` settings."""
     cfg = variant.config()
     det = variant.detector()
+    replay = M.TrackAlarmReplay(cfg.alarm.n, cfg.alarm.m, cfg.alarm.min_area)
     first = bbox = None
     new_first = new_bbox = None
-    born: dict[int, int] = {}
-    seen: dict[int, list[int]] = {}
+    zone_first = zone_bbox = None
     n = 0
     with VideoSource(path) as src:
         for frame in src:
-            if frame.index > last:
+            if frame.index > zone.last_frame:
                 break
             n += 1
             res = det.process(frame)
@@ -183,15 +207,11 @@ def _video(variant: Variant, path: Path, last: int = 81, settle: int = 10,
                 first = frame.index
                 bbox = list(max(res.detections, key=lambda d: d.area).bbox)
             for d in res.detections:
-                born.setdefault(d.track_id, frame.index)
-                if d.area >= cfg.alarm.min_area:
-                    seen.setdefault(d.track_id, []).append(frame.index)
-                hits = [f for f in seen.get(d.track_id, []) if f > frame.index - cfg.alarm.m]
-                if len(hits) < cfg.alarm.n:
+                if not replay.update(frame.index, d.track_id, d.area):
                     continue
-                if new_first is None and born[d.track_id] > settle:
+                if new_first is None and replay.born(d.track_id) > settle:
                     new_first, new_bbox = frame.index, list(d.bbox)
-                if zone_first is None and bbox_iou(d.bbox, zone) >= 0.1:
+                if zone_first is None and M.box_iou(d.bbox, zone.zone) >= 0.1:
                     zone_first, zone_bbox = frame.index, list(d.bbox)
     return {"frames": n, "first_alarm_frame": first, "alarm_bbox": bbox,
             "first_new_track_alarm_frame": new_first, "new_track_bbox": new_bbox,
@@ -214,17 +234,17 @@ def _negatives(variant: Variant, root: Path) -> dict[str, object]:
             det.reset()
             res = det.process(Frame(img, k, 0.0, p.stem, folder.name))
             flags.append(int(any(d.area >= min_area for d in res.detections)))
-    out: dict[str, object] = {k: {"images": len(v), "false_alarm_rate": float(np.mean(v))}
+    out: dict[str, object] = {k: {"images": len(v), "false_alarm_rate": M.ratio(sum(v), len(v))}
                               for k, v in per_set.items()}
     allv = [x for v in per_set.values() for x in v]
-    out["all"] = {"images": len(allv), "false_alarm_rate": float(np.mean(allv)) if allv else 0.0}
+    out["all"] = {"images": len(allv), "false_alarm_rate": M.ratio(sum(allv), len(allv))}
     return out
 
 
 def _figures(out: Path, models: dict[str, Path], test: list[tuple[str, np.ndarray, np.ndarray]],
              best: Variant) -> None:
-    from .params import load_model
-    from .plots import plot_comparison, plot_memberships
+    from ...smoke.params import load_model
+    from ...smoke.plots import plot_comparison, plot_memberships
 
     for rules, path in models.items():
         plot_memberships(initial_params(), load_model(path).params,
@@ -244,8 +264,14 @@ def _figures(out: Path, models: dict[str, Path], test: list[tuple[str, np.ndarra
     plot_comparison(rows, out / "comparison-fig5.5.png", names, truths)
 
 
-def evaluate(data: Path, out: Path, log: Callable[[str], None] = print) -> dict[str, object]:
-    """Run the whole evaluation (module doc); returns and writes the results."""
+VIDEO = "smoke-video/hpwren-timelapse.mp4"
+"""The smoke video scored in part 3 (its zone: :func:`video_zones`)."""
+
+
+def evaluate(data: Path, out: Path, log: Callable[[str], None] = print,
+             zones: dict[str, VideoZone] | None = None) -> dict[str, object]:
+    """Run the whole protocol (module doc); returns and writes the results."""
+    zones = video_zones() if zones is None else zones
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     pairs = find_mask_pairs(data / "smoke-masks")
@@ -263,14 +289,16 @@ def evaluate(data: Path, out: Path, log: Callable[[str], None] = print) -> dict[
     masks = {}
     for v in variants:
         masks[v.label] = score_masks(v, test).row()
-        log(f"smoke-masks  {v.label:<32} " + "  ".join(f"{k} {x:.4f}"
+        log(f"smoke-masks  {v.label:<32} " + "  ".join(f"{k} {fmt(x, 4)}"
                                                        for k, x in masks[v.label].items()))
     results["smoke_masks"] = masks
     main_variants = [v for v in variants if v.params != "initial" or v.method == "smoke-otsu"]
     main_variants += [v for v in variants if v.label == "smoke-fixed, initial, table-5.1"]
-    for key, fn, sub in (("smoke_polygons", _polygons, "smoke-polygons"),
-                         ("smoke_video", _video, "smoke-video/hpwren-timelapse.mp4"),
-                         ("negatives", _negatives, "image-labels")):
+    parts: list[tuple[str, Callable[[Variant, Path], dict], str]] = [
+        ("smoke_polygons", _polygons, "smoke-polygons"),
+        ("smoke_video", lambda v, p: _video(v, p, zones[VIDEO]), VIDEO),
+        ("negatives", _negatives, "image-labels")]
+    for key, fn, sub in parts:
         path = data / sub
         if not path.exists():
             log(f"skipping {key}: {path} absent")
@@ -280,8 +308,12 @@ def evaluate(data: Path, out: Path, log: Callable[[str], None] = print) -> dict[
             res[v.label] = fn(v, path)
             log(f"{key:<13}{v.label:<32} {res[v.label]}")
         results[key] = res
-    best = max((v for v in variants if v.method != "smoke-otsu"),
-               key=lambda v: masks[v.label]["f1"] if v.params != "initial" else -1.0)
+
+    def tuned_f1(v: Variant) -> float:
+        f1 = masks[v.label]["f1"]
+        return -1.0 if v.params == "initial" or f1 is None else f1
+
+    best = max((v for v in variants if v.method != "smoke-otsu"), key=tuned_f1)
     results["best_tuned_on_heldout"] = best.label
     _figures(out, models, test, best)
     results["seconds"] = time.perf_counter() - t0
@@ -291,11 +323,11 @@ def evaluate(data: Path, out: Path, log: Callable[[str], None] = print) -> dict[
 
 
 def to_markdown(results: dict[str, object]) -> str:
-    """The results as Markdown tables."""
+    """The results as Markdown tables (``–`` for undefined values)."""
     lines = ["| method | precision | recall | F1 | mean per-image F1 |", "|---|---|---|---|---|"]
-    for k, r in results["smoke_masks"].items():  # type: ignore[union-attr]
-        lines.append(f"| {k} | {r['precision']:.4f} | {r['recall']:.4f} | {r['f1']:.4f} | "
-                     f"{r['mean_image_f1']:.4f} |")
+    for k, r in results["smoke_masks"].items():  # type: ignore[attr-defined]
+        lines.append(f"| {k} | {fmt(r['precision'], 4)} | {fmt(r['recall'], 4)} | "
+                     f"{fmt(r['f1'], 4)} | {fmt(r['mean_image_f1'], 4)} |")
     video_cols = ("first_alarm_frame", "alarm_bbox", "first_new_track_alarm_frame",
                   "new_track_bbox", "first_plume_zone_alarm_frame", "plume_zone_bbox")
     for key, cols in (("smoke_polygons", ("hit_rate", "detected_inside_polygon")),
@@ -304,32 +336,40 @@ def to_markdown(results: dict[str, object]) -> str:
             continue
         lines += ["", f"| {key} method | " + " | ".join(cols) + " |",
                   "|---|" + "---|" * len(cols)]
-        for k, r in results[key].items():  # type: ignore[union-attr]
-            vals = [f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c]) for c in cols]
+        for k, r in results[key].items():  # type: ignore[attr-defined]
+            vals = [f"{r[c]:.3f}" if isinstance(r[c], float) else
+                    ("–" if r[c] is None and key == "smoke_polygons" else str(r[c]))
+                    for c in cols]
             lines.append(f"| {k} | " + " | ".join(vals) + " |")
     if "negatives" in results:
         sets = None
-        for k, r in results["negatives"].items():  # type: ignore[union-attr]
+        for k, r in results["negatives"].items():  # type: ignore[attr-defined]
             if sets is None:
                 sets = list(r)
                 lines += ["", "| negatives: false smoke alarms per image | " + " | ".join(
                     f"{s} ({r[s]['images']})" for s in sets) + " |",
                     "|---|" + "---|" * len(sets)]
-            lines.append(f"| {k} | " + " | ".join(f"{r[s]['false_alarm_rate']:.3f}"
+            lines.append(f"| {k} | " + " | ".join(fmt(r[s]["false_alarm_rate"])
                                                    for s in sets) + " |")
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Evaluate the smoke methods on the real data.")
-    ap.add_argument("--data", type=Path, default=Path("../shared/data"))
-    ap.add_argument("--out", type=Path, default=Path("smoke-eval"))
-    args = ap.parse_args(argv)
-    evaluate(args.data, args.out)
+def run(args: argparse.Namespace) -> int:
+    zones = video_zones(args.zones) if args.zones else None
+    evaluate(args.data, args.out, zones=zones)
     print((args.out / "results.md").read_text(encoding="utf-8"))
     return 0
 
 
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+def _add(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", type=Path, default=default_data(),
+                   help="the data folder (default ../shared/data)")
+    p.add_argument("--out", type=Path, default=Path("smoke-eval"),
+                   help="output folder (default smoke-eval)")
+    p.add_argument("--zones", type=Path,
+                   help="smoke-video zone file (default: the shipped smoke_video_zones.toml)")
 
+
+PROTOCOL = Protocol("smoke-split",
+                    "smoke methods: EKF-tuned on smoke-masks half, scored on the other half; "
+                    "polygons, video alarm, negatives", _add, run, __doc__ or "")

@@ -1,10 +1,11 @@
-"""Reading the labelled smoke data sets (``smoke-masks/``, ``smoke-polygons/``) and the
-tuning/scoring split.
+"""Reading the labelled smoke sets of the ``smoke-split`` protocol and of
+``firesight train-smoke``: ``smoke-masks`` pairs with the tuning/scoring split, and
+``smoke-polygons`` (VIA polygons).
 
-``smoke-masks`` layout: ``<set>/images/*.jpg`` with ``<set>/masks/<stem>.png`` (non-zero =
-smoke); the argument may be the top folder (all sets) or one set. Split ``half`` = the images at
-even positions of the sorted list (0, 2, 4, …) — used for tuning; ``other-half`` = odd positions —
-used for scoring; ``all`` = every image.
+``smoke-masks`` layout: ``<set>/images/*.jpg`` with ``<set>/masks/<stem>.png`` (non-zero in any
+channel = smoke, :func:`~.base.read_mask_any_channel`); the argument may be the top folder (all
+sets) or one set. Split ``half`` = the images at even positions of the sorted list (0, 2, 4, …)
+— used for tuning; ``other-half`` = odd positions — used for scoring; ``all`` = every image.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import InputError
-from ..io.sources import read_image
+from ...errors import InputError
+from ...io.sources import read_image
+from .base import read_mask_any_channel
 
 __all__ = ["MaskPair", "SPLITS", "find_mask_pairs", "split_pairs", "load_pair", "PolygonImage",
            "find_polygon_images"]
@@ -71,14 +73,10 @@ def split_pairs(pairs: list[MaskPair], split: str) -> list[MaskPair]:
 def load_pair(pair: MaskPair) -> tuple[np.ndarray, np.ndarray]:
     """``(RGB uint8 image, bool mask)``; a mask of another size is rejected."""
     img = read_image(pair.image)
-    m = cv2.imread(str(pair.mask), cv2.IMREAD_UNCHANGED)
-    if m is None:
-        raise InputError(str(pair.mask), "cannot read mask")
-    if m.ndim == 3:
-        m = m.max(axis=2)
+    m = read_mask_any_channel(pair.mask)
     if m.shape != img.shape[:2]:
         raise InputError(str(pair.mask), f"size {m.shape} differs from image {img.shape[:2]}")
-    return img, m > 0
+    return img, m
 
 
 @dataclass(frozen=True)
@@ -96,7 +94,11 @@ class PolygonImage:
 
 
 def find_polygon_images(dataset: str | Path) -> list[PolygonImage]:
-    """Every annotated image of VIA ``via_region_data.json`` files under ``dataset``."""
+    """Every annotated image of VIA ``via_region_data.json`` files under ``dataset``.
+
+    Only ``polygon`` regions count (the harness's ``via-polygons`` reader also takes rect,
+    circle and ellipse shapes); vertices are whole pixels.
+    """
     root = Path(dataset)
     out = []
     for js in sorted(root.rglob("*.json")):
