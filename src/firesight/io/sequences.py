@@ -3,7 +3,7 @@
 FLAME-T sites (``thermal-boxes/<site>/images``) mix three cameras, named ``A35_<n>.jpeg``,
 ``Lepton_<n>.jpeg`` and ``Tau_<n>.jpeg`` with ``<n>`` the frame number. :func:`camera_frame`
 splits a file stem into camera name and frame number, :func:`group_by_camera` groups a folder's
-images by camera (used by ``python -m firesight.ir.evaluate boxes``), and
+images by camera (used by ``firesight eval --protocol ir-boxes``), and
 :func:`camera_sequences` additionally decides whether the groups *are* frame sequences (used by
 the evaluation harness, ``docs/evaluation.md``).
 """

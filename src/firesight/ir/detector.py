@@ -14,7 +14,7 @@ Per frame:
 
 The first frame of a source (and the first after a size change) has no previous frame, so no
 flow: its motion mask is empty (the rule needs flow — nothing is invented). ``motion=False`` gives
-the Otsu-only baseline (α → opening → blobs), used by :mod:`firesight.ir.evaluate`.
+the Otsu-only baseline (α → opening → blobs), used by :mod:`firesight.eval.protocols.ir_boxes`.
 
 Stages: ``hot`` (α), ``flow_valid`` (hot pixels with a valid flow), ``motion`` (pixels passing
 (54)), ``opening``. Results are in the thermal image plane: when the thermal frame's size differs
