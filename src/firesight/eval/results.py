@@ -33,6 +33,7 @@ __all__ = [
     "PooledAlarm",
     "DatasetSummary",
     "RunInfo",
+    "Failure",
     "MetricsDoc",
 ]
 
@@ -415,6 +416,20 @@ class RunInfo:
 
 
 @dataclass(frozen=True)
+class Failure:
+    """A task that failed after its retries: which, and the error."""
+
+    method: str
+    dataset: str
+    clip: str
+    error: str
+
+    def to_json(self) -> dict[str, str]:
+        return {"method": self.method, "dataset": self.dataset, "clip": self.clip,
+                "error": self.error}
+
+
+@dataclass(frozen=True)
 class MetricsDoc:
     """``metrics.json``: entries per method × dataset × clip, summaries per method × dataset,
     what was not applicable or failed, every dataset issue, and the run."""
@@ -426,7 +441,7 @@ class MetricsDoc:
     entries: tuple[ClipResult, ...]
     summary: tuple[DatasetSummary, ...]
     not_applicable: tuple[Issue, ...] = ()
-    failures: tuple[Any, ...] = ()  # runner.Failure (it imports this module)
+    failures: tuple[Failure, ...] = ()
     issues: tuple[Issue, ...] = ()
     run: RunInfo | None = None
 

@@ -34,7 +34,7 @@ from typing import Any
 from ..config import Config, config_to_toml
 from ..errors import FiresightError, InputError, MethodError
 from .datasets import Clip, Issue, Plane
-from .results import ClipResult, RunInfo
+from .results import ClipResult, Failure, RunInfo
 
 __all__ = [
     "HARNESS_VERSION",
@@ -123,20 +123,6 @@ class Task:
         """``OUT/masks/<method>/<dataset>/<clip>/`` (absolute, for workers)."""
         return (Path(out).resolve() / "masks" / slug(self.method) / slug(self.clip.dataset)
                 / slug(self.clip.name))
-
-
-@dataclass(frozen=True)
-class Failure:
-    """A task that failed after its retries: which, and the error."""
-
-    method: str
-    dataset: str
-    clip: str
-    error: str
-
-    def to_json(self) -> dict[str, str]:
-        return {"method": self.method, "dataset": self.dataset, "clip": self.clip,
-                "error": self.error}
 
 
 def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | None = None,
