@@ -12,11 +12,11 @@ import pytest
 
 from firesight.cli import main
 from firesight.config import Config, config_from_dict
-from firesight.methods.registry import make_detector
 from firesight.errors import ConfigError, InputError
-from firesight.methods.ir_plus import IRPlusDetector
 from firesight.ir.spots import annulus_max, grow_spots, hot_spots, spot_score
 from firesight.ir.thermal import gray_to_rgb
+from firesight.methods.ir_plus import IRPlusDetector
+from firesight.methods.registry import make_detector
 from firesight.types import Frame
 
 FIRE = (slice(30, 34), slice(30, 34))  # 4×4 px fire

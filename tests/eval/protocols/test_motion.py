@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from firesight.cli import main
-from firesight.methods.registry import make_detector
 from firesight.eval import metrics as M
 from firesight.eval.protocols.motion import labelled_clips, load_clip, score
+from firesight.methods.registry import make_detector
 from firesight.types import Frame
 from tests.eval import fixtures as fx
 

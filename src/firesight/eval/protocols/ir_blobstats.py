@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from ...config import Config
-from ...pipeline.detector import Stopwatch
-from ...methods.ir import IRCore
 from ...ir.motion_rule import motion_rule
 from ...ir.thermal import gray_to_rgb, read_thermal
+from ...methods.ir import IRCore
+from ...pipeline.detector import Stopwatch
 from ...types import Frame
 from . import Protocol
 from ._common import add_ir_config_arguments, ir_config

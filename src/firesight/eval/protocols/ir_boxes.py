@@ -31,11 +31,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ...config import Config
-from ...methods.registry import make_detector
 from ...io.sequences import group_by_camera
 from ...io.sources import list_frames
-from ...methods.ir import IRDetector
 from ...ir.thermal import gray_to_rgb, read_thermal
+from ...methods.ir import IRDetector
+from ...methods.registry import make_detector
 from ...types import Frame
 from .. import metrics as M
 from ..datasets import read_yolo

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from ...config import Config
-from ...methods.registry import make_detector
-from ...methods.ir import IRDetector
 from ...ir.thermal import gray_to_rgb, read_thermal
+from ...methods.ir import IRDetector
+from ...methods.registry import make_detector
 from ...types import Frame
 from .. import metrics as M
 from ..datasets import read_mask

@@ -11,10 +11,9 @@ only), and with neither (f̄ = 0, c = 0: any OMT flow). ``–`` when the colour 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
-from ...config import Config
+from ...config import config_from_dict
 from ...methods.visible import VisibleDetector
 from ...types import Frame
 from .. import metrics as M
@@ -39,8 +38,7 @@ def run(args: argparse.Namespace) -> int:
         imgs, masks = load_clip(clip, args.limit)
         cells = []
         for kw in VARIANTS.values():
-            cfg = Config()
-            cfg = dataclasses.replace(cfg, motion=dataclasses.replace(cfg.motion, **kw))
+            cfg = config_from_dict({"motion": {"rule": kw}})
             det = VisibleDetector(cfg)
             found = kept = final = 0
             for k, (img, gt) in enumerate(zip(imgs, masks, strict=True)):

@@ -37,10 +37,10 @@ from pathlib import Path
 import numpy as np
 
 from ...config import Config
-from ...methods.registry import make_detector
-from ...pipeline.detector import Detector
 from ...errors import InputError, SourceError
 from ...io.sources import VideoSource, read_image
+from ...methods.registry import make_detector
+from ...pipeline.detector import Detector
 from ...smoke.ekf import TrainingPool, train_supervised
 from ...smoke.fuzzy import RULE_TABLES
 from ...smoke.params import SmokeModel, initial_params, save_model
