@@ -1,7 +1,0 @@
-"""Evaluation harness: dataset readers, metrics, the Dask runner and the report.
-
-``firesight eval DATASET`` scores every registered method on every labelled clip it finds
-(:mod:`.datasets`), with the scores of :mod:`.metrics`, running one task per method × clip on
-Dask (:mod:`.runner`), and writes ``metrics.json``, ``report.md`` and ``report.html``
-(:mod:`.report`). See ``docs/evaluation.md``.
-"""
