@@ -9,7 +9,11 @@ work="$(mktemp -d /tmp/firesight-wheel.XXXXXX)"
 trap 'kill "${server:-0}" 2>/dev/null || true; rm -rf "$work"' EXIT
 py="${PYTHON:-python3}"
 echo "check-wheel: building in $work"
-"$py" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$repo"
+# build from a copy, so setuptools' build/ folder never lands in the working tree
+mkdir "$work/src"
+tar -C "$repo" --exclude=./.venv --exclude=./.git --exclude=./build --exclude='*.egg-info' \
+    -cf - . | tar -C "$work/src" -xf -
+"$py" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$work/src"
 "$py" -m venv "$work/venv"
 "$work/venv/bin/pip" install --quiet "$work"/dist/firesight-*.whl
 cd "$work"   # nothing below may see the source tree
