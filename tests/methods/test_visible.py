@@ -139,7 +139,7 @@ def _detected_on(det, scene) -> tuple[int, int]:
     ("visible", (1.5, 0.5)),
     ("visible-plus", (1.5, 0.5)),
     # A still camera: f_α is the direction of noise, the thesis rule (24) keeps only a random
-    # part of the fire (see docs/motion.md); the gated rule of visible-plus handles it.
+    # part of the fire (see docs/notes/motion.md); the gated rule of visible-plus handles it.
     ("visible-plus", (0.0, 0.0)),
     # A fast pan (8 px/frame): the rigid patch still has no residual motion.
     ("visible-plus", (8.0, 3.0)),
@@ -227,7 +227,7 @@ def test_visible_plus_beats_the_thesis_colour_rule_on_a_real_clip():
 def test_static_roof_under_uav_pitch_and_roll_is_rejected(method):
     """A body-fixed camera on a pitching/rolling quadrotor (the simulator's forest missions):
     a static red roof entering through the frame border must not be detected; the flickering
-    patch still is (docs/motion.md, "Static fire-coloured objects under UAV motion")."""
+    patch still is (docs/notes/motion.md, "Static fire-coloured objects under UAV motion")."""
     from tests.flow.motion_scene import render_uav_scene
 
     scene = render_uav_scene()

@@ -63,7 +63,7 @@ class IRConfig:
     ``spots`` — no hotter spot in it, default; ``image`` — no hotter pixel; ``off``); ``off`` —
     the spot's own hysteresis extent (the default before); ``hot`` — the whole Otsu hot object
     α (44)–(50) it lies in when that object covers at most ``spot_grow_max`` of the frame.
-    For large fire fronts (UAV stills), which are ridges, not spots (``docs/infrared.md``).
+    For large fire fronts (UAV stills), which are ridges, not spots (``docs/notes/infrared.md``).
     """
 
     celsius_range: tuple[float, float] = (0.0, 500.0)

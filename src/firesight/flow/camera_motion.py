@@ -18,7 +18,7 @@ pixel centres at integer coordinates), the scene point seen at ``x`` having been
 (``camera_model = "homography"``): the 3×3 ``M`` with ``x_prev ~ M·[x; 1]``. A camera over flat
 ground (a UAV at altitude) maps one frame onto the next exactly by a homography; when the vehicle
 pitches and rolls, the perspective terms an affine model lacks reach tens of pixels at the frame
-edges (docs/motion.md, "Static fire-coloured objects under UAV motion").
+edges (docs/notes/motion.md, "Static fire-coloured objects under UAV motion").
 """
 
 from __future__ import annotations

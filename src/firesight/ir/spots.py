@@ -1,5 +1,5 @@
 """Hot spots: compact thermal peaks that stand out from *everything* around them (method
-``ir-plus``; not in the thesis — see ``docs/infrared.md``).
+``ir-plus``; not in the thesis — see ``docs/notes/infrared.md``).
 
 The thesis's hot objects (44)–(50) are one global Otsu split of the frame. On 8-bit LWIR frames
 of a landscape that split is often terrain vs sky, and a sun-warmed roof is as "hot" as a fire.

@@ -1,7 +1,7 @@
 """Method ``ir-plus``: hot spots → (optional temporal gates) → blobs → tracking → alarm.
 
 Not in the thesis: a new named IR method, measured against ``ir`` and ``ir-otsu`` in
-``docs/infrared.md``. The thesis method ``ir`` (:mod:`firesight.methods.ir`) is unchanged.
+``docs/notes/infrared.md``. The thesis method ``ir`` (:mod:`firesight.methods.ir`) is unchanged.
 
 Per frame:
 
@@ -19,7 +19,7 @@ Per frame:
    hottest cores pass the ring test. ``"off"``: the spot's own hysteresis extent (the default
    before); ``"hot"``: the whole Otsu hot object α (44)–(50) the spot lies in, when that object
    covers at most ``ir.spot_grow_max`` of the frame;
-3. optional temporal gates, both off by default (measured, ``docs/infrared.md``): flicker —
+3. optional temporal gates, both off by default (measured, ``docs/notes/infrared.md``): flicker —
    a spot's mean temporal standard deviation of A over the last ``ir.spot_history`` frames must
    be ≥ ``ir.spot_min_flicker`` grey levels; motion — ``ir.spot_motion = "incoherent"`` also
    requires the LK blob decision of ``ir`` (:func:`~firesight.ir.motion_rule.incoherent_blobs`,

@@ -44,7 +44,7 @@ SHIPPED_MODELS = {
     "learned-table-5.1": "learned-table-5.1.toml",
 }
 """Names of the parameter files shipped with firesight (tuned by ``firesight train-smoke
-../shared/data/smoke-masks --split half --rules <table>``; see ``docs/smoke.md``)."""
+../shared/data/smoke-masks --split half --rules <table>``; see ``docs/notes/smoke.md``)."""
 
 
 def learned_model_path(name: str = "learned") -> Path:

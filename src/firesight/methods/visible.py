@@ -29,7 +29,7 @@ Two methods share this class: ``visible`` (the thesis's colour rule (11)–(12) 
 Chen et al.'s colour rule instead of the thesis's, and :data:`PLUS`: camera-motion compensation
 before the OMT flow (a homography from tracked corners, the previous full-resolution frame warped
 by it), a residual-speed rule gated by the fit's registration error, spatio-temporal support and
-the region decision; see ``docs/motion.md``).
+the region decision; see ``docs/notes/motion.md``).
 """
 
 from __future__ import annotations

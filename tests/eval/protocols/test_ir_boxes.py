@@ -60,7 +60,8 @@ def test_ir_on_flame_t_site(tmp_path):
     site = require_data("thermal-boxes", "flame-t-point-d")
     # first 20 frames of each camera of one site. On the Tau sequence Otsu-only boxes the fire
     # tightly on every frame with no false box; the LK rule (thesis settings) keeps at most
-    # Otsu's boxes — on this static-camera data it also loses most fire hits (docs/infrared.md)
+    # Otsu's boxes — on this static-camera data it also loses most fire hits
+    # (docs/notes/infrared.md)
     otsu = evaluate_boxes_site(site, Config(), motion=False, max_frames=20)
     ir = evaluate_boxes_site(site, Config(), motion=True, max_frames=20)
     assert set(otsu) == {"A35", "Lepton", "Tau"}
@@ -77,8 +78,8 @@ def test_ir_on_flame_t_site(tmp_path):
 @pytest.mark.realdata
 def test_ir_plus_on_flame_t_a35_sequence():
     site = require_data("thermal-boxes", "flame-t-point-a")
-    # tuning site of ir-plus (docs/infrared.md): on the A35 camera's first 40 frames the hot-spot
-    # test boxes the fire tightly on every frame and cuts Otsu-only false boxes by far
+    # tuning site of ir-plus (docs/notes/infrared.md): on the A35 camera's first 40 frames the
+    # hot-spot test boxes the fire tightly on every frame and cuts Otsu-only false boxes by far
     otsu = evaluate_boxes_site(site, Config(), motion=False, max_frames=40)["A35"]
     plus = evaluate_boxes_site(site, Config(), max_frames=40, method="ir-plus")["A35"]
     assert plus.fire_images == 40 and plus.fire_hits_iou >= 39

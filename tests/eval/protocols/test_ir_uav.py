@@ -30,7 +30,7 @@ def test_pixel_scores_known_answer_and_empty_prediction():
 @pytest.mark.realdata
 def test_ir_plus_masks_a_wilamette_fire_front():
     folder = require_data("uav-rgb-thermal", "flame3-wilamette-00002")
-    # held out for the growth settings (tuned on -00001 and FLAME-T a + b; docs/infrared.md)
+    # held out for the growth settings (tuned on -00001 and FLAME-T a + b; docs/notes/infrared.md)
     scores = evaluate_uav(folder, Config(), ["ir-plus"])
     assert scores is not None
     got = scores["ir-plus"]

@@ -4,7 +4,7 @@ Holds the one YOLO label parser (:func:`parse_yolo`, :func:`read_yolo`): each li
 ``cls xc yc w h`` normalised to [0, 1] becomes a :class:`YoloBox`, converted to pixels either
 exactly (:meth:`YoloBox.pixels`, float — what the harness scores, ``metrics.json``) or snapped to
 the pixel grid (:meth:`YoloBox.pixel_grid`, rounded, at least 1 px — what the
-``ir-boxes`` protocols of ``docs/infrared.md`` score, so their numbers stay as published).
+``ir-boxes`` protocols of ``docs/notes/infrared.md`` score, so their numbers stay as published).
 """
 
 from __future__ import annotations

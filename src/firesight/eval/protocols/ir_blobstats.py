@@ -1,5 +1,5 @@
 """``ir-blobstats``: LK flow statistics of fire vs hot non-fire blobs on FLAME-T labels
-(``docs/infrared.md``).
+(``docs/notes/infrared.md``).
 
 Per labelled box (pixel grid) and frame: ``(class, c_k, b_k, e_k)`` of the hot blob under the
 box — the per-blob circular statistics (51), (53) of its LK flow (blobs more than 20× the box's

@@ -1,5 +1,5 @@
 """``ir-boxes`` and ``ir-heldout-sites``: thermal detectors on FLAME-T box labels
-(``docs/infrared.md``).
+(``docs/notes/infrared.md``).
 
 Data: ``thermal-boxes/<site>/`` (``images/*.jpeg`` + YOLO ``labels/*.txt``; class 1 = fire,
 class 0 = hot non-fire object). Images are grouped into sequences by file-name prefix (camera:
@@ -202,7 +202,7 @@ IR_BOXES = Protocol(
     _arguments("otsu,ir", ()), run, __doc__ or "")
 
 HELDOUT_SITES = ("flame-t-point-c", "flame-t-point-d")
-"""The FLAME-T sites ``ir-plus``'s settings were not tuned on (``docs/infrared.md``)."""
+"""The FLAME-T sites ``ir-plus``'s settings were not tuned on (``docs/notes/infrared.md``)."""
 
 IR_HELDOUT_SITES = Protocol(
     "ir-heldout-sites",

@@ -1,5 +1,5 @@
 """``ir-uav-pixels``: pixel scores of the thermal hot mask on FLAME 3 stills
-(``docs/infrared.md``).
+(``docs/notes/infrared.md``).
 
 Data: ``uav-rgb-thermal/<id>/`` (``temperature_c.tiff`` + ``thermal_mask.png``, > 127 = fire).
 Pixel precision, recall, F1 and IoU (:mod:`firesight.eval.metrics`, rounded to 4 decimals;

@@ -1,5 +1,5 @@
 """``motion-clips``, ``motion-warp``, ``motion-pan``: pixel precision/recall of visible methods on
-the labelled real clips, still and under known camera motion (``docs/motion.md``).
+the labelled real clips, still and under known camera motion (``docs/notes/motion.md``).
 
 Data: ``visible-fire-video/<clip>/`` (``frames/NNNN.jpg`` + ``masks/NNNN.png``, > 127 = fire),
 read by :class:`~firesight.eval.datasets.FrameMaskClip`; the first ``--limit`` frames of each

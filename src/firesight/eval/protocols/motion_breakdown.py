@@ -1,5 +1,5 @@
 """``motion-breakdown``: where the faithful ``visible`` loses the colour layer's fire pixels
-(``docs/motion.md``).
+(``docs/notes/motion.md``).
 
 For each labelled clip (first ``--limit`` frames, read as in :mod:`.motion`), of the true fire
 pixels the colour rule finds (frames 2…N: the first has no motion evidence), the fraction that

@@ -1,5 +1,5 @@
 """``registration-cv``: visible → thermal homography errors on labelled corner pairs
-(``docs/infrared.md``).
+(``docs/notes/infrared.md``).
 
 Data: ``registration/<pair>/correspondences.json`` (``visible_px``, ``thermal_px``: the 54
 chessboard corners in both images). H (visible → thermal) is fitted by normalised DLT on all

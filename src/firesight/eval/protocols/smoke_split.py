@@ -1,5 +1,5 @@
 """``smoke-split``: the smoke methods on the real data, tuned and scored on disjoint halves
-(issue 6; numbers in ``docs/smoke.md``).
+(issue 6; numbers in ``docs/notes/smoke.md``).
 
 ``firesight eval --protocol smoke-split --data ../shared/data --out smoke-eval`` runs:
 
