@@ -19,12 +19,12 @@ __all__ = ["RuleDetector", "ColourDetector"]
 class RuleDetector(Detector):
     """``rule:<name>`` — the raw mask of one colour rule (no opening)."""
 
-    def __init__(self, rule: str, config: Config | None = None):
+    def __init__(self, rule: str, config: Config | None = None, apply_opening: bool = False):
         self.config = config or Config()
         self.rule_name = rule
         self.rule = get_rule(rule)
         self.name = f"rule:{rule}"
-        self.tail = MaskTracker(self.config, "fire", apply_opening=False)
+        self.tail = MaskTracker(self.config, "fire", apply_opening=apply_opening)
 
     def reset(self) -> None:
         self.tail.reset()
@@ -36,21 +36,10 @@ class RuleDetector(Detector):
         return self.tail(frame, mask, sw, {"colour": mask})
 
 
-class ColourDetector(Detector):
+class ColourDetector(RuleDetector):
     """``colour`` — colour rule (``config.colour.rule``) → opening → blobs → tracking → alarm."""
 
-    name = "colour"
-
     def __init__(self, config: Config | None = None):
-        self.config = config or Config()
-        self.rule = get_rule(self.config.colour.rule)
-        self.tail = MaskTracker(self.config, "fire")
-
-    def reset(self) -> None:
-        self.tail.reset()
-
-    def process(self, frame: Frame) -> FrameResult:
-        sw = Stopwatch()
-        mask = self.rule(frame.image)
-        sw.lap("colour")
-        return self.tail(frame, mask, sw, {"colour": mask})
+        config = config or Config()
+        super().__init__(config.colour.rule, config, apply_opening=True)
+        self.name = "colour"
