@@ -10,10 +10,10 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "firesight needs Python 3.11+"'
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -e '.[dev,train]'
 	@touch $(STAMP)
 
-install: $(STAMP)  ## create .venv/ with firesight and its test tools
+install: $(STAMP)  ## create .venv/ with firesight, its test tools and the train extra
 
 demo: $(STAMP)  ## run the built-in demo; outputs in demo-output/
 	$(BIN)/firesight demo --out demo-output

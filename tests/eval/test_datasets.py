@@ -187,7 +187,7 @@ def test_real_visible_fire_video_counts() -> None:
 
 @pytest.mark.realdata
 def test_real_furg_counts() -> None:
-    (c,) = open_dataset(require_data("visible-fire-boxes")).clips
+    (c,) = open_dataset(require_data("visible-fire-boxes", "furg-house6")).clips
     assert len(c) == 899                    # video frames
     assert sum(len(b) for b in c.boxes.values()) == 3662   # README of the source: 3,662 boxes
     assert len(c.boxes) == 900              # 900 XML entries: frame 899 has no video frame
@@ -213,7 +213,8 @@ def test_real_other_layouts_counts() -> None:
     via = {c.name: len(c) for c in open_dataset(root / "smoke-polygons").clips}
     assert via == {"fesb/train": 27, "fesb/val": 1}      # val: one image is not in its JSON
     cls = {c.name: c for c in open_dataset(root / "image-labels").clips}
-    assert {k: len(v) for k, v in cls.items()} == {"cair": 272, "forest250": 190}
+    assert {k: len(v) for k, v in cls.items()} == {"cair": 272, "forest250": 190,
+                                                    "forest250-train": 1512}
     assert sum(p for _, p in cls["cair"].entries) == 50
     (tri,) = open_dataset(root / "uav-rgb-thermal").clips
     assert len(tri) == 6 and sum("mask" in p for _, p in tri.entries) == 3
@@ -224,7 +225,7 @@ def test_real_root_is_a_collection() -> None:
     ds = open_dataset(require_data())
     assert set(ds.datasets()) == {"visible-fire-video", "visible-fire-boxes", "thermal-boxes",
                                   "uav-rgb-thermal", "smoke-masks", "smoke-polygons",
-                                  "image-labels"}
+                                  "image-labels", "fire-smoke-masks", "smoke-masks-synthetic"}
     skipped = {Path(i.path).name for i in ds.skipped}
     assert {"thermal-video", "smoke-video"} <= skipped
     assert any(n.startswith("fwi-checkerboard") for n in skipped)

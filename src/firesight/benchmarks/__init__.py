@@ -31,5 +31,6 @@ SUITES: dict[str, str] = {
     "smoke": "firesight.benchmarks.smoke:run",
     "ir": "firesight.benchmarks.infrared:run",
     "uav": "firesight.benchmarks.uav:run",
+    "learned": "firesight.benchmarks.learned:run",
 }
 """Suite name → ``"module:function"``."""

@@ -18,7 +18,7 @@ __all__ = ["main", "COMMANDS"]
 
 COMMANDS = [
     "detect", "demo", "simulate", "eval", "batch", "gcs", "calibrate", "train_smoke", "bench",
-    "methods",
+    "methods", "train",
 ]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 

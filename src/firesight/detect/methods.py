@@ -29,6 +29,9 @@ METHODS: dict[str, str] = {
     "ir-otsu": "firesight.ir.detector:IROtsuDetector",
     "ir-plus": "firesight.ir.plus:IRPlusDetector",
     "fusion": "firesight.detect.fusion:FusionDetector",
+    "learned": "firesight.detect.learned:learned",
+    "learned-smoke": "firesight.detect.learned:learned_smoke",
+    "learned-fire-smoke": "firesight.detect.learned:learned_fire_smoke",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 

@@ -867,6 +867,13 @@ def detect_layout(folder: Path) -> str | None:
     f = Path(folder)
     if (f / "correspondences.json").is_file():
         return None  # a registration pair (visible/thermal point correspondences), not labels
+    from .layout_class_masks import is_class_masks
+    from .layout_yolo_yaml import is_yolo_yaml
+
+    if is_class_masks(f):
+        return "class-masks"
+    if is_yolo_yaml(f):
+        return "yolo-yaml"
     if (f / "frames").is_dir() and (f / "masks").is_dir():
         return "frame-masks"
     if (f / "images").is_dir() and (f / "masks").is_dir():
@@ -896,6 +903,14 @@ def _make_clips(folder: Path, layout: str, dataset: str, name: str, target: str,
                 sequences: bool = True) -> list[Clip]:
     if layout == "yolo-boxes":
         return yolo_clips(folder, dataset, name, target, sequences)
+    if layout == "class-masks":
+        from .layout_class_masks import class_mask_clips
+
+        return class_mask_clips(folder, dataset, name)
+    if layout == "yolo-yaml":
+        from .layout_yolo_yaml import yolo_yaml_clips
+
+        return yolo_yaml_clips(folder, dataset, name)
     if layout == "furg-xml":
         xmls = sorted(p for p in folder.glob("*.xml") if _is_furg_xml(p))
         videos = sorted(p for p in folder.iterdir()

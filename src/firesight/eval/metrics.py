@@ -39,6 +39,8 @@ __all__ = [
     "false_alarms_per_1000",
     "frames_per_second",
     "pr_curve",
+    "ROC_FPRS",
+    "tpr_at_fpr",
 ]
 
 BoxT = tuple[float, float, float, float]
@@ -269,3 +271,42 @@ def pr_curve(scores: Sequence[float | None], positive: Sequence[bool],
         prec.append(tp / (tp + fp))
         rec.append(tp / pos_total)
     return thr, prec, rec
+
+
+ROC_FPRS = (0.01, 0.02, 0.05, 0.10)
+"""False-positive rates at which :func:`tpr_at_fpr` reports the image-level TPR."""
+
+
+def tpr_at_fpr(scores: Sequence[float | None], positive: Sequence[bool],
+               fprs: Sequence[float] = ROC_FPRS) -> list[dict[str, float | None]]:
+    """Image-level ROC points: for each target rate ``α``, the largest ``TPR(τ)`` over
+    thresholds ``τ`` with ``FPR(τ) = FP(τ) / #negatives ≤ α``.
+
+    An item is flagged when its score ``≥ τ`` (``None`` = never flagged, so such positives are
+    never found). ``TPR(τ) = TP(τ) / #positives``. Thresholds run over the distinct scores plus
+    ``+∞`` (nothing flagged: TPR 0, FPR 0). Returns ``[{"fpr_max", "tpr", "fpr", "threshold"}]``;
+    every value is ``None`` when there are no positives or no negatives.
+    """
+    pos_total = int(sum(bool(p) for p in positive))
+    neg_total = len(positive) - pos_total
+    if pos_total == 0 or neg_total == 0:
+        return [{"fpr_max": float(a), "tpr": None, "fpr": None, "threshold": None} for a in fprs]
+    pairs = sorted(((float(s), bool(p)) for s, p in zip(scores, positive, strict=True)
+                    if s is not None), key=lambda t: -t[0])
+    pts = [(float("inf"), 0.0, 0.0)]  # (threshold, tpr, fpr)
+    tp = fp = 0
+    i = 0
+    while i < len(pairs):
+        s = pairs[i][0]
+        while i < len(pairs) and pairs[i][0] == s:
+            tp += pairs[i][1]
+            fp += not pairs[i][1]
+            i += 1
+        pts.append((s, tp / pos_total, fp / neg_total))
+    out: list[dict[str, float | None]] = []
+    for a in fprs:
+        ok = [p for p in pts if p[2] <= a + 1e-12]
+        thr, tpr, f = max(ok, key=lambda p: (p[1], -p[2]))
+        out.append({"fpr_max": float(a), "tpr": tpr, "fpr": f,
+                    "threshold": None if thr == float("inf") else thr})
+    return out

@@ -317,6 +317,12 @@ def summarise(frames: list[dict[str, Any]], sequential: bool) -> dict[str, Any]:
         "frame": frame_level("pred"),
         "frame_detections": frame_level("pred_det"),
     }
+    scored = [f for f in labelled if not f.get("px") and "box" not in f]
+    if scored and any(f["label"] for f in scored) and not all(f["label"] for f in scored):
+        # image-level ROC points (image-label sets): score = largest detection score, frames
+        # without a scored detection are never flagged
+        out["image_roc"] = M.tpr_at_fpr([f["max_score"] for f in scored],
+                                        [bool(f["label"]) for f in scored])
     px = [f["px"] for f in frames if "px" in f]
     if px:
         pooled = M.Counts(*np.asarray(px, dtype=np.int64).sum(axis=0).tolist())

@@ -1,0 +1,45 @@
+"""Speed of method ``learned`` (ONNX Runtime, one intra-op thread) per stage and end to end.
+
+Stages (from :attr:`FrameResult.timings`): ``network`` (colour conversion, padding, ONNX
+Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, then the
+shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs both tails on one
+network pass. Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..detect.methods import make_detector
+from . import Row
+from .colour import synthetic_frames
+
+__all__ = ["run"]
+
+STAGES = ("network", "probability", "threshold", "opening", "blobs", "tracking")
+
+
+def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
+    rows = []
+    for h, w in sizes:
+        fr = synthetic_frames((h, w), frames + 1)
+        for method in ("learned", "learned-fire-smoke"):
+            det = make_detector(method)
+            det.process(fr[0])
+            total, per = [], {s: [] for s in STAGES}
+            for f in fr[1:]:
+                t0 = time.perf_counter()
+                r = det.process(f)
+                total.append(time.perf_counter() - t0)
+                for s in STAGES:
+                    per[s].append(r.timings.get(s, 0.0))
+            rows.append(Row(f"{method} (whole pipeline)", f"{w}x{h}",
+                            float(np.median(total)) * 1e3,
+                            f"1 ORT thread; fastest frame {min(total) * 1e3:.1f} ms"))
+            if method == "learned":
+                for s in STAGES:
+                    rows.append(Row(f"  learned: {s}", f"{w}x{h}", float(np.median(per[s])) * 1e3,
+                                    f"fastest {min(per[s]) * 1e3:.2f} ms"))
+    return rows

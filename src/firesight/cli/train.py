@@ -1,0 +1,53 @@
+"""``firesight train TASK DATA --out DIR``: train a learned model (needs ``firesight[train]``).
+
+Tasks are sub-commands so further learned models plug in with one entry in :data:`TASKS`
+(e.g. an IR verifier): each task module has ``add_arguments(parser)`` and ``run(args) -> int``.
+
+- ``detector`` — the visible fire + smoke segmentation network of method ``learned``
+  (:mod:`firesight.train.detector`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+__all__ = ["register", "TASKS"]
+
+TASKS: dict[str, tuple[str, str]] = {
+    "detector": ("firesight.train.detector",
+                 "visible fire + smoke segmentation network (method `learned`)"),
+}
+"""Task name → (module with ``add_arguments``/``run``, help)."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train a learned model (PyTorch; pip install "
+                       "'firesight[train]')",
+                       description="Train a learned model from labelled data and write an ONNX "
+                       "model file plus its model card.")
+    tasks = p.add_subparsers(dest="task", metavar="TASK")
+    tasks.required = True
+    for name, (module, help_) in TASKS.items():
+        tp = tasks.add_parser(name, help=help_, description=help_)
+        _args(tp, module)
+        tp.set_defaults(func=_runner(module))
+
+
+def _args(parser: argparse.ArgumentParser, module: str) -> None:
+    # argument definitions live in a torch-free module so `firesight --help` needs no torch
+    importlib.import_module(module + "_args").add_arguments(parser)
+
+
+def _runner(module: str):
+    def run(args: argparse.Namespace) -> int:
+        from ..errors import FiresightError
+
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as exc:
+            raise FiresightError(f"firesight train needs PyTorch: pip install "
+                                 f"'firesight[train]' ({exc})") from None
+        return int(mod.run(args) or 0)
+
+    return run

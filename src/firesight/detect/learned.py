@@ -1,0 +1,107 @@
+"""Method ``learned`` (and ``learned-smoke``, ``learned-fire-smoke``): the learned segmentation
+network through ONNX Runtime, then the shared tail.
+
+Per frame: :class:`~firesight.learned.runtime.SegmentationModel` gives calibrated per-class
+probabilities at the frame size (``network`` + ``probability`` stages); the candidate mask of a
+class is ``p ≥ threshold`` (the threshold chosen on validation data, stored in the model
+file); each class goes through its own
+:class:`~firesight.detect.pipeline.MaskTracker` (opening → blobs → tracking → alarm), so fire
+and smoke are tracked and alarmed separately; a detection's score is the mean calibrated
+probability over its blob. ``stages["score"]`` is the probability map of the method's kind
+(the harness's pixel PR curve).
+
+- ``learned``: fire (mask = fire).
+- ``learned-smoke``: smoke (mask = smoke).
+- ``learned-fire-smoke``: both kinds from one network pass; the mask is the union, the alarm
+  is raised by either tail; ``kind`` (what the harness scores) is fire.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from ..config import Config
+from ..learned.runtime import SegmentationModel
+from ..types import Frame, FrameResult
+from .pipeline import Detector, MaskTracker, Stopwatch
+
+__all__ = ["LearnedDetector", "learned", "learned_smoke", "learned_fire_smoke"]
+
+_MODELS: dict[tuple[str, int], SegmentationModel] = {}
+
+
+def _model(path: Path | None, threads: int) -> SegmentationModel:
+    """One session per (file, threads) per process: sessions are reentrant and costly to make."""
+    key = (str(path or ""), threads)
+    if key not in _MODELS:
+        _MODELS[key] = SegmentationModel(path, threads)
+    return _MODELS[key]
+
+
+class LearnedDetector(Detector):
+    """The learned network for ``kinds`` (``("fire",)``, ``("smoke",)`` or both)."""
+
+    modality = "visible"
+    needs_motion = False
+
+    def __init__(self, config: Config | None = None, kinds: tuple[str, ...] = ("fire",),
+                 name: str = "learned", model_path: str | Path | None = None,
+                 threads: int = 1):
+        self.config = config or Config()
+        self.name = name
+        self.kinds = kinds
+        self.kind = kinds[0]
+        self.model = _model(Path(model_path) if model_path else None, threads)
+        missing = [k for k in kinds if k not in self.model.classes]
+        if missing:
+            from ..errors import MethodError
+
+            raise MethodError(f"model {self.model.info.path} has no output for {missing}")
+        self.thresholds = {k: self.model.info.thresholds[k] for k in kinds}
+        self.tails = {k: MaskTracker(self.config, k) for k in kinds}  # type: ignore[arg-type]
+        self.tail = self.tails[self.kind]
+
+    def reset(self) -> None:
+        for t in self.tails.values():
+            t.reset()
+
+    def process(self, frame: Frame) -> FrameResult:
+        sw = Stopwatch()
+        probs = self.model.probabilities(frame.image, self.kinds)
+        sw.lap("network")
+        sw.timings.pop("network")  # split into the runtime's own stages (same total)
+        sw.timings["network"] = probs.timings["network"]
+        sw.timings["probability"] = probs.timings["probability"]
+        results = []
+        for k in self.kinds:
+            p = probs.maps[k]
+            cand = p >= self.thresholds[k]
+            sw.lap("threshold")
+            stages = {f"{k}": cand, "score": p} if k == self.kind else {f"{k}": cand}
+            results.append(self.tails[k](frame, cand, sw, stages, score=p))
+        if len(results) == 1:
+            return results[0]
+        # one id space: track n of kind j becomes n * len(kinds) + j (ids never collide)
+        mask = results[0].mask.copy()
+        dets = []
+        stages: dict = {}
+        for j, (k, r) in enumerate(zip(self.kinds, results, strict=True)):
+            mask |= r.mask
+            dets.extend(dataclasses.replace(d, track_id=d.track_id * len(self.kinds) + j)
+                        for d in r.detections)
+            stages.update({(s if s == "score" else f"{k}/{s}"): m for s, m in r.stages.items()})
+        return FrameResult(frame, mask, tuple(dets), any(r.alarm for r in results), stages,
+                           sw.timings)
+
+
+def learned(config: Config) -> LearnedDetector:
+    return LearnedDetector(config, ("fire",), "learned")
+
+
+def learned_smoke(config: Config) -> LearnedDetector:
+    return LearnedDetector(config, ("smoke",), "learned-smoke")
+
+
+def learned_fire_smoke(config: Config) -> LearnedDetector:
+    return LearnedDetector(config, ("fire", "smoke"), "learned-fire-smoke")

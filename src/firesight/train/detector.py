@@ -1,0 +1,129 @@
+"""``firesight train detector``: data → training → ONNX export → validation → model card."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InputError
+from .card import source_licence, write_card
+from .data import SourceData, load_sources
+from .export import OPSET, export_onnx, max_export_error
+from .loop import TrainConfig, group_of, train
+from .model import CLASSES, count_parameters
+from .validate import validate
+
+__all__ = ["run", "train_detector"]
+
+
+def _patterns(s: str) -> list[str]:
+    return [p.strip() for p in s.split(",") if p.strip()]
+
+
+def _describe(data_root: Path, s: SourceData) -> dict:
+    return {"name": s.name, "layout": s.layout, "group": group_of(s), "counts": s.counts(),
+            **source_licence(data_root, s.name)}
+
+
+def train_detector(args: argparse.Namespace, log=print) -> dict:
+    """Run the whole task; returns the model card dict (also written to ``args.out``)."""
+    t_start = time.perf_counter()
+    val_pat = _patterns(args.val)
+    syn_pat = _patterns(args.synthetic)
+    excl = _patterns(args.exclude)
+    sources = list(load_sources(args.data, exclude=excl + val_pat, max_side=args.max_side,
+                                frame_step=args.frame_step, synthetic=syn_pat))
+    val_sources = list(load_sources(args.data, include=val_pat, exclude=excl + syn_pat,
+                                    max_side=640, frame_step=args.frame_step)) if val_pat else []
+    issues = [i.to_json() for s in sources + val_sources for i in s.issues]
+    for i in issues:
+        log(f"data issue: {i['path']}: {i['problem']}")
+    train_src = [s for s in sources if s.items]
+    if not train_src:
+        raise InputError(str(args.data), "no usable training items in any known layout")
+    n_items = sum(len(s.items) for s in train_src)
+    log(f"training sources: {len(train_src)} ({n_items} items); validation sources: "
+        f"{len(val_sources)} ({sum(len(s.items) for s in val_sources)} items); "
+        f"{len(issues)} data issues; loaded in {time.perf_counter() - t_start:.0f} s")
+    cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr,
+                      seed=args.seed, threads=args.threads, width=args.width)
+    res = train(train_src, cfg, progress=lambda k, loss, sec: log(
+        f"step {k + 1}/{cfg.steps} loss {loss:.4f} {sec / 60:.1f} min"))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / args.name
+    base_meta = {"input_size": cfg.crop, "seed": cfg.seed,
+                 "temperature": {c: 1.0 for c in CLASSES}, "thresholds": {c: 0.5 for c in CLASSES}}
+    export_onnx(res.model, path, base_meta)
+    err = max_export_error(res.model, path)
+    notes = []
+    if val_sources:
+        v = validate(path, val_sources, max_fpr=args.max_fpr)
+        meta = {**base_meta, "temperature": v.temperature, "thresholds": v.thresholds}
+        validation = {"per_source": v.per_source, "pooled": v.pooled, "curves": v.curves}
+    else:
+        meta = base_meta
+        validation = {"per_source": {}, "pooled": {}, "curves": {}}
+        notes.append("no validation sources matched --val: thresholds 0.5 and T = 1 are "
+                     "defaults, not chosen on data")
+    export_onnx(res.model, path, meta)  # final file: calibrated temperatures and thresholds
+    seconds = time.perf_counter() - t_start
+    la = os.getloadavg() if hasattr(os, "getloadavg") else (0, 0, 0)
+    card = {
+        "model_file": path.name,
+        "summary": "Compact fire + smoke segmentation network (depthwise-separable "
+                   "encoder–decoder, 1/2-resolution output) for firesight method `learned`.",
+        "command": "firesight train detector " + " ".join(shlex.quote(a) for a in sys.argv[3:])
+        if len(sys.argv) > 3 and sys.argv[1:3] == ["train", "detector"] else
+        f"firesight train detector {args.data} --out {args.out} --steps {args.steps} "
+        f"--seed {args.seed}",
+        "seed": cfg.seed,
+        "config": {k: getattr(cfg, k) for k in ("steps", "batch", "crop", "lr", "weight_decay",
+                                               "threads", "width", "pretrain_fraction",
+                                               "image_loss_weight", "dice_weight",
+                                               "group_weights")},
+        "train_seconds": res.seconds,
+        "total_seconds": seconds,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, load average at the end "
+                   f"{la[0]:.1f}/{la[1]:.1f}/{la[2]:.1f} (shared machine)",
+        "parameters": count_parameters(res.model),
+        "file_bytes": path.stat().st_size,
+        "opset": OPSET,
+        "export_max_abs_error": err,
+        "classes": list(CLASSES),
+        "temperature": meta["temperature"],
+        "thresholds": meta["thresholds"],
+        "threshold_rule": f"per class, on the grid 0.05…0.95, the largest pooled pixel F1 + "
+                          f"image TPR on the validation sources among thresholds whose "
+                          f"image-level FPR on validation negatives is ≤ {args.max_fpr}",
+        "protocol": "whole sources held out for validation (a clip, a dataset folder is never "
+                    "split): " + ", ".join(s.name for s in val_sources) + "; synthetic sources "
+                    "used for pre-training only (the first "
+                    f"{cfg.pretrain_fraction:.0%} of the steps) and never scored",
+        "sources": {
+            "train": [_describe(args.data, s) for s in train_src if not s.synthetic],
+            "pretrain": [_describe(args.data, s) for s in train_src if s.synthetic],
+            "validation": [_describe(args.data, s) for s in val_sources],
+        },
+        "validation": validation,
+        "losses_every_25": res.losses[::25],
+        "issues": issues,
+        "notes": notes,
+    }
+    write_card(out, card)
+    log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB), model_card.json, model_card.md "
+        f"in {out}; max |ONNX - PyTorch| {err:.2e}; {seconds / 60:.1f} min in all")
+    if validation["pooled"]:
+        log(json.dumps(validation["pooled"], indent=1))
+    return card
+
+
+def run(args: argparse.Namespace) -> int:
+    train_detector(args)
+    return 0

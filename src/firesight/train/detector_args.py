@@ -1,0 +1,48 @@
+"""Arguments of ``firesight train detector`` (torch-free, so ``firesight --help`` stays light)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["add_arguments", "DEFAULT_VALIDATION", "DEFAULT_SYNTHETIC"]
+
+DEFAULT_VALIDATION = [
+    "visible-fire-video/visifire-04-forest1",
+    "visible-fire-video/visifire-11-fire1",
+    "visible-fire-boxes/furg-house6",
+    "image-labels/forest250",
+    "image-labels/cair",
+    "smoke-masks/smokeseg-fosp",
+]
+"""Whole sources held out for validation (threshold choice, calibration, per-source scores)."""
+DEFAULT_SYNTHETIC = ["*synthetic*"]
+"""Sources used for pre-training only (first part of the steps; never scored)."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("data", type=Path, help="labelled data folder (e.g. ../shared/data), read in "
+                   "the layouts of docs/evaluation.md")
+    p.add_argument("--out", type=Path, required=True,
+                   help="output folder: fire_smoke.onnx, model_card.json, model_card.md")
+    p.add_argument("--steps", type=int, default=1500, help="optimiser steps (default 1500)")
+    p.add_argument("--batch", type=int, default=12, help="crops per step (default 12)")
+    p.add_argument("--crop", type=int, default=224, help="training crop size, px (default 224)")
+    p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
+    p.add_argument("--width", type=float, default=1.0, help="channel width multiplier")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="PyTorch threads (default 1; the result depends on it)")
+    p.add_argument("--max-side", type=int, default=384,
+                   help="training images are stored with long side ≤ this (default 384)")
+    p.add_argument("--frame-step", type=int, default=2,
+                   help="use every N-th video frame for training (default 2)")
+    p.add_argument("--val", default=",".join(DEFAULT_VALIDATION),
+                   help="comma-separated fnmatch patterns of whole sources held out for "
+                   "validation (default: the protocol of docs/learned.md); '' = none")
+    p.add_argument("--synthetic", default=",".join(DEFAULT_SYNTHETIC),
+                   help="patterns of pre-training-only sources (default '*synthetic*')")
+    p.add_argument("--exclude", default="", help="patterns of sources not to use at all")
+    p.add_argument("--max-fpr", type=float, default=0.05,
+                   help="image-level false-positive rate allowed when choosing thresholds")
+    p.add_argument("--name", default="fire_smoke.onnx", help="model file name")

@@ -1,0 +1,134 @@
+"""Run time of the learned method: ONNX Runtime only, odd sizes, grey/RGBA, bad model files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firesight.detect.methods import make_detector
+from firesight.learned.model_file import DEFAULT_MODEL, FORMAT, ModelFileError, open_session
+from firesight.learned.runtime import SegmentationModel, as_rgb, pad_to
+from firesight.types import Frame
+
+
+@pytest.fixture(scope="module")
+def seg() -> SegmentationModel:
+    return SegmentationModel()
+
+
+def test_shipped_model_is_small_valid_and_documented(seg: SegmentationModel) -> None:
+    assert DEFAULT_MODEL.stat().st_size <= 5_000_000
+    assert seg.classes == ("fire", "smoke")
+    card = json.loads(DEFAULT_MODEL.with_name("model_card.json").read_text())
+    assert card["thresholds"] == seg.info.thresholds
+    assert card["temperature"] == seg.info.temperature
+    assert DEFAULT_MODEL.with_name("model_card.md").is_file()
+
+
+@pytest.mark.parametrize("h,w", [(37, 53), (32, 32), (101, 257), (1, 1)])
+def test_odd_sizes_are_padded(seg: SegmentationModel, h: int, w: int) -> None:
+    rng = np.random.default_rng(h * w)
+    p = seg.probabilities(rng.integers(0, 256, (h, w, 3), dtype=np.uint8))
+    for m in p.maps.values():
+        assert m.shape == (h, w) and m.dtype == np.float32
+        assert np.isfinite(m).all() and m.min() >= 0 and m.max() <= 1
+
+
+def test_padding_does_not_change_the_inside(seg: SegmentationModel) -> None:
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, (64, 96, 3), dtype=np.uint8)
+    a = seg.logits(img)
+    b = seg.logits(pad_to(img, 32))
+    assert a.shape == (2, 32, 48) and np.allclose(a, b, atol=1e-5)
+
+
+def test_grey_and_rgba_inputs(seg: SegmentationModel) -> None:
+    rng = np.random.default_rng(7)
+    grey = rng.integers(0, 256, (45, 70), dtype=np.uint8)
+    rgb = np.repeat(grey[..., None], 3, axis=2)
+    pg, prgb = seg.probabilities(grey), seg.probabilities(rgb)
+    assert np.array_equal(pg.maps["fire"], prgb.maps["fire"])
+    assert np.array_equal(seg.logits(grey[..., None]), seg.logits(rgb))
+    rgba = np.concatenate([rgb, np.full((45, 70, 1), 7, np.uint8)], axis=2)
+    assert np.array_equal(seg.probabilities(rgba).maps["smoke"], prgb.maps["smoke"])
+    with pytest.raises(Exception, match="image"):
+        as_rgb(np.zeros((4, 4, 2), np.uint8))
+    with pytest.raises(Exception, match="uint8"):
+        as_rgb(np.zeros((4, 4, 3), np.float32))
+
+
+def _patched(tmp_path: Path, old: bytes, new: bytes, name: str) -> Path:
+    data = DEFAULT_MODEL.read_bytes()
+    assert old in data and len(old) == len(new)
+    p = tmp_path / name
+    p.write_bytes(data.replace(old, new))
+    return p
+
+
+def test_missing_truncated_and_foreign_files_name_the_file(tmp_path: Path) -> None:
+    missing = tmp_path / "nope.onnx"
+    with pytest.raises(ModelFileError, match=r"nope\.onnx: model file not found"):
+        open_session(missing)
+    trunc = tmp_path / "trunc.onnx"
+    trunc.write_bytes(DEFAULT_MODEL.read_bytes()[: DEFAULT_MODEL.stat().st_size // 2])
+    with pytest.raises(ModelFileError, match=r"trunc\.onnx: not a complete ONNX model"):
+        open_session(trunc)
+    junk = tmp_path / "junk.onnx"
+    junk.write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(ModelFileError, match=r"junk\.onnx"):
+        SegmentationModel(junk)
+
+
+def test_wrong_version_is_refused(tmp_path: Path) -> None:
+    assert FORMAT.endswith("/1")
+    p = _patched(tmp_path, FORMAT.encode(), FORMAT[:-1].encode() + b"9", "v9.onnx")
+    with pytest.raises(ModelFileError, match=r"v9\.onnx: model format 'firesight-segmentation/9'"):
+        open_session(p)
+
+
+def test_wrong_input_size_and_channels_are_refused(tmp_path: Path) -> None:
+    onnx = pytest.importorskip("onnx", reason="editing a model needs the onnx package (train "
+                               "extra)")
+    m = onnx.load(str(DEFAULT_MODEL))
+    dims = m.graph.input[0].type.tensor_type.shape.dim
+    dims[2].dim_value, dims[3].dim_value = 224, 224
+    fixed = tmp_path / "fixed224.onnx"
+    onnx.save(m, str(fixed))
+    with pytest.raises(ModelFileError, match=r"fixed224\.onnx: input size fixed to 224×224"):
+        open_session(fixed)
+    m = onnx.load(str(DEFAULT_MODEL))
+    m.graph.input[0].type.tensor_type.shape.dim[1].dim_value = 1
+    grey = tmp_path / "one_channel.onnx"
+    onnx.save(m, str(grey))
+    with pytest.raises(ModelFileError, match=r"one_channel\.onnx"):
+        open_session(grey)
+
+
+def test_methods_run_through_the_shared_tail() -> None:
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (75, 131, 3), dtype=np.uint8)
+    for name, kinds in (("learned", {"fire"}), ("learned-smoke", {"smoke"}),
+                        ("learned-fire-smoke", {"fire", "smoke"})):
+        det = make_detector(name)
+        assert det.modality == "visible" and det.kind == sorted(kinds)[0] if len(kinds) == 1 \
+            else det.kind == "fire"
+        for k in range(3):
+            r = det.process(Frame(img, k, k / 25, f"{k}"))
+            assert r.mask.shape == (75, 131) and r.mask.dtype == np.bool_
+            assert {"network", "probability", "blobs", "tracking"} <= set(r.timings)
+            assert r.stages["score"].shape == (75, 131)
+            assert all(d.kind in kinds and 0 <= d.score <= 1 for d in r.detections)
+        det.reset()
+
+
+def test_detection_score_is_the_mean_calibrated_probability() -> None:
+    det = make_detector("learned")
+    det.thresholds["fire"] = 0.0  # everything is a candidate: one blob = the whole frame
+    img = np.random.default_rng(0).integers(0, 256, (40, 60, 3), dtype=np.uint8)
+    r = det.process(Frame(img, 0, 0.0, "0"))
+    (d,) = r.detections
+    assert d.area == 40 * 60
+    assert d.score == pytest.approx(float(r.stages["score"].mean()), abs=1e-5)

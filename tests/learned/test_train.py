@@ -1,0 +1,108 @@
+"""`firesight train detector` end to end on a tiny generated set; export; determinism; data."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch", reason="training tests need the train extra: "
+                            "pip install 'firesight[train]' (make install does)")
+
+from firesight.cli import main  # noqa: E402
+from firesight.learned.runtime import SegmentationModel  # noqa: E402
+from firesight.train.data import IGNORE, NEG, POS, WEAK, load_sources  # noqa: E402
+from firesight.train.export import export_onnx, max_export_error  # noqa: E402
+from firesight.train.loop import TrainConfig, train  # noqa: E402
+from firesight.train.model import FireSmokeNet  # noqa: E402
+
+from .tiny import tiny_training_set  # noqa: E402
+
+TINY = ["--steps", "4", "--batch", "2", "--crop", "64", "--max-side", "64", "--frame-step", "1"]
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tiny_training_set(tmp_path_factory.mktemp("tiny"))
+
+
+@pytest.fixture(scope="module")
+def trained(tiny: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("model")
+    rc = main(["train", "detector", str(tiny), "--out", str(out), *TINY,
+               "--val", "visible-fire-video/clip-b,image-labels/*"])
+    assert rc == 0
+    return out
+
+
+def test_train_cli_end_to_end(trained: Path) -> None:
+    onnx_file = trained / "fire_smoke.onnx"
+    card = json.loads((trained / "model_card.json").read_text())
+    assert onnx_file.is_file() and (trained / "model_card.md").is_file()
+    assert {s["name"] for s in card["sources"]["train"]} == {"boxes/cctv",
+                                                             "visible-fire-video/clip-a"}
+    assert {s["name"] for s in card["sources"]["validation"]} == {
+        "visible-fire-video/clip-b", "image-labels/photos"}
+    assert card["config"]["steps"] == 4 and card["seed"] == 0
+    assert card["export_max_abs_error"] <= 1e-4
+    # the thresholds and temperatures of the card are those inside the model file
+    seg = SegmentationModel(onnx_file)
+    assert seg.info.thresholds == card["thresholds"]
+    assert seg.info.temperature == card["temperature"]
+    assert set(card["validation"]["per_source"]) == {"visible-fire-video/clip-b",
+                                                    "image-labels/photos"}
+    assert "image-labels/photos" in (trained / "model_card.md").read_text()
+
+
+def test_bad_training_files_are_reported_and_skipped(tiny: Path) -> None:
+    (src,) = load_sources(tiny, include=["boxes/*"], max_side=64)
+    problems = {(Path(i.path.split(":")[0]).name, i.problem.split(";")[0]) for i in src.issues}
+    assert ("broken.png", "unreadable image (broken.png: not a readable image)") in {
+        (a, b.replace(str(tiny / "boxes" / "cctv" / "images") + "/", "")) for a, b in problems}
+    assert any(n == "im1.txt" and p.startswith("empty label file") for n, p in problems)
+    assert any(n == "im2.txt" and p == "box outside the image" for n, p in problems)
+    # nothing else is lost: im0, im2 (its good box kept), im3
+    assert sorted(it.name for it in src.items) == ["im0", "im2", "im3"]
+    im2 = next(it for it in src.items if it.name == "im2")
+    assert (im2.target[0] == WEAK).any() and not (im2.target[1] == WEAK).any()
+
+
+def test_target_maps_per_layout(tiny: Path) -> None:
+    srcs = {s.name: s for s in load_sources(tiny, max_side=64, frame_step=1)}
+    vid = srcs["visible-fire-video/clip-a"]
+    assert (vid.items[1].target[0] == POS).any() and (vid.items[0].target[0] == NEG).all()
+    assert (vid.items[1].target[1] == IGNORE).all()  # smoke not labelled on fire clips
+    photos = srcs["image-labels/photos"]
+    by = {it.name.split("/")[0]: it for it in photos.items}
+    assert (by["fire"].target[0] == WEAK).all() and (by["fire"].target[1] == IGNORE).all()
+    assert (by["nofire"].target == NEG).all()
+
+
+def test_same_seed_same_weights_and_other_seed_differs(tiny: Path) -> None:
+    srcs = list(load_sources(tiny, max_side=64, frame_step=1))
+
+    def weights(seed: int) -> list[np.ndarray]:
+        res = train(srcs, TrainConfig(steps=3, batch=2, crop=64, seed=seed))
+        return [p.detach().numpy().copy() for p in res.model.state_dict().values()]
+
+    a, b, c = weights(3), weights(3), weights(4)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+
+
+def test_onnx_export_matches_pytorch(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    model = FireSmokeNet()
+    # non-trivial batch-norm statistics, so the fused export is really compared
+    model.train()
+    with torch.no_grad():
+        for _ in range(3):
+            model(torch.rand(2, 3, 64, 64))
+    model.eval()
+    path = export_onnx(model, tmp_path / "m.onnx",
+                       {"temperature": {"fire": 1.0, "smoke": 1.0},
+                        "thresholds": {"fire": 0.5, "smoke": 0.5}})
+    for shape in ((64, 96), (96, 160), (224, 320)):
+        assert max_export_error(model, path, shape) <= 1e-4
