@@ -132,3 +132,19 @@ def test_detection_score_is_the_mean_calibrated_probability() -> None:
     (d,) = r.detections
     assert d.area == 40 * 60
     assert d.score == pytest.approx(float(r.stages["score"].mean()), abs=1e-5)
+
+
+def test_learned_motion_gates_on_video_only() -> None:
+    from firesight.synth import render_clip
+
+    clip = render_clip(n_frames=4, size=(96, 128), fire_start=0)
+    det = make_detector("learned-motion")
+    assert det.needs_motion and det.name == "learned-motion"
+    results = [det.process(Frame(img, k, k / clip.fps, f"{k}")) for k, img in
+               enumerate(clip.frames)]
+    assert not results[0].detections and not results[0].mask.any()  # no previous frame
+    for r in results:
+        assert r.mask.shape == (96, 128)
+        assert "motion" in r.stages and "colour" in r.stages
+        # the gate only removes: the final mask lies inside the learned candidate mask
+        assert not (r.mask & ~r.stages["colour"]).any()

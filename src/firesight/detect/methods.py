@@ -32,6 +32,7 @@ METHODS: dict[str, str] = {
     "learned": "firesight.detect.learned:learned",
     "learned-smoke": "firesight.detect.learned:learned_smoke",
     "learned-fire-smoke": "firesight.detect.learned:learned_fire_smoke",
+    "learned-motion": "firesight.detect.learned_motion:learned_motion",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 

@@ -1,0 +1,46 @@
+"""`firesight detect --method learned*` end to end, and the masks it writes vs the runtime."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import jsonschema
+import numpy as np
+import pytest
+
+import firesight
+from firesight.cli import main
+from firesight.io.sinks import write_png
+from firesight.learned.runtime import SegmentationModel
+from firesight.synth import render_clip
+
+SCHEMA = json.loads(
+    (Path(firesight.__file__).parent / "schemas" / "detections.schema.json").read_text())
+
+
+@pytest.mark.parametrize("method,kinds", [("learned", {"fire"}),
+                                          ("learned-fire-smoke", {"fire", "smoke"})])
+def test_detect_cli_with_learned(tmp_path: Path, method: str, kinds: set[str]) -> None:
+    clip = render_clip(n_frames=6, size=(90, 150), fire_start=1)
+    src = tmp_path / "clip"
+    src.mkdir()
+    for k, img in enumerate(clip.frames):
+        write_png(src / f"{k + 1:04d}.png", img)
+    out = tmp_path / "out"
+    assert main(["detect", str(src), "--out", str(out), "--method", method, "--save-masks",
+                 "--no-progress", "--no-video"]) == 0
+    records = [json.loads(x) for x in (out / "detections.jsonl").read_text().splitlines()]
+    assert [r["frame"] for r in records] == list(range(6))
+    for r in records:
+        jsonschema.validate(r, SCHEMA)
+        assert {d["kind"] for d in r["detections"]} <= kinds
+    seg = SegmentationModel()
+    for k in range(6):
+        m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
+        p = seg.probabilities(clip.frames[k]).maps
+        cand = np.zeros(m.shape, bool)
+        for c in kinds:
+            cand |= p[c] >= seg.info.thresholds[c]
+        assert m.shape == (90, 150) and not (m & ~cand).any()  # the tail only removes
