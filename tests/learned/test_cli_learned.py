@@ -44,3 +44,22 @@ def test_detect_cli_with_learned(tmp_path: Path, method: str, kinds: set[str]) -
         for c in kinds:
             cand |= p[c] >= seg.info.thresholds[c]
         assert m.shape == (90, 150) and not (m & ~cand).any()  # the tail only removes
+
+
+def test_harness_scores_learned_and_learned_smoke_on_class_masks(tmp_path: Path) -> None:
+    from firesight.eval.datasets import open_dataset
+    from firesight.eval.runner import plan_tasks
+    from firesight.eval.scoring import evaluate_clip
+    from tests.eval.test_layouts_class_yolo import class_mask_set
+
+    class_mask_set(tmp_path)
+    clips = open_dataset(tmp_path / "fire-smoke-masks").clips
+    tasks, skipped = plan_tasks(clips, ["learned", "learned-smoke"])
+    assert sorted((t.method, t.clip.target) for t in tasks) == [("learned", "fire"),
+                                                               ("learned-smoke", "smoke")]
+    assert len(skipped) == 2  # each method on the other kind's clip: not applicable
+    for t in tasks:
+        out = evaluate_clip(t.method, t.clip, plane="visible", images=False)
+        assert out["pixel"]["frames"] == 3 and "box" in out
+        assert sum(out["score_hist"]["pos"]) == int(out["pixel"]["counts"]["tp"]
+                                                    + out["pixel"]["counts"]["fn"])

@@ -62,7 +62,14 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
                  "temperature": {c: 1.0 for c in CLASSES}, "thresholds": {c: 0.5 for c in CLASSES}}
     export_onnx(res.model, path, base_meta)
     err = max_export_error(res.model, path)
-    notes = []
+    notes = [
+        "Licences: the weights are derived from the training sources in the table; several "
+        "state no licence for their images or restrict them to research use (see each "
+        "provenance file under the data's sources/). Whether the weights may be redistributed "
+        "under the project's licence is the project owner's decision.",
+        "Validation numbers are on sources the network never trained on, but the temperature "
+        "and the thresholds were chosen on these same sources.",
+    ]
     if val_sources:
         v = validate(path, val_sources, max_fpr=args.max_fpr)
         meta = {**base_meta, "temperature": v.temperature, "thresholds": v.thresholds}
@@ -101,7 +108,8 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         "thresholds": meta["thresholds"],
         "threshold_rule": f"per class, on the grid 0.05…0.95, the largest pooled pixel F1 + "
                           f"image TPR on the validation sources among thresholds whose "
-                          f"image-level FPR on validation negatives is ≤ {args.max_fpr}",
+                          f"image-level FPR on validation negatives is ≤ {args.max_fpr}; when no "
+                          f"threshold reaches it, the largest pixel F1 + image TPR − image FPR",
         "protocol": "whole sources held out for validation (a clip, a dataset folder is never "
                     "split): " + ", ".join(s.name for s in val_sources) + "; synthetic sources "
                     "used for pre-training only (the first "

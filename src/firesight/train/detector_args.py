@@ -25,9 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "the layouts of docs/evaluation.md")
     p.add_argument("--out", type=Path, required=True,
                    help="output folder: fire_smoke.onnx, model_card.json, model_card.md")
-    p.add_argument("--steps", type=int, default=1500, help="optimiser steps (default 1500)")
+    p.add_argument("--steps", type=int, default=1300, help="optimiser steps (default 1300)")
     p.add_argument("--batch", type=int, default=12, help="crops per step (default 12)")
-    p.add_argument("--crop", type=int, default=224, help="training crop size, px (default 224)")
+    p.add_argument("--crop", type=int, default=192, help="training crop size, px (default 192)")
     p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
     p.add_argument("--width", type=float, default=1.0, help="channel width multiplier")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

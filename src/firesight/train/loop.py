@@ -46,9 +46,9 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class TrainConfig:
-    steps: int = 2000
+    steps: int = 1300
     batch: int = 12
-    crop: int = 224
+    crop: int = 192
     lr: float = 3e-3
     weight_decay: float = 1e-4
     seed: int = 0

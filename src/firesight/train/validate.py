@@ -11,7 +11,7 @@ SegmentationModel`, ONNX Runtime), so the numbers are those of what ships.
   blobs ``min_area`` = 10 by default).
 - **Threshold choice** (per class, on the grid 0.05…0.95): the largest pooled pixel F1 plus
   image-level TPR among thresholds whose image-level FPR on the validation negatives is ≤
-  ``max_fpr``; if none qualifies, the threshold with the lowest FPR.
+  ``max_fpr``; if none qualifies, the largest pixel F1 + TPR − FPR (Youden's J).
 """
 
 from __future__ import annotations
@@ -170,8 +170,10 @@ def validate(model_path, sources: list[SourceData], max_fpr: float = 0.05, min_a
         if ok:
             j = max(ok, key=lambda j: ((rows[j].get("pixel_f1") or 0.0)
                                        + (rows[j].get("image_tpr") or 0.0), -j))
-        elif rows:
-            j = min(range(len(rows)), key=lambda j: (rows[j].get("image_fpr") or 0.0, j))
+        elif rows:  # no threshold reaches max_fpr: balance them (pixel F1 + Youden's J)
+            j = max(range(len(rows)), key=lambda j: ((rows[j].get("pixel_f1") or 0.0)
+                                                     + (rows[j].get("image_tpr") or 0.0)
+                                                     - (rows[j].get("image_fpr") or 0.0), -j))
         else:
             j = 9
         thresholds[c] = THRESHOLDS[j] if tot.pixel_items or tot.img_pos or tot.img_neg else 0.5
