@@ -16,10 +16,10 @@ LAYERS: list[set[str]] = [
     {"__init__", "_malloc", "errors", "validate", "tomlfile", "types"},  # core
     {"config"},  # typed settings: data only
     {"io", "warp", "synth"},  # sources, sinks, drawing; synthetic clips
-    {"color", "flow", "segment", "register", "ir", "smoke"},  # algorithms: arrays in, out
+    {"color", "flow", "segment", "register", "ir", "smoke", "learned"},  # algorithms
     {"pipeline"},  # Detector interface, tail (opening, blobs, tracking, alarm), run loop
     {"methods"},  # every --method and the registry
-    {"eval", "benchmarks", "uav", "gcs"},  # applications
+    {"eval", "train", "benchmarks", "uav", "gcs"},  # applications
     {"cli"},  # command line
 ]
 ALGORITHMS = LAYERS[3]

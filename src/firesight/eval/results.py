@@ -191,6 +191,8 @@ class ClipScores:
     pixel: PixelSummary | None = None
     box: BoxSummary | None = None
     alarm: AlarmSummary | None = None
+    #: Image-level ROC points (:func:`~firesight.eval.metrics.tpr_at_fpr`) of image-label sets.
+    image_roc: list[dict[str, float | None]] | None = None
 
     def to_json(self) -> Json:
         out: Json = {"frames": self.frames, "labelled": self.labelled,
@@ -200,6 +202,8 @@ class ClipScores:
             sec = getattr(self, name)
             if sec is not None:
                 out[name] = sec.to_json()
+        if self.image_roc is not None:
+            out["image_roc"] = self.image_roc
         return out
 
     @classmethod
@@ -208,7 +212,8 @@ class ClipScores:
                    FrameLevel.from_json(d["frame"]), FrameLevel.from_json(d["frame_detections"]),
                    PixelSummary.from_json(d["pixel"]) if "pixel" in d else None,
                    BoxSummary.from_json(d["box"]) if "box" in d else None,
-                   AlarmSummary.from_json(d["alarm"]) if "alarm" in d else None)
+                   AlarmSummary.from_json(d["alarm"]) if "alarm" in d else None,
+                   d.get("image_roc"))
 
     @property
     def scoring(self) -> str:

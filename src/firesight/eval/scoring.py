@@ -334,6 +334,12 @@ def summarise(frames: Sequence[FrameScore], sequential: bool) -> ClipScores:
         latency = M.frames_to_first_alarm(lab, al)
         alarm = AlarmSummary(latency, bool(has_fire and latency is None), bool(has_fire), rate,
                              onsets, free, sum(al))
+    image_roc = None
+    scored = [f for f in labelled if f.px is None and f.box is None]
+    if scored and any(f.label for f in scored) and not all(f.label for f in scored):
+        # image-level ROC points (image-label sets): score = largest detection score, frames
+        # without a scored detection are never flagged
+        image_roc = M.tpr_at_fpr([f.max_score for f in scored], [bool(f.label) for f in scored])
     return ClipScores(len(frames), len(labelled), sum(1 for f in labelled if f.label),
                       frame_level(lambda f: f.pred), frame_level(lambda f: f.pred_det),
-                      pixel, box, alarm)
+                      pixel, box, alarm, image_roc)

@@ -29,6 +29,10 @@ METHODS: dict[str, str] = {
     "ir-otsu": "firesight.methods.ir:IROtsuDetector",
     "ir-plus": "firesight.methods.ir_plus:IRPlusDetector",
     "fusion": "firesight.methods.fusion:FusionDetector",
+    "learned": "firesight.methods.learned:learned",
+    "learned-smoke": "firesight.methods.learned:learned_smoke",
+    "learned-fire-smoke": "firesight.methods.learned:learned_fire_smoke",
+    "learned-motion": "firesight.methods.learned_motion:learned_motion",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
 

@@ -63,11 +63,13 @@ from .base import (
     read_raw,
 )
 from .class_folders import ClassFolderClip, is_class_folder
+from .class_masks import class_mask_clips, is_class_masks
 from .furg import FurgClip, furg_clips, is_furg_xml
 from .masks import FrameMaskClip, ImageMaskClip
 from .triplets import TripletClip, is_triplet, triplet_clips
 from .via import ViaClip, find_via_json
 from .yolo import YoloBox, YoloClip, YoloSequenceClip, parse_yolo, read_yolo, yolo_clips
+from .yolo_yaml import is_yolo_yaml, yolo_yaml_clips
 
 __all__ = [
     "Plane",
@@ -135,6 +137,10 @@ def detect_layout(folder: Path) -> str | None:
     f = Path(folder)
     if (f / "correspondences.json").is_file():
         return None  # a registration pair (visible/thermal point correspondences), not labels
+    if is_class_masks(f):
+        return "class-masks"
+    if is_yolo_yaml(f):
+        return "yolo-yaml"
     if (f / "frames").is_dir() and (f / "masks").is_dir():
         return "frame-masks"
     if (f / "images").is_dir() and (f / "masks").is_dir():
@@ -170,6 +176,8 @@ _CLIP_MAKERS: dict[str, Callable[[Path, str, str, str], list[Clip]]] = {
     "furg-xml": furg_clips,
     "thermal-triplets": triplet_clips,
     "class-folders": _class_folder_clips,
+    "class-masks": lambda folder, dataset, name, _target: class_mask_clips(folder, dataset, name),
+    "yolo-yaml": lambda folder, dataset, name, _target: yolo_yaml_clips(folder, dataset, name),
 }
 """Layouts whose folder is not simply one clip of :data:`LAYOUTS` (``yolo-boxes``: see
 :func:`_make_clips`)."""
