@@ -60,9 +60,10 @@ def make_api(store: Store, **settings: object) -> tuple[object, Api]:
 
     from firesight.gcs.server import ServerSettings, create_app
 
+    settings.setdefault("allowed_hosts", ["testserver", "localhost", "127.0.0.1"])
     app = create_app(store, ServerSettings(**settings))  # type: ignore[arg-type]
     client = TestClient(app)
-    api = Api(client, store, store.create_token("uav1", "uav"),
+    api = Api(client, store, store.create_token("uav1", "uav", uav_id="uav-1"),
               store.create_token("op1", "operator"), store.create_token("view1", "viewer"))
     return client, api
 
@@ -117,10 +118,11 @@ class LiveServer:
             self.proc = None
 
 
-def live_server(tmp_path: Path, *extra: str) -> LiveServer:
+def live_server(tmp_path: Path, *extra: str, uav_id: str = "uav-1") -> LiveServer:
+    """A ``gcs serve`` process; its ``uav`` token is bound to vehicle ``uav_id``."""
     db = tmp_path / "live.db"
     s = Store(db)
-    uav, op = s.create_token("uav1", "uav"), s.create_token("op1", "operator")
+    uav, op = s.create_token("uav1", "uav", uav_id=uav_id), s.create_token("op1", "operator")
     s.close()
     srv = LiveServer(db, free_port(), uav, op, extra=extra)
     srv.start()

@@ -23,7 +23,7 @@ def _put(api: Api, data: bytes, token: str | None = None) -> httpx.Response:
 
 
 def _alarm(**kw: object) -> dict[str, object]:
-    a: dict[str, object] = {"alarm_id": "a-1", "uav_id": "uav-1", "t": 100.0, "track_id": 4,
+    a: dict[str, object] = {"alarm_id": "uav-1-a1", "uav_id": "uav-1", "t": 100.0, "track_id": 4,
                             "position": [10.0, -5.0], "position_sigma": 3.0}
     a.update(kw)
     return a
@@ -47,7 +47,7 @@ def test_uploads_need_a_valid_token(api: Api, headers: dict[str, str]) -> None:
     data = jpeg(1)
     sha = hashlib.sha256(data).hexdigest()
     assert c.put(f"/api/v1/images/{sha}", content=data, headers=headers).status_code == 401  # type: ignore[attr-defined]
-    assert c.post("/api/v1/alarms/a-1/status", json={"status": "confirmed"},  # type: ignore[attr-defined]
+    assert c.post("/api/v1/alarms/uav-1-a1/status", json={"status": "confirmed"},  # type: ignore[attr-defined]
                   headers=headers).status_code == 401
     assert api.store.count_alarms() == 0 and api.store.image_info(sha) is None
 
@@ -56,12 +56,14 @@ def test_roles(api: Api) -> None:
     c = api.client
     assert c.post("/api/v1/alarms", json=_alarm(), headers=api.h(api.viewer)).status_code == 403  # type: ignore[attr-defined]
     assert c.post("/api/v1/alarms", json=_alarm(), headers=api.h(api.uav)).status_code == 201  # type: ignore[attr-defined]
-    r = c.post("/api/v1/alarms/a-1/status", json={"status": "confirmed"}, headers=api.h(api.uav))  # type: ignore[attr-defined]
+    r = c.post("/api/v1/alarms/uav-1-a1/status", json={"status": "confirmed"},  # type: ignore[attr-defined]
+               headers=api.h(api.uav))
     assert r.status_code == 403
-    r = c.post("/api/v1/alarms/a-1/status", json={"status": "confirmed", "note": "tower saw it"},  # type: ignore[attr-defined]
+    r = c.post("/api/v1/alarms/uav-1-a1/status",  # type: ignore[attr-defined]
+               json={"status": "confirmed", "note": "tower saw it"},
                headers=api.h(api.operator))
     assert r.status_code == 200 and r.json()["status_by"] == "op1"
-    assert api.store.get_alarm("a-1")["status"] == "confirmed"  # type: ignore[index]
+    assert api.store.get_alarm("uav-1-a1")["status"] == "confirmed"  # type: ignore[index]
 
 
 def test_upload_flow_idempotent(api: Api) -> None:
@@ -77,7 +79,7 @@ def test_upload_flow_idempotent(api: Api) -> None:
     assert (r1.status_code, r1.json()["created"]) == (201, True)
     assert (r2.status_code, r2.json()["created"], r2.json()["changed"]) == (200, False, False)
     assert api.store.count_alarms() == 1
-    got = c.get("/api/v1/alarms/a-1").json()  # type: ignore[attr-defined]
+    got = c.get("/api/v1/alarms/uav-1-a1").json()  # type: ignore[attr-defined]
     assert got["images"][0]["sha256"] == r.json()["sha256"]
     assert got["detections"][0]["bbox"] == [5, 6, 20, 10]
     img = c.get(f"/api/v1/images/{r.json()['sha256']}")  # type: ignore[attr-defined]
@@ -107,10 +109,10 @@ def test_hostile_values_in_every_field(api: Api, evil: str) -> None:
         r = c.post("/api/v1/alarms", json=_alarm(**{fld: val}), headers=h)  # type: ignore[attr-defined]
         assert r.status_code == 422, (fld, r.status_code)
     # free text is accepted verbatim (bound parameters), except NUL which PostgreSQL cannot store
-    r = c.post("/api/v1/alarms", json=_alarm(alarm_id="txt", message=evil[:500]), headers=h)  # type: ignore[attr-defined]
+    r = c.post("/api/v1/alarms", json=_alarm(alarm_id="uav-1-txt", message=evil[:500]), headers=h)  # type: ignore[attr-defined]
     assert r.status_code == (422 if "\x00" in evil else 201)
     if r.status_code == 201:
-        assert c.get("/api/v1/alarms/txt").json()["message"] == evil[:500]  # type: ignore[attr-defined]
+        assert c.get("/api/v1/alarms/uav-1-txt").json()["message"] == evil[:500]  # type: ignore[attr-defined]
     # paths: traversal and injection in ids never reach the database or the file system
     seg = quote(evil, safe="/.%\\")
     for path in [f"/api/v1/alarms/{seg}", f"/api/v1/images/{seg}",
@@ -216,11 +218,11 @@ def test_events_stream_live(server: LiveServer) -> None:
     th.start()
     assert ready.wait(10)
     t0 = time.perf_counter()
-    r = httpx.post(server.url + "/api/v1/alarms", json=_alarm(alarm_id="live-1"),
+    r = httpx.post(server.url + "/api/v1/alarms", json=_alarm(alarm_id="uav-1-live"),
                    headers={"Authorization": f"Bearer {server.uav}"})
     assert r.status_code == 201
     th.join(10)
-    assert got and got[0]["alarm_id"] == "live-1" and got[0]["created"] is True
+    assert got and got[0]["alarm_id"] == "uav-1-live" and got[0]["created"] is True
     assert time.perf_counter() - t0 < 5
 
 
@@ -246,7 +248,7 @@ def test_really_full_disk(tmp_path) -> None:  # type: ignore[no-untyped-def]
             r = _put(api, jpeg(99, 64, 96))
             assert r.status_code == 507 and "full" in r.json()["detail"]
             assert list(mnt.rglob("*.tmp")) == []
-            stored = [p for p in mnt.rglob("*") if p.is_file()]
+            stored = [p for p in mnt.rglob("*") if p.is_file() and ".thumb" not in p.name]
             assert len(stored) == codes.count(201)
             for p in stored:  # every stored file is complete: its name is its hash
                 assert hashlib.sha256(p.read_bytes()).hexdigest() == p.parent.name + p.name
@@ -258,7 +260,7 @@ def test_really_full_disk(tmp_path) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_huge_json_body_refused(api: Api) -> None:
-    big = {"alarm_id": "big", "uav_id": "u", "t": 1.0, "message": "x" * (2 * 1024 * 1024)}
+    big = {"alarm_id": "uav-1-big", "uav_id": "uav-1", "t": 1.0, "message": "x" * (2 * 1024 * 1024)}
     r = api.client.post("/api/v1/alarms", json=big, headers=api.h(api.uav))  # type: ignore[attr-defined]
     assert r.status_code == 413
 
@@ -284,13 +286,13 @@ def test_api_on_postgresql(pg_store: Store) -> None:
         body = _alarm(images=[r.json()["sha256"]], message="'); DROP TABLE alarms; --")
         assert client.post("/api/v1/alarms", json=body, headers=api.h(api.uav)).status_code == 201
         assert client.post("/api/v1/alarms", json=body, headers=api.h(api.uav)).status_code == 200
-        r = client.post("/api/v1/alarms", json=_alarm(alarm_id="nul", message="a\x00b"),
+        r = client.post("/api/v1/alarms", json=_alarm(alarm_id="uav-1-nul", message="a\x00b"),
                         headers=api.h(api.uav))
         assert r.status_code == 422
-        r = client.post("/api/v1/alarms", json=_alarm(alarm_id="big", track_id=2**63),
+        r = client.post("/api/v1/alarms", json=_alarm(alarm_id="uav-1-big", track_id=2**63),
                         headers=api.h(api.uav))
         assert r.status_code == 422  # would overflow BIGINT
-        r = client.post("/api/v1/alarms/a-1/status", json={"status": "dismissed"},
+        r = client.post("/api/v1/alarms/uav-1-a1/status", json={"status": "dismissed"},
                         headers=api.h(api.operator))
         assert r.status_code == 200 and r.json()["status_by"] == "op1"
         assert client.get("/api/v1/alarms").json()["total"] == 1

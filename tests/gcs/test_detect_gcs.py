@@ -25,7 +25,7 @@ def test_detect_posts_alarms(server: LiveServer, tmp_path: Path) -> None:
         write_png(folder / f"{k + 1:04d}.png", img)
     out = tmp_path / "out"
     code = main(["detect", str(folder), "--out", str(out), "--no-video", "--no-progress",
-                 "--gcs", server.url, "--token", server.uav, "--uav-id", "uav-sim"])
+                 "--gcs", server.url, "--token", server.uav, "--uav-id", "uav-1"])
     assert code == 0
     s = Store(server.db)
     alarms = s.list_alarms()
@@ -35,7 +35,7 @@ def test_detect_posts_alarms(server: LiveServer, tmp_path: Path) -> None:
     assert len({a["track_id"] for a in alarms}) == len(alarms)  # one alarm per track
     a = s.get_alarm(ids[0])
     s.close()
-    assert a is not None and a["uav_id"] == "uav-sim" and len(a["images"]) == 1
+    assert a is not None and a["uav_id"] == "uav-1" and len(a["images"]) == 1
     assert (a["images"][0]["width"], a["images"][0]["height"]) == (160, 96)
     x, y, w, h = a["detections"][0]["bbox"]
     assert x + w <= 160 and y + h <= 96
@@ -83,7 +83,10 @@ def test_detect_announces_over_mavlink(tmp_path: Path, store: Store) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store)
+    key_file = tmp_path / "mav.key"
+    key_file.write_text("ab" * 32)
+    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store, key=bytes.fromhex("ab" * 32),
+                        systems=[1])
     ing.start()
     try:
         clip = render_clip(n_frames=30, size=(96, 160), fire_start=2)
@@ -92,7 +95,8 @@ def test_detect_announces_over_mavlink(tmp_path: Path, store: Store) -> None:
         for k, img in enumerate(clip.frames):
             write_png(folder / f"{k + 1:04d}.png", img)
         code = main(["detect", str(folder), "--out", str(tmp_path / "out"), "--no-video",
-                     "--no-progress", "--mavlink", f"udpout:127.0.0.1:{port}"])
+                     "--no-progress", "--mavlink", f"udpout:127.0.0.1:{port}",
+                     "--mavlink-key", str(key_file)])
         assert code == 0
         import time
 

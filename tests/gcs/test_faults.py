@@ -17,7 +17,7 @@ from .conftest import LiveServer, free_port, live_server
 
 def _alarm(k: int, rng: np.random.Generator) -> Alarm:
     img = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
-    return Alarm(f"f-{k:05d}", "uav-9", float(k), track_id=k, position=(float(k), 1.0),
+    return Alarm(f"uav-1-f{k:05d}", "uav-1", float(k), track_id=k, position=(float(k), 1.0),
                  position_sigma=2.0, detections=(Detection("fire", k, (1, 1, 5, 5), 25),),
                  evidence=(img,))
 
@@ -53,7 +53,7 @@ def test_server_killed_mid_run_every_alarm_once(tmp_path: Path) -> None:
         assert client.flush(60), f"{client.pending()} alarms still queued"
         ids = _db_ids(srv.db)
         assert len(ids) == len(set(ids)) == n
-        assert set(ids) == {f"f-{k:05d}" for k in range(n)}
+        assert set(ids) == {f"uav-1-f{k:05d}" for k in range(n)}
         assert client.outbox.dead_items() == []
     finally:
         client.close()
@@ -78,7 +78,7 @@ def test_outbox_survives_its_own_restart(tmp_path: Path) -> None:
         assert c2.pending() == 25
         assert c2.flush(30)
         c2.close()
-        assert sorted(_db_ids(srv.db)) == [f"f-{k:05d}" for k in range(25)]
+        assert sorted(_db_ids(srv.db)) == [f"uav-1-f{k:05d}" for k in range(25)]
     finally:
         srv.stop()
 
@@ -94,26 +94,26 @@ def test_wrong_token_is_retried_until_fixed_refusal_is_set_aside(server: LiveSer
     bad.close()
     good = GcsClient(server.url, server.uav, box, backoff_min=0.05)
     # a payload the server refuses for its content goes to the dead table, not blocking others
-    good.send_payload({"alarm_id": "bad id!", "uav_id": "uav-9", "t": 1.0}, {})
+    good.send_payload({"alarm_id": "bad id!", "uav_id": "uav-1", "t": 1.0}, {})
     good.send(_alarm(2, rng))
     assert good.flush(20)
     assert [a for a, _ in good.outbox.dead_items()] == ["bad id!"]
     good.close()
-    assert sorted(_db_ids(server.db)) == ["f-00001", "f-00002"]
+    assert sorted(_db_ids(server.db)) == ["uav-1-f00001", "uav-1-f00002"]
 
 
 def test_non_finite_numbers_do_not_cost_the_alarm(server: LiveServer, tmp_path: Path) -> None:
     nan, inf = float("nan"), float("inf")
     det = Detection("fire", 1, (1, 1, 5, 5), 25, None, (nan, 2.0), {"f1": nan, "f2": 0.5},
                     (inf, 1.0), 3.0)
-    alarm = Alarm("nan-1", "uav-9", 1.0, track_id=1, position=(nan, 1.0), position_sigma=inf,
+    alarm = Alarm("uav-1-nan", "uav-1", 1.0, track_id=1, position=(nan, 1.0), position_sigma=inf,
                   detections=(det,), evidence=(np.zeros((8, 8, 3), np.uint8),))
     c = GcsClient(server.url, server.uav, tmp_path / "uav.outbox")
     c.send(alarm)
     assert c.flush(20) and c.outbox.dead_items() == []
     c.close()
     s = Store(server.db)
-    a = s.get_alarm("nan-1")
+    a = s.get_alarm("uav-1-nan")
     s.close()
     assert a is not None and a["position"] is None
     assert a["detections"][0]["features"] == {"f2": 0.5}

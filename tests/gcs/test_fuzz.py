@@ -20,7 +20,7 @@ _TOKEN = _STORE.create_token("fuzz-op", "operator")
 _SHA = _STORE.put_image(jpeg(0))[0]
 _STORE.upsert_alarm(AlarmUpload("a-1", "uav-1", 1.0, position=(1.0, 2.0), images=[_SHA]))
 _STORE.set_status("a-1", "confirmed", "fuzz-op")
-APP = create_app(_STORE, ServerSettings())
+APP = create_app(_STORE, ServerSettings(allowed_hosts=["testserver", "localhost"]))
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 # the live event stream never ends by design; it is tested in test_api.py
 schema = schema.exclude(path="/api/v1/events")
@@ -43,7 +43,7 @@ def test_no_server_errors_postgresql(pg_store: Store) -> None:
     token = pg_store.create_token("fuzz-op", "operator")
     sha = pg_store.put_image(jpeg(0))[0]
     pg_store.upsert_alarm(AlarmUpload("a-1", "uav-1", 1.0, position=(1.0, 2.0), images=[sha]))
-    app = create_app(pg_store, ServerSettings())
+    app = create_app(pg_store, ServerSettings(allowed_hosts=["testserver", "localhost"]))
     pg = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(path="/api/v1/events")
     n = 0
     for result in pg.get_all_operations():
@@ -58,4 +58,4 @@ def test_no_server_errors_postgresql(pg_store: Store) -> None:
 
         fuzz()
         n += 1
-    assert n == 13
+    assert n == 14  # every operation of the schema but the event stream

@@ -13,6 +13,8 @@ from firesight.types import Alarm
 
 from .conftest import free_port
 
+KEY = bytes(range(32))
+
 
 def _free_udp() -> int:
     import socket
@@ -43,9 +45,10 @@ def test_status_text_format() -> None:
 @pytest.mark.parametrize("georef", [GeoRef(42.0, -8.0), None])
 def test_round_trip_udp(store: Store, georef: GeoRef | None) -> None:
     port = _free_udp()
-    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store, georef=georef)
+    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store, georef=georef, key=KEY, systems=[7])
     ing.start()
-    em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=7, georef=GeoRef(42.0, -8.0))
+    em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=7, georef=GeoRef(42.0, -8.0),
+                        key=KEY)
     try:
         em.start_heartbeat(0.1)
         # UDP drops what arrives before the station listens: send once a heartbeat got through
@@ -86,13 +89,15 @@ def test_garbage_datagrams_do_not_stop_ingest(store: Store) -> None:
     import socket
 
     port = _free_udp()
-    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store, georef=GeoRef(42.0, -8.0))
+    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store, georef=GeoRef(42.0, -8.0), key=KEY,
+                        systems=[3])
     ing.start()
     try:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             for junk in [b"\xfd\xff" * 40, b"hello", bytes(range(256))]:
                 s.sendto(junk, ("127.0.0.1", port))
-        em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=3, georef=GeoRef(42.0, -8.0))
+        em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=3, georef=GeoRef(42.0, -8.0),
+                            key=KEY)
         em.send(Alarm("x", "u", 1.0, track_id=1, position=(1.0, 2.0), position_sigma=1.0))
         assert _wait(lambda: store.get_alarm("mav-3-191-T1") is not None)
         em.close()
@@ -106,9 +111,13 @@ def test_serve_with_mavlink_flag(tmp_path) -> None:  # type: ignore[no-untyped-d
     from .conftest import live_server
 
     port = _free_udp()
-    srv = live_server(tmp_path, "--mavlink", f"udpin:127.0.0.1:{port}", "--origin", "42.0,-8.0")
+    key = tmp_path / "mav.key"
+    key.write_text(KEY.hex())
+    srv = live_server(tmp_path, "--mavlink", f"udpin:127.0.0.1:{port}", "--origin", "42.0,-8.0",
+                      "--mavlink-key", str(key), "--mavlink-system", "5")
     try:
-        em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=5, georef=GeoRef(42.0, -8.0))
+        em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=5, georef=GeoRef(42.0, -8.0),
+                            key=KEY)
         em.send(Alarm("x", "u", 1.0, state="confirmed", track_id=9, position=(50.0, 60.0),
                       position_sigma=3.0))
 
@@ -123,3 +132,63 @@ def test_serve_with_mavlink_flag(tmp_path) -> None:  # type: ignore[no-untyped-d
     finally:
         srv.stop()
     assert free_port() > 0
+
+
+def _spoofers(port: int) -> None:
+    """Unsigned, wrongly signed and unknown-system MAVLink: none may reach the store."""
+    a = Alarm("x", "u", 1.0, state="confirmed", track_id=66, position=(5.0, 5.0),
+              position_sigma=1.0)
+    for kw in ({"system_id": 9}, {"system_id": 9, "key": bytes(32)},
+               {"system_id": 4, "key": KEY}):
+        em = MavlinkEmitter(f"udpout:127.0.0.1:{port}", georef=GeoRef(42.0, -8.0), **kw)
+        for _ in range(3):
+            em.heartbeat()
+            em.send(a, uav_position=(1.0, 1.0, 50.0))
+            em.conn.mav.global_position_int_send(0, 420000000, -80000000, 0, 50000, 0, 0, 0, 0)
+        em.close()
+
+
+def test_only_signed_messages_from_configured_systems(store: Store) -> None:
+    port = _free_udp()
+    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store, georef=GeoRef(42.0, -8.0), key=KEY,
+                        systems=[9])
+    ing.start()
+    try:
+        _spoofers(port)
+        time.sleep(0.5)
+        assert store.count_alarms() == 0 and store.uav_tracks() == {}
+        assert ing.messages == 0 and ing.heartbeats == {}
+        # a replay of a signed datagram (captured off the air) is refused too
+        import socket
+
+        cap = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        cap.bind(("127.0.0.1", 0))
+        cap.settimeout(5)
+        em = MavlinkEmitter(f"udpout:127.0.0.1:{cap.getsockname()[1]}", system_id=9, key=KEY)
+        em.heartbeat()
+        datagram = cap.recv(1000)
+        em.close()
+        cap.close()
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.sendto(datagram, ("127.0.0.1", port))
+            assert _wait(lambda: ing.heartbeats.get(9, 0) == 1)
+            s.sendto(datagram, ("127.0.0.1", port))  # the same bytes again
+            time.sleep(0.3)
+        assert ing.heartbeats[9] == 1
+        # the configured system with the key gets through
+        good = MavlinkEmitter(f"udpout:127.0.0.1:{port}", system_id=9, key=KEY,
+                              georef=GeoRef(42.0, -8.0))
+        good.send(Alarm("x", "u", 1.0, track_id=3, position=(1.0, 2.0), position_sigma=1.0))
+        assert _wait(lambda: store.get_alarm("mav-9-191-T3") is not None)
+        good.close()
+    finally:
+        ing.stop()
+
+
+def test_ingest_refuses_to_run_unsigned(store: Store) -> None:
+    from firesight.errors import InputError
+
+    with pytest.raises(InputError, match="signing key"):
+        MavlinkIngest("udpin:127.0.0.1:1", store)
+    with pytest.raises(InputError, match="system ids"):
+        MavlinkIngest("udpin:127.0.0.1:1", store, key=KEY)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from firesight.errors import InputError
-from firesight.gcs.store import AlarmUpload, Conflict, NotFound, Store, StoreFull
+from firesight.gcs.store import MIGRATIONS, AlarmUpload, Conflict, NotFound, Store, StoreFull
 
 from .conftest import jpeg
 
@@ -165,7 +165,7 @@ def test_migration_from_v1(tmp_path: Path) -> None:
     con.commit()
     con.close()
     new = Store(db)
-    assert new.schema_version() == 2
+    assert new.schema_version() == len(MIGRATIONS)
     assert new.get_alarm("old-1")["evidence_urls"] == []  # type: ignore[index]
     assert new.migrate() == []  # idempotent
     new.close()

@@ -62,6 +62,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mavlink", metavar="URL",
                    help="also announce alarms as MAVLink (STATUSTEXT, CAMERA_TRACKING_GEO_STATUS, "
                    "CAMERA_IMAGE_CAPTURED, HEARTBEAT), e.g. udpout:127.0.0.1:14550")
+    p.add_argument("--mavlink-key", metavar="FILE",
+                   help="MAVLink 2 signing key (64 hex digits) shared with the ground station; "
+                   "the station ingests only signed messages")
+    p.add_argument("--mavlink-system", type=int, default=1, metavar="ID",
+                   help="MAVLink system id of this vehicle (default 1)")
     p.set_defaults(func=detect)
 
 
@@ -88,10 +93,11 @@ def detect(args: argparse.Namespace) -> int:
         sinks.append(gcs_sink(args.gcs, args.token, args.outbox or out / "gcs-outbox.sqlite",
                               args.uav_id, config.alarm.min_area, args.gcs_wait))
     if args.mavlink:
-        from ..gcs.mavlink import MavlinkEmitter
+        from ..gcs.mavlink import MavlinkEmitter, read_key
         from ..gcs.sink import AlarmSink
 
-        emitter = MavlinkEmitter(args.mavlink)
+        key = read_key(args.mavlink_key) if args.mavlink_key else None
+        emitter = MavlinkEmitter(args.mavlink, system_id=args.mavlink_system, key=key)
         emitter.start_heartbeat()
         sinks.append(AlarmSink(emitter, args.uav_id, config.alarm.min_area,
                                on_close=emitter.close))

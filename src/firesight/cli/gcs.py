@@ -28,7 +28,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--private", action="store_true",
                    help="reads need a viewer token too (default: reads are public)")
     s.add_argument("--mavlink", action="append", default=[], metavar="URL",
-                   help="ingest a MAVLink stream, e.g. udpin:127.0.0.1:14550 (repeatable)")
+                   help="ingest a MAVLink stream, e.g. udpin:127.0.0.1:14550 (repeatable); "
+                   "needs --mavlink-key and --mavlink-system")
+    s.add_argument("--mavlink-key", metavar="FILE",
+                   help="MAVLink 2 signing key: a file of 64 hex digits (openssl rand -hex 32); "
+                   "only messages signed with it are ingested")
+    s.add_argument("--mavlink-system", action="append", type=int, default=[], metavar="ID",
+                   help="MAVLink system id to accept (repeatable)")
+    s.add_argument("--allowed-host", action="append", default=None, metavar="NAME",
+                   help="Host header to answer (repeatable; '*' for any). Default: localhost, "
+                   "127.0.0.1, ::1 and --host")
+    s.add_argument("--tiles", default=None, metavar="URL",
+                   help="map tile URL template with {z}/{x}/{y} (default: OpenStreetMap's), "
+                   "or 'none' for the built-in offline layer only")
+    s.add_argument("--tiles-attribution", default=None, help="attribution shown on the map")
     s.add_argument("--origin", metavar="LAT,LON",
                    help="WGS84 origin of local (east, north) coordinates, for maps/exports")
     s.add_argument("--notify", action="append", default=[], metavar="APPRISE_URL",
@@ -44,6 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     tc.add_argument("name")
     tc.add_argument("--role", default="uav", choices=["viewer", "uav", "operator", "admin"],
                     help="viewer: read; uav: + upload; operator: + confirm/dismiss (default uav)")
+    tc.add_argument("--uav-id", help="the one vehicle a uav token may post as (default: NAME)")
     _db(tc)
     tc.set_defaults(func=_token_create)
     tl = tsub.add_parser("list", help="list token names and roles")
@@ -77,14 +91,19 @@ def _db(p: argparse.ArgumentParser) -> None:
 
 def _serve(args: argparse.Namespace) -> int:
     from ..gcs.geo import parse_georef
-    from ..gcs.server import ServerSettings, serve
+    from ..gcs.mavlink import read_key
+    from ..gcs.server import DEFAULT_TILES, ServerSettings, serve
 
     serve(ServerSettings(
         db=args.db, host=args.host, port=args.port, image_dir=args.images,
         max_image_bytes=int(args.max_image_mb * 1024 * 1024),
         read_access="token" if args.private else "public", mavlink=list(args.mavlink),
+        mavlink_key=read_key(args.mavlink_key) if args.mavlink_key else None,
+        mavlink_systems=list(args.mavlink_system),
         georef=parse_georef(args.origin), notify_urls=list(args.notify),
-        notify_interval_s=args.notify_interval))
+        notify_interval_s=args.notify_interval, allowed_hosts=args.allowed_host,
+        tiles=args.tiles or DEFAULT_TILES,
+        tiles_attribution=args.tiles_attribution or "© OpenStreetMap contributors"))
     return 0
 
 
@@ -92,7 +111,7 @@ def _token_create(args: argparse.Namespace) -> int:
     from ..gcs.store import Store
 
     store = Store(args.db)
-    print(store.create_token(args.name, args.role))
+    print(store.create_token(args.name, args.role, args.uav_id))
     store.close()
     return 0
 
@@ -102,7 +121,7 @@ def _token_list(args: argparse.Namespace) -> int:
 
     store = Store(args.db)
     for t in store.list_tokens():
-        print(f"{t['name']}\t{t['role']}")
+        print(f"{t['name']}\t{t['role']}" + (f"\t{t['uav_id']}" if t["uav_id"] else ""))
     store.close()
     return 0
 

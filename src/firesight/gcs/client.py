@@ -11,6 +11,9 @@ to the ground station, retrying with exponential back-off until the server ackno
 - Link errors, 5xx, 429 and 401/403 (a token being fixed) are retried with back-off (doubling from
   ``backoff_min`` to ``backoff_max``, with jitter); a request the server refuses for its content
   (413, 422, 409) is moved to the ``dead`` table and logged, so it cannot block the queue.
+- Any payload is survivable: one that cannot be sent at all (NaN/Infinity, which JSON cannot
+  carry, or anything else that fails before the request) is dead-lettered with the reason, when
+  queued or when found in an outbox written by an older version; the sender thread never dies.
 """
 
 from __future__ import annotations
@@ -101,7 +104,16 @@ class Outbox:
             rows = self._db.execute(
                 "SELECT seq, alarm_id, payload, created, attempts FROM items WHERE next_try <= ? "
                 "ORDER BY seq LIMIT ?", (now, limit)).fetchall()
-        return [QueuedItem(r[0], r[1], json.loads(r[2]), r[3], r[4]) for r in rows]
+        out = []
+        for r in rows:
+            try:
+                payload = json.loads(r[2])
+            except ValueError as exc:  # a corrupt row must not block the queue
+                item = QueuedItem(r[0], r[1], {"raw": str(r[2])[:1000]}, r[3], r[4])
+                self.dead(item, f"corrupt outbox entry: {exc}")
+                continue
+            out.append(QueuedItem(r[0], r[1], payload, r[3], r[4]))
+        return out
 
     def next_due_time(self) -> float | None:
         with self._lock:
@@ -147,6 +159,19 @@ class Outbox:
                         (item.seq, item.alarm_id, json.dumps(item.payload), error, time.time()))
             self._drop(cur, item.seq)
             cur.execute("COMMIT")
+
+    def put_dead(self, payload: dict[str, Any], error: str) -> int:
+        """Record an alarm that cannot be sent at all, with the reason (never queued)."""
+        text_ = json.dumps(payload, default=repr)  # NaN allowed here: it is a record
+        with self._lock:
+            cur = self._db.cursor()
+            cur.execute("BEGIN IMMEDIATE")
+            seq = int(cur.execute("SELECT COALESCE(MAX(seq), 0) + 1 FROM (SELECT seq FROM items "
+                                  "UNION ALL SELECT seq FROM dead)").fetchone()[0])
+            cur.execute("INSERT INTO dead VALUES (?, ?, ?, ?, ?)",
+                        (seq, str(payload.get("alarm_id", "?")), text_, error, time.time()))
+            cur.execute("COMMIT")
+        return seq
 
     def pending(self) -> int:
         with self._lock:
@@ -206,8 +231,24 @@ def alarm_payload(alarm: Alarm, uav_position: tuple[float, ...] | None = None,
         "images": shas, "message": alarm.message[:500],
     }
     if uav_position is not None:
-        payload["uav_position"] = [float(v) for v in uav_position]
+        up = [float(v) for v in uav_position]
+        if all(map(math.isfinite, up)):  # a GNSS dropout loses the UAV position, not the alarm
+            payload["uav_position"] = up
     return payload, blobs
+
+
+def payload_problem(payload: Any) -> str | None:
+    """Why ``payload`` cannot be sent as an alarm body, or ``None`` when it can: it must be a
+    JSON object with an ``alarm_id`` and only finite numbers (strict JSON has no NaN)."""
+    if not isinstance(payload, dict) or not isinstance(payload.get("alarm_id"), str):
+        return "not an alarm object with an alarm_id"
+    try:
+        json.dumps(payload, allow_nan=False)
+    except ValueError as exc:
+        return f"not strict JSON: {exc} (a NaN or Infinity, e.g. from a GNSS dropout)"
+    except TypeError as exc:
+        return f"not JSON: {exc}"
+    return None
 
 
 @dataclass
@@ -268,7 +309,15 @@ class GcsClient:
     __call__ = send
 
     def send_payload(self, payload: dict[str, Any], blobs: dict[str, bytes]) -> int:
-        """Queue an already-encoded alarm (``payload`` as in :func:`alarm_payload`)."""
+        """Queue an already-encoded alarm (``payload`` as in :func:`alarm_payload`); one that
+        cannot be sent (not strict JSON: NaN, Infinity, other objects) goes straight to the dead
+        table with the reason, and the queue keeps moving."""
+        problem = payload_problem(payload)
+        if problem is not None:
+            log.error("alarm %s not sendable: %s (kept in the dead table)",
+                      payload.get("alarm_id"), problem)
+            self.stats.dead += 1
+            return self.outbox.put_dead(payload, problem)
         seq = self.outbox.put(payload, blobs)
         self._idle.clear()
         self._wake.set()
@@ -313,22 +362,29 @@ class GcsClient:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            items = self.outbox.due()
-            if not items:
-                self._idle.set()
-                nxt = self.outbox.next_due_time()
-                wait = 1.0 if nxt is None else max(0.0, min(1.0, nxt - time.time()))
-                self._wake.wait(wait)
-                self._wake.clear()
-                continue
-            for item in items:
-                if self._stop.is_set():
-                    return
-                if not self._deliver(item):
-                    # the link (or server) is down: back off as a whole, not item by item
-                    self._stop.wait(self._backoff(self._link_failures - 1))
-                    break
-                self._link_failures = 0
+            try:
+                self._step()
+            except Exception:  # never let the sender die: log, pause, go on
+                log.exception("outbox sender error; continuing")
+                self._stop.wait(1.0)
+
+    def _step(self) -> None:
+        items = self.outbox.due()
+        if not items:
+            self._idle.set()
+            nxt = self.outbox.next_due_time()
+            wait = 1.0 if nxt is None else max(0.0, min(1.0, nxt - time.time()))
+            self._wake.wait(wait)
+            self._wake.clear()
+            return
+        for item in items:
+            if self._stop.is_set():
+                return
+            if not self._deliver(item):
+                # the link (or server) is down: back off as a whole, not item by item
+                self._stop.wait(self._backoff(self._link_failures - 1))
+                break
+            self._link_failures = 0
 
     def _deliver(self, item: QueuedItem) -> bool:
         """Try one item; False when the link (not the item) failed."""
@@ -348,7 +404,7 @@ class GcsClient:
             self.outbox.dead(item, str(exc))
             self.stats.dead += 1
             return True
-        except (httpx.HTTPError, _Retry, OSError) as exc:
+        except (httpx.TransportError, _Retry, OSError) as exc:
             self._link_failures += 1
             delay = self._backoff(item.attempts)
             if item.attempts == 0 or item.attempts % 10 == 0:
@@ -357,6 +413,12 @@ class GcsClient:
             self.outbox.retry(item.seq, delay, str(exc)[:500])
             self.stats.retries += 1
             return False
+        except Exception as exc:  # the item itself cannot be sent (e.g. NaN, a missing blob)
+            reason = f"not sendable: {type(exc).__name__}: {exc}"[:500]
+            log.error("alarm %s %s (kept in the dead table)", item.alarm_id, reason)
+            self.outbox.dead(item, reason)
+            self.stats.dead += 1
+            return True
         self.outbox.done(item.seq)
         self.stats.delivered += 1
         self.stats.delivery_latency.append(time.time() - item.created)

@@ -1,8 +1,10 @@
 """Evidence-image checks for uploads: the bytes must be a PNG or JPEG that really decodes, within
 the size and pixel limits, before anything is stored.
 
-The header is parsed first (width × height from PNG's IHDR or JPEG's SOF marker) so a small file
-declaring a huge image (a "decompression bomb") is refused without decoding it.
+The header is parsed first (width × height, channels and bit depth from PNG's IHDR or JPEG's SOF
+marker) so a small file declaring a huge image (a "decompression bomb") is refused without decoding
+it: by pixels *and* by decoded bytes (a 16-bit RGBA PNG takes 8 bytes a pixel, not 3). The
+thumbnail is made from the same decode, once, at upload.
 """
 
 from __future__ import annotations
@@ -15,10 +17,19 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["ImageInfo", "check_image", "image_header", "encode_jpeg", "thumbnail", "MAX_PIXELS"]
+__all__ = ["ImageInfo", "check_image", "check_image_thumb", "image_header", "decoded_bytes",
+           "encode_jpeg", "thumbnail", "MAX_PIXELS", "MAX_DECODED_BYTES", "THUMB_WIDTH"]
 
 MAX_PIXELS = 40_000_000
 """Largest accepted image in pixels (e.g. 8000 × 5000)."""
+
+MAX_DECODED_BYTES = 128 * 1024 * 1024
+"""Largest accepted image in decoded bytes (width × height × channels × bytes per sample)."""
+
+THUMB_WIDTH = 160
+"""Width of the cached thumbnails in pixels."""
+
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 3, 4: 2, 6: 4}  # colour type → decoded channels (palette → RGB)
 
 _PNG = b"\x89PNG\r\n\x1a\n"
 _SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
@@ -31,16 +42,21 @@ class ImageInfo:
     mime: str
     width: int
     height: int
+    channels: int = 3
+    bits: int = 8
 
 
-def _png_size(data: bytes) -> tuple[int, int]:
-    if len(data) < 24 or data[12:16] != b"IHDR":
+def _png_size(data: bytes) -> tuple[int, int, int, int]:
+    if len(data) < 26 or data[12:16] != b"IHDR":
         raise InputError("image", "truncated PNG header")
     w, h = struct.unpack(">II", data[16:24])
-    return w, h
+    bits, colour = data[24], data[25]
+    if colour not in _PNG_CHANNELS:
+        raise InputError("image", f"PNG colour type {colour} is invalid")
+    return w, h, _PNG_CHANNELS[colour], 16 if bits == 16 else 8
 
 
-def _jpeg_size(data: bytes) -> tuple[int, int]:
+def _jpeg_size(data: bytes) -> tuple[int, int, int, int]:
     i, n = 2, len(data)
     while i + 4 <= n:
         if data[i] != 0xFF:
@@ -54,10 +70,11 @@ def _jpeg_size(data: bytes) -> tuple[int, int]:
             continue
         (length,) = struct.unpack(">H", data[i + 2:i + 4])
         if marker in _SOF:
-            if i + 9 > n:
+            if i + 10 > n:
                 break
+            bits = data[i + 4]
             h, w = struct.unpack(">HH", data[i + 5:i + 9])
-            return w, h
+            return w, h, max(1, data[i + 9]), 16 if bits > 8 else 8
         i += 2 + length
     raise InputError("image", "JPEG without a frame header")
 
@@ -71,25 +88,46 @@ def image_header(data: bytes) -> ImageInfo:
     raise InputError("image", "not a PNG or JPEG file")
 
 
-def check_image(data: bytes, max_pixels: int = MAX_PIXELS) -> ImageInfo:
-    """Verify ``data`` is a decodable PNG or JPEG of at most ``max_pixels``.
+def decoded_bytes(info: ImageInfo) -> int:
+    """Bytes the full image takes decoded: width × height × channels × bytes per sample."""
+    return info.width * info.height * info.channels * (info.bits // 8)
 
-    Raises :class:`~firesight.errors.InputError` naming the problem otherwise.
-    """
-    if data.startswith(_PNG):
-        mime, (w, h) = "image/png", _png_size(data)
-    elif data.startswith(b"\xff\xd8\xff"):
-        mime, (w, h) = "image/jpeg", _jpeg_size(data)
-    else:
-        raise InputError("image", "not a PNG or JPEG file")
+
+def _checked_header(data: bytes, max_pixels: int, max_decoded: int) -> ImageInfo:
+    info = image_header(data)
+    w, h = info.width, info.height
     if w <= 0 or h <= 0:
         raise InputError("image", f"invalid size {w}×{h}")
     if w * h > max_pixels:
         raise InputError("image", f"{w}×{h} exceeds the {max_pixels} pixel limit")
+    nbytes = decoded_bytes(info)
+    if nbytes > max_decoded:
+        raise InputError("image", f"{w}×{h}×{info.channels} at {info.bits} bits decodes to "
+                         f"{nbytes} bytes, over the {max_decoded} byte limit")
+    return info
+
+
+def check_image_thumb(data: bytes, max_pixels: int = MAX_PIXELS,
+                      max_decoded: int = MAX_DECODED_BYTES) -> tuple[ImageInfo, bytes]:
+    """Verify ``data`` is a decodable PNG or JPEG within ``max_pixels`` and ``max_decoded``
+    bytes (checked from the header, before decoding) and return its JPEG thumbnail, made from
+    the same single decode.
+
+    Raises :class:`~firesight.errors.InputError` naming the problem otherwise.
+    """
+    info = _checked_header(data, max_pixels, max_decoded)
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    if img is None or img.shape[1] != w or img.shape[0] != h:
+    if img is None or img.shape[1] != info.width or img.shape[0] != info.height:
         raise InputError("image", "does not decode")
-    return ImageInfo(mime, w, h)
+    thumb = _thumb_of(img, THUMB_WIDTH)
+    del img
+    return info, thumb
+
+
+def check_image(data: bytes, max_pixels: int = MAX_PIXELS,
+                max_decoded: int = MAX_DECODED_BYTES) -> ImageInfo:
+    """Verify ``data`` (see :func:`check_image_thumb`); returns what it is."""
+    return check_image_thumb(data, max_pixels, max_decoded)[0]
 
 
 def encode_jpeg(rgb: np.ndarray, quality: int = 90) -> bytes:
@@ -101,11 +139,15 @@ def encode_jpeg(rgb: np.ndarray, quality: int = 90) -> bytes:
     return buf.tobytes()
 
 
-def thumbnail(data: bytes, width: int = 160) -> bytes:
+def thumbnail(data: bytes, width: int = THUMB_WIDTH) -> bytes:
     """A JPEG thumbnail ``width`` pixels wide of an accepted image."""
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if img is None:
         raise InputError("image", "does not decode")
+    return _thumb_of(img, width)
+
+
+def _thumb_of(img: np.ndarray, width: int) -> bytes:
     h, w = img.shape[:2]
     if w > width:
         img = cv2.resize(img, (width, max(1, round(h * width / w))), interpolation=cv2.INTER_AREA)

@@ -11,6 +11,14 @@ UAV side, :class:`MavlinkEmitter` (component ``MAV_COMP_ID_ONBOARD_COMPUTER``), 
 
 plus ``HEARTBEAT`` (``MAV_TYPE_ONBOARD_CONTROLLER``) from :meth:`MavlinkEmitter.heartbeat`.
 
+Authentication: MAVLink 2 message signing (a shared 32-byte key, SHA-256 signatures with a
+per-stream timestamp against replay). The emitter signs everything when given a key; the ingest
+accepts **only** signed MAVLink 2 messages whose signature verifies with the station's key and
+whose system id is configured — unsigned, MAVLink 1, badly signed, replayed (old timestamp) and
+unknown-system messages are counted and dropped. The signature is checked *before* the stream's
+timestamp is advanced (pymavlink's own check advances it first, so a forged message could
+block a stream).
+
 Ground side, :class:`MavlinkIngest` (``firesight gcs serve --mavlink udpin:…``) turns the same
 stream into alarms ``mav-<sys>-<comp>-T<track>`` in the store (a candidate later confirmed updates
 the same alarm; a STATUSTEXT alone already raises it, without a position), and
@@ -21,6 +29,7 @@ the UAV and back on the ground when the station has the same origin.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
 import os
@@ -40,7 +49,8 @@ from ..types import Alarm  # noqa: E402
 from .geo import GeoRef  # noqa: E402
 from .store import AlarmUpload, Store  # noqa: E402
 
-__all__ = ["MavlinkEmitter", "MavlinkIngest", "status_text", "parse_status_text"]
+__all__ = ["MavlinkEmitter", "MavlinkIngest", "status_text", "parse_status_text",
+           "read_key", "signing_timestamp"]
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +75,61 @@ def parse_status_text(text: str) -> tuple[str, str, int] | None:
     return m.group(1).lower(), m.group(2).lower(), int(m.group(3))
 
 
+_EPOCH_2015 = 1420070400
+
+
+def signing_timestamp(now: float | None = None) -> int:
+    """MAVLink 2 signing time: units of 10 µs since 2015-01-01 UTC."""
+    return int(((time.time() if now is None else now) - _EPOCH_2015) * 100_000)
+
+
+def read_key(path: str) -> bytes:
+    """A 32-byte signing key from a file of 64 hex digits (e.g. ``openssl rand -hex 32``)."""
+    try:
+        text_ = open(path, encoding="ascii").read().strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("mavlink key", f"cannot read {path}: {exc}") from None
+    try:
+        key = bytes.fromhex(text_)
+    except ValueError:
+        key = b""
+    if len(key) != 32:
+        raise InputError("mavlink key", f"{path} must hold 64 hex digits (32 bytes)")
+    return key
+
+
+def _check_signature(self: Any, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+    """Signature first, then the per-stream timestamp (replay); see the module docstring."""
+    h = hashlib.sha256()
+    h.update(self.signing.secret_key)
+    h.update(msgbuf[:-6])
+    if h.digest()[:6] != bytes(msgbuf[-6:]):
+        return False
+    tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+    timestamp = tlow + (thigh << 32)
+    key = (msgbuf[-13], src_system, src_component)
+    last = self.signing.stream_timestamps.get(key)
+    if last is not None and timestamp <= last:
+        return False  # replayed or reordered
+    if last is None and timestamp + 6_000_000 < self.signing.timestamp:
+        return False  # a "new" stream more than a minute old: a replay after our restart
+    self.signing.stream_timestamps[key] = timestamp
+    self.signing.timestamp = max(self.signing.timestamp, timestamp)
+    return True
+
+
+def _verifying(m: Any, key: bytes) -> Any:
+    """Make MAVLink object ``m`` accept only messages signed with ``key``."""
+    import types
+
+    m.signing.secret_key = key
+    m.signing.sign_outgoing = False
+    m.signing.allow_unsigned_callback = None
+    m.signing.timestamp = signing_timestamp()
+    m.check_signature = types.MethodType(_check_signature, m)
+    return m
+
+
 def _connect(url: str, **kw: Any) -> Any:
     return mavutil.mavlink_connection(url, dialect="common", autoreconnect=True, **kw)
 
@@ -75,9 +140,13 @@ class MavlinkEmitter:
 
     def __init__(self, url: str = "udpout:127.0.0.1:14550", system_id: int = 1,
                  component_id: int = mav.MAV_COMP_ID_ONBOARD_COMPUTER,
-                 georef: GeoRef | None = None, baud: int = 57600):
+                 georef: GeoRef | None = None, baud: int = 57600, key: bytes | None = None,
+                 link_id: int = 0):
         self.conn = _connect(url, source_system=system_id, source_component=component_id,
                              baud=baud)
+        if key is not None:  # sign every message (MAVLink 2 signing)
+            self.conn.setup_signing(key, sign_outgoing=True, link_id=link_id,
+                                    initial_timestamp=signing_timestamp())
         self.georef = georef
         self.t0 = time.monotonic()
         self._hb_stop = threading.Event()
@@ -157,7 +226,17 @@ class _Context:
 class MavlinkIngest:
     """Background thread reading a MAVLink stream into the store (see the module docstring)."""
 
-    def __init__(self, url: str, store: Store, georef: GeoRef | None = None):
+    def __init__(self, url: str, store: Store, georef: GeoRef | None = None,
+                 key: bytes | None = None, systems: list[int] | tuple[int, ...] = ()):
+        if key is None or len(key) != 32:
+            raise InputError("mavlink key", "MAVLink ingest needs a 32-byte signing key: "
+                             "unsigned MAVLink is not accepted")
+        if not systems:
+            raise InputError("mavlink systems", "MAVLink ingest needs the system ids to accept")
+        self.key = key
+        self.systems = frozenset(int(s) for s in systems)
+        self.rejected = 0
+        self._parser: Any = None
         self.url = url
         self.store = store
         self.georef = georef
@@ -182,9 +261,13 @@ class MavlinkIngest:
             self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             self._sock.bind((host, int(port)))
             self._sock.settimeout(0.3)
+            self._parser = _verifying(mav.MAVLink(None, srcSystem=255, srcComponent=190),
+                                      self.key)
+            self._parser.robust_parsing = True
         else:
             self.conn = _connect(self.url, source_system=255, source_component=190)
             self.conn.mav.robust_parsing = True  # bad bytes are skipped, not raised
+            _verifying(self.conn.mav, self.key)
         self._thread = threading.Thread(target=self._run, name="mavlink-ingest", daemon=True)
         self._thread.start()
         log.warning("ingesting MAVLink from %s", self.url)
@@ -205,8 +288,9 @@ class MavlinkIngest:
             data, _addr = self._sock.recvfrom(65535)
         except TimeoutError:
             return []
-        parser = mav.MAVLink(None, srcSystem=255, srcComponent=190)
-        parser.robust_parsing = True
+        parser = self._parser  # one parser: its signing state (stream timestamps) persists
+        parser.buf, parser.buf_index = bytearray(), 0  # a datagram never continues another
+        parser.expected_length = mav.HEADER_LEN_V1 + 2
         return [m for m in (parser.parse_buffer(data) or []) if m is not None]
 
     def _run(self) -> None:
@@ -247,10 +331,13 @@ class MavlinkIngest:
         return (lon, lat), True
 
     def handle(self, msg: Any) -> None:
-        """Ingest one decoded message."""
+        """Ingest one decoded (signature-verified) message from a configured system."""
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if src[0] not in self.systems or not msg.get_signed():
+            self.rejected += 1
+            return
         self.messages += 1
         typ = msg.get_type()
-        src = (msg.get_srcSystem(), msg.get_srcComponent())
         uav = f"mav-{src[0]}"
         ctx = self._ctx.setdefault(src, _Context())
         if typ == "HEARTBEAT":

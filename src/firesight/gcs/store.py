@@ -32,13 +32,22 @@ from typing import Any
 
 from sqlalchemy import create_engine, event, text
 from sqlalchemy.engine import Connection, Engine
+from sqlalchemy.exc import SQLAlchemyError
 
 from ..errors import FiresightError, InputError
-from .images import MAX_PIXELS, ImageInfo, check_image, image_header
+from .images import (
+    MAX_DECODED_BYTES,
+    MAX_PIXELS,
+    ImageInfo,
+    check_image_thumb,
+    image_header,
+    thumbnail,
+)
 
 __all__ = [
     "Store", "AlarmUpload", "TokenInfo", "StoreError", "StoreFull", "NotFound", "Conflict",
-    "MIGRATIONS", "ROLES", "STATUSES", "valid_id", "valid_sha256", "MAX_IMAGE_BYTES",
+    "MIGRATIONS", "ROLES", "STATUSES", "valid_id", "valid_sha256", "valid_evidence_url",
+    "MAX_IMAGE_BYTES",
 ]
 
 MAX_IMAGE_BYTES = 8 * 1024 * 1024
@@ -77,6 +86,29 @@ def valid_id(kind: str, value: str) -> str:
     return value
 
 
+def valid_evidence_url(value: str) -> str:
+    """``value`` if it is an ``http``/``https`` URL with a host or a relative reference (no
+    scheme, not ``//host``), else InputError: ``javascript:``, ``data:``, backslashes, control
+    characters and white space are refused, so the dashboard can use it as a link."""
+    from urllib.parse import urlsplit
+
+    if not isinstance(value, str) or not value or len(value) > 300:
+        raise InputError("evidence_urls", "must be a non-empty URL of at most 300 characters")
+    if any(ch.isspace() or ord(ch) < 32 or ord(ch) == 127 or ch == "\\" for ch in value):
+        raise InputError("evidence_urls", "white space, control characters and backslashes are "
+                         "not allowed in a URL")
+    try:
+        u = urlsplit(value)
+    except ValueError:
+        raise InputError("evidence_urls", "not a URL") from None
+    if u.scheme.lower() in ("http", "https") and u.netloc:
+        return value
+    if not u.scheme and not u.netloc and not value.startswith("//") \
+            and ":" not in value.split("/", 1)[0]:
+        return value
+    raise InputError("evidence_urls", "only http://, https:// or relative links are allowed")
+
+
 def valid_sha256(value: str) -> str:
     """``value`` if it is 64 lower-case hex digits, else InputError."""
     if not isinstance(value, str) or not _SHA.match(value):
@@ -90,6 +122,8 @@ class TokenInfo:
 
     name: str
     role: str
+    uav_id: str | None = None
+    """The one vehicle a ``uav`` token may post as (``None`` for the other roles)."""
 
     def allows(self, role: str) -> bool:
         """True when this token's role includes ``role``."""
@@ -120,6 +154,8 @@ class AlarmUpload:
         valid_id("uav_id", self.uav_id)
         for sha in self.images:
             valid_sha256(sha)
+        for u in self.evidence_urls:
+            valid_evidence_url(u)
         if self.kind not in ("fire", "smoke"):
             raise InputError("kind", f"must be fire or smoke, got {self.kind!r}")
         if self.uav_state not in ("candidate", "confirmed"):
@@ -170,11 +206,28 @@ def _m2(dialect: str) -> list[str]:
     return ["ALTER TABLE alarms ADD COLUMN evidence_urls TEXT NOT NULL DEFAULT '[]'"]
 
 
+def _m3(dialect: str) -> list[str]:
+    return [
+        "ALTER TABLE tokens ADD COLUMN uav_id VARCHAR(128)",
+        # existing uav tokens are bound to the vehicle of their own name
+        "UPDATE tokens SET uav_id = name WHERE role = 'uav'",
+        """CREATE TABLE health_probe (
+            station VARCHAR(128) PRIMARY KEY, at DOUBLE PRECISION NOT NULL)""",
+    ]
+
+
 MIGRATIONS: list[tuple[int, str, Callable[[str], list[str]]]] = [
     (1, "initial schema", _m1),
     (2, "evidence URLs (MAVLink CAMERA_IMAGE_CAPTURED)", _m2),
+    (3, "uav tokens bound to one uav_id; health write probe", _m3),
 ]
 """``(version, description, statements(dialect))``, applied in order by :meth:`Store.migrate`."""
+
+
+def _one_line(exc: BaseException) -> str:
+    """The first line of an error message (SQLAlchemy appends SQL and a link on more lines)."""
+    text_ = str(getattr(exc, "orig", None) or exc).strip().splitlines()
+    return text_[0] if text_ else type(exc).__name__
 
 
 def _hash_token(token: str) -> str:
@@ -210,8 +263,22 @@ class Store:
 
     def __init__(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None = None,
                  max_image_bytes: int = MAX_IMAGE_BYTES, max_pixels: int = MAX_PIXELS,
-                 migrate: bool = True, upto: int | None = None, synchronous: str = "FULL"):
+                 migrate: bool = True, upto: int | None = None, synchronous: str = "FULL",
+                 max_decoded_bytes: int = MAX_DECODED_BYTES):
+        try:
+            self._open(db, image_dir, max_image_bytes, max_pixels, migrate, upto, synchronous,
+                       max_decoded_bytes)
+        except (OSError, SQLAlchemyError) as exc:
+            raise StoreError(f"cannot open the ground-station store {db}: "
+                             f"{_one_line(exc)}") from exc
+
+    def _open(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None,
+              max_image_bytes: int, max_pixels: int, migrate: bool, upto: int | None,
+              synchronous: str, max_decoded_bytes: int) -> None:
         url, path = _url_of(db)
+        self.max_decoded_bytes = int(max_decoded_bytes)
+        self._db_path = path
+        self._db_ino: int | None = None
         self.url = url
         self.max_image_bytes = int(max_image_bytes)
         self.max_pixels = int(max_pixels)
@@ -244,8 +311,11 @@ class Store:
             self.dialect = self.engine.dialect.name
             self._write_lock = None
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
+        self._thumb_lock = threading.Lock()
+        self._decode = threading.BoundedSemaphore(2)  # full-image decodes at once (memory)
         if migrate:
             self.migrate(upto)
+        self._db_ino = self._db_path.stat().st_ino if self._db_path is not None else None
 
     # --- plumbing --------------------------------------------------------------------------
 
@@ -255,6 +325,42 @@ class Store:
 
     def _write(self) -> _WriteTx:
         return _WriteTx(self)
+
+    def _check_db_file(self) -> None:
+        """Refuse writes when the SQLite file was deleted or replaced under us: the open
+        connection would keep writing to an unlinked file, acknowledging alarms that are lost
+        at the next start."""
+        if self._db_path is None or self._db_ino is None:
+            return
+        try:
+            ino = self._db_path.stat().st_ino
+        except OSError as exc:
+            raise StoreError(f"database file {self._db_path} is gone ({exc.strerror}); "
+                             "writes are refused") from exc
+        if ino != self._db_ino:
+            raise StoreError(f"database file {self._db_path} was replaced; writes are refused "
+                             "until the station restarts")
+
+    def check_writable(self, station: str = "firesight-gcs") -> None:
+        """Prove that a write works: a row in ``health_probe`` committed and a file written
+        and removed in the image folder. Raises :class:`StoreError` otherwise (``/health``)."""
+        try:
+            with self._write() as c:
+                c.execute(text("INSERT INTO health_probe VALUES (:s, :t) ON CONFLICT (station) "
+                               "DO UPDATE SET at = excluded.at"),
+                          {"s": station[:128], "t": time.time()})
+        except SQLAlchemyError as exc:
+            raise StoreError(f"database not writable: {_one_line(exc)}") from exc
+        probe = self.image_dir / f".health-{os.getpid()}-{secrets.token_hex(4)}"
+        try:
+            with open(probe, "wb") as fh:
+                fh.write(b"ok")
+                fh.flush()
+                os.fsync(fh.fileno())
+            probe.unlink()
+        except OSError as exc:
+            raise StoreError(f"image folder {self.image_dir} not writable: {exc.strerror}") \
+                from exc
 
     def subscribe(self, listener: Callable[[dict[str, Any]], None]) -> None:
         """Call ``listener(event)`` after each committed change (alarm, status, position)."""
@@ -304,18 +410,28 @@ class Store:
 
     # --- tokens ----------------------------------------------------------------------------
 
-    def create_token(self, name: str, role: str = "uav") -> str:
-        """Create a token for ``name`` and return it (shown once; only its hash is stored)."""
+    def create_token(self, name: str, role: str = "uav", uav_id: str | None = None) -> str:
+        """Create a token for ``name`` and return it (shown once; only its hash is stored).
+
+        A ``uav`` token is bound to one vehicle, ``uav_id`` (default: the token's name): it may
+        upload only alarms and positions of that vehicle.
+        """
         valid_id("token name", name)
         if role not in ROLES:
             raise InputError("role", f"must be one of {', '.join(ROLES)}, got {role!r}")
+        if role == "uav":
+            uav_id = valid_id("uav_id", uav_id or name)
+        elif uav_id is not None:
+            raise InputError("uav_id", "only uav tokens are bound to a vehicle")
         token = f"fs_{secrets.token_urlsafe(32)}"
         with self._write() as c:
             exists = c.execute(text("SELECT 1 FROM tokens WHERE name = :n"), {"n": name}).first()
             if exists:
                 raise Conflict(f"token {name!r} exists (revoke it first)")
-            c.execute(text("INSERT INTO tokens VALUES (:n, :h, :r, :t)"),
-                      {"n": name, "h": _hash_token(token), "r": role, "t": time.time()})
+            c.execute(text("INSERT INTO tokens (name, token_hash, role, created_at, uav_id) "
+                           "VALUES (:n, :h, :r, :t, :u)"),
+                      {"n": name, "h": _hash_token(token), "r": role, "t": time.time(),
+                       "u": uav_id})
         return token
 
     def check_token(self, token: str | None) -> TokenInfo | None:
@@ -323,15 +439,17 @@ class Store:
         if not token or len(token) > 200:
             return None
         with self.engine.connect() as c:
-            row = c.execute(text("SELECT name, role FROM tokens WHERE token_hash = :h"),
+            row = c.execute(text("SELECT name, role, uav_id FROM tokens WHERE token_hash = :h"),
                             {"h": _hash_token(token)}).first()
-        return TokenInfo(row[0], row[1]) if row else None
+        return TokenInfo(row[0], row[1], row[2]) if row else None
 
     def list_tokens(self) -> list[dict[str, Any]]:
         """Token names, roles and creation times (never the secrets)."""
         with self.engine.connect() as c:
-            rows = c.execute(text("SELECT name, role, created_at FROM tokens ORDER BY name"))
-            return [{"name": r[0], "role": r[1], "created_at": r[2]} for r in rows]
+            rows = c.execute(text("SELECT name, role, created_at, uav_id FROM tokens "
+                                  "ORDER BY name"))
+            return [{"name": r[0], "role": r[1], "created_at": r[2], "uav_id": r[3]}
+                    for r in rows]
 
     def revoke_token(self, name: str) -> bool:
         """Delete the token ``name``; True when it existed."""
@@ -358,19 +476,23 @@ class Store:
         sha = hashlib.sha256(data).hexdigest()
         if expect_sha256 is not None and sha != expect_sha256:
             raise InputError("image", "content does not match its SHA-256 id")
-        info = check_image(data, self.max_pixels)
+        with self._decode:
+            info, thumb = check_image_thumb(data, self.max_pixels, self.max_decoded_bytes)
         path = self.image_path(sha)
         created = not path.exists()
         if created:
+            self._write_file(self.thumb_path(sha), thumb)
             self._write_file(path, data)
         # The ``images`` row is added by the alarm that references it (one commit per alarm,
         # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
         return sha, info, created
 
     def _write_file(self, path: Path, data: bytes) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
         try:
+            if not self.image_dir.is_dir():
+                raise FileNotFoundError(errno.ENOENT, "image folder is gone", str(self.image_dir))
+            path.parent.mkdir(exist_ok=True)
             with open(tmp, "wb") as fh:
                 fh.write(data)
                 fh.flush()
@@ -380,7 +502,32 @@ class Store:
             tmp.unlink(missing_ok=True)
             if exc.errno in (errno.ENOSPC, errno.EDQUOT):
                 raise StoreFull(f"image store {self.image_dir} is full: {exc.strerror}") from exc
-            raise StoreError(f"cannot write image: {exc}") from exc
+            raise StoreError(f"cannot write image to {self.image_dir}: "
+                             f"{exc.strerror or exc}") from exc
+
+    def thumb_path(self, sha256: str) -> Path:
+        """Where the cached thumbnail of an image is."""
+        valid_sha256(sha256)
+        return self.image_dir / sha256[:2] / f"{sha256[2:]}.thumb.jpg"
+
+    def thumbnail(self, sha256: str) -> Path:
+        """The cached 160-pixel JPEG thumbnail of a stored image, made once (on upload, or on
+        first request for images stored before thumbnails were cached; one at a time)."""
+        tp = self.thumb_path(sha256)
+        if tp.is_file():
+            return tp
+        with self._thumb_lock:
+            if tp.is_file():
+                return tp
+            try:
+                data = self.image_path(sha256).read_bytes()
+            except FileNotFoundError:
+                raise NotFound("no such image") from None
+            except OSError as exc:
+                raise StoreError(f"cannot read image: {exc.strerror}") from exc
+            with self._decode:
+                self._write_file(tp, thumbnail(data))
+        return tp
 
     def _file_info(self, sha256: str) -> dict[str, Any] | None:
         """Metadata of an uploaded image file from its header (it was verified on upload)."""
@@ -650,6 +797,7 @@ class _WriteTx:
         self._cm: Any = None
 
     def __enter__(self) -> Connection:
+        self.store._check_db_file()
         if self.store._write_lock is not None:
             self.store._write_lock.acquire()
         try:

@@ -3,19 +3,30 @@
 
 const $ = (s) => document.querySelector(s);
 const API = "/api/v1";
-const state = { alarms: [], selected: null, tracks: {}, origin: null, filter: "" };
+const state = { alarms: [], selected: null, tracks: {}, origin: null, filter: "", offset: 0, pageSize: 100 };
 
 // --- token: from #token=… once (then removed from the address bar) or localStorage ----------
+// Deep links: "#token=…&/alarm/ID", "#/alarm/ID&token=…", "#/incident/ID" all work.
+function splitHash(hash) {
+  const parts = hash.replace(/^#/, "").split("&");
+  let tok = null;
+  const rest = [];
+  for (const p of parts) {
+    if (p.startsWith("token=")) tok = decodeURIComponent(p.slice(6)); else if (p) rest.push(p);
+  }
+  return { tok, route: rest.join("&") };
+}
 (function initToken() {
-  const m = location.hash.match(/token=([^&]+)/);
-  if (m) {
-    localStorage.setItem("fs-token", decodeURIComponent(m[1]));
-    history.replaceState(null, "", location.pathname + location.hash.replace(/[#&]?token=[^&]+/, ""));
+  const { tok, route } = splitHash(location.hash);
+  if (tok !== null) {
+    localStorage.setItem("fs-token", tok);
+    history.replaceState(null, "", location.pathname + location.search + (route ? "#" + route : ""));
   }
   $("#token").value = localStorage.getItem("fs-token") || "";
   $("#token").addEventListener("change", (e) => {
     localStorage.setItem("fs-token", e.target.value.trim());
     whoami();
+    headerLinks();
   });
 })();
 
@@ -50,6 +61,18 @@ function fmtPos(a) {
   return a.geo ? `${y.toFixed(5)}, ${x.toFixed(5)}` : `E ${x.toFixed(1)} N ${y.toFixed(1)} m`;
 }
 
+// the header's export links carry the token too (they are plain links: no header can be set)
+function headerLinks() {
+  document.querySelectorAll("a[data-api]").forEach((a) => { a.href = withToken(a.dataset.api); });
+}
+// only http(s) or same-site relative links are followed (the server checks this as well)
+function safeHref(u) {
+  try {
+    const url = new URL(u, location.href);
+    return url.protocol === "http:" || url.protocol === "https:" ? url.href : null;
+  } catch (e) { return null; }
+}
+
 async function whoami() {
   if (!token()) { $("#whoami").textContent = "(read-only)"; return; }
   try { const w = await getJSON(API + "/whoami"); $("#whoami").textContent = `${w.name} (${w.role})`; }
@@ -60,9 +83,14 @@ async function whoami() {
 let known = new Set();
 async function loadAlarms() {
   const q = state.filter ? "&status=" + state.filter : "";
-  const data = await getJSON(API + "/alarms?limit=200" + q);
+  const data = await getJSON(`${API}/alarms?limit=${state.pageSize}&offset=${state.offset}` + q);
   state.alarms = data.alarms;
   $("#counts").textContent = `${data.total} alarm${data.total === 1 ? "" : "s"}`;
+  const last = Math.min(data.total, state.offset + data.alarms.length);
+  $("#page-info").textContent = data.total ? `${state.offset + 1}–${last} of ${data.total}` : "";
+  $("#page-prev").disabled = state.offset === 0;
+  $("#page-next").disabled = data.next_offset == null;
+  state.nextOffset = data.next_offset;
   const tb = $("#alarms tbody");
   tb.replaceChildren();
   for (const a of data.alarms) {
@@ -94,7 +122,7 @@ async function showAlarm(id) {
   $("#detail").hidden = false;
   $("#d-id").textContent = a.alarm_id;
   const b = $("#d-status"); b.textContent = a.status; b.className = "badge " + a.status;
-  $("#d-cap").href = `${API}/exports/cap/${encodeURIComponent(a.alarm_id)}.xml`;
+  $("#d-cap").href = withToken(`${API}/exports/cap/${encodeURIComponent(a.alarm_id)}.xml`);
   $("#d-cap").hidden = a.status !== "confirmed";
   const canAct = !!token();
   $("#btn-confirm").disabled = !canAct || a.status === "confirmed";
@@ -117,7 +145,10 @@ async function showAlarm(id) {
     fig.append(over);
     box.append(fig);
   });
-  for (const u of a.evidence_urls || []) box.append(el("a", { href: u, text: "evidence link" }));
+  for (const u of a.evidence_urls || []) {
+    const href = safeHref(u);
+    if (href) box.append(el("a", { href, text: "evidence link", rel: "noopener noreferrer", target: "_blank" }));
+  }
   const info = $("#d-info"); info.replaceChildren();
   const rows = [["UAV", a.uav_id], ["kind", a.kind], ["UAV says", a.uav_state], ["track", a.track_id],
     ["position", fmtPos(a)], ["± (1σ)", a.position_sigma != null ? a.position_sigma.toFixed(1) + " m" : "—"],
@@ -143,7 +174,9 @@ async function setStatus(status) {
 $("#btn-confirm").addEventListener("click", () => setStatus("confirmed"));
 $("#btn-dismiss").addEventListener("click", () => setStatus("dismissed"));
 $("#btn-reset").addEventListener("click", () => setStatus("new"));
-$("#filter").addEventListener("change", (e) => { state.filter = e.target.value; loadAlarms(); });
+$("#filter").addEventListener("change", (e) => { state.filter = e.target.value; state.offset = 0; loadAlarms(); });
+$("#page-prev").addEventListener("click", () => { state.offset = Math.max(0, state.offset - state.pageSize); loadAlarms(); });
+$("#page-next").addEventListener("click", () => { if (state.nextOffset != null) { state.offset = state.nextOffset; loadAlarms(); } });
 
 // --- map: UAV tracks and fires in local metres (or lon/lat scaled by cos(lat)) -------------------
 async function loadTracks() {
@@ -205,7 +238,7 @@ function drawMap() {
 
 // --- routing and live updates -----------------------------------------------------------------
 function route() {
-  const m = location.hash.match(/^#\/alarm\/(.+)$/);
+  const m = splitHash(location.hash).route.match(/^\/alarm\/(.+)$/);
   if (m) showAlarm(decodeURIComponent(m[1])); else { state.selected = null; $("#detail").hidden = true; }
 }
 window.addEventListener("hashchange", route);
@@ -234,6 +267,7 @@ function connect() {
 setInterval(() => refreshSoon(true), 15000);
 
 whoami();
+headerLinks();
 loadAlarms().then(route).catch((e) => { $("#empty").textContent = String(e); });
 loadTracks().catch(() => {});
 connect();
