@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import text
 
-from firesight.gcs.loadgen import percentile, run_load
+from firesight.gcs.loadgen import fleet_uav_id, percentile, run_load
 from firesight.gcs.store import Store
 
 from .conftest import ARTIFACTS, live_server
@@ -16,8 +16,12 @@ from .conftest import ARTIFACTS, live_server
 @pytest.mark.slow
 def test_fifty_uavs_ten_thousand_alarms(tmp_path: Path) -> None:
     srv = live_server(tmp_path)
+    s = Store(srv.db)  # one bound uav token per simulated vehicle, as a real fleet has
+    tokens = {fleet_uav_id(k): s.create_token(f"t-{k}", "uav", uav_id=fleet_uav_id(k))
+              for k in range(50)}
+    s.close()
     try:
-        rep = run_load(srv.url, srv.uav, uavs=50, alarms=10_000, outbox_dir=tmp_path / "boxes",
+        rep = run_load(srv.url, tokens, uavs=50, alarms=10_000, outbox_dir=tmp_path / "boxes",
                        timeout=500)
     finally:
         srv.stop()

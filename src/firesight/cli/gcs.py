@@ -77,7 +77,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     ld = gsub.add_parser("load", help="simulate a fleet of UAVs posting alarms (load test)")
     ld.add_argument("--url", default="http://127.0.0.1:8600")
-    ld.add_argument("--token", required=True)
+    ld.add_argument("--token", help="one operator/admin token for the whole fleet")
+    ld.add_argument("--db", help="create one bound uav token per simulated UAV in this store "
+                    "(the station's SQLite file or postgresql:// URL) instead of --token")
     ld.add_argument("--uavs", type=int, default=50)
     ld.add_argument("--alarms", type=int, default=10_000, help="total alarms over all UAVs")
     ld.add_argument("--outbox-dir", type=Path, default=Path("gcs-load-outboxes"))
@@ -166,9 +168,28 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _load(args: argparse.Namespace) -> int:
+    from ..errors import InputError
     from ..gcs.loadgen import run_load
 
-    report = run_load(args.url, args.token, uavs=args.uavs, alarms=args.alarms,
+    token: str | dict[str, str]
+    if args.db:
+        from ..gcs.loadgen import fleet_uav_id
+        from ..gcs.store import Store
+
+        store = Store(args.db)
+        names = {t["name"] for t in store.list_tokens()}
+        token = {}
+        for k in range(args.uavs):
+            uav = fleet_uav_id(k)
+            if f"load-{uav}" in names:
+                store.revoke_token(f"load-{uav}")
+            token[uav] = store.create_token(f"load-{uav}", "uav", uav_id=uav)
+        store.close()
+    elif args.token:
+        token = args.token
+    else:
+        raise InputError("--token", "give --token (operator) or --db (per-UAV tokens)")
+    report = run_load(args.url, token, uavs=args.uavs, alarms=args.alarms,
                       outbox_dir=args.outbox_dir)
     print(report.line())
     return 0 if report.ok else 1

@@ -17,7 +17,7 @@ import numpy as np
 from ..types import Alarm, Detection
 from .client import GcsClient
 
-__all__ = ["LoadReport", "run_load", "percentile"]
+__all__ = ["LoadReport", "run_load", "percentile", "fleet_uav_id"]
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -60,7 +60,7 @@ def _fleet_member(k: int, n: int, url: str, token: str, outbox: Path, seed: int,
     client = GcsClient(url, token, outbox, backoff_min=0.1, backoff_max=2.0)
     clients[k] = client
     ready.wait()
-    uav = f"uav-{k:03d}"
+    uav = fleet_uav_id(k)
     for i in range(n):
         img = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
         aid = f"{uav}-{uuid.uuid4().hex[:12]}"
@@ -72,10 +72,18 @@ def _fleet_member(k: int, n: int, url: str, token: str, outbox: Path, seed: int,
         ids.append(aid)
 
 
-def run_load(url: str, token: str, uavs: int = 50, alarms: int = 10_000,
+def fleet_uav_id(k: int) -> str:
+    """The vehicle id of simulated UAV ``k``."""
+    return f"uav-{k:03d}"
+
+
+def run_load(url: str, token: str | dict[str, str], uavs: int = 50, alarms: int = 10_000,
              outbox_dir: str | Path = "gcs-load-outboxes", seed: int = 0,
              timeout: float = 600.0) -> LoadReport:
-    """Post ``alarms`` alarms from ``uavs`` concurrent simulated UAVs and wait for delivery."""
+    """Post ``alarms`` alarms from ``uavs`` concurrent simulated UAVs and wait for delivery.
+
+    ``token``: one operator/admin token for all (it may post for any vehicle), or
+    ``{uav_id: uav token}`` with a token bound to each :func:`fleet_uav_id` (as real UAVs)."""
     outbox_dir = Path(outbox_dir)
     outbox_dir.mkdir(parents=True, exist_ok=True)
     per = [alarms // uavs + (1 if k < alarms % uavs else 0) for k in range(uavs)]
@@ -96,8 +104,11 @@ def run_load(url: str, token: str, uavs: int = 50, alarms: int = 10_000,
                     pass
                 stop.wait(0.25)
 
+    def tok(k: int) -> str:
+        return token if isinstance(token, str) else token[fleet_uav_id(k)]
+
     threads = [threading.Thread(target=_fleet_member, args=(
-        k, per[k], url, token, outbox_dir / f"uav-{k:03d}.outbox", seed, ids, clients, ready))
+        k, per[k], url, tok(k), outbox_dir / f"uav-{k:03d}.outbox", seed, ids, clients, ready))
         for k in range(uavs)]
     for th in threads:
         th.start()
