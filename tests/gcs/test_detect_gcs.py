@@ -34,6 +34,8 @@ def test_detect_posts_alarms(server: LiveServer, tmp_path: Path) -> None:
     assert len(ids) == len(set(ids))
     assert len({a["track_id"] for a in alarms}) == len(alarms)  # one alarm per track
     a = s.get_alarm(ids[0])
+    assert s.count_incidents() == 1  # all track fragments of the one fire: one incident
+    assert s.list_incidents()[0]["n_alarms"] == len(alarms)
     s.close()
     assert a is not None and a["uav_id"] == "uav-1" and len(a["images"]) == 1
     assert (a["images"][0]["width"], a["images"][0]["height"]) == (160, 96)

@@ -50,30 +50,33 @@ def _wait(pred, timeout: float = 10.0) -> bool:  # type: ignore[no-untyped-def]
     return False
 
 
-def test_notification_rate_limit_retry_attachment(store: Store, receiver, caplog) -> None:  # type: ignore[no-untyped-def]
+def test_one_notification_per_incident_state_change(store: Store, receiver, caplog) -> None:  # type: ignore[no-untyped-def]
     receiver["fail"] = 2  # the first two sends fail: retried with back-off
     sha = store.put_image(jpeg(1))[0]
     n = Notifier([receiver["url"]], store, georef=GeoRef(42.0, -8.0), backoff_s=0.05)
     n.start()
     try:
-        store.upsert_alarm(AlarmUpload("n-1", "uav-1", 1.0, track_id=3, position=(100.0, 50.0),
-                                       position_sigma=5.0, images=[sha]))
+        store.upsert_alarm(AlarmUpload("uav-1-r1-T3", "uav-1", 1.0, track_id=3,
+                                       position=(100.0, 50.0), position_sigma=5.0, images=[sha]))
         assert _wait(lambda: len(receiver["got"]) == 1)
-        for k in range(5):  # the same fire again and again: rate-limited
-            store.upsert_alarm(AlarmUpload("n-1", "uav-1", 2.0 + k, track_id=3,
-                                           position=(100.0 + k, 50.0), images=[sha]))
-        store.upsert_alarm(AlarmUpload("n-1", "uav-1", 9.0, uav_state="confirmed", track_id=3,
-                                       position=(101.0, 50.0), images=[sha]))  # escalation
-        store.set_status("n-1", "confirmed", "op")  # already notified as confirmed
-        store.upsert_alarm(AlarmUpload("n-2", "uav-1", 1.0, position=(0.0, 0.0)))  # other fire
+        for k in range(5):  # more alarms of the same fire (re-posts, other track fragments)
+            store.upsert_alarm(AlarmUpload(f"uav-1-r1-T{10 + k}", "uav-1", 2.0 + k,
+                                           track_id=10 + k, position=(100.0 + k, 50.0)))
+        store.upsert_alarm(AlarmUpload("uav-1-r1-T3", "uav-1", 9.0, uav_state="confirmed",
+                                       track_id=3, position=(101.0, 50.0), images=[sha]))
+        inc = store.get_alarm("uav-1-r1-T3")["incident_id"]  # type: ignore[index]
+        assert store.get_incident(inc)["n_alarms"] == 6  # type: ignore[index]
+        store.set_incident_status(inc, "confirmed", "op1")
+        store.set_incident_status(inc, "closed", "op1")
         assert _wait(lambda: len(receiver["got"]) == 3)
         time.sleep(0.5)
     finally:
         n.stop()
     got = receiver["got"]
-    assert len(got) == 3 and n.failures == 2
+    assert [g["title"].split(" — ")[0] for g in got] == [
+        "FIRE incident opened", "FIRE incident confirmed", "FIRE incident closed"]
+    assert n.failures == 2
     first = got[0]
-    assert first["title"].startswith("FIRE candidate") and "uav-1" in first["title"]
     lon, lat = GeoRef(42.0, -8.0).to_lonlat(100.0, 50.0)
     assert f"{lat:.5f}, {lon:.5f}" in first["message"] and "± 5 m" in first["message"]
     att = first["attachments"][0]
@@ -81,7 +84,7 @@ def test_notification_rate_limit_retry_attachment(store: Store, receiver, caplog
     import base64
 
     assert base64.b64decode(att["base64"]) == store.image_path(sha).read_bytes()
-    assert got[1]["title"].startswith("FIRE confirmed")
+    assert "by op1" in got[1]["message"] and "6 alarms" in got[1]["message"]
     assert "failed" in caplog.text
 
 

@@ -1,5 +1,9 @@
-"""Phone notifications of alarms through Apprise URLs (``ntfy://``, ``tgram://``, ``mailto://``,
-``json://`` …): a title, the fire's coordinates and the first evidence image attached.
+"""Phone notifications of incidents through Apprise URLs (``ntfy://``, ``tgram://``,
+``mailto://``, ``json://`` …): a title, the fire's coordinates and the first evidence image
+attached.
+
+- One notification per incident state change — when an incident **opens**, is **confirmed** and
+  is **closed** — never per alarm: the 13 track fragments of one fire make one message.
 
 - Rate-limited per fire (alarm id): at most one notification per ``min_interval_s``, except that
   an escalation (UAV or operator confirmation) is always sent once.
@@ -23,7 +27,10 @@ from .exports import lonlat
 from .geo import GeoRef
 from .store import Store
 
-__all__ = ["Notifier", "Notification", "compose"]
+__all__ = ["Notifier", "Notification", "compose", "compose_incident", "NOTIFY_STATES"]
+
+NOTIFY_STATES = ("opened", "confirmed", "closed")
+"""Incident events that are notified."""
 
 log = logging.getLogger(__name__)
 
@@ -61,6 +68,29 @@ def compose(alarm: dict[str, Any], georef: GeoRef | None, image_url: str | None)
             f"\nalarm {alarm['alarm_id']}, track {alarm.get('track_id')}, operator status "
             f"{alarm['status']}" + (f"\n{alarm['message']}" if alarm.get("message") else ""))
     return Notification(alarm["alarm_id"], title, body, image_url)
+
+
+def compose_incident(inc: dict[str, Any], state: str, georef: GeoRef | None,
+                     image_url: str | None) -> Notification:
+    """Title and body of an incident state change (``opened``, ``confirmed``, ``closed``)."""
+    what = "FIRE" if inc["kind"] == "fire" else "SMOKE"
+    title = f"{what} incident {state} — {', '.join(inc['uav_ids'][:3])}"
+    pos = inc.get("position")
+    ll = None
+    if pos is not None:
+        ll = tuple(pos) if inc["geo"] else (georef.to_lonlat(*pos) if georef else None)
+    if ll is not None:
+        where = f"{ll[1]:.5f}, {ll[0]:.5f} (lat, lon)"
+    elif pos is not None:
+        where = "local E {:.1f} m, N {:.1f} m".format(*pos)
+    else:
+        where = "position unknown"
+    sigma = inc.get("position_sigma")
+    by = f" by {inc['status_by']}" if state != "opened" and inc.get("status_by") else ""
+    body = (where + (f" ± {sigma:.0f} m" if sigma is not None else "") +
+            f"\nincident {inc['incident_id']}{by}: {inc['n_alarms']} alarm"
+            f"{'s' if inc['n_alarms'] != 1 else ''}, status {inc['status']}")
+    return Notification(f"{inc['incident_id']}:{state}", title, body, image_url)
 
 
 @dataclass
@@ -101,7 +131,26 @@ class Notifier:
             self._thread.join(timeout)
 
     def on_event(self, ev: dict[str, Any]) -> None:
-        """Store listener: queue a notification when the rate limit allows."""
+        """Store listener: queue a notification when an incident opens, is confirmed or closed."""
+        if ev.get("type") != "incident" or ev.get("state") not in NOTIFY_STATES:
+            return
+        inc = self.store.get_incident(ev["incident_id"])
+        if inc is None:
+            return
+        attach = None
+        for a in inc.get("alarms", []):
+            if a["images"]:
+                img = a["images"][0]
+                ext = "png" if img["mime"] == "image/png" else "jpg"
+                path = self.store.image_path(img["sha256"])
+                attach = (f"file://{quote(str(path))}?name=evidence.{ext}"
+                          f"&mime={quote(img['mime'])}")
+                break
+        self._q.put(compose_incident(inc, ev["state"], self.georef, attach))
+
+    def on_alarm_event(self, ev: dict[str, Any]) -> None:
+        """Per-alarm notifications (the behaviour before incidents; not subscribed by default):
+        queue one when the rate limit allows."""
         if ev.get("type") not in ("alarm", "status"):
             return
         if ev.get("type") == "status" and ev.get("status") != "confirmed":

@@ -12,7 +12,7 @@ from ..errors import InputError
 from .store import AlarmUpload, valid_evidence_url
 
 __all__ = ["ID_PATTERN", "SHA_PATTERN", "DetectionIn", "AlarmIn", "AlarmAck", "ImageAck",
-           "StatusIn", "PositionsIn", "Problem", "AlarmPage"]
+           "StatusIn", "PositionsIn", "Problem", "AlarmPage", "IncidentStatusIn"]
 
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$"
 SHA_PATTERN = r"^[0-9a-f]{64}$"
@@ -156,3 +156,16 @@ class AlarmPage(BaseModel):
     offset: int
     limit: int
     next_offset: int | None
+
+
+class IncidentStatusIn(BaseModel):
+    """An operator decision on an incident."""
+
+    model_config = ConfigDict(extra="forbid")
+    status: Literal["open", "confirmed", "dismissed", "closed"]
+    note: Annotated[str, Field(max_length=500)] = ""
+
+    @field_validator("note")
+    @classmethod
+    def _note(cls, v: str) -> str:
+        return _no_nul(v)

@@ -51,7 +51,7 @@ from sqlalchemy.exc import SQLAlchemyError
 
 from .. import __version__
 from ..errors import ConfigError, FiresightError, InputError
-from .api import alarms, events, exports, images, meta, uavs
+from .api import alarms, events, exports, images, incidents, meta, uavs
 from .api.deps import AuthLimiter
 from .geo import GeoRef
 from .store import Conflict, NotFound, Store, StoreError, StoreFull
@@ -367,8 +367,8 @@ def create_app(store: Store, settings: ServerSettings | None = None) -> FastAPI:
         return JSONResponse({"detail": str(exc)}, status_code=422)
 
     # --- routes ----------------------------------------------------------------------------
-    for r in (meta.router, images.router, alarms.router, uavs.router, events.router,
-              exports.router):
+    for r in (meta.router, images.router, alarms.router, incidents.router, uavs.router,
+              events.router, exports.router):
         app.include_router(r)
 
     @app.get("/api/v1/config", tags=["meta"])

@@ -35,6 +35,7 @@ from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.exc import SQLAlchemyError
 
 from ..errors import FiresightError, InputError
+from . import incidents as _incidents
 from .images import (
     MAX_DECODED_BYTES,
     MAX_PIXELS,
@@ -43,6 +44,7 @@ from .images import (
     image_header,
     thumbnail,
 )
+from .merge import MergeRules
 
 __all__ = [
     "Store", "AlarmUpload", "TokenInfo", "StoreError", "StoreFull", "NotFound", "Conflict",
@@ -220,6 +222,7 @@ MIGRATIONS: list[tuple[int, str, Callable[[str], list[str]]]] = [
     (1, "initial schema", _m1),
     (2, "evidence URLs (MAVLink CAMERA_IMAGE_CAPTURED)", _m2),
     (3, "uav tokens bound to one uav_id; health write probe", _m3),
+    (4, "incidents: alarms of one fire grouped", _incidents.migration),
 ]
 """``(version, description, statements(dialect))``, applied in order by :meth:`Store.migrate`."""
 
@@ -264,7 +267,9 @@ class Store:
     def __init__(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None = None,
                  max_image_bytes: int = MAX_IMAGE_BYTES, max_pixels: int = MAX_PIXELS,
                  migrate: bool = True, upto: int | None = None, synchronous: str = "FULL",
-                 max_decoded_bytes: int = MAX_DECODED_BYTES):
+                 max_decoded_bytes: int = MAX_DECODED_BYTES,
+                 merge_rules: MergeRules | None = None):
+        self.merge_rules = merge_rules or MergeRules()
         try:
             self._open(db, image_dir, max_image_bytes, max_pixels, migrate, upto, synchronous,
                        max_decoded_bytes)
@@ -648,9 +653,58 @@ class Store:
             if changed and not created:
                 c.execute(text("UPDATE alarms SET updated_at = :now WHERE alarm_id = :id"),
                           {"now": now, "id": a.alarm_id})
+            inc_event = None
+            if changed:
+                r = c.execute(text("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
+                              {"id": a.alarm_id}).first()
+                inc_event = _incidents.assign(
+                    c, self.dialect, self.merge_rules, a.alarm_id, a.uav_id, a.kind, r[0],
+                    None if r[1] is None else (r[1], r[2]), r[3], bool(r[4]), now)
         if changed:
-            self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created})
+            self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created,
+                        "incident_id": inc_event[0] if inc_event else None})
+        if inc_event is not None:
+            self._emit({"type": "incident", "incident_id": inc_event[0], "state": inc_event[1],
+                        "alarm_id": a.alarm_id})
         return created, changed
+
+    # --- incidents -------------------------------------------------------------------------
+
+    def set_incident_status(self, incident_id: str, status: str, by: str,
+                            note: str = "") -> dict[str, Any]:
+        """Operator decision on an incident (open/confirmed/dismissed/closed); its alarms
+        follow. Raises :class:`NotFound` for an unknown id."""
+        valid_id("incident_id", incident_id)
+        if status not in _incidents.INCIDENT_STATUSES:
+            raise InputError("status", f"must be one of {', '.join(_incidents.INCIDENT_STATUSES)}")
+        with self._write() as c:
+            if not _incidents.set_status(c, incident_id, status, by, note):
+                raise NotFound(f"no incident {incident_id!r}")
+        self._emit({"type": "incident", "incident_id": incident_id, "state": status, "by": by})
+        inc = self.get_incident(incident_id)
+        assert inc is not None
+        return inc
+
+    def get_incident(self, incident_id: str, with_alarms: bool = True) -> dict[str, Any] | None:
+        """One incident with its history and (``with_alarms``) its alarms in full."""
+        valid_id("incident_id", incident_id)
+        with self.engine.connect() as c:
+            d = _incidents.get(c, incident_id)
+        if d is not None and with_alarms:
+            d["alarms"] = [a for a in (self.get_alarm(i) for i in d["alarm_ids"]) if a]
+        return d
+
+    def list_incidents(self, status: str | None = None, limit: int = 200,
+                       offset: int = 0) -> list[dict[str, Any]]:
+        """Incidents, most recently updated first, each with its first image as ``thumb``."""
+        if status is not None and status not in _incidents.INCIDENT_STATUSES:
+            raise InputError("status", f"must be one of {', '.join(_incidents.INCIDENT_STATUSES)}")
+        with self.engine.connect() as c:
+            return _incidents.listing(c, status, limit, offset)
+
+    def count_incidents(self, status: str | None = None) -> int:
+        with self.engine.connect() as c:
+            return _incidents.count(c, status)
 
     def set_status(self, alarm_id: str, status: str, by: str, note: str = "") -> dict[str, Any]:
         """Operator decision: set ``status`` (new/confirmed/dismissed), recording who and when."""
@@ -673,7 +727,8 @@ class Store:
         return alarm
 
     _COLS = ("alarm_id, uav_id, t, kind, uav_state, status, status_by, status_at, track_id, x, y, "
-             "sigma, geo, message, detections, received_at, updated_at, evidence_urls")
+             "sigma, geo, message, detections, received_at, updated_at, evidence_urls, "
+             "incident_id")
 
     @staticmethod
     def _row(r: Any) -> dict[str, Any]:
