@@ -290,11 +290,22 @@ def create_app(store: Store, settings: ServerSettings | None = None) -> FastAPI:
     """The FastAPI application serving ``store`` (see the module docstring for security)."""
     settings = settings or ServerSettings()
     hub = EventHub()
-    store.subscribe(hub.publish)
     workers: list[Any] = []
+    pg_listener = None
+    if store.dialect == "postgresql":  # fan-out through the database (see .pgevents)
+        from .pgevents import PgListener, PgNotifier
+
+        store.subscribe(PgNotifier(store))
+        pg_listener = PgListener(store.url, hub.publish)
+        hub.backend = "postgresql"
+    else:
+        store.subscribe(hub.publish)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if pg_listener is not None:
+            pg_listener.start()
+            workers.append(pg_listener)
         if settings.notify_urls:
             from .notify import Notifier
 

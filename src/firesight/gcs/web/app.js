@@ -1,9 +1,10 @@
-// firesight ground-station dashboard: live alarm list, alarm page, map — vanilla JS, no build.
+// firesight ground-station dashboard: live incident and alarm lists, incident and alarm pages, a
+// Leaflet map (vendored in static/vendor/leaflet) in WGS84 — vanilla JS, no build.
 "use strict";
 
 const $ = (s) => document.querySelector(s);
 const API = "/api/v1";
-const state = { alarms: [], selected: null, tracks: {}, origin: null, filter: "", offset: 0, pageSize: 100 };
+const state = { alarms: [], incidents: [], selectedIncident: null, selected: null, tracks: {}, origin: null, filter: "", offset: 0, pageSize: 100 };
 
 // --- token: from #token=… once (then removed from the address bar) or localStorage ----------
 // Deep links: "#token=…&/alarm/ID", "#/alarm/ID&token=…", "#/incident/ID" all work.
@@ -55,10 +56,11 @@ function svg(tag, attrs = {}) {
   return e;
 }
 const fmtTime = (t) => (t > 1e9 ? new Date(t * 1000).toLocaleTimeString() : t.toFixed(1) + " s");
-function fmtPos(a) {
-  if (!a.position) return "—";
+function fmtPos(a) {  // WGS84 lat, lon when known (local metres converted with the origin)
+  if (!a.position) return "no position";
   const [x, y] = a.position;
-  return a.geo ? `${y.toFixed(5)}, ${x.toFixed(5)}` : `E ${x.toFixed(1)} N ${y.toFixed(1)} m`;
+  const ll = toLatLng(x, y, a.geo);
+  return ll ? `${ll[0].toFixed(5)}, ${ll[1].toFixed(5)}` : `E ${x.toFixed(1)} N ${y.toFixed(1)} m (no origin)`;
 }
 
 // the header's export links carry the token too (they are plain links: no header can be set)
@@ -119,8 +121,9 @@ async function showAlarm(id) {
   let a;
   try { a = await getJSON(`${API}/alarms/${encodeURIComponent(id)}`); }
   catch (e) { $("#detail").hidden = true; return; }
-  $("#detail").hidden = false;
+  $("#detail").hidden = false; $("#incident").hidden = true;
   $("#d-id").textContent = a.alarm_id;
+  if (a.incident_id) { $("#d-incident").href = "#/incident/" + encodeURIComponent(a.incident_id); $("#d-incident").textContent = "incident " + a.incident_id; }
   const b = $("#d-status"); b.textContent = a.status; b.className = "badge " + a.status;
   $("#d-cap").href = withToken(`${API}/exports/cap/${encodeURIComponent(a.alarm_id)}.xml`);
   $("#d-cap").hidden = a.status !== "confirmed";
@@ -178,68 +181,177 @@ $("#filter").addEventListener("change", (e) => { state.filter = e.target.value; 
 $("#page-prev").addEventListener("click", () => { state.offset = Math.max(0, state.offset - state.pageSize); loadAlarms(); });
 $("#page-next").addEventListener("click", () => { if (state.nextOffset != null) { state.offset = state.nextOffset; loadAlarms(); } });
 
-// --- map: UAV tracks and fires in local metres (or lon/lat scaled by cos(lat)) -------------------
-async function loadTracks() {
-  const t = await getJSON(API + "/tracks");
-  state.tracks = t.tracks; state.origin = t.origin;
+// --- incidents ------------------------------------------------------------------------------
+async function loadIncidents() {
+  const data = await getJSON(API + "/incidents?limit=100");
+  state.incidents = data.incidents;
+  $("#inc-counts").textContent = `${data.total} incident${data.total === 1 ? "" : "s"}`;
+  const tb = $("#incidents tbody");
+  tb.replaceChildren();
+  for (const i of data.incidents) {
+    const img = i.thumb ? el("img", { class: "thumb", alt: "evidence", src: withToken(`${API}/images/${i.thumb}?thumb=true`) }) : "";
+    const tr = el("tr", { "data-incident-id": i.incident_id, "data-status": i.status },
+      el("td", {}, img), el("td", { text: i.kind }),
+      el("td", {}, el("span", { class: "badge " + i.status, text: i.status })),
+      el("td", { text: String(i.n_alarms) }), el("td", { text: i.uav_ids.join(", ") }),
+      el("td", { text: fmtPos(i) }), el("td", { text: fmtTime(i.updated_at) }));
+    if (i.incident_id === state.selectedIncident) tr.classList.add("sel");
+    tr.addEventListener("click", () => { location.hash = "#/incident/" + encodeURIComponent(i.incident_id); });
+    tb.append(tr);
+  }
+  $("#inc-empty").hidden = data.incidents.length > 0;
   drawMap();
 }
-function toLocal(x, y, geo) {  // → [east, north] metres, or null when it cannot be placed
+
+async function showIncident(id) {
+  state.selectedIncident = id; state.selected = null;
+  let inc;
+  try { inc = await getJSON(`${API}/incidents/${encodeURIComponent(id)}`); }
+  catch (e) { $("#incident").hidden = true; return; }
+  $("#detail").hidden = true; $("#incident").hidden = false;
+  $("#i-id").textContent = inc.incident_id;
+  const b = $("#i-status"); b.textContent = inc.status; b.className = "badge " + inc.status;
+  const canAct = !!token();
+  $("#i-confirm").disabled = !canAct || inc.status === "confirmed";
+  $("#i-dismiss").disabled = !canAct || inc.status === "dismissed";
+  $("#i-close").disabled = !canAct || inc.status === "closed";
+  const info = $("#i-info"); info.replaceChildren();
+  for (const [k, v] of [["kind", inc.kind], ["position", fmtPos(inc)],
+    ["± (1σ)", inc.position_sigma != null ? inc.position_sigma.toFixed(1) + " m" : "—"],
+    ["alarms", inc.n_alarms], ["UAVs", inc.uav_ids.join(", ")], ["first", fmtTime(inc.first_t)], ["last", fmtTime(inc.last_t)]])
+    info.append(el("tr", {}, el("td", { text: k }), el("td", { text: v == null ? "—" : String(v) })));
+  const box = $("#i-alarms"); box.replaceChildren();
+  for (const a of inc.alarms) {
+    const im = a.images[0];
+    const li = el("li", { "data-alarm-id": a.alarm_id },
+      im ? el("img", { class: "thumb", alt: "evidence", src: withToken(`${API}/images/${im.sha256}?thumb=true`) }) : "",
+      el("a", { href: "#/alarm/" + encodeURIComponent(a.alarm_id), text: a.alarm_id }),
+      el("span", { class: "muted", text: ` ${a.uav_state}, ${fmtPos(a)}` }));
+    box.append(li);
+  }
+  $("#i-history").replaceChildren(...inc.history.map((h) =>
+    el("li", { text: `${new Date(h.at * 1000).toLocaleString()}: ${h.event} by ${h.by}` + (h.note ? ` — ${h.note}` : "") })));
+  drawMap();
+  focusOn(inc);
+}
+async function setIncidentStatus(status) {
+  const id = state.selectedIncident; if (!id) return;
+  const r = await fetch(`${API}/incidents/${encodeURIComponent(id)}/status`, {
+    method: "POST", headers: { "Content-Type": "application/json", ...authHeaders() },
+    body: JSON.stringify({ status }),
+  });
+  $("#i-msg").textContent = r.ok ? "" : `refused: HTTP ${r.status}`;
+  await Promise.all([showIncident(id), loadIncidents(), loadAlarms()]);
+}
+$("#i-confirm").addEventListener("click", () => setIncidentStatus("confirmed"));
+$("#i-dismiss").addEventListener("click", () => setIncidentStatus("dismissed"));
+$("#i-close").addEventListener("click", () => setIncidentStatus("closed"));
+
+// --- map: Leaflet (vendored), WGS84 everywhere ------------------------------------------------
+// Base layers: the configured tile server, and an offline grid drawn locally (no network); the
+// map falls back to the grid when tiles fail to load.
+const R_EARTH = 6371008.8, RAD = Math.PI / 180;
+function toLatLng(x, y, geo) {  // [lat, lon] or null when a local position has no origin
+  if (geo) return [y, x];
   const o = state.origin;
-  if (!geo) return [x, y];
   if (!o) return null;
-  const R = 6371008.8, rad = Math.PI / 180;
-  return [(x - o.lon) * rad * R * Math.cos(o.lat * rad), (y - o.lat) * rad * R];
+  return [o.lat + (y / R_EARTH) / RAD, o.lon + (x / (R_EARTH * Math.cos(o.lat * RAD))) / RAD];
+}
+const OfflineGrid = L.GridLayer.extend({
+  createTile(coords) {
+    const tile = document.createElement("canvas");
+    const size = this.getTileSize();
+    tile.width = size.x; tile.height = size.y;
+    const ctx = tile.getContext("2d");
+    ctx.fillStyle = "#0f1418"; ctx.fillRect(0, 0, size.x, size.y);
+    ctx.strokeStyle = "#25303a"; ctx.strokeRect(0, 0, size.x, size.y);
+    const nw = this._map.unproject([coords.x * size.x, coords.y * size.y], coords.z);
+    ctx.fillStyle = "#5d6b78"; ctx.font = "10px sans-serif";
+    ctx.fillText(`${nw.lat.toFixed(4)}, ${nw.lng.toFixed(4)}`, 4, 12);
+    return tile;
+  },
+});
+let map = null, layers = null, fitted = false;
+function initMap(cfg) {
+  map = L.map("map", { zoomControl: true, attributionControl: true, worldCopyJump: true });
+  const offline = new OfflineGrid({ attribution: "offline grid" });
+  const bases = { "offline grid": offline };
+  if (cfg.tiles) {
+    const tiles = L.tileLayer(cfg.tiles, { maxZoom: 19, attribution: cfg.tiles_attribution || "" });
+    let errors = 0;
+    tiles.on("tileerror", () => {
+      if (++errors === 4 && map.hasLayer(tiles)) {  // no tile server reachable: go offline
+        map.removeLayer(tiles); offline.addTo(map);
+        $("#map-frame").textContent = "(tiles unreachable: offline grid)";
+      }
+    });
+    bases["map tiles"] = tiles;
+    tiles.addTo(map);
+  } else {
+    offline.addTo(map);
+    $("#map-frame").textContent = "(offline grid)";
+  }
+  L.control.layers(bases, {}, { collapsed: true }).addTo(map);
+  L.control.scale({ imperial: false }).addTo(map);
+  layers = L.layerGroup().addTo(map);
+  const o = cfg.origin;
+  map.setView(o ? [o.lat, o.lon] : [20, 0], o ? 14 : 2);
+}
+async function loadTracks() {
+  const t = await getJSON(API + "/tracks");
+  state.tracks = t.tracks; state.origin = t.origin || state.origin;
+  drawMap();
+}
+function focusOn(item) {
+  if (!map || !item.position) return;
+  const ll = toLatLng(item.position[0], item.position[1], item.geo);
+  if (ll) map.setView(ll, Math.max(map.getZoom(), 15));
 }
 function drawMap() {
-  const m = $("#map"); m.replaceChildren();
-  const W = 600, H = 400, pad = 24;
-  const anyLocal = state.alarms.some((a) => a.position && !a.geo) ||
-    Object.values(state.tracks).some((p) => p.some((q) => !q[4]));
-  const geoOnly = !anyLocal && !state.origin;
-  const P = (x, y, geo) => (geoOnly ? [x * Math.cos((y * Math.PI) / 180) * 111320, y * 110540] : toLocal(x, y, geo));
-  const fires = state.alarms.filter((a) => a.position).map((a) => ({ a, p: P(a.position[0], a.position[1], a.geo) })).filter((f) => f.p);
-  const tracks = Object.entries(state.tracks).map(([u, pts]) => [u, pts.map((q) => P(q[1], q[2], !!q[4])).filter(Boolean)]);
-  const all = fires.map((f) => f.p).concat(...tracks.map(([, p]) => p));
-  $("#map-frame").textContent = geoOnly ? "(lon/lat)" : state.origin ? `(metres from ${state.origin.lat}, ${state.origin.lon})` : "(local metres)";
-  if (!all.length) { const t = svg("text", { x: W / 2 - 60, y: H / 2 }); t.textContent = "no positions yet"; m.append(t); return; }
-  let [x0, x1, y0, y1] = [Infinity, -Infinity, Infinity, -Infinity];
-  for (const [x, y] of all) { x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y); }
-  for (const { a, p } of fires) {  // keep the uncertainty circles in view
-    const r = geoOnly ? 0 : a.position_sigma || 0;
-    x0 = Math.min(x0, p[0] - r); x1 = Math.max(x1, p[0] + r); y0 = Math.min(y0, p[1] - r); y1 = Math.max(y1, p[1] + r);
-  }
-  const span = Math.max(x1 - x0, y1 - y0, 20);
-  const s = Math.min((W - 2 * pad) / span, (H - 2 * pad) / span);
-  const cx = (x0 + x1) / 2, cy = (y0 + y1) / 2;
-  const X = (x) => W / 2 + (x - cx) * s, Y = (y) => H / 2 - (y - cy) * s;  // north up
-  const step = Math.pow(10, Math.floor(Math.log10(span / 4)));
-  for (let g = Math.floor((cx - W / 2 / s) / step) * step; g < cx + W / 2 / s; g += step) m.append(svg("line", { x1: X(g), x2: X(g), y1: 0, y2: H, class: "grid" }));
-  for (let g = Math.floor((cy - H / 2 / s) / step) * step; g < cy + H / 2 / s; g += step) m.append(svg("line", { y1: Y(g), y2: Y(g), x1: 0, x2: W, class: "grid" }));
-  const bar = svg("line", { x1: 10, x2: 10 + step * s, y1: H - 10, y2: H - 10, stroke: "#8a9099", "stroke-width": 3 });
-  const lab = svg("text", { x: 10, y: H - 15 }); lab.textContent = `${step} m`;
-  m.append(bar, lab);
+  if (!map) return;
+  layers.clearLayers();
+  const pts = [];
   const colours = ["#6cb8ff", "#34c759", "#bf5af2", "#ffd60a", "#64d2ff", "#ff9f0a"];
-  tracks.forEach(([u, pts], k) => {
-    if (!pts.length) return;
-    m.append(svg("polyline", { points: pts.map(([x, y]) => `${X(x)},${Y(y)}`).join(" "), class: "track", stroke: colours[k % colours.length] }));
-    const [lx, ly] = pts[pts.length - 1];
-    m.append(svg("circle", { cx: X(lx), cy: Y(ly), r: 4, fill: colours[k % colours.length] }));
-    const t = svg("text", { x: X(lx) + 6, y: Y(ly) - 6 }); t.textContent = u; m.append(t);
+  Object.entries(state.tracks).forEach(([u, track], k) => {
+    const lls = track.map((q) => toLatLng(q[1], q[2], !!q[4])).filter(Boolean);
+    if (!lls.length) return;
+    L.polyline(lls, { className: "track", color: colours[k % colours.length], weight: 2 }).bindTooltip(u).addTo(layers);
+    L.circleMarker(lls[lls.length - 1], { radius: 4, className: "uav", color: colours[k % colours.length] }).bindTooltip(u).addTo(layers);
+    pts.push(...lls);
   });
-  for (const { a, p } of fires) {
-    if (a.position_sigma) m.append(svg("circle", { cx: X(p[0]), cy: Y(p[1]), r: Math.max(2, a.position_sigma * s), class: "sigma" }));
-    const c = svg("circle", { cx: X(p[0]), cy: Y(p[1]), r: 5, class: "fire " + a.status, "data-alarm-id": a.alarm_id });
-    const tt = svg("title"); tt.textContent = `${a.alarm_id} (${a.status})`; c.append(tt);
-    c.addEventListener("click", () => { location.hash = "#/alarm/" + encodeURIComponent(a.alarm_id); });
-    m.append(c);
+  let unplaced = 0;
+  for (const i of state.incidents || []) {
+    if (!i.position) { unplaced++; continue; }
+    const ll = toLatLng(i.position[0], i.position[1], i.geo);
+    if (!ll) { unplaced++; continue; }
+    if (i.position_sigma) L.circle(ll, { radius: 3 * i.position_sigma, className: "incident-sigma " + i.status, weight: 1 }).addTo(layers);
+    const m = L.circleMarker(ll, { radius: 8, className: "incident " + i.status, weight: 2 })
+      .bindTooltip(`incident ${i.incident_id} (${i.status}, ${i.n_alarms} alarms)`).addTo(layers);
+    if (m.getElement()) m.getElement().setAttribute("data-incident-id", i.incident_id);
+    m.on("click", () => { location.hash = "#/incident/" + encodeURIComponent(i.incident_id); });
+    pts.push(ll);
   }
+  for (const a of state.alarms) {
+    if (!a.position) continue;
+    const ll = toLatLng(a.position[0], a.position[1], a.geo);
+    if (!ll) continue;
+    const m = L.circleMarker(ll, { radius: 4, className: "fire " + a.status, weight: 1 })
+      .bindTooltip(`${a.alarm_id} (${a.status})`).addTo(layers);
+    if (m.getElement()) m.getElement().setAttribute("data-alarm-id", a.alarm_id);
+    m.on("click", () => { location.hash = "#/alarm/" + encodeURIComponent(a.alarm_id); });
+    pts.push(ll);
+  }
+  $("#map-unplaced").textContent = unplaced ? `${unplaced} incident${unplaced === 1 ? "" : "s"} without a position (not on the map)` : "";
+  if (!fitted && pts.length) { map.fitBounds(L.latLngBounds(pts).pad(0.3), { maxZoom: 17 }); fitted = true; }
 }
 
 // --- routing and live updates -----------------------------------------------------------------
 function route() {
-  const m = splitHash(location.hash).route.match(/^\/alarm\/(.+)$/);
-  if (m) showAlarm(decodeURIComponent(m[1])); else { state.selected = null; $("#detail").hidden = true; }
+  const r = splitHash(location.hash).route;
+  const m = r.match(/^\/alarm\/(.+)$/), i = r.match(/^\/incident\/(.+)$/);
+  if (m) { $("#incident").hidden = true; state.selectedIncident = null; showAlarm(decodeURIComponent(m[1])); }
+  else if (i) showIncident(decodeURIComponent(i[1]));
+  else { state.selected = null; state.selectedIncident = null; $("#detail").hidden = true; $("#incident").hidden = true; }
 }
 window.addEventListener("hashchange", route);
 
@@ -248,8 +360,9 @@ function refreshSoon(alsoDetail) {
   if (pending) return;
   pending = setTimeout(async () => {
     pending = null;
-    await Promise.all([loadAlarms().catch(() => {}), loadTracks().catch(() => {})]);
+    await Promise.all([loadAlarms().catch(() => {}), loadIncidents().catch(() => {}), loadTracks().catch(() => {})]);
     if (alsoDetail && state.selected) showAlarm(state.selected);
+    if (alsoDetail && state.selectedIncident) showIncident(state.selectedIncident);
   }, 250);
 }
 function connect() {
@@ -257,6 +370,7 @@ function connect() {
   es.addEventListener("hello", () => { $("#live").textContent = "live"; $("#live").className = "live on"; refreshSoon(true); });
   es.addEventListener("alarm", (e) => { const d = JSON.parse(e.data); refreshSoon(d.alarm_id === state.selected); });
   es.addEventListener("status", (e) => { const d = JSON.parse(e.data); refreshSoon(d.alarm_id === state.selected); });
+  es.addEventListener("incident", (e) => { const d = JSON.parse(e.data); refreshSoon(d.incident_id === state.selectedIncident); });
   es.addEventListener("track", () => loadTracks().catch(() => {}));
   es.addEventListener("resync", () => { refreshSoon(true); loadTracks().catch(() => {}); });
   es.onerror = () => { $("#live").textContent = "reconnecting…"; $("#live").className = "live off"; };
@@ -268,6 +382,10 @@ setInterval(() => refreshSoon(true), 15000);
 
 whoami();
 headerLinks();
-loadAlarms().then(route).catch((e) => { $("#empty").textContent = String(e); });
+getJSON(API + "/config").catch(() => ({ tiles: null, origin: null })).then((cfg) => {
+  state.origin = cfg.origin;
+  initMap(cfg);
+  return Promise.all([loadAlarms(), loadIncidents()]);
+}).then(route).catch((e) => { $("#empty").textContent = String(e); });
 loadTracks().catch(() => {});
 connect();
