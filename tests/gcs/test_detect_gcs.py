@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from firesight.cli import main
 from firesight.gcs.sink import AlarmSink, evidence_image
@@ -116,3 +117,18 @@ def test_detect_announces_over_mavlink(tmp_path: Path, store: Store) -> None:
         assert alarms[0]["alarm_id"].startswith("mav-1-191-T")
     finally:
         ing.stop()
+
+
+def test_sink_sends_wgs84_with_an_origin() -> None:
+    from firesight.gcs.geo import GeoRef
+    from firesight.types import Frame, FrameResult
+
+    sent: list = []
+    g = GeoRef(42.0, -8.0)
+    sink = AlarmSink(sent.append, uav_id="u1", georef=g)
+    img = np.zeros((48, 64, 3), np.uint8)
+    d = Detection("fire", 1, (1, 1, 5, 5), 25, None, (3.0, 3.0), {}, (120.0, 80.0), 4.0)
+    nopos = Detection("fire", 2, (9, 9, 5, 5), 25)
+    sink.write(FrameResult(Frame(img, 0, 0.0, "0"), np.zeros((48, 64), bool), (d, nopos), True))
+    assert sent[0].geo and sent[0].position == pytest.approx(g.to_lonlat(120.0, 80.0))
+    assert sent[1].position is None

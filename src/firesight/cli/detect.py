@@ -62,6 +62,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mavlink", metavar="URL",
                    help="also announce alarms as MAVLink (STATUSTEXT, CAMERA_TRACKING_GEO_STATUS, "
                    "CAMERA_IMAGE_CAPTURED, HEARTBEAT), e.g. udpout:127.0.0.1:14550")
+    p.add_argument("--origin", metavar="LAT,LON",
+                   help="WGS84 origin of the local (east, north) frame: alarm positions are sent "
+                   "to --gcs as lat/lon")
     p.add_argument("--mavlink-key", metavar="FILE",
                    help="MAVLink 2 signing key (64 hex digits) shared with the ground station; "
                    "the station ingests only signed messages")
@@ -90,14 +93,20 @@ def detect(args: argparse.Namespace) -> int:
 
         if not args.token:
             raise InputError("--token", "--gcs needs an upload token")
+        from ..gcs.geo import parse_georef
+
         sinks.append(gcs_sink(args.gcs, args.token, args.outbox or out / "gcs-outbox.sqlite",
-                              args.uav_id, config.alarm.min_area, args.gcs_wait))
+                              args.uav_id, config.alarm.min_area, args.gcs_wait,
+                              georef=parse_georef(args.origin)))
     if args.mavlink:
         from ..gcs.mavlink import MavlinkEmitter, read_key
         from ..gcs.sink import AlarmSink
 
         key = read_key(args.mavlink_key) if args.mavlink_key else None
-        emitter = MavlinkEmitter(args.mavlink, system_id=args.mavlink_system, key=key)
+        from ..gcs.geo import parse_georef
+
+        emitter = MavlinkEmitter(args.mavlink, system_id=args.mavlink_system, key=key,
+                                 georef=parse_georef(args.origin))
         emitter.start_heartbeat()
         sinks.append(AlarmSink(emitter, args.uav_id, config.alarm.min_area,
                                on_close=emitter.close))

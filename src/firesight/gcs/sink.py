@@ -16,6 +16,7 @@ import numpy as np
 
 from ..io.sinks import Sink
 from ..types import Alarm, Detection, FrameResult
+from .geo import GeoRef
 
 __all__ = ["AlarmSink", "evidence_image", "gcs_sink"]
 
@@ -45,14 +46,20 @@ def evidence_image(image: np.ndarray, detections: tuple[Detection, ...],
 class AlarmSink(Sink):
     """Send an alarm for each track the first time it is seen in an alarmed frame.
 
+    With ``georef`` (the mission's WGS84 origin) local ``(east, north)`` positions are sent as
+    WGS84 lon/lat (``geo=True``); a detection without a position gives an alarm whose
+    ``position`` is ``None`` (the station lists it as "no position").
+
     ``send`` is any alarm sink callable (a :class:`~.client.GcsClient`, a MAVLink emitter…).
     A frame's ``alarm`` flag says some track met the alarm logic; the tracks of that frame with at
     least ``min_area`` pixels are the alarmed ones.
     """
 
     def __init__(self, send: Callable[[Alarm], object], uav_id: str | None = None,
-                 min_area: int = 0, on_close: Callable[[], None] | None = None):
+                 min_area: int = 0, on_close: Callable[[], None] | None = None,
+                 georef: GeoRef | None = None):
         self.send = send
+        self.georef = georef
         self.uav_id = uav_id or socket.gethostname().replace(" ", "-")[:64] or "uav"
         self.run = uuid.uuid4().hex[:8]
         self.min_area = min_area
@@ -66,10 +73,13 @@ class AlarmSink(Sink):
                if d.track_id not in self.sent and d.area >= self.min_area]
         for d in new:
             img, (det,) = evidence_image(result.frame.image, (d,))
+            pos, geo = d.position, False
+            if pos is not None and self.georef is not None:  # local metres → WGS84 lon/lat
+                pos, geo = self.georef.to_lonlat(float(pos[0]), float(pos[1])), True
             alarm = Alarm(
                 alarm_id=f"{self.uav_id}-{self.run}-T{d.track_id}", uav_id=self.uav_id,
                 t=time.time(), kind=d.kind, state="candidate", track_id=d.track_id,
-                position=d.position, position_sigma=d.position_sigma, detections=(det,),
+                position=pos, position_sigma=d.position_sigma, geo=geo, detections=(det,),
                 evidence=(img,),
                 message=f"{result.frame.source} frame {result.frame.index} "
                         f"(t={result.frame.t:.2f} s)")
@@ -84,7 +94,8 @@ class AlarmSink(Sink):
 
 
 def gcs_sink(url: str, token: str, outbox: Path, uav_id: str | None = None,
-             min_area: int = 0, flush_timeout: float = 15.0) -> AlarmSink:
+             min_area: int = 0, flush_timeout: float = 15.0,
+             georef: GeoRef | None = None) -> AlarmSink:
     """An :class:`AlarmSink` posting through a durable outbox at ``outbox``."""
     from .client import GcsClient
 
@@ -98,4 +109,4 @@ def gcs_sink(url: str, token: str, outbox: Path, uav_id: str | None = None,
             log.warning("%d alarms not yet acknowledged by %s; they stay queued in %s and are "
                         "sent on the next run", left, url, outbox)
 
-    return AlarmSink(client, uav_id, min_area, on_close=close)
+    return AlarmSink(client, uav_id, min_area, on_close=close, georef=georef)
