@@ -347,7 +347,13 @@ function drawMap() {
 
 // --- routing and live updates -----------------------------------------------------------------
 function route() {
-  const r = splitHash(location.hash).route;
+  const { tok, route: r } = splitHash(location.hash);
+  if (tok !== null) {  // a deep link with a token opened in a tab already showing the dashboard
+    localStorage.setItem("fs-token", tok);
+    $("#token").value = tok;
+    history.replaceState(null, "", location.pathname + location.search + (r ? "#" + r : ""));
+    whoami(); headerLinks();
+  }
   const m = r.match(/^\/alarm\/(.+)$/), i = r.match(/^\/incident\/(.+)$/);
   if (m) { $("#incident").hidden = true; state.selectedIncident = null; showAlarm(decodeURIComponent(m[1])); }
   else if (i) showIncident(decodeURIComponent(i[1]));
