@@ -1,5 +1,7 @@
-"""The ground station's SQL store: alarms, their evidence images, track history and operator
-decisions, and the (hashed) access tokens.
+"""The ground station's SQL store: alarms, their incidents, track history and operator decisions
+— split by concern: tokens (:mod:`.tokens`), images (:mod:`.imagestore`), incidents
+(:mod:`.incidents`, rules in :mod:`.merge`), migrations (:mod:`.migrations`), errors and
+validators (:mod:`.store_base`); :class:`Store` puts them together and keeps the alarms.
 
 - SQLite in WAL mode by default (one file next to an ``<name>.images/`` folder); PostgreSQL by
   URL (``postgresql://…``) when several ground stations share one store.
@@ -17,11 +19,8 @@ decisions, and the (hashed) access tokens.
 
 from __future__ import annotations
 
-import errno
-import hashlib
 import json
 import os
-import re
 import secrets
 import threading
 import time
@@ -34,102 +33,32 @@ from sqlalchemy import create_engine, event, text
 from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.exc import SQLAlchemyError
 
-from ..errors import FiresightError, InputError
+from ..errors import InputError
 from . import incidents as _incidents
-from .images import (
-    MAX_DECODED_BYTES,
-    MAX_PIXELS,
-    ImageInfo,
-    check_image_thumb,
-    image_header,
-    thumbnail,
-)
+from .images import MAX_DECODED_BYTES, MAX_PIXELS
+from .imagestore import ImageStore
 from .merge import MergeRules
+from .migrations import MIGRATIONS
+from .store_base import (
+    MAX_IMAGE_BYTES,
+    ROLES,
+    STATUSES,
+    Conflict,
+    NotFound,
+    StoreError,
+    StoreFull,
+    one_line,
+    valid_evidence_url,
+    valid_id,
+    valid_sha256,
+)
+from .tokens import TokenInfo, TokenStore
 
 __all__ = [
     "Store", "AlarmUpload", "TokenInfo", "StoreError", "StoreFull", "NotFound", "Conflict",
     "MIGRATIONS", "ROLES", "STATUSES", "valid_id", "valid_sha256", "valid_evidence_url",
     "MAX_IMAGE_BYTES",
 ]
-
-MAX_IMAGE_BYTES = 8 * 1024 * 1024
-"""Default size limit of one evidence image."""
-
-ROLES = ("viewer", "uav", "operator", "admin")
-"""Token roles, each allowed what the ones before it are: read; + upload; + confirm/dismiss."""
-
-STATUSES = ("new", "confirmed", "dismissed")
-"""Operator status of an alarm."""
-
-_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$")
-_SHA = re.compile(r"^[0-9a-f]{64}$")
-
-
-class StoreError(FiresightError):
-    """A store operation failed."""
-
-
-class StoreFull(StoreError):
-    """The image folder's disk is full (nothing was stored)."""
-
-
-class NotFound(StoreError):
-    """No such alarm or image."""
-
-
-class Conflict(StoreError):
-    """The request contradicts what is stored (e.g. another UAV's alarm id)."""
-
-
-def valid_id(kind: str, value: str) -> str:
-    """``value`` if it is a safe identifier (letters, digits, ``._:-``, ≤ 128), else InputError."""
-    if not isinstance(value, str) or not _ID.match(value):
-        raise InputError(kind, "must be 1–128 characters of letters, digits and . _ : -")
-    return value
-
-
-def valid_evidence_url(value: str) -> str:
-    """``value`` if it is an ``http``/``https`` URL with a host or a relative reference (no
-    scheme, not ``//host``), else InputError: ``javascript:``, ``data:``, backslashes, control
-    characters and white space are refused, so the dashboard can use it as a link."""
-    from urllib.parse import urlsplit
-
-    if not isinstance(value, str) or not value or len(value) > 300:
-        raise InputError("evidence_urls", "must be a non-empty URL of at most 300 characters")
-    if any(ch.isspace() or ord(ch) < 32 or ord(ch) == 127 or ch == "\\" for ch in value):
-        raise InputError("evidence_urls", "white space, control characters and backslashes are "
-                         "not allowed in a URL")
-    try:
-        u = urlsplit(value)
-    except ValueError:
-        raise InputError("evidence_urls", "not a URL") from None
-    if u.scheme.lower() in ("http", "https") and u.netloc:
-        return value
-    if not u.scheme and not u.netloc and not value.startswith("//") \
-            and ":" not in value.split("/", 1)[0]:
-        return value
-    raise InputError("evidence_urls", "only http://, https:// or relative links are allowed")
-
-
-def valid_sha256(value: str) -> str:
-    """``value`` if it is 64 lower-case hex digits, else InputError."""
-    if not isinstance(value, str) or not _SHA.match(value):
-        raise InputError("image id", "must be 64 lower-case hex digits (SHA-256)")
-    return value
-
-
-@dataclass(frozen=True)
-class TokenInfo:
-    """Who a token belongs to and what it may do."""
-
-    name: str
-    role: str
-    uav_id: str | None = None
-    """The one vehicle a ``uav`` token may post as (``None`` for the other roles)."""
-
-    def allows(self, role: str) -> bool:
-        """True when this token's role includes ``role``."""
-        return ROLES.index(self.role) >= ROLES.index(role)
 
 
 @dataclass(frozen=True)
@@ -164,79 +93,6 @@ class AlarmUpload:
             raise InputError("uav_state", f"must be candidate or confirmed, got {self.uav_state!r}")
 
 
-# --- migrations --------------------------------------------------------------------------------
-
-def _m1(dialect: str) -> list[str]:
-    autoid = "INTEGER PRIMARY KEY AUTOINCREMENT" if dialect == "sqlite" else "BIGSERIAL PRIMARY KEY"
-    return [
-        """CREATE TABLE tokens (
-            name VARCHAR(128) PRIMARY KEY, token_hash CHAR(64) NOT NULL UNIQUE,
-            role VARCHAR(16) NOT NULL, created_at DOUBLE PRECISION NOT NULL)""",
-        """CREATE TABLE images (
-            sha256 CHAR(64) PRIMARY KEY, mime VARCHAR(32) NOT NULL, width INTEGER NOT NULL,
-            height INTEGER NOT NULL, size INTEGER NOT NULL,
-            created_at DOUBLE PRECISION NOT NULL)""",
-        """CREATE TABLE alarms (
-            alarm_id VARCHAR(128) PRIMARY KEY, uav_id VARCHAR(128) NOT NULL,
-            t DOUBLE PRECISION NOT NULL, kind VARCHAR(8) NOT NULL, uav_state VARCHAR(16) NOT NULL,
-            status VARCHAR(16) NOT NULL DEFAULT 'new', status_by VARCHAR(128),
-            status_at DOUBLE PRECISION, track_id BIGINT, x DOUBLE PRECISION, y DOUBLE PRECISION,
-            sigma DOUBLE PRECISION, geo INTEGER NOT NULL DEFAULT 0, message TEXT NOT NULL,
-            detections TEXT NOT NULL, received_at DOUBLE PRECISION NOT NULL,
-            updated_at DOUBLE PRECISION NOT NULL)""",
-        "CREATE INDEX alarms_updated_at ON alarms (updated_at)",
-        """CREATE TABLE alarm_images (
-            alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
-            sha256 CHAR(64) NOT NULL REFERENCES images (sha256), idx INTEGER NOT NULL,
-            PRIMARY KEY (alarm_id, sha256))""",
-        """CREATE TABLE alarm_positions (
-            alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
-            t DOUBLE PRECISION NOT NULL, x DOUBLE PRECISION NOT NULL, y DOUBLE PRECISION NOT NULL,
-            sigma DOUBLE PRECISION, PRIMARY KEY (alarm_id, t))""",
-        f"""CREATE TABLE state_changes (
-            id {autoid}, alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
-            status VARCHAR(16) NOT NULL, changed_by VARCHAR(128) NOT NULL,
-            changed_at DOUBLE PRECISION NOT NULL, note TEXT NOT NULL)""",
-        """CREATE TABLE uav_positions (
-            uav_id VARCHAR(128) NOT NULL, t DOUBLE PRECISION NOT NULL, x DOUBLE PRECISION NOT NULL,
-            y DOUBLE PRECISION NOT NULL, alt DOUBLE PRECISION, geo INTEGER NOT NULL DEFAULT 0,
-            PRIMARY KEY (uav_id, t))""",
-    ]
-
-
-def _m2(dialect: str) -> list[str]:
-    return ["ALTER TABLE alarms ADD COLUMN evidence_urls TEXT NOT NULL DEFAULT '[]'"]
-
-
-def _m3(dialect: str) -> list[str]:
-    return [
-        "ALTER TABLE tokens ADD COLUMN uav_id VARCHAR(128)",
-        # existing uav tokens are bound to the vehicle of their own name
-        "UPDATE tokens SET uav_id = name WHERE role = 'uav'",
-        """CREATE TABLE health_probe (
-            station VARCHAR(128) PRIMARY KEY, at DOUBLE PRECISION NOT NULL)""",
-    ]
-
-
-MIGRATIONS: list[tuple[int, str, Callable[[str], list[str]]]] = [
-    (1, "initial schema", _m1),
-    (2, "evidence URLs (MAVLink CAMERA_IMAGE_CAPTURED)", _m2),
-    (3, "uav tokens bound to one uav_id; health write probe", _m3),
-    (4, "incidents: alarms of one fire grouped", _incidents.migration),
-]
-"""``(version, description, statements(dialect))``, applied in order by :meth:`Store.migrate`."""
-
-
-def _one_line(exc: BaseException) -> str:
-    """The first line of an error message (SQLAlchemy appends SQL and a link on more lines)."""
-    text_ = str(getattr(exc, "orig", None) or exc).strip().splitlines()
-    return text_[0] if text_ else type(exc).__name__
-
-
-def _hash_token(token: str) -> str:
-    return hashlib.sha256(token.encode("utf-8")).hexdigest()
-
-
 def _url_of(db: str | os.PathLike[str]) -> tuple[str, Path | None]:
     s = str(db)
     if "://" in s:
@@ -248,7 +104,7 @@ def _url_of(db: str | os.PathLike[str]) -> tuple[str, Path | None]:
     return f"sqlite:///{path}", path
 
 
-class Store:
+class Store(TokenStore, ImageStore):
     """The ground station's database and image folder.
 
     Parameters
@@ -275,7 +131,7 @@ class Store:
                        max_decoded_bytes)
         except (OSError, SQLAlchemyError) as exc:
             raise StoreError(f"cannot open the ground-station store {db}: "
-                             f"{_one_line(exc)}") from exc
+                             f"{one_line(exc)}") from exc
 
     def _open(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None,
               max_image_bytes: int, max_pixels: int, migrate: bool, upto: int | None,
@@ -355,7 +211,7 @@ class Store:
                                "DO UPDATE SET at = excluded.at"),
                           {"s": station[:128], "t": time.time()})
         except SQLAlchemyError as exc:
-            raise StoreError(f"database not writable: {_one_line(exc)}") from exc
+            raise StoreError(f"database not writable: {one_line(exc)}") from exc
         probe = self.image_dir / f".health-{os.getpid()}-{secrets.token_hex(4)}"
         try:
             with open(probe, "wb") as fh:
@@ -412,153 +268,6 @@ class Store:
                           {"v": version, "d": desc, "t": time.time()})
                 applied.append(version)
         return applied
-
-    # --- tokens ----------------------------------------------------------------------------
-
-    def create_token(self, name: str, role: str = "uav", uav_id: str | None = None) -> str:
-        """Create a token for ``name`` and return it (shown once; only its hash is stored).
-
-        A ``uav`` token is bound to one vehicle, ``uav_id`` (default: the token's name): it may
-        upload only alarms and positions of that vehicle.
-        """
-        valid_id("token name", name)
-        if role not in ROLES:
-            raise InputError("role", f"must be one of {', '.join(ROLES)}, got {role!r}")
-        if role == "uav":
-            uav_id = valid_id("uav_id", uav_id or name)
-        elif uav_id is not None:
-            raise InputError("uav_id", "only uav tokens are bound to a vehicle")
-        token = f"fs_{secrets.token_urlsafe(32)}"
-        with self._write() as c:
-            exists = c.execute(text("SELECT 1 FROM tokens WHERE name = :n"), {"n": name}).first()
-            if exists:
-                raise Conflict(f"token {name!r} exists (revoke it first)")
-            c.execute(text("INSERT INTO tokens (name, token_hash, role, created_at, uav_id) "
-                           "VALUES (:n, :h, :r, :t, :u)"),
-                      {"n": name, "h": _hash_token(token), "r": role, "t": time.time(),
-                       "u": uav_id})
-        return token
-
-    def check_token(self, token: str | None) -> TokenInfo | None:
-        """Who ``token`` belongs to, or ``None`` for a missing/unknown token."""
-        if not token or len(token) > 200:
-            return None
-        with self.engine.connect() as c:
-            row = c.execute(text("SELECT name, role, uav_id FROM tokens WHERE token_hash = :h"),
-                            {"h": _hash_token(token)}).first()
-        return TokenInfo(row[0], row[1], row[2]) if row else None
-
-    def list_tokens(self) -> list[dict[str, Any]]:
-        """Token names, roles and creation times (never the secrets)."""
-        with self.engine.connect() as c:
-            rows = c.execute(text("SELECT name, role, created_at, uav_id FROM tokens "
-                                  "ORDER BY name"))
-            return [{"name": r[0], "role": r[1], "created_at": r[2], "uav_id": r[3]}
-                    for r in rows]
-
-    def revoke_token(self, name: str) -> bool:
-        """Delete the token ``name``; True when it existed."""
-        with self._write() as c:
-            return c.execute(text("DELETE FROM tokens WHERE name = :n"), {"n": name}).rowcount > 0
-
-    # --- images ----------------------------------------------------------------------------
-
-    def image_path(self, sha256: str) -> Path:
-        """Where the image with this SHA-256 is (or would be) stored."""
-        valid_sha256(sha256)
-        return self.image_dir / sha256[:2] / sha256[2:]
-
-    def put_image(self, data: bytes,
-                  expect_sha256: str | None = None) -> tuple[str, ImageInfo, bool]:
-        """Verify and store one evidence image; returns ``(sha256, info, created)``.
-
-        Refused (nothing written) when larger than ``max_image_bytes``, not a decodable PNG/JPEG,
-        not matching ``expect_sha256``, or the disk is full (:class:`StoreFull`).
-        """
-        if len(data) > self.max_image_bytes:
-            raise InputError("image", f"{len(data)} bytes exceeds the {self.max_image_bytes} "
-                             "byte limit")
-        sha = hashlib.sha256(data).hexdigest()
-        if expect_sha256 is not None and sha != expect_sha256:
-            raise InputError("image", "content does not match its SHA-256 id")
-        with self._decode:
-            info, thumb = check_image_thumb(data, self.max_pixels, self.max_decoded_bytes)
-        path = self.image_path(sha)
-        created = not path.exists()
-        if created:
-            self._write_file(self.thumb_path(sha), thumb)
-            self._write_file(path, data)
-        # The ``images`` row is added by the alarm that references it (one commit per alarm,
-        # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
-        return sha, info, created
-
-    def _write_file(self, path: Path, data: bytes) -> None:
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-        try:
-            if not self.image_dir.is_dir():
-                raise FileNotFoundError(errno.ENOENT, "image folder is gone", str(self.image_dir))
-            path.parent.mkdir(exist_ok=True)
-            with open(tmp, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except OSError as exc:
-            tmp.unlink(missing_ok=True)
-            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-                raise StoreFull(f"image store {self.image_dir} is full: {exc.strerror}") from exc
-            raise StoreError(f"cannot write image to {self.image_dir}: "
-                             f"{exc.strerror or exc}") from exc
-
-    def thumb_path(self, sha256: str) -> Path:
-        """Where the cached thumbnail of an image is."""
-        valid_sha256(sha256)
-        return self.image_dir / sha256[:2] / f"{sha256[2:]}.thumb.jpg"
-
-    def thumbnail(self, sha256: str) -> Path:
-        """The cached 160-pixel JPEG thumbnail of a stored image, made once (on upload, or on
-        first request for images stored before thumbnails were cached; one at a time)."""
-        tp = self.thumb_path(sha256)
-        if tp.is_file():
-            return tp
-        with self._thumb_lock:
-            if tp.is_file():
-                return tp
-            try:
-                data = self.image_path(sha256).read_bytes()
-            except FileNotFoundError:
-                raise NotFound("no such image") from None
-            except OSError as exc:
-                raise StoreError(f"cannot read image: {exc.strerror}") from exc
-            with self._decode:
-                self._write_file(tp, thumbnail(data))
-        return tp
-
-    def _file_info(self, sha256: str) -> dict[str, Any] | None:
-        """Metadata of an uploaded image file from its header (it was verified on upload)."""
-        path = self.image_path(sha256)
-        try:
-            with open(path, "rb") as fh:
-                head = fh.read(65536)
-            size = path.stat().st_size
-        except FileNotFoundError:
-            return None
-        try:
-            info = image_header(head)
-        except InputError:
-            return None
-        return {"sha256": sha256, "mime": info.mime, "width": info.width,
-                "height": info.height, "size": size}
-
-    def image_info(self, sha256: str) -> dict[str, Any] | None:
-        """The metadata of one stored image, or ``None``."""
-        valid_sha256(sha256)
-        with self.engine.connect() as c:
-            r = c.execute(text("SELECT mime, width, height, size FROM images WHERE sha256 = :s"),
-                          {"s": sha256}).first()
-        if r is None:
-            return self._file_info(sha256)
-        return {"sha256": sha256, "mime": r[0], "width": r[1], "height": r[2], "size": r[3]}
 
     # --- alarms ----------------------------------------------------------------------------
 

@@ -1,0 +1,140 @@
+"""The store's evidence images on disk: content-addressed by SHA-256, verified, written atomically,
+with their thumbnail made once (:class:`ImageStore`, mixed into :class:`~.store.Store`)."""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import os
+import secrets
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import text
+
+from ..errors import InputError
+from .images import ImageInfo, check_image_thumb, image_header, thumbnail
+from .store_base import NotFound, StoreError, StoreFull, valid_sha256
+
+__all__ = ["ImageStore"]
+
+
+def _nonempty(p: Path) -> bool:
+    """A cached file that exists and is not empty (a thumbnail is written without fsync, so a
+    power cut may leave an empty one: it is then made again)."""
+    try:
+        return p.stat().st_size > 0
+    except OSError:
+        return False
+
+
+class ImageStore:
+    """Image methods of the store (needs ``engine``, ``image_dir``, the limits and locks)."""
+
+    engine: Any
+    image_dir: Path
+    max_image_bytes: int
+    max_pixels: int
+    max_decoded_bytes: int
+    _thumb_lock: Any
+    _decode: Any
+
+    def image_path(self, sha256: str) -> Path:
+        """Where the image with this SHA-256 is (or would be) stored."""
+        valid_sha256(sha256)
+        return self.image_dir / sha256[:2] / sha256[2:]
+
+    def put_image(self, data: bytes,
+                  expect_sha256: str | None = None) -> tuple[str, ImageInfo, bool]:
+        """Verify and store one evidence image; returns ``(sha256, info, created)``.
+
+        Refused (nothing written) when larger than ``max_image_bytes``, not a decodable PNG/JPEG,
+        not matching ``expect_sha256``, or the disk is full (:class:`StoreFull`).
+        """
+        if len(data) > self.max_image_bytes:
+            raise InputError("image", f"{len(data)} bytes exceeds the {self.max_image_bytes} "
+                             "byte limit")
+        sha = hashlib.sha256(data).hexdigest()
+        if expect_sha256 is not None and sha != expect_sha256:
+            raise InputError("image", "content does not match its SHA-256 id")
+        with self._decode:
+            info, thumb = check_image_thumb(data, self.max_pixels, self.max_decoded_bytes)
+        path = self.image_path(sha)
+        created = not path.exists()
+        if created:
+            self._write_file(self.thumb_path(sha), thumb, sync=False)
+            self._write_file(path, data)
+        # The ``images`` row is added by the alarm that references it (one commit per alarm,
+        # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
+        return sha, info, created
+
+    def _write_file(self, path: Path, data: bytes, sync: bool = True) -> None:
+        """Write ``path`` atomically (temporary file, rename); ``sync``: fsync it first (the
+        evidence itself; a thumbnail is a cache, remade when lost, so it skips the fsync)."""
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            if not self.image_dir.is_dir():
+                raise FileNotFoundError(errno.ENOENT, "image folder is gone", str(self.image_dir))
+            path.parent.mkdir(exist_ok=True)
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                if sync:
+                    os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+                raise StoreFull(f"image store {self.image_dir} is full: {exc.strerror}") from exc
+            raise StoreError(f"cannot write image to {self.image_dir}: "
+                             f"{exc.strerror or exc}") from exc
+
+    def thumb_path(self, sha256: str) -> Path:
+        """Where the cached thumbnail of an image is."""
+        valid_sha256(sha256)
+        return self.image_dir / sha256[:2] / f"{sha256[2:]}.thumb.jpg"
+
+    def thumbnail(self, sha256: str) -> Path:
+        """The cached 160-pixel JPEG thumbnail of a stored image, made once (on upload, or on
+        first request for images stored before thumbnails were cached; one at a time)."""
+        tp = self.thumb_path(sha256)
+        if _nonempty(tp):
+            return tp
+        with self._thumb_lock:
+            if _nonempty(tp):  # made by another request meanwhile
+                return tp
+            try:
+                data = self.image_path(sha256).read_bytes()
+            except FileNotFoundError:
+                raise NotFound("no such image") from None
+            except OSError as exc:
+                raise StoreError(f"cannot read image: {exc.strerror}") from exc
+            with self._decode:
+                self._write_file(tp, thumbnail(data), sync=False)
+        return tp
+
+    def _file_info(self, sha256: str) -> dict[str, Any] | None:
+        """Metadata of an uploaded image file from its header (it was verified on upload)."""
+        path = self.image_path(sha256)
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(65536)
+            size = path.stat().st_size
+        except FileNotFoundError:
+            return None
+        try:
+            info = image_header(head)
+        except InputError:
+            return None
+        return {"sha256": sha256, "mime": info.mime, "width": info.width,
+                "height": info.height, "size": size}
+
+    def image_info(self, sha256: str) -> dict[str, Any] | None:
+        """The metadata of one stored image, or ``None``."""
+        valid_sha256(sha256)
+        with self.engine.connect() as c:
+            r = c.execute(text("SELECT mime, width, height, size FROM images WHERE sha256 = :s"),
+                          {"s": sha256}).first()
+        if r is None:
+            return self._file_info(sha256)
+        return {"sha256": sha256, "mime": r[0], "width": r[1], "height": r[2], "size": r[3]}

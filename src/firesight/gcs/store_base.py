@@ -1,0 +1,82 @@
+"""What every part of the ground-station store shares: its errors (in the project's hierarchy,
+:class:`~firesight.errors.FiresightError`), the id/URL validators, roles and limits."""
+
+from __future__ import annotations
+
+import re
+
+from ..errors import FiresightError, InputError
+
+__all__ = ["StoreError", "StoreFull", "NotFound", "Conflict", "valid_id", "valid_sha256",
+           "valid_evidence_url", "ROLES", "STATUSES", "MAX_IMAGE_BYTES", "one_line"]
+
+MAX_IMAGE_BYTES = 8 * 1024 * 1024
+"""Default size limit of one evidence image."""
+
+ROLES = ("viewer", "uav", "operator", "admin")
+"""Token roles, each allowed what the ones before it are: read; + upload; + confirm/dismiss."""
+
+STATUSES = ("new", "confirmed", "dismissed")
+"""Operator status of an alarm."""
+
+_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$")
+_SHA = re.compile(r"^[0-9a-f]{64}$")
+
+
+class StoreError(FiresightError):
+    """A store operation failed."""
+
+
+class StoreFull(StoreError):
+    """The image folder's disk is full (nothing was stored)."""
+
+
+class NotFound(StoreError):
+    """No such alarm or image."""
+
+
+class Conflict(StoreError):
+    """The request contradicts what is stored (e.g. another UAV's alarm id)."""
+
+
+def valid_id(kind: str, value: str) -> str:
+    """``value`` if it is a safe identifier (letters, digits, ``._:-``, ≤ 128), else InputError."""
+    if not isinstance(value, str) or not _ID.match(value):
+        raise InputError(kind, "must be 1–128 characters of letters, digits and . _ : -")
+    return value
+
+
+def valid_evidence_url(value: str) -> str:
+    """``value`` if it is an ``http``/``https`` URL with a host or a relative reference (no
+    scheme, not ``//host``), else InputError: ``javascript:``, ``data:``, backslashes, control
+    characters and white space are refused, so the dashboard can use it as a link."""
+    from urllib.parse import urlsplit
+
+    if not isinstance(value, str) or not value or len(value) > 300:
+        raise InputError("evidence_urls", "must be a non-empty URL of at most 300 characters")
+    if any(ch.isspace() or ord(ch) < 32 or ord(ch) == 127 or ch == "\\" for ch in value):
+        raise InputError("evidence_urls", "white space, control characters and backslashes are "
+                         "not allowed in a URL")
+    try:
+        u = urlsplit(value)
+    except ValueError:
+        raise InputError("evidence_urls", "not a URL") from None
+    if u.scheme.lower() in ("http", "https") and u.netloc:
+        return value
+    if not u.scheme and not u.netloc and not value.startswith("//") \
+            and ":" not in value.split("/", 1)[0]:
+        return value
+    raise InputError("evidence_urls", "only http://, https:// or relative links are allowed")
+
+
+def valid_sha256(value: str) -> str:
+    """``value`` if it is 64 lower-case hex digits, else InputError."""
+    if not isinstance(value, str) or not _SHA.match(value):
+        raise InputError("image id", "must be 64 lower-case hex digits (SHA-256)")
+    return value
+
+
+def one_line(exc: BaseException) -> str:
+    """The first line of an error message (SQLAlchemy appends SQL and a link on more lines)."""
+    text_ = str(getattr(exc, "orig", None) or exc).strip().splitlines()
+    return text_[0] if text_ else type(exc).__name__
