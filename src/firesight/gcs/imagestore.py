@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import hashlib
+import logging
 import os
 import secrets
 from pathlib import Path
@@ -17,6 +18,8 @@ from .images import ImageInfo, check_image_thumb, image_header, thumbnail
 from .store_base import NotFound, StoreError, StoreFull, valid_sha256
 
 __all__ = ["ImageStore"]
+
+log = logging.getLogger(__name__)
 
 
 def _nonempty(p: Path) -> bool:
@@ -62,8 +65,11 @@ class ImageStore:
         path = self.image_path(sha)
         created = not path.exists()
         if created:
-            self._write_file(self.thumb_path(sha), thumb, sync=False)
             self._write_file(path, data)
+            try:  # best effort: a thumbnail lost here is made on its first request
+                self._write_file(self.thumb_path(sha), thumb, sync=False)
+            except StoreError as exc:
+                log.warning("thumbnail of %s not cached: %s", sha, exc)
         # The ``images`` row is added by the alarm that references it (one commit per alarm,
         # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
         return sha, info, created
