@@ -85,6 +85,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     ld.add_argument("--outbox-dir", type=Path, default=Path("gcs-load-outboxes"))
     ld.set_defaults(func=_load)
 
+    th = gsub.add_parser("thumb-load", help="upload the largest accepted image and fetch its "
+                         "thumbnail with many concurrent requests (memory probe)")
+    th.add_argument("--url", default="http://127.0.0.1:8600")
+    th.add_argument("--token", required=True, help="a uav (or stronger) token")
+    th.add_argument("--requests", type=int, default=100)
+    th.set_defaults(func=_thumb_load)
+
 
 def _db(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db", default=DEFAULT_DB,
@@ -193,3 +200,10 @@ def _load(args: argparse.Namespace) -> int:
                       outbox_dir=args.outbox_dir)
     print(report.line())
     return 0 if report.ok else 1
+
+
+def _thumb_load(args: argparse.Namespace) -> int:
+    from ..gcs.loadgen import thumb_load
+
+    print(thumb_load(args.url, args.token, args.requests))
+    return 0

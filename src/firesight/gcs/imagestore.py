@@ -60,9 +60,11 @@ class ImageStore:
         sha = hashlib.sha256(data).hexdigest()
         if expect_sha256 is not None and sha != expect_sha256:
             raise InputError("image", "content does not match its SHA-256 id")
+        path = self.image_path(sha)
+        if path.is_file():  # the same bytes (same SHA-256) were verified when first stored
+            return sha, image_header(data), False
         with self._decode:
             info, thumb = check_image_thumb(data, self.max_pixels, self.max_decoded_bytes)
-        path = self.image_path(sha)
         created = not path.exists()
         if created:
             self._write_file(path, data)

@@ -17,7 +17,7 @@ import numpy as np
 from ..types import Alarm, Detection
 from .client import GcsClient
 
-__all__ = ["LoadReport", "run_load", "percentile", "fleet_uav_id"]
+__all__ = ["LoadReport", "run_load", "percentile", "fleet_uav_id", "largest_image", "thumb_load"]
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -132,3 +132,53 @@ def run_load(url: str, token: str | dict[str, str], uavs: int = 50, alarms: int 
         rep.upload_latency += c.stats.request_latency
         c.close()
     return rep
+
+
+def largest_image(width: int = 6000, height: int = 6600) -> bytes:
+    """A PNG of ``width`` × ``height`` 8-bit RGB (39.6 Mpx, 119 MB decoded: just under the 40 Mpx
+    and 128 MiB limits) whose smooth content compresses below the 8 MB upload limit."""
+    import cv2
+
+    y = (np.arange(height, dtype=np.uint32)[:, None] // 64) % 256
+    x = (np.arange(width, dtype=np.uint32)[None, :] // 64) % 256
+    img = np.empty((height, width, 3), np.uint8)
+    img[..., 0] = x
+    img[..., 1] = y
+    img[..., 2] = (x + y) // 2
+    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    if not ok:  # pragma: no cover
+        raise RuntimeError("PNG encoding failed")
+    return buf.tobytes()
+
+
+def thumb_load(url: str, token: str, requests: int = 100) -> str:
+    """Upload :func:`largest_image`, then fetch its thumbnail with ``requests`` concurrent
+    requests; returns a one-line report (measure the server's peak memory outside, e.g.
+    ``grep VmHWM /proc/<pid>/status``)."""
+    import hashlib
+    from concurrent.futures import ThreadPoolExecutor
+
+    data = largest_image()
+    sha = hashlib.sha256(data).hexdigest()
+    base = url.rstrip("/")
+    with httpx.Client(timeout=300) as h:
+        r = h.put(f"{base}/api/v1/images/{sha}", content=data,
+                  headers={"Authorization": f"Bearer {token}", "Content-Type": "image/png"})
+        if r.status_code >= 300:
+            return f"upload refused: HTTP {r.status_code} {r.text[:200]}"
+
+    def one(_k: int) -> tuple[int, float]:
+        t0 = time.perf_counter()
+        with httpx.Client(timeout=300) as c:
+            code = c.get(f"{base}/api/v1/images/{sha}", params={"thumb": "true"}).status_code
+        return code, time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(requests) as ex:
+        res = list(ex.map(one, range(requests)))
+    codes: dict[int, int] = {}
+    for c, _ in res:
+        codes[c] = codes.get(c, 0) + 1
+    return (f"{len(data)} byte PNG 6000×6600 RGB uploaded; {requests} concurrent thumbnail "
+            f"requests in {time.perf_counter() - t0:.2f} s, status {codes}, p95 "
+            f"{percentile([d for _, d in res], 95) * 1000:.0f} ms")
