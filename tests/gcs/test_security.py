@@ -337,3 +337,26 @@ def test_paging_reaches_every_alarm(api: Api) -> None:
         seen += [a["alarm_id"] for a in page["alarms"]]
         offset = page["next_offset"]
     assert sorted(seen) == [f"uav-1-p{k}" for k in range(7)] and len(seen) == 7
+
+
+def test_client_puts_foreign_ids_in_the_vehicle_namespace(server: LiveServer,
+                                                          tmp_path: Path) -> None:
+    """The simulator names alarms by UUID: the client sends them as ``<uav_id>-<uuid>`` so a
+    bound uav token may post them."""
+    import uuid
+
+    from firesight.gcs.client import wire_alarm_id
+
+    aid = str(uuid.uuid4())
+    assert wire_alarm_id(aid, "uav-1") == f"uav-1-{aid}"
+    assert wire_alarm_id("uav-1-r-T1", "uav-1") == "uav-1-r-T1"
+    assert len(wire_alarm_id("x" * 127, "uav-1")) <= 128
+    client = GcsClient(server.url, server.uav, tmp_path / "sim.outbox")
+    try:
+        client.send(Alarm(aid, "uav-1", 3.0, track_id=1, position=(-8.0, 42.0), geo=True))
+        assert client.flush(20) and client.outbox.dead_items() == []
+    finally:
+        client.close()
+    s = Store(server.db)
+    assert s.all_alarm_ids() == [f"uav-1-{aid}"]
+    s.close()

@@ -36,7 +36,8 @@ import httpx
 from ..types import Alarm
 from .images import encode_jpeg
 
-__all__ = ["Outbox", "GcsClient", "alarm_payload", "ClientStats"]
+__all__ = ["Outbox", "GcsClient", "alarm_payload", "ClientStats", "wire_alarm_id",
+           "payload_problem"]
 
 log = logging.getLogger(__name__)
 
@@ -186,6 +187,18 @@ class Outbox:
             self._db.close()
 
 
+def wire_alarm_id(alarm_id: str, uav_id: str) -> str:
+    """The alarm id as sent: in the vehicle's namespace ``<uav_id>-…`` (the station accepts only
+    those from a ``uav`` token). An id already in it is kept; another (e.g. a UUID from the
+    simulator) is prefixed, or hashed when the result would exceed 128 characters."""
+    if alarm_id.startswith(f"{uav_id}-"):
+        return alarm_id
+    out = f"{uav_id}-{alarm_id}"
+    if len(out) > 128:
+        out = f"{uav_id}-{hashlib.sha256(alarm_id.encode()).hexdigest()[:32]}"
+    return out
+
+
 def alarm_payload(alarm: Alarm, uav_position: tuple[float, ...] | None = None,
                   jpeg_quality: int = 90) -> tuple[dict[str, Any], dict[str, bytes]]:
     """The JSON body of ``POST /api/v1/alarms`` and the encoded images ``{sha256: jpeg}``."""
@@ -223,7 +236,8 @@ def alarm_payload(alarm: Alarm, uav_position: tuple[float, ...] | None = None,
     if sigma is not None and not math.isfinite(float(sigma)):
         sigma = None
     payload: dict[str, Any] = {
-        "alarm_id": alarm.alarm_id, "uav_id": alarm.uav_id, "t": float(alarm.t),
+        "alarm_id": wire_alarm_id(alarm.alarm_id, alarm.uav_id), "uav_id": alarm.uav_id,
+        "t": float(alarm.t),
         "kind": alarm.kind, "state": state, "track_id": alarm.track_id,
         "position": None if pos is None else [float(v) for v in pos],
         "position_sigma": None if sigma is None else float(sigma), "geo": bool(alarm.geo),
