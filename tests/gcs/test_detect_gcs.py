@@ -132,3 +132,21 @@ def test_sink_sends_wgs84_with_an_origin() -> None:
     sink.write(FrameResult(Frame(img, 0, 0.0, "0"), np.zeros((48, 64), bool), (d, nopos), True))
     assert sent[0].geo and sent[0].position == pytest.approx(g.to_lonlat(120.0, 80.0))
     assert sent[1].position is None
+
+
+@pytest.mark.parametrize("clip", ["visifire-04-forest1", "visifire-06-forest3"])
+def test_real_fire_clip_makes_one_incident(server, tmp_path: Path, clip: str) -> None:  # type: ignore[no-untyped-def]
+    """A real fire clip (40 frames) through ``detect --gcs``: however many track fragments the
+    tracker makes, the ground station shows one incident."""
+    from tests.conftest import require_data
+
+    frames = require_data("visible-fire-video", clip, "frames")
+    code = main(["detect", str(frames), "--out", str(tmp_path / "out"), "--no-video",
+                 "--no-progress", "--max-frames", "40", "--gcs", server.url, "--token",
+                 server.uav, "--uav-id", "uav-1"])
+    assert code == 0
+    s = Store(server.db)
+    n_alarms, n_inc = s.count_alarms(), s.count_incidents()
+    s.close()
+    assert n_alarms >= 1, "the real fire raised no alarm"
+    assert n_inc == 1, (n_alarms, n_inc)

@@ -27,7 +27,10 @@ _ALARM_STATUS = {"open": "new", "confirmed": "confirmed", "dismissed": "dismisse
 
 
 def migration(dialect: str) -> list[str]:
-    """Migration 4: incidents, their history, and each alarm's incident."""
+    """Migration 4: incidents, their history, and each alarm's incident. The incidents table has
+    no secondary index: it is small (one row per fire) and every alarm updates its row, so an
+    index on ``last_t``/``updated_at`` would cost a page write (and fsync bytes) per alarm for
+    scans of a few thousand rows at most."""
     autoid = "INTEGER PRIMARY KEY AUTOINCREMENT" if dialect == "sqlite" else "BIGSERIAL PRIMARY KEY"
     return [
         """CREATE TABLE incidents (
@@ -38,8 +41,6 @@ def migration(dialect: str) -> list[str]:
             last_t DOUBLE PRECISION NOT NULL, x DOUBLE PRECISION, y DOUBLE PRECISION,
             sigma DOUBLE PRECISION, geo INTEGER NOT NULL DEFAULT 0,
             n_alarms INTEGER NOT NULL DEFAULT 0, sources TEXT NOT NULL, uav_ids TEXT NOT NULL)""",
-        "CREATE INDEX incidents_open ON incidents (status, last_t)",
-        "CREATE INDEX incidents_updated_at ON incidents (updated_at)",
         "ALTER TABLE alarms ADD COLUMN incident_id VARCHAR(128)",
         "CREATE INDEX alarms_incident ON alarms (incident_id)",
         f"""CREATE TABLE incident_history (
@@ -61,11 +62,11 @@ def _better(sigma: float | None, than: float | None) -> bool:
 
 def assign(c: Connection, dialect: str, rules: MergeRules, alarm_id: str, uav_id: str,
            kind: str, t: float, position: tuple[float, float] | None, sigma: float | None,
-           geo: bool, now: float) -> tuple[str, str]:
+           geo: bool, now: float, created: bool = False) -> tuple[str, str]:
     """Put the alarm into an incident (joining or opening one); returns ``(incident_id, event)``
     with event ``opened``, ``joined`` or ``updated`` (already in it)."""
-    row = c.execute(text("SELECT incident_id FROM alarms WHERE alarm_id = :a"),
-                    {"a": alarm_id}).first()
+    row = None if created else c.execute(
+        text("SELECT incident_id FROM alarms WHERE alarm_id = :a"), {"a": alarm_id}).first()
     if row is not None and row[0] is not None:
         _refresh(c, row[0], t, position, sigma, geo, now, uav_id, source_of(alarm_id, uav_id),
                  joined=False)

@@ -364,11 +364,13 @@ class Store(TokenStore, ImageStore):
                           {"now": now, "id": a.alarm_id})
             inc_event = None
             if changed:
-                r = c.execute(text("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
+                r = (a.t, params["x"], params["y"], a.position_sigma, a.geo) if created else \
+                    c.execute(text("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
                               {"id": a.alarm_id}).first()
                 inc_event = _incidents.assign(
                     c, self.dialect, self.merge_rules, a.alarm_id, a.uav_id, a.kind, r[0],
-                    None if r[1] is None else (r[1], r[2]), r[3], bool(r[4]), now)
+                    None if r[1] is None else (r[1], r[2]), r[3], bool(r[4]), now,
+                    created=created)
         if changed:
             self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created,
                         "incident_id": inc_event[0] if inc_event else None})
