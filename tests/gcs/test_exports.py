@@ -101,3 +101,28 @@ def test_export_endpoints_and_cli(fires: Store, tmp_path: Path) -> None:
     assert main(["gcs", "export", "cap", "--db", db, "--out", str(tmp_path / "cap")]) == 0
     assert sorted(p.name for p in (tmp_path / "cap").iterdir()) == ["geo-1.xml", "local-1.xml"]
     assert main(["gcs", "export", "geojson", "--db", db, "--out", str(tmp_path / "f.json")]) == 0
+
+
+def test_incident_cap_and_geojson(api) -> None:  # type: ignore[no-untyped-def]
+    """An operator-confirmed incident as CAP 1.2 (valid against the OASIS XSD, with a circle of
+    its 3σ) and as GeoJSON."""
+    lxml, schema = _cap_schema()
+    c = api.client
+    for k, (lon, lat) in enumerate([(-8.0, 42.0), (-8.0003, 42.0002)]):
+        r = c.post("/api/v1/alarms", headers=api.h(api.uav), json={
+            "alarm_id": f"uav-1-g-T{k}", "uav_id": "uav-1", "t": 10.0 + k, "geo": True,
+            "position": [lon, lat], "position_sigma": 5.0 + k})
+        assert r.status_code == 201
+    iid = c.get("/api/v1/incidents").json()["incidents"][0]["incident_id"]
+    assert c.get(f"/api/v1/exports/cap/incidents/{iid}.xml").status_code == 409
+    c.post(f"/api/v1/incidents/{iid}/status", json={"status": "confirmed"},
+           headers=api.h(api.operator))
+    r = c.get(f"/api/v1/exports/cap/incidents/{iid}.xml")
+    assert r.status_code == 200
+    doc = lxml.fromstring(r.content)
+    schema.assertValid(doc)
+    ns = {"c": "urn:oasis:names:tc:emergency:cap:1.2"}
+    assert doc.findtext(".//c:circle", namespaces=ns) == "42.000000,-8.000000 0.015"
+    fc = c.get("/api/v1/exports/incidents.geojson").json()
+    assert fc["features"][0]["geometry"]["coordinates"] == [-8.0, 42.0]
+    assert fc["features"][0]["properties"]["status"] == "confirmed"

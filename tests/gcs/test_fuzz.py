@@ -58,4 +58,4 @@ def test_no_server_errors_postgresql(pg_store: Store) -> None:
 
         fuzz()
         n += 1
-    assert n == 17  # every operation of the schema but the event stream
+    assert n == 19  # every operation of the schema but the event stream

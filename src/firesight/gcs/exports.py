@@ -124,6 +124,18 @@ def cap_alert(alarm: dict[str, Any], georef: GeoRef | None = None,
         "</alert>\n")
 
 
+def incident_as_alarm(inc: dict[str, Any]) -> dict[str, Any]:
+    """An incident in the shape :func:`cap_alert` and :func:`geojson` read (its best position,
+    first time, its vehicles, its alarm count)."""
+    return {
+        "alarm_id": inc["incident_id"], "uav_id": ", ".join(inc["uav_ids"]), "track_id": None,
+        "kind": inc["kind"], "uav_state": "incident", "status": inc["status"],
+        "status_by": inc.get("status_by"), "t": inc["first_t"], "position": inc["position"],
+        "geo": inc["geo"], "position_sigma": inc["position_sigma"],
+        "message": f"Incident of {inc['n_alarms']} alarm{'s' if inc['n_alarms'] != 1 else ''}.",
+    }
+
+
 def firms_csv(alarms: list[dict[str, Any]], georef: GeoRef | None = None) -> str:
     """CSV with FIRMS-style columns, one row per alarm that can be placed on Earth or locally."""
     buf = io.StringIO()
