@@ -215,6 +215,8 @@ async function showIncident(id) {
   $("#i-confirm").disabled = !canAct || inc.status === "confirmed";
   $("#i-dismiss").disabled = !canAct || inc.status === "dismissed";
   $("#i-close").disabled = !canAct || inc.status === "closed";
+  $("#i-cap").href = withToken(`${API}/exports/cap/incidents/${encodeURIComponent(inc.incident_id)}.xml`);
+  $("#i-cap").hidden = inc.status !== "confirmed";
   const info = $("#i-info"); info.replaceChildren();
   for (const [k, v] of [["kind", inc.kind], ["position", fmtPos(inc)],
     ["± (1σ)", inc.position_sigma != null ? inc.position_sigma.toFixed(1) + " m" : "—"],
