@@ -360,3 +360,31 @@ def test_client_puts_foreign_ids_in_the_vehicle_namespace(server: LiveServer,
     s = Store(server.db)
     assert s.all_alarm_ids() == [f"uav-1-{aid}"]
     s.close()
+
+
+def test_decode_byte_budget_bounds_concurrent_decodes() -> None:
+    """Two of the largest images never decode at once; small ones share the budget."""
+    import threading
+
+    from firesight.gcs.images import ByteBudget
+
+    b = ByteBudget(100)
+    peak, lock, go = [0], threading.Lock(), threading.Event()
+
+    def work(n: int) -> None:
+        go.wait()
+        with b.take(n):
+            with lock:
+                peak[0] = max(peak[0], b.used)
+            threading.Event().wait(0.02)
+
+    threads = [threading.Thread(target=work, args=(n,)) for n in [80, 80, 80, 10, 10, 150]]
+    for t in threads:
+        t.start()
+    go.set()
+    for t in threads:
+        t.join(10)
+    assert not any(t.is_alive() for t in threads)
+    assert peak[0] <= 150 and b.used == 0  # at most one big (or the one over-budget) at a time
+    with b.take(30), b.take(30), b.take(30):  # small ones together
+        assert b.used == 90

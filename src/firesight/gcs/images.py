@@ -18,7 +18,8 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["ImageInfo", "check_image", "check_image_thumb", "image_header", "decoded_bytes",
-           "encode_jpeg", "thumbnail", "MAX_PIXELS", "MAX_DECODED_BYTES", "THUMB_WIDTH"]
+           "encode_jpeg", "thumbnail", "MAX_PIXELS", "MAX_DECODED_BYTES", "THUMB_WIDTH",
+           "ByteBudget"]
 
 MAX_PIXELS = 40_000_000
 """Largest accepted image in pixels (e.g. 8000 × 5000)."""
@@ -128,6 +129,39 @@ def check_image(data: bytes, max_pixels: int = MAX_PIXELS,
                 max_decoded: int = MAX_DECODED_BYTES) -> ImageInfo:
     """Verify ``data`` (see :func:`check_image_thumb`); returns what it is."""
     return check_image_thumb(data, max_pixels, max_decoded)[0]
+
+
+class ByteBudget:
+    """At most ``budget`` decoded bytes in flight at once: ``with budget.take(n):`` waits until
+    ``n`` more fit (one request larger than the budget runs alone). Many small evidence images
+    decode concurrently; two of the largest accepted images do not, so the server's memory is
+    bounded by the budget, not by the number of concurrent uploads."""
+
+    def __init__(self, budget: int):
+        import threading
+
+        self.budget = int(budget)
+        self.used = 0
+        self._cv = threading.Condition()
+
+    class _Held:
+        def __init__(self, owner: ByteBudget, n: int):
+            self.owner, self.n = owner, n
+
+        def __enter__(self) -> None:
+            o = self.owner
+            with o._cv:
+                o._cv.wait_for(lambda: o.used == 0 or o.used + self.n <= o.budget)
+                o.used += self.n
+
+        def __exit__(self, *exc: object) -> None:
+            o = self.owner
+            with o._cv:
+                o.used -= self.n
+                o._cv.notify_all()
+
+    def take(self, n: int) -> ByteBudget._Held:
+        return ByteBudget._Held(self, max(1, int(n)))
 
 
 def encode_jpeg(rgb: np.ndarray, quality: int = 90) -> bytes:

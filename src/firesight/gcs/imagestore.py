@@ -14,7 +14,7 @@ from typing import Any
 from sqlalchemy import text
 
 from ..errors import InputError
-from .images import ImageInfo, check_image_thumb, image_header, thumbnail
+from .images import ImageInfo, check_image_thumb, decoded_bytes, image_header, thumbnail
 from .store_base import NotFound, StoreError, StoreFull, valid_sha256
 
 __all__ = ["ImageStore"]
@@ -63,7 +63,7 @@ class ImageStore:
         path = self.image_path(sha)
         if path.is_file():  # the same bytes (same SHA-256) were verified when first stored
             return sha, image_header(data), False
-        with self._decode:
+        with self._decode.take(decoded_bytes(image_header(data))):
             info, thumb = check_image_thumb(data, self.max_pixels, self.max_decoded_bytes)
         created = not path.exists()
         if created:
@@ -117,7 +117,7 @@ class ImageStore:
                 raise NotFound("no such image") from None
             except OSError as exc:
                 raise StoreError(f"cannot read image: {exc.strerror}") from exc
-            with self._decode:
+            with self._decode.take(decoded_bytes(image_header(data))):
                 self._write_file(tp, thumbnail(data), sync=False)
         return tp
 

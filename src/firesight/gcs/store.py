@@ -35,7 +35,7 @@ from sqlalchemy.exc import SQLAlchemyError
 
 from ..errors import InputError
 from . import incidents as _incidents
-from .images import MAX_DECODED_BYTES, MAX_PIXELS
+from .images import MAX_DECODED_BYTES, MAX_PIXELS, ByteBudget
 from .imagestore import ImageStore
 from .merge import MergeRules
 from .migrations import MIGRATIONS
@@ -173,7 +173,8 @@ class Store(TokenStore, ImageStore):
             self._write_lock = None
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
         self._thumb_lock = threading.Lock()
-        self._decode = threading.BoundedSemaphore(2)  # full-image decodes at once (memory)
+        # decoded bytes in flight at once: one largest image, or many small ones (memory bound)
+        self._decode = ByteBudget(self.max_decoded_bytes)
         if migrate:
             self.migrate(upto)
         self._db_ino = self._db_path.stat().st_ino if self._db_path is not None else None
