@@ -126,3 +126,13 @@ def test_incident_api_confirm_flows_to_alarms(api: Api) -> None:
     assert [a["status"] for a in inc["alarms"]] == ["confirmed"] * 3
     assert [h["event"] for h in inc["history"]] == ["opened", "confirmed"]
     assert c.get("/api/v1/incidents/nope").status_code == 404  # type: ignore[attr-defined]
+
+
+def test_alarm_joining_a_decided_incident_takes_its_status(store: Store) -> None:
+    store.upsert_alarm(AlarmUpload("uav-1-r-T1", "uav-1", 10.0, track_id=1))
+    inc = store.get_alarm("uav-1-r-T1")["incident_id"]  # type: ignore[index]
+    store.set_incident_status(inc, "dismissed", "op1", "sun glint")
+    store.upsert_alarm(AlarmUpload("uav-1-r-T2", "uav-1", 20.0, track_id=2))
+    a = store.get_alarm("uav-1-r-T2")
+    assert a is not None and a["incident_id"] == inc and a["status"] == "dismissed"
+    assert a["status_changes"][-1]["by"] == "op1"

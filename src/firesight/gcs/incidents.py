@@ -100,6 +100,17 @@ def assign(c: Connection, dialect: str, rules: MergeRules, alarm_id: str, uav_id
         event = "joined"
     c.execute(text("UPDATE alarms SET incident_id = :i WHERE alarm_id = :a"),
               {"i": inc, "a": alarm_id})
+    if event == "joined":  # a decided incident decides its new alarms too (no re-alerting)
+        st = c.execute(text("SELECT status, status_by FROM incidents WHERE incident_id = :i"),
+                       {"i": inc}).first()
+        if st is not None and st[0] in ("confirmed", "dismissed"):
+            c.execute(text("UPDATE alarms SET status = :s, status_by = :b, status_at = :t "
+                           "WHERE alarm_id = :a"),
+                      {"s": st[0], "b": st[1] or "incident", "t": now, "a": alarm_id})
+            c.execute(text("INSERT INTO state_changes (alarm_id, status, changed_by, changed_at, "
+                           "note) VALUES (:a, :s, :b, :t, :n)"),
+                      {"a": alarm_id, "s": st[0], "b": st[1] or "incident", "t": now,
+                       "n": f"joined {st[0]} incident {inc}"})
     return inc, event
 
 
