@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from firesight.cli import main
 from firesight.gcs.sink import AlarmSink, evidence_image
@@ -25,7 +26,7 @@ def test_detect_posts_alarms(server: LiveServer, tmp_path: Path) -> None:
         write_png(folder / f"{k + 1:04d}.png", img)
     out = tmp_path / "out"
     code = main(["detect", str(folder), "--out", str(out), "--no-video", "--no-progress",
-                 "--gcs", server.url, "--token", server.uav, "--uav-id", "uav-sim"])
+                 "--gcs", server.url, "--token", server.uav, "--uav-id", "uav-1"])
     assert code == 0
     s = Store(server.db)
     alarms = s.list_alarms()
@@ -34,8 +35,10 @@ def test_detect_posts_alarms(server: LiveServer, tmp_path: Path) -> None:
     assert len(ids) == len(set(ids))
     assert len({a["track_id"] for a in alarms}) == len(alarms)  # one alarm per track
     a = s.get_alarm(ids[0])
+    assert s.count_incidents() == 1  # all track fragments of the one fire: one incident
+    assert s.list_incidents()[0]["n_alarms"] == len(alarms)
     s.close()
-    assert a is not None and a["uav_id"] == "uav-sim" and len(a["images"]) == 1
+    assert a is not None and a["uav_id"] == "uav-1" and len(a["images"]) == 1
     assert (a["images"][0]["width"], a["images"][0]["height"]) == (160, 96)
     x, y, w, h = a["detections"][0]["bbox"]
     assert x + w <= 160 and y + h <= 96
@@ -83,7 +86,10 @@ def test_detect_announces_over_mavlink(tmp_path: Path, store: Store) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store)
+    key_file = tmp_path / "mav.key"
+    key_file.write_text("ab" * 32)
+    ing = MavlinkIngest(f"udpin:127.0.0.1:{port}", store, key=bytes.fromhex("ab" * 32),
+                        systems=[1])
     ing.start()
     try:
         clip = render_clip(n_frames=30, size=(96, 160), fire_start=2)
@@ -92,7 +98,8 @@ def test_detect_announces_over_mavlink(tmp_path: Path, store: Store) -> None:
         for k, img in enumerate(clip.frames):
             write_png(folder / f"{k + 1:04d}.png", img)
         code = main(["detect", str(folder), "--out", str(tmp_path / "out"), "--no-video",
-                     "--no-progress", "--mavlink", f"udpout:127.0.0.1:{port}"])
+                     "--no-progress", "--mavlink", f"udpout:127.0.0.1:{port}",
+                     "--mavlink-key", str(key_file)])
         assert code == 0
         import time
 
@@ -110,3 +117,36 @@ def test_detect_announces_over_mavlink(tmp_path: Path, store: Store) -> None:
         assert alarms[0]["alarm_id"].startswith("mav-1-191-T")
     finally:
         ing.stop()
+
+
+def test_sink_sends_wgs84_with_an_origin() -> None:
+    from firesight.gcs.geo import GeoRef
+    from firesight.types import Frame, FrameResult
+
+    sent: list = []
+    g = GeoRef(42.0, -8.0)
+    sink = AlarmSink(sent.append, uav_id="u1", georef=g)
+    img = np.zeros((48, 64, 3), np.uint8)
+    d = Detection("fire", 1, (1, 1, 5, 5), 25, None, (3.0, 3.0), {}, (120.0, 80.0), 4.0)
+    nopos = Detection("fire", 2, (9, 9, 5, 5), 25)
+    sink.write(FrameResult(Frame(img, 0, 0.0, "0"), np.zeros((48, 64), bool), (d, nopos), True))
+    assert sent[0].geo and sent[0].position == pytest.approx(g.to_lonlat(120.0, 80.0))
+    assert sent[1].position is None
+
+
+@pytest.mark.parametrize("clip", ["visifire-04-forest1", "visifire-06-forest3"])
+def test_real_fire_clip_makes_one_incident(server, tmp_path: Path, clip: str) -> None:  # type: ignore[no-untyped-def]
+    """A real fire clip (40 frames) through ``detect --gcs``: however many track fragments the
+    tracker makes, the ground station shows one incident."""
+    from tests.conftest import require_data
+
+    frames = require_data("visible-fire-video", clip, "frames")
+    code = main(["detect", str(frames), "--out", str(tmp_path / "out"), "--no-video",
+                 "--no-progress", "--max-frames", "40", "--gcs", server.url, "--token",
+                 server.uav, "--uav-id", "uav-1"])
+    assert code == 0
+    s = Store(server.db)
+    n_alarms, n_inc = s.count_alarms(), s.count_incidents()
+    s.close()
+    assert n_alarms >= 1, "the real fire raised no alarm"
+    assert n_inc == 1, (n_alarms, n_inc)

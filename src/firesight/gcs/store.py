@@ -1,5 +1,7 @@
-"""The ground station's SQL store: alarms, their evidence images, track history and operator
-decisions, and the (hashed) access tokens.
+"""The ground station's SQL store: alarms, their incidents, track history and operator decisions
+— split by concern: tokens (:mod:`.tokens`), images (:mod:`.imagestore`), incidents
+(:mod:`.incidents`, rules in :mod:`.merge`), migrations (:mod:`.migrations`), errors and
+validators (:mod:`.store_base`); :class:`Store` puts them together and keeps the alarms.
 
 - SQLite in WAL mode by default (one file next to an ``<name>.images/`` folder); PostgreSQL by
   URL (``postgresql://…``) when several ground stations share one store.
@@ -17,11 +19,8 @@ decisions, and the (hashed) access tokens.
 
 from __future__ import annotations
 
-import errno
-import hashlib
 import json
 import os
-import re
 import secrets
 import threading
 import time
@@ -32,68 +31,34 @@ from typing import Any
 
 from sqlalchemy import create_engine, event, text
 from sqlalchemy.engine import Connection, Engine
+from sqlalchemy.exc import SQLAlchemyError
 
-from ..errors import FiresightError, InputError
-from .images import MAX_PIXELS, ImageInfo, check_image, image_header
+from ..errors import InputError
+from . import incidents as _incidents
+from .images import MAX_DECODED_BYTES, MAX_PIXELS, ByteBudget
+from .imagestore import ImageStore
+from .merge import MergeRules
+from .migrations import MIGRATIONS
+from .store_base import (
+    MAX_IMAGE_BYTES,
+    ROLES,
+    STATUSES,
+    Conflict,
+    NotFound,
+    StoreError,
+    StoreFull,
+    one_line,
+    valid_evidence_url,
+    valid_id,
+    valid_sha256,
+)
+from .tokens import TokenInfo, TokenStore
 
 __all__ = [
     "Store", "AlarmUpload", "TokenInfo", "StoreError", "StoreFull", "NotFound", "Conflict",
-    "MIGRATIONS", "ROLES", "STATUSES", "valid_id", "valid_sha256", "MAX_IMAGE_BYTES",
+    "MIGRATIONS", "ROLES", "STATUSES", "valid_id", "valid_sha256", "valid_evidence_url",
+    "MAX_IMAGE_BYTES",
 ]
-
-MAX_IMAGE_BYTES = 8 * 1024 * 1024
-"""Default size limit of one evidence image."""
-
-ROLES = ("viewer", "uav", "operator", "admin")
-"""Token roles, each allowed what the ones before it are: read; + upload; + confirm/dismiss."""
-
-STATUSES = ("new", "confirmed", "dismissed")
-"""Operator status of an alarm."""
-
-_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$")
-_SHA = re.compile(r"^[0-9a-f]{64}$")
-
-
-class StoreError(FiresightError):
-    """A store operation failed."""
-
-
-class StoreFull(StoreError):
-    """The image folder's disk is full (nothing was stored)."""
-
-
-class NotFound(StoreError):
-    """No such alarm or image."""
-
-
-class Conflict(StoreError):
-    """The request contradicts what is stored (e.g. another UAV's alarm id)."""
-
-
-def valid_id(kind: str, value: str) -> str:
-    """``value`` if it is a safe identifier (letters, digits, ``._:-``, ≤ 128), else InputError."""
-    if not isinstance(value, str) or not _ID.match(value):
-        raise InputError(kind, "must be 1–128 characters of letters, digits and . _ : -")
-    return value
-
-
-def valid_sha256(value: str) -> str:
-    """``value`` if it is 64 lower-case hex digits, else InputError."""
-    if not isinstance(value, str) or not _SHA.match(value):
-        raise InputError("image id", "must be 64 lower-case hex digits (SHA-256)")
-    return value
-
-
-@dataclass(frozen=True)
-class TokenInfo:
-    """Who a token belongs to and what it may do."""
-
-    name: str
-    role: str
-
-    def allows(self, role: str) -> bool:
-        """True when this token's role includes ``role``."""
-        return ROLES.index(self.role) >= ROLES.index(role)
 
 
 @dataclass(frozen=True)
@@ -120,65 +85,12 @@ class AlarmUpload:
         valid_id("uav_id", self.uav_id)
         for sha in self.images:
             valid_sha256(sha)
+        for u in self.evidence_urls:
+            valid_evidence_url(u)
         if self.kind not in ("fire", "smoke"):
             raise InputError("kind", f"must be fire or smoke, got {self.kind!r}")
         if self.uav_state not in ("candidate", "confirmed"):
             raise InputError("uav_state", f"must be candidate or confirmed, got {self.uav_state!r}")
-
-
-# --- migrations --------------------------------------------------------------------------------
-
-def _m1(dialect: str) -> list[str]:
-    autoid = "INTEGER PRIMARY KEY AUTOINCREMENT" if dialect == "sqlite" else "BIGSERIAL PRIMARY KEY"
-    return [
-        """CREATE TABLE tokens (
-            name VARCHAR(128) PRIMARY KEY, token_hash CHAR(64) NOT NULL UNIQUE,
-            role VARCHAR(16) NOT NULL, created_at DOUBLE PRECISION NOT NULL)""",
-        """CREATE TABLE images (
-            sha256 CHAR(64) PRIMARY KEY, mime VARCHAR(32) NOT NULL, width INTEGER NOT NULL,
-            height INTEGER NOT NULL, size INTEGER NOT NULL,
-            created_at DOUBLE PRECISION NOT NULL)""",
-        """CREATE TABLE alarms (
-            alarm_id VARCHAR(128) PRIMARY KEY, uav_id VARCHAR(128) NOT NULL,
-            t DOUBLE PRECISION NOT NULL, kind VARCHAR(8) NOT NULL, uav_state VARCHAR(16) NOT NULL,
-            status VARCHAR(16) NOT NULL DEFAULT 'new', status_by VARCHAR(128),
-            status_at DOUBLE PRECISION, track_id BIGINT, x DOUBLE PRECISION, y DOUBLE PRECISION,
-            sigma DOUBLE PRECISION, geo INTEGER NOT NULL DEFAULT 0, message TEXT NOT NULL,
-            detections TEXT NOT NULL, received_at DOUBLE PRECISION NOT NULL,
-            updated_at DOUBLE PRECISION NOT NULL)""",
-        "CREATE INDEX alarms_updated_at ON alarms (updated_at)",
-        """CREATE TABLE alarm_images (
-            alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
-            sha256 CHAR(64) NOT NULL REFERENCES images (sha256), idx INTEGER NOT NULL,
-            PRIMARY KEY (alarm_id, sha256))""",
-        """CREATE TABLE alarm_positions (
-            alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
-            t DOUBLE PRECISION NOT NULL, x DOUBLE PRECISION NOT NULL, y DOUBLE PRECISION NOT NULL,
-            sigma DOUBLE PRECISION, PRIMARY KEY (alarm_id, t))""",
-        f"""CREATE TABLE state_changes (
-            id {autoid}, alarm_id VARCHAR(128) NOT NULL REFERENCES alarms (alarm_id),
-            status VARCHAR(16) NOT NULL, changed_by VARCHAR(128) NOT NULL,
-            changed_at DOUBLE PRECISION NOT NULL, note TEXT NOT NULL)""",
-        """CREATE TABLE uav_positions (
-            uav_id VARCHAR(128) NOT NULL, t DOUBLE PRECISION NOT NULL, x DOUBLE PRECISION NOT NULL,
-            y DOUBLE PRECISION NOT NULL, alt DOUBLE PRECISION, geo INTEGER NOT NULL DEFAULT 0,
-            PRIMARY KEY (uav_id, t))""",
-    ]
-
-
-def _m2(dialect: str) -> list[str]:
-    return ["ALTER TABLE alarms ADD COLUMN evidence_urls TEXT NOT NULL DEFAULT '[]'"]
-
-
-MIGRATIONS: list[tuple[int, str, Callable[[str], list[str]]]] = [
-    (1, "initial schema", _m1),
-    (2, "evidence URLs (MAVLink CAMERA_IMAGE_CAPTURED)", _m2),
-]
-"""``(version, description, statements(dialect))``, applied in order by :meth:`Store.migrate`."""
-
-
-def _hash_token(token: str) -> str:
-    return hashlib.sha256(token.encode("utf-8")).hexdigest()
 
 
 def _url_of(db: str | os.PathLike[str]) -> tuple[str, Path | None]:
@@ -192,7 +104,7 @@ def _url_of(db: str | os.PathLike[str]) -> tuple[str, Path | None]:
     return f"sqlite:///{path}", path
 
 
-class Store:
+class Store(TokenStore, ImageStore):
     """The ground station's database and image folder.
 
     Parameters
@@ -210,8 +122,24 @@ class Store:
 
     def __init__(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None = None,
                  max_image_bytes: int = MAX_IMAGE_BYTES, max_pixels: int = MAX_PIXELS,
-                 migrate: bool = True, upto: int | None = None, synchronous: str = "FULL"):
+                 migrate: bool = True, upto: int | None = None, synchronous: str = "FULL",
+                 max_decoded_bytes: int = MAX_DECODED_BYTES,
+                 merge_rules: MergeRules | None = None):
+        self.merge_rules = merge_rules or MergeRules()
+        try:
+            self._open(db, image_dir, max_image_bytes, max_pixels, migrate, upto, synchronous,
+                       max_decoded_bytes)
+        except (OSError, SQLAlchemyError) as exc:
+            raise StoreError(f"cannot open the ground-station store {db}: "
+                             f"{one_line(exc)}") from exc
+
+    def _open(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None,
+              max_image_bytes: int, max_pixels: int, migrate: bool, upto: int | None,
+              synchronous: str, max_decoded_bytes: int) -> None:
         url, path = _url_of(db)
+        self.max_decoded_bytes = int(max_decoded_bytes)
+        self._db_path = path
+        self._db_ino: int | None = None
         self.url = url
         self.max_image_bytes = int(max_image_bytes)
         self.max_pixels = int(max_pixels)
@@ -244,8 +172,12 @@ class Store:
             self.dialect = self.engine.dialect.name
             self._write_lock = None
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
+        self._thumb_lock = threading.Lock()
+        # decoded bytes in flight at once: one largest image, or many small ones (memory bound)
+        self._decode = ByteBudget(self.max_decoded_bytes)
         if migrate:
             self.migrate(upto)
+        self._db_ino = self._db_path.stat().st_ino if self._db_path is not None else None
 
     # --- plumbing --------------------------------------------------------------------------
 
@@ -255,6 +187,42 @@ class Store:
 
     def _write(self) -> _WriteTx:
         return _WriteTx(self)
+
+    def _check_db_file(self) -> None:
+        """Refuse writes when the SQLite file was deleted or replaced under us: the open
+        connection would keep writing to an unlinked file, acknowledging alarms that are lost
+        at the next start."""
+        if self._db_path is None or self._db_ino is None:
+            return
+        try:
+            ino = self._db_path.stat().st_ino
+        except OSError as exc:
+            raise StoreError(f"database file {self._db_path} is gone ({exc.strerror}); "
+                             "writes are refused") from exc
+        if ino != self._db_ino:
+            raise StoreError(f"database file {self._db_path} was replaced; writes are refused "
+                             "until the station restarts")
+
+    def check_writable(self, station: str = "firesight-gcs") -> None:
+        """Prove that a write works: a row in ``health_probe`` committed and a file written
+        and removed in the image folder. Raises :class:`StoreError` otherwise (``/health``)."""
+        try:
+            with self._write() as c:
+                c.execute(text("INSERT INTO health_probe VALUES (:s, :t) ON CONFLICT (station) "
+                               "DO UPDATE SET at = excluded.at"),
+                          {"s": station[:128], "t": time.time()})
+        except SQLAlchemyError as exc:
+            raise StoreError(f"database not writable: {one_line(exc)}") from exc
+        probe = self.image_dir / f".health-{os.getpid()}-{secrets.token_hex(4)}"
+        try:
+            with open(probe, "wb") as fh:
+                fh.write(b"ok")
+                fh.flush()
+                os.fsync(fh.fileno())
+            probe.unlink()
+        except OSError as exc:
+            raise StoreError(f"image folder {self.image_dir} not writable: {exc.strerror}") \
+                from exc
 
     def subscribe(self, listener: Callable[[dict[str, Any]], None]) -> None:
         """Call ``listener(event)`` after each committed change (alarm, status, position)."""
@@ -301,112 +269,6 @@ class Store:
                           {"v": version, "d": desc, "t": time.time()})
                 applied.append(version)
         return applied
-
-    # --- tokens ----------------------------------------------------------------------------
-
-    def create_token(self, name: str, role: str = "uav") -> str:
-        """Create a token for ``name`` and return it (shown once; only its hash is stored)."""
-        valid_id("token name", name)
-        if role not in ROLES:
-            raise InputError("role", f"must be one of {', '.join(ROLES)}, got {role!r}")
-        token = f"fs_{secrets.token_urlsafe(32)}"
-        with self._write() as c:
-            exists = c.execute(text("SELECT 1 FROM tokens WHERE name = :n"), {"n": name}).first()
-            if exists:
-                raise Conflict(f"token {name!r} exists (revoke it first)")
-            c.execute(text("INSERT INTO tokens VALUES (:n, :h, :r, :t)"),
-                      {"n": name, "h": _hash_token(token), "r": role, "t": time.time()})
-        return token
-
-    def check_token(self, token: str | None) -> TokenInfo | None:
-        """Who ``token`` belongs to, or ``None`` for a missing/unknown token."""
-        if not token or len(token) > 200:
-            return None
-        with self.engine.connect() as c:
-            row = c.execute(text("SELECT name, role FROM tokens WHERE token_hash = :h"),
-                            {"h": _hash_token(token)}).first()
-        return TokenInfo(row[0], row[1]) if row else None
-
-    def list_tokens(self) -> list[dict[str, Any]]:
-        """Token names, roles and creation times (never the secrets)."""
-        with self.engine.connect() as c:
-            rows = c.execute(text("SELECT name, role, created_at FROM tokens ORDER BY name"))
-            return [{"name": r[0], "role": r[1], "created_at": r[2]} for r in rows]
-
-    def revoke_token(self, name: str) -> bool:
-        """Delete the token ``name``; True when it existed."""
-        with self._write() as c:
-            return c.execute(text("DELETE FROM tokens WHERE name = :n"), {"n": name}).rowcount > 0
-
-    # --- images ----------------------------------------------------------------------------
-
-    def image_path(self, sha256: str) -> Path:
-        """Where the image with this SHA-256 is (or would be) stored."""
-        valid_sha256(sha256)
-        return self.image_dir / sha256[:2] / sha256[2:]
-
-    def put_image(self, data: bytes,
-                  expect_sha256: str | None = None) -> tuple[str, ImageInfo, bool]:
-        """Verify and store one evidence image; returns ``(sha256, info, created)``.
-
-        Refused (nothing written) when larger than ``max_image_bytes``, not a decodable PNG/JPEG,
-        not matching ``expect_sha256``, or the disk is full (:class:`StoreFull`).
-        """
-        if len(data) > self.max_image_bytes:
-            raise InputError("image", f"{len(data)} bytes exceeds the {self.max_image_bytes} "
-                             "byte limit")
-        sha = hashlib.sha256(data).hexdigest()
-        if expect_sha256 is not None and sha != expect_sha256:
-            raise InputError("image", "content does not match its SHA-256 id")
-        info = check_image(data, self.max_pixels)
-        path = self.image_path(sha)
-        created = not path.exists()
-        if created:
-            self._write_file(path, data)
-        # The ``images`` row is added by the alarm that references it (one commit per alarm,
-        # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
-        return sha, info, created
-
-    def _write_file(self, path: Path, data: bytes) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-        try:
-            with open(tmp, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except OSError as exc:
-            tmp.unlink(missing_ok=True)
-            if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-                raise StoreFull(f"image store {self.image_dir} is full: {exc.strerror}") from exc
-            raise StoreError(f"cannot write image: {exc}") from exc
-
-    def _file_info(self, sha256: str) -> dict[str, Any] | None:
-        """Metadata of an uploaded image file from its header (it was verified on upload)."""
-        path = self.image_path(sha256)
-        try:
-            with open(path, "rb") as fh:
-                head = fh.read(65536)
-            size = path.stat().st_size
-        except FileNotFoundError:
-            return None
-        try:
-            info = image_header(head)
-        except InputError:
-            return None
-        return {"sha256": sha256, "mime": info.mime, "width": info.width,
-                "height": info.height, "size": size}
-
-    def image_info(self, sha256: str) -> dict[str, Any] | None:
-        """The metadata of one stored image, or ``None``."""
-        valid_sha256(sha256)
-        with self.engine.connect() as c:
-            r = c.execute(text("SELECT mime, width, height, size FROM images WHERE sha256 = :s"),
-                          {"s": sha256}).first()
-        if r is None:
-            return self._file_info(sha256)
-        return {"sha256": sha256, "mime": r[0], "width": r[1], "height": r[2], "size": r[3]}
 
     # --- alarms ----------------------------------------------------------------------------
 
@@ -501,9 +363,60 @@ class Store:
             if changed and not created:
                 c.execute(text("UPDATE alarms SET updated_at = :now WHERE alarm_id = :id"),
                           {"now": now, "id": a.alarm_id})
+            inc_event = None
+            if changed:
+                r = (a.t, params["x"], params["y"], a.position_sigma, a.geo) if created else \
+                    c.execute(text("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
+                              {"id": a.alarm_id}).first()
+                inc_event = _incidents.assign(
+                    c, self.dialect, self.merge_rules, a.alarm_id, a.uav_id, a.kind, r[0],
+                    None if r[1] is None else (r[1], r[2]), r[3], bool(r[4]), now,
+                    created=created)
         if changed:
-            self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created})
+            self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created,
+                        "incident_id": inc_event[0] if inc_event else None})
+        if inc_event is not None:
+            self._emit({"type": "incident", "incident_id": inc_event[0], "state": inc_event[1],
+                        "alarm_id": a.alarm_id})
         return created, changed
+
+    # --- incidents -------------------------------------------------------------------------
+
+    def set_incident_status(self, incident_id: str, status: str, by: str,
+                            note: str = "") -> dict[str, Any]:
+        """Operator decision on an incident (open/confirmed/dismissed/closed); its alarms
+        follow. Raises :class:`NotFound` for an unknown id."""
+        valid_id("incident_id", incident_id)
+        if status not in _incidents.INCIDENT_STATUSES:
+            raise InputError("status", f"must be one of {', '.join(_incidents.INCIDENT_STATUSES)}")
+        with self._write() as c:
+            if not _incidents.set_status(c, incident_id, status, by, note):
+                raise NotFound(f"no incident {incident_id!r}")
+        self._emit({"type": "incident", "incident_id": incident_id, "state": status, "by": by})
+        inc = self.get_incident(incident_id)
+        assert inc is not None
+        return inc
+
+    def get_incident(self, incident_id: str, with_alarms: bool = True) -> dict[str, Any] | None:
+        """One incident with its history and (``with_alarms``) its alarms in full."""
+        valid_id("incident_id", incident_id)
+        with self.engine.connect() as c:
+            d = _incidents.get(c, incident_id)
+        if d is not None and with_alarms:
+            d["alarms"] = [a for a in (self.get_alarm(i) for i in d["alarm_ids"]) if a]
+        return d
+
+    def list_incidents(self, status: str | None = None, limit: int = 200,
+                       offset: int = 0) -> list[dict[str, Any]]:
+        """Incidents, most recently updated first, each with its first image as ``thumb``."""
+        if status is not None and status not in _incidents.INCIDENT_STATUSES:
+            raise InputError("status", f"must be one of {', '.join(_incidents.INCIDENT_STATUSES)}")
+        with self.engine.connect() as c:
+            return _incidents.listing(c, status, limit, offset)
+
+    def count_incidents(self, status: str | None = None) -> int:
+        with self.engine.connect() as c:
+            return _incidents.count(c, status)
 
     def set_status(self, alarm_id: str, status: str, by: str, note: str = "") -> dict[str, Any]:
         """Operator decision: set ``status`` (new/confirmed/dismissed), recording who and when."""
@@ -526,7 +439,8 @@ class Store:
         return alarm
 
     _COLS = ("alarm_id, uav_id, t, kind, uav_state, status, status_by, status_at, track_id, x, y, "
-             "sigma, geo, message, detections, received_at, updated_at, evidence_urls")
+             "sigma, geo, message, detections, received_at, updated_at, evidence_urls, "
+             "incident_id")
 
     @staticmethod
     def _row(r: Any) -> dict[str, Any]:
@@ -650,6 +564,7 @@ class _WriteTx:
         self._cm: Any = None
 
     def __enter__(self) -> Connection:
+        self.store._check_db_file()
         if self.store._write_lock is not None:
             self.store._write_lock.acquire()
         try:
