@@ -10,7 +10,7 @@ import pytest
 from firesight.errors import ConfigError
 from firesight.types import Alarm, Detection
 from firesight.uav.geo import GeoEstimate
-from firesight.uav.mission import Mission, MissionParams, Sighting
+from firesight.uav.mission import Mission, MissionParams, Sighting, State
 from firesight.uav.planner import lawnmower
 from firesight.uav.scene import Field
 
@@ -26,13 +26,14 @@ def run(mission, fire, flicker, seconds=200.0, dt=0.02, frame_every=5, see=1.0, 
     """A perfect vehicle (always at its reference) and a detector that reports the fire (with a
     flickering or a constant area) whenever it is within ``see`` metres horizontally."""
     pos = (0.0, 0.0, 0.0)
+    vel = (0.0, 0.0, 0.0)
     k = 0
     t = 0.0
     while t < seconds and not mission.done:
         t = k * dt
-        ref = mission.reference(t, pos)
-        pos = ref.pos
-        mission.update_done(t, pos)
+        mission.step(t, pos, vel)
+        ref = mission.reference(t)
+        pos, vel = ref.pos, ref.vel
         if k % frame_every == 0:
             s = []
             if math.hypot(pos[0] - fire[0], pos[1] - fire[1]) < see:
@@ -82,7 +83,7 @@ def test_candidate_confirmation_alarm():
 
 def test_candidate_rejected_then_search_resumes_at_the_right_waypoint():
     path = lawnmower(FIELD, 1.0, 1.5, 0.3, start=(0.0, 0.0))
-    m = Mission(path, MissionParams(), (0, 0, 0))
+    m = Mission(path, MissionParams(revisits=0), (0, 0, 0))
     m = run(m, (2.6, 2.3), flicker=False)  # a static red thing: no flicker
     cand = events(m, "candidate")
     conf = [e for e in events(m, "state") if e["state"] == "confirm"]
@@ -98,11 +99,23 @@ def test_candidate_rejected_then_search_resumes_at_the_right_waypoint():
     assert m.done  # finished the path without investigating the same place again
 
 
+def test_a_rejected_place_is_revisited_once_on_a_later_pass():
+    path = lawnmower(FIELD, 1.0, 1.5, 0.3, start=(0.0, 0.0))
+    m = run(Mission(path, MissionParams(), (0, 0, 0)), (2.6, 2.3), flicker=False)
+    cand = events(m, "candidate")
+    assert len(cand) == 2 and len(events(m, "rejected")) == 2
+    assert "revisit" not in cand[0] and cand[1]["revisit"] is True
+    # the revisit comes from a later pass: the search moved on by ≥ revisit_gap (2 spacings)
+    s_conf = [e["s"] for e in events(m, "state") if e["state"] == "confirm"]
+    assert s_conf[1] - s_conf[0] >= 2.0
+    assert m.done and not m.alarms
+
+
 def test_rejoin_flies_back_to_where_the_search_left_off():
     path = lawnmower(FIELD, 1.0, 1.5, 0.3, start=(0.0, 0.0))
     m = Mission(path, MissionParams(), (0, 0, 0))
     m = run(m, (2.6, 2.3), flicker=False,
-            stop=lambda mm: mm.state == "search" and mm._phase == "rejoin")
+            stop=lambda mm: mm.phase is State.REJOIN)
     s_left = [e for e in events(m, "state") if e["state"] == "confirm"][0]["s"]
     target, _ = path.sample(s_left)
     assert np.allclose(m._leg.b, target, atol=1e-3)  # the event rounds s to 1 mm

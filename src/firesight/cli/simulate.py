@@ -101,7 +101,7 @@ def simulate(args: argparse.Namespace) -> int:
     finally:
         if client is not None:
             client.close(flush_timeout=args.gcs_wait)
-    for line in summary_lines(res.summary):
+    for line in summary_lines(res.summary, full=True):
         print(line)
     for name, p in paths.items():
         print(f"{name + ':':13s} {p}")

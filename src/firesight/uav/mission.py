@@ -1,25 +1,45 @@
 """The mission state machine (spec §9, thesis §1.2.1 and §3.3.1): search → confirm → observe.
 
-- ``takeoff``: climb at the home point.
-- ``search``: follow the lawnmower path. A track of fire detections that persists for
-  ``candidate_frames`` frames, with a ground area in ``[min_area_m2, max_area_m2]`` and away from
-  places already rejected or confirmed, becomes a *candidate* at its geolocated position.
-- ``confirm``: fly to ``n_views`` viewpoints around the candidate at ``view_radius`` (the safe
-  distance) and hover ``hover_time`` seconds at each (default three 6-s hovers, as in the lab
-  experiment). A view is positive when a detection near the candidate is seen in at least
-  ``view_min_fraction`` of its hover frames and — the option ``flicker_min`` > 0 — its ground area
-  varies (coefficient of variation ≥ ``flicker_min`` over the frames where the blob does not
-  touch the image border), as a flame does and a red roof does not.
+Restructured for issue 16: the states are :class:`State` members, each with one handler;
+:meth:`Mission.step` advances the machine from the vehicle's (estimated) position *and
+velocity*, :meth:`Mission.reference` only evaluates the current leg's reference (pure), and
+:meth:`Mission.on_frame` feeds the camera's geolocated sightings (it never touches the control
+clock). The coarse stages of the logs (``takeoff``, ``search``, ``confirm``, ``observe``,
+``return``, ``done``) are :attr:`State.stage`.
+
+- ``TAKEOFF``: climb at the home point.
+- ``SEARCH``: follow the lawnmower path. Fire sightings (ground area in ``[min_area_m2,
+  max_area_m2]``) are clustered *on the ground* (within ``gate`` of a cluster's mean); a cluster
+  seen in ``candidate_frames`` frames, none more than ``cluster_memory`` s apart, away from places
+  confirmed or rejected, becomes a *candidate* at its mean position. A place rejected once is
+  investigated once more (``revisits``) when it is seen again after the search has moved on by
+  ``revisit_gap`` metres of path.
+- ``BRAKE`` (confirm): from the current position and velocity, stop — side-stepping if needed —
+  without coming closer to the candidate than ``view_radius`` (the safe radius) or than the
+  vehicle already is (:func:`firesight.uav.legs.plan_brake`).
+- ``APPROACH`` / ``SETTLE`` / ``HOVER`` (confirm): ``n_views`` viewpoints on the safe circle,
+  inside the geofence (the field grown by ``geofence_margin``); legs between them are arcs of the
+  circle (never inside it); settle ``settle_time`` once near and slow, hover ``hover_time`` (three
+  6-s hovers in the lab). A view is positive when a detection near the candidate is seen in at
+  least ``view_min_fraction`` of its hover frames and — ``flicker_min`` > 0 — its ground area
+  varies (coefficient of variation ≥ ``flicker_min``), as a flame does and a red roof does not.
   A negative view rejects at once when every view is required.
-- ``observe`` (confirmed): raise the alarm (evidence images, fused position) to every alarm sink,
-  hover over the fire for ``observe_time`` seconds, then resume the search (or, with
-  ``resume_after_observe = false``, return home as in the lab experiment).
-- rejected: remember the place and resume the search at the arc length where it was left.
-- ``return``: back to the home point at the end of the path; then ``done``.
+- ``OBSERVE`` (confirmed): raise the alarm, hold on the safe circle (at its edge, never over the
+  fire) for ``observe_time`` s, then resume the search or return home (``resume_after_observe``),
+  routing around the fire.
+- ``REJOIN``: fly back to the path where the search left off.
+- ``RETURN``: back to the home point; then ``DONE``.
+
+**Timeouts and fallbacks** (every waiting state; ``wait_timeout`` s after the leg's planned end):
+TAKEOFF → DONE with ``failure = "takeoff_timeout"`` (the vehicle cannot climb); REJOIN → SEARCH
+from where the path was left; BRAKE/APPROACH → SETTLE (the view is flagged ``late``); SETTLE →
+HOVER (the hover starts unsettled, flagged); OBSERVE → resume/return; RETURN → DONE with
+``failure = "return_timeout"``. Each fallback is logged as a ``timeout`` event.
 """
 
 from __future__ import annotations
 
+import enum
 import math
 import uuid
 from collections.abc import Callable, Sequence
@@ -32,11 +52,38 @@ from ..errors import ConfigError
 from ..types import Alarm, Detection
 from .control import Reference
 from .geo import GeoEstimate, fuse
+from .legs import Hold, PathLeg, arc_points, bearing, plan_brake, route_around
 from .planner import Path
+from .scene import Field
 
-__all__ = ["MissionParams", "Sighting", "Mission", "Leg", "AlarmSink"]
+__all__ = ["MissionParams", "Sighting", "Mission", "Leg", "AlarmSink", "State"]
 
 AlarmSink = Callable[[Alarm], None]
+
+
+class State(enum.Enum):
+    """Mission states; :attr:`stage` is the coarse name used in logs and trajectory.csv."""
+
+    TAKEOFF = "takeoff"
+    SEARCH = "search"
+    REJOIN = "rejoin"
+    BRAKE = "brake"
+    APPROACH = "approach"
+    SETTLE = "settle"
+    HOVER = "hover"
+    OBSERVE = "observe"
+    RETURN = "return"
+    DONE = "done"
+
+    @property
+    def stage(self) -> str:
+        return _STAGE[self]
+
+
+_STAGE = {State.TAKEOFF: "takeoff", State.SEARCH: "search", State.REJOIN: "search",
+          State.BRAKE: "confirm", State.APPROACH: "confirm", State.SETTLE: "confirm",
+          State.HOVER: "confirm", State.OBSERVE: "observe", State.RETURN: "return",
+          State.DONE: "done"}
 
 
 @dataclass(frozen=True)
@@ -51,6 +98,7 @@ class MissionParams:
     takeoff_speed: float = 0.5
     transit_speed: float = 0.5
     accel: float = 0.5
+    max_accel: float = 2.0
     n_views: int = 3
     hover_time: float = 6.0
     settle_time: float = 1.0
@@ -60,6 +108,9 @@ class MissionParams:
     view_min_fraction: float = 0.5
     flicker_min: float = 0.05
     candidate_frames: int = 3
+    cluster_memory: float = 2.0
+    revisits: int = 1
+    revisit_gap: float = -1.0
     min_area_m2: float = 0.005
     max_area_m2: float = 1e6
     gate: float = 0.5
@@ -67,19 +118,24 @@ class MissionParams:
     observe_time: float = 8.0
     resume_after_observe: bool = True
     arrive_tol: float = 0.1
+    wait_timeout: float = 20.0
+    geofence_margin: float = 0.0
     return_home: bool = True
     uav_id: str = "uav-1"
 
     def __post_init__(self) -> None:
         for name in ("altitude", "speed", "spacing", "takeoff_speed", "transit_speed", "accel",
-                     "hover_time", "gate", "reject_radius", "arrive_tol"):
+                     "max_accel", "hover_time", "gate", "reject_radius", "arrive_tol",
+                     "wait_timeout", "cluster_memory"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v)
+                                           and v > 0):
                 raise ConfigError(f"mission.{name}", f"must be a positive number, got {v!r}")
         for name in ("settle_time", "view_radius", "observe_time", "flicker_min", "min_area_m2",
-                     "max_area_m2"):
+                     "max_area_m2", "geofence_margin"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and v >= 0):
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v)
+                                           and v >= 0):
                 raise ConfigError(f"mission.{name}", f"must be ≥ 0, got {v!r}")
         if not (isinstance(self.n_views, int) and self.n_views >= 1):
             raise ConfigError("mission.n_views", f"must be an integer ≥ 1, got {self.n_views!r}")
@@ -91,6 +147,10 @@ class MissionParams:
             raise ConfigError("mission.view_min_fraction", "must be in [0, 1]")
         if not (isinstance(self.candidate_frames, int) and self.candidate_frames >= 1):
             raise ConfigError("mission.candidate_frames", "must be an integer ≥ 1")
+        if not (isinstance(self.revisits, int) and self.revisits >= 0):
+            raise ConfigError("mission.revisits", "must be an integer ≥ 0")
+        if self.min_area_m2 > self.max_area_m2:
+            raise ConfigError("mission.min_area_m2", "must be ≤ max_area_m2")
 
     @property
     def confirm_z(self) -> float:
@@ -99,6 +159,11 @@ class MissionParams:
     @property
     def path_margin(self) -> float | None:
         return None if self.margin < 0 else self.margin
+
+    @property
+    def revisit_after(self) -> float:
+        """Path length [m] the search must cover after a rejection before a revisit."""
+        return 2.0 * self.spacing if self.revisit_gap < 0 else self.revisit_gap
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,6 +220,7 @@ class Leg:
         return Reference(tuple(self.a + u * s), tuple(u * v), tuple(u * acc))  # type: ignore
 
 
+
 @dataclass
 class _View:
     target: np.ndarray
@@ -167,184 +233,388 @@ class _View:
     detections: list[Detection] = field(default_factory=list)
     evidence: np.ndarray | None = None
     positive: bool = False
+    flags: list[str] = field(default_factory=list)
+
+
+@dataclass
+class _Cluster:
+    """Fire sightings grouped on the ground (search): frames seen, mean position, sightings."""
+
+    x: float
+    y: float
+    t_first: float
+    t_last: float
+    frames: int = 1
+    area_max: float = 0.0
+    sightings: list[Sighting] = field(default_factory=list)
+
+    def add(self, s: Sighting, t: float) -> None:
+        self.sightings.append(s)
+        n = len(self.sightings)
+        self.x += (s.geo.x - self.x) / n
+        self.y += (s.geo.y - self.y) / n
+        if t > self.t_last:
+            self.frames += 1
+        self.t_last = t
+        self.area_max = max(self.area_max, s.area_m2)
+
+
+@dataclass
+class _Place:
+    """A rejected place: where, when (path arc length at the rejection) and revisits used."""
+
+    x: float
+    y: float
+    s: float
+    revisits: int = 0
 
 
 class Mission:
     """Generates the controller's reference and reacts to the detector's sightings.
 
-    Call :meth:`reference` every control step and :meth:`on_frame` for every camera frame.
-    ``events`` collects the mission log (state changes, candidates, views, alarms) as JSON-able
-    dicts; ``alarms`` the alarms raised (also passed to each of ``alarm_sinks``).
+    Every control step: :meth:`step` (``t``, position, velocity) then :meth:`reference` (``t``).
+    Every camera frame: :meth:`on_frame`. ``events`` collects the mission log (state changes,
+    candidates, views, alarms, timeouts) as JSON-able dicts; ``alarms`` the alarms raised (also
+    passed to each of ``alarm_sinks``). ``fence`` is the field the viewpoints must stay in.
     """
 
     def __init__(self, path: Path, params: MissionParams | None = None,
                  home: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 alarm_sinks: Sequence[AlarmSink] = ()):
+                 alarm_sinks: Sequence[AlarmSink] = (), fence: Field | None = None):
         self.path = path
         self.p = params or MissionParams()
         self.home = np.asarray(home, float)
         self.alarm_sinks = list(alarm_sinks)
+        self.fence = fence
         self.events: list[dict[str, Any]] = []
         self.alarms: list[Alarm] = []
-        self.state = "takeoff"
+        self.phase = State.TAKEOFF
         self.s = 0.0
         self._v_path = 0.0
         self.resume_s = 0.0
         self.rejected: list[tuple[float, float]] = []
         self.confirmed: list[tuple[float, float]] = []
-        self._streak: dict[int, int] = {}
-        self._leg = Leg(self.home, (self.home[0], self.home[1], path.waypoints[0][2]),
-                        self.p.takeoff_speed, 0.0, self.p.accel)
+        self._places: list[_Place] = []
+        self._clusters: list[_Cluster] = []
+        self._leg: Any = Leg(self.home, (self.home[0], self.home[1], path.waypoints[0][2]),
+                             self.p.takeoff_speed, 0.0, self.p.accel)
+        self._search_ref = Reference(tuple(path.waypoints[0]))  # type: ignore[arg-type]
         self._t = 0.0
-        self._pos: tuple[float, ...] = tuple(float(v) for v in self.home)
-        self._speed = 0.0
-        self._phase = ""
+        self._t_step: float | None = None
+        self._pos = np.asarray(home, float)
+        self._vel = np.zeros(3)
         self._phase_t = 0.0
         self._last_obs = -1e9
         self._views: list[_View] = []
         self._view_k = 0
+        self._view_dir = 1.0
+        self._still_since: float | None = None
         self.candidate: GeoEstimate | None = None
+        self.failure: str | None = None
         self.first_detection_t: float | None = None
         self.candidate_t: float | None = None
         self.confirmed_t: float | None = None
+        self.candidates: list[dict[str, Any]] = []
+        self.time_in: dict[str, float] = {s.value: 0.0 for s in State}
+        self._handlers: dict[State, Callable[[float], None]] = {
+            State.TAKEOFF: self._on_takeoff, State.SEARCH: self._on_search,
+            State.REJOIN: self._on_rejoin, State.BRAKE: self._on_approach,
+            State.APPROACH: self._on_approach, State.SETTLE: self._on_settle,
+            State.HOVER: self._on_hover, State.OBSERVE: self._on_observe,
+            State.RETURN: self._on_return, State.DONE: lambda t: None}
         self._log("state", state="takeoff")
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def state(self) -> str:
+        """The coarse stage (``takeoff`` … ``done``) of :attr:`phase`."""
+        return self.phase.stage
+
     def _log(self, type_: str, **kw: Any) -> None:
         self.events.append({"t": round(self._t, 4), "type": type_, **kw})
 
-    def _set_state(self, state: str, **kw: Any) -> None:
-        self.state = state
-        self._log("state", state=state, **kw)
+    def _go(self, phase: State, **kw: Any) -> None:
+        """Enter ``phase``; a ``state`` event when the coarse stage changes."""
+        old = self.phase.stage
+        self.phase = phase
+        self._phase_t = self._t
+        if phase.stage != old or kw.pop("force_log", False):
+            self._log("state", state=phase.stage, **kw)
 
     @property
     def done(self) -> bool:
-        return self.state == "done"
+        return self.phase is State.DONE
 
     @property
     def waypoint_index(self) -> int:
         """The path segment the search is on (or will resume on)."""
         return self.path.segment(self.s)
 
-    def _near(self, places: list[tuple[float, float]], x: float, y: float, r: float) -> bool:
+    @property
+    def view_index(self) -> int:
+        return self._view_k
+
+    def _near(self, places: Sequence[tuple[float, float]], x: float, y: float, r: float) -> bool:
         return any(math.hypot(x - a, y - b) <= r for a, b in places)
 
-    # ------------------------------------------------------------------ reference
-    def reference(self, t: float, position: Sequence[float]) -> Reference:
-        """The reference at time ``t`` given the vehicle ``position`` (advances the state)."""
-        dt = max(0.0, t - self._t)
-        self._t = t
-        new = tuple(float(v) for v in position)
-        if dt > 0:
-            self._speed = math.dist(new, self._pos) / dt
-        self._pos = new
-        st = self.state
-        if st == "takeoff":
-            if t >= self._leg.t_end and abs(position[2] - self._leg.b[2]) < self.p.arrive_tol:
-                self._set_state("search", waypoint=self.waypoint_index)
-            return self._leg.reference(t)
-        if st == "search":
-            if self._phase == "rejoin":
-                if t < self._leg.t_end:
-                    return self._leg.reference(t)
-                self._phase = ""
-            # speed along the path: ramp up at ``accel``, slow down into each corner so the
-            # vehicle can turn (v ≤ √(2·accel·d) with d the distance to the segment's end)
-            a = self.p.accel
-            d_end = self.path.segment_end(self.s) - self.s
-            v_old = self._v_path
-            v = min(self.path.speed, v_old + a * dt, math.sqrt(2.0 * a * max(d_end, 0.0))
-                    + 0.02 * self.path.speed)
-            self._v_path = v
-            self.s = min(self.s + v * dt, self.path.length)
-            if self.s >= self.path.length:
-                self._finish(t)
-            p, u = self.path.sample(self.s)
-            k = v / self.path.speed
-            acc = (v - v_old) / dt / self.path.speed if dt > 0 else 0.0
-            return Reference(p, (u[0] * k, u[1] * k, u[2] * k),
-                             (u[0] * acc, u[1] * acc, u[2] * acc))
-        if st == "confirm":
-            return self._confirm_reference(t, position)
-        if st == "observe":
-            if t - self._phase_t >= self.p.observe_time and t >= self._leg.t_end:
-                if self.p.resume_after_observe:
-                    self._resume(t, position)
-                else:
-                    self._leg = Leg(position, (self.home[0], self.home[1], position[2]),
-                                    self.p.transit_speed, t, self.p.accel)
-                    self._set_state("return")
-            return self._leg.reference(t)
-        return self._leg.reference(t)  # return / done
+    def _inside(self, x: float, y: float) -> bool:
+        f, m = self.fence, self.p.geofence_margin
+        if f is None:
+            return True
+        return f.x - m <= x <= f.x + f.width + m and f.y - m <= y <= f.y + f.height + m
 
+    def _arrived(self, target: np.ndarray) -> bool:
+        """Within ``arrive_tol`` of ``target`` and slower than ``arrive_tol`` per second (the
+        speed is the state's velocity, not a difference of positions)."""
+        tol = self.p.arrive_tol
+        return (float(np.linalg.norm(self._pos - target)) < tol
+                and float(np.linalg.norm(self._vel)) < tol)
+
+    def _timed_out(self, t: float) -> bool:
+        return t >= self._leg.t_end + self.p.wait_timeout
+
+    def _timeout(self, fallback: str) -> None:
+        self._log("timeout", phase=self.phase.value, fallback=fallback)
+
+    # ------------------------------------------------------------------ step / reference
+    def step(self, t: float, position: Sequence[float],
+             velocity: Sequence[float] | None = None) -> None:
+        """Advance the state machine to time ``t`` from the vehicle's position and velocity
+        (the estimator's, or the truth). ``velocity`` defaults to the current reference's."""
+        if self._t_step is not None:
+            self.time_in[self.phase.value] += max(0.0, t - self._t_step)
+        self._t = t
+        self._pos = np.asarray(position, float)
+        self._vel = (np.asarray(velocity, float) if velocity is not None
+                     else np.asarray(self.reference(t).vel, float))
+        self._handlers[self.phase](t)
+        self._t_step = t
+
+    def reference(self, t: float) -> Reference:
+        """The controller's reference at ``t`` (pure: evaluates the current leg)."""
+        if self.phase is State.SEARCH:
+            return self._search_ref
+        return self._leg.reference(t)
+
+    # ------------------------------------------------------------------ handlers
+    def _on_takeoff(self, t: float) -> None:
+        if t >= self._leg.t_end and abs(self._pos[2] - self._leg.b[2]) < self.p.arrive_tol:
+            self._enter_search(t)
+        elif self._timed_out(t):
+            self._timeout("done")
+            self.failure = "takeoff_timeout"
+            self._leg = Hold(self._pos, t)
+            self._go(State.DONE, failure=self.failure)
+
+    def _enter_search(self, t: float) -> None:
+        self._search_ref = Reference(tuple(self.path.sample(self.s)[0]))  # type: ignore[arg-type]
+        self._go(State.SEARCH, waypoint=self.waypoint_index)
+
+    def _on_search(self, t: float) -> None:
+        dt = 0.0 if self._t_step is None else max(0.0, t - self._t_step)
+        # speed along the path: ramp up at ``accel``, slow down into each corner so the vehicle
+        # can turn (v ≤ √(2·accel·d) with d the distance to the segment's end)
+        a = self.p.accel
+        path = self.path
+        d_end = path.segment_end(self.s) - self.s
+        v_old = self._v_path
+        v = min(path.speed, v_old + a * dt, math.sqrt(2.0 * a * max(d_end, 0.0))
+                + 0.02 * path.speed)
+        self._v_path = v
+        self.s = min(self.s + v * dt, path.length)
+        p, u = path.sample(self.s)
+        k = v / path.speed
+        acc = (v - v_old) / dt / path.speed if dt > 0 else 0.0
+        self._search_ref = Reference(p, (u[0] * k, u[1] * k, u[2] * k),
+                                     (u[0] * acc, u[1] * acc, u[2] * acc))
+        if self.s >= path.length:
+            self._finish(t)
+
+    def _on_rejoin(self, t: float) -> None:
+        if t >= self._leg.t_end:
+            self._go(State.SEARCH)
+        elif self._timed_out(t):
+            self._timeout("search")
+            self._go(State.SEARCH)
+
+    def _on_approach(self, t: float) -> None:
+        view = self._views[self._view_k]
+        if self.phase is State.BRAKE:
+            if t >= self._leg.t_end:
+                self._plan_to_view(t, first=True)
+            return
+        if t >= self._leg.t_end and self._arrived(view.target):
+            self._go(State.SETTLE)
+        elif self._timed_out(t):
+            self._timeout("settle")
+            view.flags.append("late")
+            self._go(State.SETTLE)
+
+    def _on_settle(self, t: float) -> None:
+        view = self._views[self._view_k]
+        if not self._arrived(view.target):
+            self._still_since = None
+            if t - self._phase_t >= self.p.settle_time + self.p.wait_timeout:
+                self._timeout("hover")
+                view.flags.append("unsettled")
+                self._start_hover()
+            return
+        if self._still_since is None:
+            self._still_since = t
+        if t - self._still_since >= self.p.settle_time:
+            self._start_hover()
+
+    def _start_hover(self) -> None:
+        self._still_since = None
+        view = self._views[self._view_k]
+        self._go(State.HOVER)
+        self._log("hover", view=self._view_k, target=[round(float(v), 3) for v in view.target])
+
+    def _on_hover(self, t: float) -> None:
+        if t - self._phase_t >= self.p.hover_time:
+            self._end_view(t)
+
+    def _on_observe(self, t: float) -> None:
+        arrived = t >= self._leg.t_end
+        if arrived and t - max(self._phase_t, self._leg.t_end) >= self.p.observe_time:
+            self._after_observe(t)
+        elif self._timed_out(t) and t - self._phase_t >= self.p.observe_time:
+            self._timeout("resume")
+            self._after_observe(t)
+
+    def _on_return(self, t: float) -> None:
+        if t >= self._leg.t_end and self._arrived(self._leg.b):
+            self._go(State.DONE)
+        elif self._timed_out(t):
+            self._timeout("done")
+            self.failure = "return_timeout"
+            self._go(State.DONE, failure=self.failure)
+
+    # ------------------------------------------------------------------ transitions
     def _finish(self, t: float) -> None:
         if self.p.return_home:
             end = self.path.waypoints[-1]
             self._leg = Leg(end, (self.home[0], self.home[1], end[2]), self.p.transit_speed, t,
                             self.p.accel)
-            self._set_state("return")
+            self._go(State.RETURN)
         else:
-            self._leg = Leg(self.path.waypoints[-1], self.path.waypoints[-1], 1.0, t)
-            self._set_state("done")
+            self._leg = Hold(self.path.waypoints[-1], t)
+            self._go(State.DONE)
 
-    def _resume(self, t: float, position: Sequence[float]) -> None:
+    def return_home(self, t: float, reason: str) -> None:
+        """Abort the mission and fly home now (e.g. low battery), around any confirmed fire."""
+        if self.phase in (State.RETURN, State.DONE):
+            return
+        self._log("return_home", reason=reason)
+        z = max(float(self._pos[2]), self.p.altitude)
+        start = np.array([self._pos[0], self._pos[1], z])
+        self._leg = self._routed_leg(start, np.array([self.home[0], self.home[1], z]), t)
+        self._go(State.RETURN, reason=reason)
+
+    def _routed_leg(self, a: np.ndarray, b: np.ndarray, t: float) -> PathLeg:
+        pts = np.array([a, b])
+        for cx, cy in self.confirmed:
+            pts = _route_poly(pts, (cx, cy), self.p.view_radius)
+        return PathLeg(pts, self.p.transit_speed, t, self.p.accel)
+
+    def _resume(self, t: float) -> None:
         self.s = self.resume_s
         p, _ = self.path.sample(self.s)
-        self._leg = Leg(position, p, self.p.transit_speed, t, self.p.accel)
-        self._phase = "rejoin"
+        q = np.asarray(self._leg.reference(t).pos, float)
+        self._leg = self._routed_leg(q, np.asarray(p, float), t)
         self._v_path = 0.0
-        self._streak.clear()
-        self._set_state("search", waypoint=self.waypoint_index, s=round(self.s, 3))
-
-    def update_done(self, t: float, position: Sequence[float]) -> None:
-        """Mark the return leg finished once the vehicle is home."""
-        if self.state == "return" and t >= self._leg.t_end:
-            if float(np.linalg.norm(np.asarray(position) - self._leg.b)) < self.p.arrive_tol:
-                self._set_state("done")
+        self._clusters.clear()
+        self._go(State.REJOIN, waypoint=self.waypoint_index, s=round(self.s, 3), force_log=True)
 
     # ------------------------------------------------------------------ confirmation
-    def _start_confirm(self, t: float, cand: GeoEstimate, position: Sequence[float]) -> None:
+    def _view_bearings(self, b0: float) -> tuple[list[float], float]:
+        """``n_views`` bearings on the safe circle inside the geofence, starting nearest ``b0``,
+        and the sweep direction (+1 counter-clockwise)."""
+        p, c = self.p, self.candidate
+        assert c is not None
+        n = p.n_views
+        ok = [self._inside(c.x + p.view_radius * math.cos(b0 + math.radians(d)),
+                           c.y + p.view_radius * math.sin(b0 + math.radians(d)))
+              for d in range(360)]
+        if all(ok) or not any(ok):
+            return [b0 + 2 * math.pi * k / n for k in range(n)], 1.0
+        # the allowed interval holding b0 (or the nearest allowed bearing)
+        i0 = min((i for i in range(360) if ok[i]), key=lambda i: min(i, 360 - i))
+        lo = hi = i0
+        while ok[(lo - 1) % 360] and (i0 - lo) < 359:
+            lo -= 1
+        while ok[(hi + 1) % 360] and (hi - lo) < 359:
+            hi += 1
+        lo_b, hi_b = math.radians(lo + 2), math.radians(hi - 2)
+        if hi_b < lo_b:
+            lo_b = hi_b = math.radians(i0)
+        span = hi_b - lo_b
+        start_lo = abs(math.radians(i0) - lo_b) <= abs(hi_b - math.radians(i0))
+        fr = [k / (n - 1) if n > 1 else 0.0 for k in range(n)]
+        if start_lo:
+            return [b0 + lo_b + span * f for f in fr], 1.0
+        return [b0 + hi_b - span * f for f in fr], -1.0
+
+    def _start_confirm(self, t: float, cand: GeoEstimate) -> None:
+        p = self.p
         self.candidate = cand
         self.resume_s = self.s
         self.candidate_t = self.candidate_t if self.candidate_t is not None else t
-        bearing = math.atan2(position[1] - cand.y, position[0] - cand.x)
-        z = self.p.confirm_z
-        n = self.p.n_views
-        angles = [bearing + 2 * math.pi * k / n for k in range(n)]
-        self._views = [
-            _View(np.array([cand.x + self.p.view_radius * math.cos(a),
-                            cand.y + self.p.view_radius * math.sin(a), z]), a)
-            for a in angles
-        ]
+        self.candidates.append({"t": t, "x": cand.x, "y": cand.y})
+        brake, dmin = plan_brake(self._pos, self._vel, (cand.x, cand.y), p.view_radius, p.accel,
+                                 p.max_accel, t, self._inside)
+        self._leg = brake
+        stop = brake.b
+        b0 = bearing((cand.x, cand.y), stop)
+        bearings, self._view_dir = self._view_bearings(b0)
+        z = p.confirm_z
+        self._views = [_View(np.array([cand.x + p.view_radius * math.cos(a),
+                                       cand.y + p.view_radius * math.sin(a), z]), a)
+                       for a in bearings]
         self._view_k = 0
-        self._leg = Leg(position, self._views[0].target, self.p.transit_speed, t, self.p.accel)
-        self._phase = "transit"
-        self._set_state("confirm", candidate=cand.to_json(), waypoint=self.waypoint_index,
-                        s=round(self.s, 3))
+        self._go(State.BRAKE, candidate=cand.to_json(), waypoint=self.waypoint_index,
+                 s=round(self.s, 3))
+        self._log("brake", min_distance=round(dmin, 3), stop=[round(float(v), 3) for v in stop])
 
-    def _confirm_reference(self, t: float, position: Sequence[float]) -> Reference:
+    def _plan_to_view(self, t: float, first: bool = False) -> None:
+        """The leg from the current reference to the current viewpoint: radially onto the safe
+        circle (first view) then along it; later views along the circle (a spiral when the
+        re-centred estimate changed the radius)."""
+        p, c = self.p, self.candidate
+        assert c is not None
         view = self._views[self._view_k]
-        # arrived: the reference is at rest on the viewpoint, the vehicle within arrive_tol of it
-        # and slower than arrive_tol per second (it may still be braking from the search speed)
-        near = float(np.linalg.norm(np.asarray(position) - view.target)) < self.p.arrive_tol
-        still = near and self._speed < self.p.arrive_tol
-        if self._phase == "transit":
-            if t >= self._leg.t_end and still:
-                self._phase = "settle"
-                self._phase_t = t
-        elif self._phase == "settle":
-            if not still:
-                self._phase_t = t
-            elif t - self._phase_t >= self.p.settle_time:
-                self._phase = "hover"
-                self._phase_t = t
-                self._log("hover", view=self._view_k, target=[round(float(v), 3)
-                                                               for v in view.target])
-        elif self._phase == "hover" and t - self._phase_t >= self.p.hover_time:
-            self._end_view(t, position)
-        return self._leg.reference(t)
+        q = np.asarray(self._leg.reference(t).pos, float)
+        cxy = (c.x, c.y)
+        R = p.view_radius
+        z = view.target[2]
+        bq = bearing(cxy, q)
+        rq = math.hypot(q[0] - c.x, q[1] - c.y)
+        pts: list[np.ndarray] = [q]
+        if first:
+            entry_r = R
+            entry = np.array([c.x + entry_r * math.cos(bq), c.y + entry_r * math.sin(bq), z])
+            if self._inside(entry[0], entry[1]) or not self._inside(q[0], q[1]):
+                pts.append(entry)
+                rq = R
+            q_for_arc = pts[-1]
+        else:
+            q_for_arc = q
+        b_from = bearing(cxy, q_for_arc)
+        sweep = _wrap(view.bearing - b_from)
+        if not first and self._view_dir * sweep < 0:  # keep going the planned way round
+            sweep += self._view_dir * 2 * math.pi
+        if first and not all(self._inside(c.x + R * math.cos(b_from + sweep * f),
+                                          c.y + R * math.sin(b_from + sweep * f))
+                             for f in np.linspace(0, 1, 24)):
+            sweep -= math.copysign(2 * math.pi, sweep)
+        arc = arc_points(cxy, b_from, b_from + sweep, rq, R, float(q_for_arc[2]), z)
+        pts.extend(arc[1:])
+        pts.append(view.target)
+        self._leg = PathLeg(pts, p.transit_speed, t, p.accel, r_min=min(R, rq) or None,
+                            lat_accel=p.max_accel / 2)
+        self._go(State.APPROACH)
 
-    def _end_view(self, t: float, position: Sequence[float]) -> None:
+    def _end_view(self, t: float) -> None:
         p = self.p
         view = self._views[self._view_k]
         frac = view.matched / view.frames if view.frames else 0.0
@@ -359,37 +629,43 @@ class Mission:
                 [v for v in (_view_mean(w.geos) for w in self._views[: self._view_k + 1]
                              if w.geos and w.positive)] or [est])
         self._log("view", view=self._view_k, frames=view.frames, matched=view.matched,
-                  fraction=round(frac, 3), area_cv=round(cv, 4), positive=view.positive)
+                  fraction=round(frac, 3), area_cv=round(cv, 4), positive=view.positive,
+                  **({"flags": view.flags} if view.flags else {}))
         n_pos = sum(v.positive for v in self._views)
         n_left = p.n_views - self._view_k - 1
         if n_pos + n_left < p.views_required:
-            self._reject(t, position)
+            self._reject(t)
             return
         if n_left == 0:
-            self._confirm(t, position)
+            self._confirm(t)
             return
         self._view_k += 1
-        nxt = self._views[self._view_k]
         c = self.candidate
         if c is not None:  # re-centre the remaining viewpoints on the refined estimate
             for v in self._views[self._view_k:]:
                 v.target = np.array([c.x + p.view_radius * math.cos(v.bearing),
                                      c.y + p.view_radius * math.sin(v.bearing), v.target[2]])
-        self._leg = Leg(position, nxt.target, p.transit_speed, t, self.p.accel)
-        self._phase = "transit"
+        self._plan_to_view(t)
 
-    def _reject(self, t: float, position: Sequence[float]) -> None:
+    def _reject(self, t: float) -> None:
         c = self.candidate
         assert c is not None
         self.rejected.append((c.x, c.y))
+        near = [q for q in self._places if math.hypot(q.x - c.x, q.y - c.y) <= self.p.reject_radius]
+        if near:
+            near[0].revisits += 1
+            near[0].s = self.resume_s
+        else:
+            self._places.append(_Place(c.x, c.y, self.resume_s))
         self._log("rejected", position=[round(c.x, 4), round(c.y, 4)])
         self.candidate = None
-        self._resume(t, position)
+        self._resume(t)
 
-    def _confirm(self, t: float, position: Sequence[float]) -> None:
+    def _confirm(self, t: float) -> None:
         views = [v for v in self._views if v.positive and v.geos]
-        est = fuse([_view_mean(v.geos) for v in views])
-        spread = np.array([[_view_mean(v.geos).x, _view_mean(v.geos).y] for v in views])
+        means = [_view_mean(v.geos) for v in views]
+        est = fuse(means)
+        spread = np.array([[m.x, m.y] for m in means])
         sigma = math.hypot(est.sigma, float(np.sqrt(np.mean(np.var(spread, axis=0)))))
         self.confirmed.append((est.x, est.y))
         self.confirmed_t = self.confirmed_t if self.confirmed_t is not None else t
@@ -407,37 +683,45 @@ class Mission:
         for sink in self.alarm_sinks:
             sink(alarm)
         self.candidate = None
-        z = self.p.confirm_z
-        self._leg = Leg(position, (est.x, est.y, z), self.p.transit_speed, t, self.p.accel)
-        self._phase_t = t
-        self._set_state("observe", position=[round(est.x, 4), round(est.y, 4)])
+        # observe from the edge of the safe circle around the fused estimate, at the bearing
+        # the vehicle is on (a short spiral from where it is)
+        R = self.p.view_radius
+        q = np.asarray(self._leg.reference(t).pos, float)
+        b = bearing((est.x, est.y), q)
+        rq = math.hypot(q[0] - est.x, q[1] - est.y)
+        target = np.array([est.x + R * math.cos(b), est.y + R * math.sin(b), self.p.confirm_z])
+        self._leg = PathLeg([q, target], self.p.transit_speed, t, self.p.accel) if rq >= R \
+            else PathLeg(arc_points((est.x, est.y), b, b, rq, R, q[2], target[2]),
+                         self.p.transit_speed, t, self.p.accel)
+        self._go(State.OBSERVE, position=[round(est.x, 4), round(est.y, 4)])
+
+    def _after_observe(self, t: float) -> None:
+        if self.p.resume_after_observe:
+            self._resume(t)
+        else:
+            q = np.asarray(self._leg.reference(t).pos, float)
+            self._leg = self._routed_leg(q, np.array([self.home[0], self.home[1], q[2]]), t)
+            self._go(State.RETURN)
 
     # ------------------------------------------------------------------ perception
+    def _revisit_ok(self, x: float, y: float) -> bool | None:
+        """None when no rejected place is near; else whether this sighting may start a revisit."""
+        for q in self._places:
+            if math.hypot(x - q.x, y - q.y) <= self.p.reject_radius:
+                return q.revisits < self.p.revisits and self.s - q.s >= self.p.revisit_after
+        return None
+
     def on_frame(self, t: float, sightings: Sequence[Sighting],
                  image: np.ndarray | None = None) -> None:
         """Feed one camera frame's geolocated fire detections (and the frame, for evidence)."""
-        self._t = max(self._t, t)
         p = self.p
         fires = [s for s in sightings if s.detection.kind == "fire"
                  and p.min_area_m2 <= s.area_m2 <= p.max_area_m2]
         if fires and self.first_detection_t is None:
             self.first_detection_t = t
-        if self.state == "search" and self._phase != "rejoin":
-            seen: dict[int, Sighting] = {}
-            for s in fires:
-                if self._near(self.rejected, s.geo.x, s.geo.y, p.reject_radius):
-                    continue
-                if self._near(self.confirmed, s.geo.x, s.geo.y, p.reject_radius):
-                    continue
-                seen[s.detection.track_id] = s
-            self._streak = {k: self._streak.get(k, 0) + 1 for k in seen}
-            ready = [seen[k] for k, n in self._streak.items() if n >= p.candidate_frames]
-            if ready:
-                best = max(ready, key=lambda s: s.area_m2)
-                self._log("candidate", track_id=best.detection.track_id, area_m2=round(
-                    best.area_m2, 5), position=[round(best.geo.x, 4), round(best.geo.y, 4)])
-                self._start_confirm(t, best.geo, self._pos)
-        elif self.state == "confirm" and self._phase == "hover":
+        if self.phase is State.SEARCH:
+            self._cluster(t, fires)
+        elif self.phase is State.HOVER:
             view = self._views[self._view_k]
             view.frames += 1
             c = self.candidate
@@ -448,11 +732,10 @@ class Mission:
                 view.matched += 1
                 (view.areas_clipped if best.clipped else view.areas).append(best.area_m2)
                 view.geos.append(best.geo)
-                det = best.detection
-                view.detections.append(det)
+                view.detections.append(best.detection)
                 if image is not None:
                     view.evidence = image
-        elif self.state == "observe" and t - self._last_obs >= 1.0:
+        elif self.phase is State.OBSERVE and t - self._last_obs >= 1.0:
             for s in fires:
                 if self._near(self.confirmed, s.geo.x, s.geo.y, p.gate):
                     self._last_obs = t
@@ -460,6 +743,47 @@ class Mission:
                               position=[round(s.geo.x, 4), round(s.geo.y, 4)],
                               area_m2=round(s.area_m2, 5))
                     break
+
+    def _cluster(self, t: float, fires: Sequence[Sighting]) -> None:
+        """Ground clustering of the search's sightings; a cluster seen in ``candidate_frames``
+        frames becomes the candidate (the largest when several are ready)."""
+        p = self.p
+        self._clusters = [c for c in self._clusters if t - c.t_last <= p.cluster_memory]
+        for s in fires:
+            x, y = s.geo.x, s.geo.y
+            if self._near(self.confirmed, x, y, p.reject_radius):
+                continue
+            if self._revisit_ok(x, y) is False:
+                continue
+            near = [c for c in self._clusters if math.hypot(c.x - x, c.y - y) <= p.gate]
+            if near:
+                min(near, key=lambda c: math.hypot(c.x - x, c.y - y)).add(s, t)
+            else:
+                self._clusters.append(_Cluster(x, y, t, t, 1, s.area_m2, [s]))
+        ready = [c for c in self._clusters if c.frames >= p.candidate_frames]
+        if not ready:
+            return
+        best = max(ready, key=lambda c: c.area_max)
+        recent = best.sightings[-max(p.candidate_frames, 1):]
+        geo = _view_mean([s.geo for s in recent])
+        revisit = self._revisit_ok(geo.x, geo.y) is True
+        self._log("candidate", track_id=recent[-1].detection.track_id, frames=best.frames,
+                  area_m2=round(best.area_max, 5), position=[round(geo.x, 4), round(geo.y, 4)],
+                  **({"revisit": True} if revisit else {}))
+        self._clusters.clear()
+        self._start_confirm(t, geo)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _route_poly(pts: np.ndarray, c: tuple[float, float], radius: float) -> np.ndarray:
+    """Reroute each segment of ``pts`` around the circle (see :func:`route_around`)."""
+    out = [pts[0]]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        out.extend(route_around(a, b, c, radius)[1:])
+    return np.array(out)
 
 
 def _view_mean(geos: Sequence[GeoEstimate]) -> GeoEstimate:

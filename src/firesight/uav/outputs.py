@@ -154,8 +154,9 @@ def write_outputs(folder: Path, res: SimResult, plots: bool = True) -> dict[str,
     return paths
 
 
-def summary_lines(s: dict[str, Any]) -> list[str]:
-    """The summary as short human-readable lines."""
+def summary_lines(s: dict[str, Any], full: bool = False) -> list[str]:
+    """The summary as short human-readable lines (``full``: one more line on fires confirmed /
+    missed, the safe radius and timeouts — ``firesight simulate``; the demo prints the four)."""
 
     def f(v: Any, unit: str = "") -> str:
         return "—" if v is None else f"{v}{unit}"
@@ -173,4 +174,12 @@ def summary_lines(s: dict[str, Any]) -> list[str]:
         f"hover position error {f(s['hover_rms_m'], ' m')} RMS, search tracking "
         f"{f(s['search_tracking_rms_m'], ' m')} RMS; final state {s['final_state']}",
     ]
+    if full and "fires_confirmed" in s:
+        lines.append(
+            f"fires confirmed {s['fires_confirmed']} of {s['fires']}, missed {s['fires_missed']}; "
+            f"first true candidate {f(s['time_to_first_true_candidate_s'], ' s')}, "
+            f"confirmation {f(s['time_to_first_true_confirmation_s'], ' s')}; closest to a fire "
+            f"while confirming/observing {f(s['min_fire_distance_confirm_m'], ' m')} (safe "
+            f"radius {s['safe_radius_m']} m); timeouts {s['timeouts']}"
+            + (f"; FAILURE {s['failure']}" if s.get("failure") else ""))
     return lines

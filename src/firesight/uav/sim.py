@@ -29,7 +29,7 @@ from .camera import Camera, Pose
 from .control import Controller
 from .dynamics import rk4_step
 from .geo import geolocate
-from .mission import AlarmSink, Mission, Sighting
+from .mission import AlarmSink, Mission, Sighting, State
 from .planner import lawnmower
 from .scenario import Scenario
 from .scene import Scene
@@ -42,6 +42,8 @@ LOG_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
                "x_ref", "y_ref", "z_ref", "theta_ref", "phi_ref", "uc1", "uc2", "uc3", "uc4",
                "state", "hover")
 STATES = ("takeoff", "search", "confirm", "observe", "return", "done")
+_NEAR_FIRE = (State.APPROACH, State.SETTLE, State.HOVER, State.OBSERVE)
+"""Phases that must keep the safe radius (after the brake, which may start inside it)."""
 
 
 @dataclass
@@ -91,7 +93,7 @@ class Simulator:
         self.home = (*scenario.home_xy, 0.0)
         self.path = lawnmower(scenario.field, m.spacing, m.altitude, m.speed, m.path_margin,
                               start=scenario.home_xy)
-        self.mission = Mission(self.path, m, self.home, alarm_sinks)
+        self.mission = Mission(self.path, m, self.home, alarm_sinks, fence=scenario.field)
         self.frame_sinks = list(frame_sinks)
         self.scene = build_scene(scenario) if render else None
         self.detector = detector or (make_detector(self.method, config) if render else None)
@@ -157,9 +159,12 @@ class Simulator:
         t = 0.0
         state_code = {s: i for i, s in enumerate(STATES)}
         done_at: float | None = None
+        fires_xy = [(f.x, f.y) for f in sc.fires]
+        near_min: float | None = None
         for k in range(n_steps):
             t = k * dt
-            ref = mission.reference(t, state[:3])
+            mission.step(t, state[:3], state[6:9])
+            ref = mission.reference(t)
             out = ctl(state, ref)
             if gust > 0:
                 a = dt / tau_g
@@ -172,8 +177,10 @@ class Simulator:
                 st[2] = 0.0
                 st[8] = max(0.0, st[8])
                 state = tuple(st)
-            mission.update_done(t + dt, state[:3])
-            hovering = mission.state == "confirm" and mission._phase == "hover"
+            hovering = mission.phase is State.HOVER
+            if mission.phase in _NEAR_FIRE and fires_xy:
+                d = min(math.hypot(state[0] - fx, state[1] - fy) for fx, fy in fires_xy)
+                near_min = d if near_min is None else min(near_min, d)
             if hovering:
                 hover_err.append((state[0] - ref.pos[0]) ** 2 + (state[1] - ref.pos[1]) ** 2)
             if k % log_every == 0:
@@ -197,6 +204,7 @@ class Simulator:
                     break
         wall = time.perf_counter() - wall0
         log = np.array(rows, float)
+        self._near_min = near_min
         summary = self._summary(log, t + dt, wall, frame_idx, det_ms, first_fire_t, hover_err)
         records.append({"t": round(t + dt, 4), "type": "summary", **summary})
         return SimResult(sc, log, records, mission.alarms, summary, self.path.waypoints, det_ms)
@@ -239,7 +247,7 @@ class Simulator:
         p = result.frame.pose
         text = f"t={result.frame.t:6.2f}s  {m.state.upper()}"
         if m.state == "confirm":
-            text += f" view {m._view_k + 1}/{m.p.n_views} {m._phase}"
+            text += f" view {m.view_index + 1}/{m.p.n_views} {m.phase.value}"
         if p is not None:
             text += f"  pos ({p.x:.2f}, {p.y:.2f}, {p.z:.2f})"
         cv2.putText(img, text, (6, img.shape[0] - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
@@ -253,12 +261,19 @@ class Simulator:
         sc = self.sc
         geo_err = []
         false_alarms = 0
+        match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
+        fire_alarm_t: dict[int, float] = {}
         for a in m.alarms:
             d = [math.hypot(a.position[0] - f.x, a.position[1] - f.y) for f in sc.fires]
-            if d and min(d) <= max(sc.mission.reject_radius, 2 * sc.mission.gate):
+            if d and min(d) <= match:
                 geo_err.append(min(d))
+                i = int(np.argmin(d))
+                fire_alarm_t.setdefault(i, a.t)
             else:
                 false_alarms += 1
+        true_cand = [c["t"] for c in m.candidates
+                     if any(math.hypot(c["x"] - f.x, c["y"] - f.y) <= match for f in sc.fires)]
+        near = getattr(self, "_near_min", None)
         search = log[log[:, LOG_COLUMNS.index("state")] == STATES.index("search")] \
             if len(log) else log
         track_rms = float(np.sqrt(np.mean((search[:, 1] - search[:, 10]) ** 2
@@ -290,4 +305,18 @@ class Simulator:
             "hover_rms_m": r(math.sqrt(np.mean(hover_err)) if hover_err else None, 4),
             "search_tracking_rms_m": r(track_rms, 4),
             "final_state": m.state,
+            "fires_confirmed": len(fire_alarm_t),
+            "fires_missed": len(sc.fires) - len(fire_alarm_t),
+            "time_to_first_true_detection_s": r(first_fire_t, 2),
+            "time_to_first_true_candidate_s": r(min(true_cand) if true_cand else None, 2),
+            "time_to_first_true_confirmation_s": r(min(fire_alarm_t.values())
+                                                    if fire_alarm_t else None, 2),
+            "confirmation_times_s": [r(fire_alarm_t.get(i)) for i in range(len(sc.fires))],
+            "candidates": len(m.candidates),
+            "false_alarms_per_hour": r(false_alarms / (t_end / 3600.0) if t_end > 0 else None, 3),
+            "safe_radius_m": sc.mission.view_radius,
+            "min_fire_distance_confirm_m": r(near, 3),
+            "timeouts": sum(1 for e in m.events if e["type"] == "timeout"),
+            "failure": m.failure,
+            "time_in_state_s": {k: r(v, 2) for k, v in m.time_in.items() if v > 0},
         }
