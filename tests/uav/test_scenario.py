@@ -64,6 +64,17 @@ def test_a_good_file_loads(tmp_path):
     (GOOD.replace("x = 3.0", 'x = "three"'), "fires[0].x"),
     ("[fields]\nwidth = 1.0\n", "fields"),
     (GOOD + "[mission]\nviews_required = 5\n", "mission.views_required"),
+    # issue 16 item 6
+    (GOOD + "[[distractors]]\nkind = \"roof\"\nx = 500.0\ny = 1.0\n", "distractors[0].x"),
+    ("seed = -5\n" + GOOD, "seed"),
+    (GOOD + "[vehicle]\nmass = 60.0\n", "vehicle.mass"),
+    (GOOD + "[vehicle]\nKm = 4.0\n", "vehicle.Km"),
+    (GOOD + "[control]\nmax_tilt = 3.0\n", "control.max_tilt"),
+    (GOOD + "[mission]\nspacing = 5.0\n", "mission.spacing"),
+    (GOOD + "[mission]\nmax_accel = 9.0\n", "mission.max_accel"),
+    (GOOD + "[mission]\nwait_timeout = 0.0\n", "mission.wait_timeout"),
+    ("home = [50.0, 0.0]\n" + GOOD, "home"),
+    (GOOD + "[mission]\nrevisits = -1\n", "mission.revisits"),
 ])
 def test_bad_scenarios_name_the_key(tmp_path, text, key):
     with pytest.raises(ConfigError) as exc:
@@ -77,3 +88,19 @@ def test_unknown_name_and_bad_toml(tmp_path):
         load_scenario("atlantis")
     with pytest.raises(ConfigError, match="scenario"):
         load_scenario(write(tmp_path, "[field\nwidth = 1"))
+
+
+@pytest.mark.parametrize("text,key", [
+    ("seed = -5\n" + GOOD, "seed"),
+    (GOOD + "[vehicle]\nmass = 60.0\n", "vehicle.mass"),
+    (GOOD + "[control]\nmax_tilt = 3.0\n", "control.max_tilt"),
+    (GOOD + "[mission]\nspacing = 5.0\n", "mission.spacing"),
+])
+def test_cli_bad_scenario_exit_status_2(tmp_path, capsys, text, key):
+    """``firesight simulate`` on a bad scenario: one line naming the key, exit status 2."""
+    from firesight.cli import main
+
+    code = main(["simulate", "--scenario", str(write(tmp_path, text)), "--out",
+                 str(tmp_path / "o"), "--no-render"])
+    assert code == 2
+    assert key in capsys.readouterr().err

@@ -238,6 +238,11 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
                               f"{', '.join(DISTRACTOR_KINDS)}, got {d.kind!r}")
         if not d.size > 0:
             raise ConfigError(f"distractors[{i}].size", f"must be > 0, got {d.size}")
+        for ax, lo, ext in (("x", fld.x, fld.width), ("y", fld.y, fld.height)):
+            v = getattr(d, ax)
+            if not lo - d.size <= v <= lo + ext + d.size:
+                raise ConfigError(f"distractors[{i}].{ax}", f"{v} is outside the field "
+                                  f"[{lo}, {lo + ext}] (by more than its size {d.size})")
         dis.append(d)
     kw: dict[str, Any] = {"field": fld, "ground": ground, "fires": tuple(fires),
                           "distractors": tuple(dis)}
@@ -252,9 +257,53 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
             kw[key] = _check_value(key, data[key], hint)
     if "duration" in kw and not kw["duration"] > 0:
         raise ConfigError("duration", f"must be > 0, got {kw['duration']}")
+    if "seed" in kw and not 0 <= kw["seed"] < 2 ** 32:
+        raise ConfigError("seed", f"must be an integer in [0, 2^32), got {kw['seed']}")
     if "home" in data:
         kw["home"] = _check_value("home", data["home"], tuple[float, float])
-    return Scenario(**kw)
+        hx, hy = kw["home"]
+        if not fld.contains(hx, hy):
+            raise ConfigError("home", f"({hx}, {hy}) is outside the field")
+    sc = Scenario(**kw)
+    check_feasible(sc)
+    return sc
+
+
+MAX_TILT = 0.6
+"""Largest ``control.max_tilt`` [rad] (34°): beyond it the hover linearisation (36) the LQR is
+designed on is no longer a fair model."""
+
+MIN_THRUST_TO_WEIGHT = 1.25
+"""Least ``4·K_m / (m·g)``: below it the vehicle has under 25 % control margin at hover."""
+
+
+def check_feasible(sc: Scenario) -> None:
+    """Cross-section checks: a vehicle that can climb and control, a tilt the linear design
+    holds, braking the tilt allows, and tracks close enough for the camera to see the field."""
+    from .planner import footprint_half_sizes
+
+    v, c, m, cam = sc.vehicle, sc.control, sc.mission, sc.camera
+    tw = 4.0 * v.Km / (v.mass * v.g)
+    if tw < MIN_THRUST_TO_WEIGHT:
+        key = "vehicle.mass" if v.mass != VehicleParams().mass else "vehicle.Km"
+        raise ConfigError(key, f"thrust-to-weight 4·Km/(m·g) = {tw:.2f} < "
+                          f"{MIN_THRUST_TO_WEIGHT}: the vehicle cannot climb and steer")
+    if c.max_tilt > MAX_TILT:
+        raise ConfigError("control.max_tilt", f"{c.max_tilt} rad > {MAX_TILT} rad: outside the "
+                          "hover linearisation (36) the LQR is designed on")
+    a_max = v.g * math.tan(c.max_tilt)
+    if m.max_accel > a_max + 1e-9:
+        raise ConfigError("mission.max_accel", f"{m.max_accel} m/s² exceeds g·tan(max_tilt) = "
+                          f"{a_max:.2f} m/s²")
+    if m.accel > a_max + 1e-9:
+        raise ConfigError("mission.accel", f"{m.accel} m/s² exceeds g·tan(max_tilt) = "
+                          f"{a_max:.2f} m/s²")
+    half_across, _ = footprint_half_sizes(m.altitude, cam.focal_mm, cam.sensor_w_mm,
+                                          cam.sensor_h_mm)
+    if cam.tilt_deg == 0 and m.spacing > 2 * half_across + 1e-9:
+        raise ConfigError("mission.spacing", f"{m.spacing} m is wider than the camera's "
+                          f"footprint ({2 * half_across:.2f} m at {m.altitude} m): part of the "
+                          "field would never be seen")
 
 
 def builtin_scenarios() -> list[str]:
