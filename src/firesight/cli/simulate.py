@@ -2,6 +2,9 @@
 
     firesight simulate [--scenario NAME|FILE] --out DIR [--method M] [--no-render] [--no-video]
                        [--gcs URL --token T]
+    firesight simulate --scenario A,B,… --runs N --out DIR [--scheduler ADDR|serial]
+                       [--workers K] [--seed S]       # many missions on Dask (docs/uav.md)
+    firesight simulate --scenario NAME|FILE --check   # closed-loop poles with the motor lag
 
 Outputs in DIR: ``trajectory.csv``, ``trajectory_{3d,x,y,z}.png`` (Figs. 3.17–3.19),
 ``onboard.mp4`` (annotated onboard view), ``mission.jsonl``, ``alarms/`` (evidence images and
@@ -25,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", default="lab",
                    help="built-in scenario name (lab, forest, nofire) or a TOML file "
                         "(default: lab)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=Path, default=None, help="output folder (required unless "
+                   "--check)")
     p.add_argument("--method", default=None,
                    help="detection method (default: the scenario's sim.method, visible)")
     p.add_argument("--config", type=Path, default=None, help="detector config TOML")
@@ -39,6 +43,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--token", default=None, help="ground-station upload token (with --gcs)")
     p.add_argument("--gcs-wait", type=float, default=15.0, metavar="S",
                    help="seconds to wait for queued alarms to be delivered at the end")
+    p.add_argument("--runs", type=int, default=None, metavar="N",
+                   help="fly N missions per scenario (comma-separated --scenario list), each "
+                        "with its own seed, fire and distractor positions; writes runs.csv, "
+                        "runs.json, runs.md and plots")
+    p.add_argument("--scheduler", help="with --runs: Dask scheduler address (tcp://host:port) "
+                   "of a running cluster; 'serial' runs in this process; default: a local "
+                   "cluster (as firesight eval)")
+    p.add_argument("--workers", type=int, help="with --runs: worker processes of the local "
+                   "cluster (default: one per core)")
+    p.add_argument("--seed", type=int, default=0, help="with --runs: base seed of the draws")
+    p.add_argument("--check", action="store_true",
+                   help="print the closed-loop poles (motor lag included) and stability "
+                        "margins of the scenario's vehicle and controller, then exit")
     p.set_defaults(func=simulate)
 
 
@@ -80,8 +97,57 @@ def run_scenario(scenario: str | Path, out: Path, method: str | None = None,
     return res, paths
 
 
+def simulate_runs(args: argparse.Namespace) -> int:
+    """``--runs N``: N drawn missions per scenario on Dask; the table and where the files are."""
+    from ..uav.runs import RunSpec, draw_run, run_many, table_lines, write_runs
+    from ..uav.scenario import load_scenario
+
+    if args.runs < 1:
+        raise ConfigError("--runs", f"must be ≥ 1, got {args.runs}")
+    specs = []
+    for name in [n for n in str(args.scenario).split(",") if n]:
+        sc = load_scenario(name)
+        if args.duration is not None:
+            if not args.duration > 0:
+                raise ConfigError("--duration", f"must be > 0, got {args.duration}")
+            sc = dataclasses.replace(sc, duration=args.duration)
+        label = sc.name
+        specs += [RunSpec(draw_run(sc, k, args.seed), label, k, args.method, not args.no_render)
+                  for k in range(args.runs)]
+    print(f"firesight simulate: {len(specs)} missions …", flush=True)
+    rows = run_many(specs, args.scheduler, args.workers)
+    paths = write_runs(args.out, rows, plots=not args.no_plots)
+    from ..uav.runs import aggregate
+
+    for line in table_lines(aggregate(rows)):
+        print(line)
+    for name, p in paths.items():
+        print(f"{name + ':':18s} {p}")
+    return 0
+
+
+def simulate_check(args: argparse.Namespace) -> int:
+    from ..uav.scenario import load_scenario
+    from ..uav.stability import check_lines
+
+    sc = load_scenario(args.scenario)
+    d = sc.vehicle.motor_delay
+    lines, stable = check_lines(sc.vehicle, sc.control,
+                                (0.0, d) if d > 0 else (0.0, 0.015))
+    for line in lines:
+        print(line)
+    return 0 if stable else 1
+
+
 def simulate(args: argparse.Namespace) -> int:
     from ..uav.outputs import summary_lines
+
+    if args.check:
+        return simulate_check(args)
+    if args.out is None:
+        raise ConfigError("--out", "an output folder is needed (or --check)")
+    if args.runs is not None:
+        return simulate_runs(args)
 
     sinks = []
     client = None

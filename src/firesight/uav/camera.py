@@ -82,7 +82,9 @@ class Camera:
         return self.params.width, self.params.height
 
     def rotation(self, pose: Pose) -> np.ndarray:
-        """``R_ec``: camera vectors → earth vectors."""
+        """``R_ec``: camera vectors → earth vectors (with a gimbal, only the yaw counts)."""
+        if self.params.gimbal:
+            return rotation_ebody(0.0, 0.0, pose.yaw) @ self.R_bc
         return rotation_ebody(pose.roll, pose.pitch, pose.yaw) @ self.R_bc
 
     def center(self, pose: Pose) -> np.ndarray:

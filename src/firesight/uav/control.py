@@ -68,6 +68,19 @@ def lqr_gain(params: ControlParams, g: float) -> np.ndarray:
     return np.linalg.solve(R, B.T @ P)
 
 
+def lqi_gain(params: ControlParams, g: float) -> np.ndarray:
+    """The 2×6 LQR gain on ``(∫x, x, ẋ, ∫y, y, ẏ)`` (integral action, ``q_int`` > 0)."""
+    A = np.zeros((6, 6))
+    A[0, 1] = A[1, 2] = A[3, 4] = A[4, 5] = 1.0
+    B = np.zeros((6, 2))
+    B[2, 0] = g
+    B[5, 1] = -g
+    Q = np.diag([params.q_int, params.q_pos, params.q_vel] * 2)
+    R = np.diag([params.r_att, params.r_att])
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    return np.linalg.solve(R, B.T @ P)
+
+
 def switch(s: float, eps: float, mode: str = "sat") -> float:
     """Switching function of (34): ``sat(s/ε)`` (boundary layer) or ``sgn(s)`` (35)."""
     if mode == "sgn":
@@ -83,11 +96,22 @@ def _wrap(a: float) -> float:
 class Controller:
     """State + :class:`Reference` → motor commands (a pure function but for cached gains)."""
 
-    def __init__(self, vehicle: VehicleParams | None = None, params: ControlParams | None = None):
+    def __init__(self, vehicle: VehicleParams | None = None, params: ControlParams | None = None,
+                 dt: float | None = None):
         self.vehicle = vehicle or VehicleParams()
         self.params = params or ControlParams()
         self.K = lqr_gain(self.params, self.vehicle.g)
         self._k = [float(v) for v in self.K.ravel()]
+        self.dt = dt
+        """Control period [s]: the integrator's step (integral action only; None = frozen)."""
+        self.integral = [0.0, 0.0]
+        self._ki: tuple[float, float, float, float] | None = None
+        if self.params.q_int > 0:
+            k6 = lqi_gain(self.params, self.vehicle.g)
+            # rows θ, φ; columns (∫x, x, ẋ, ∫y, y, ẏ) → the 4-state layout plus integral gains
+            self._k = [float(k6[0, 1]), float(k6[0, 2]), float(k6[0, 4]), float(k6[0, 5]),
+                       float(k6[1, 1]), float(k6[1, 2]), float(k6[1, 4]), float(k6[1, 5])]
+            self._ki = (float(k6[0, 0]), float(k6[0, 3]), float(k6[1, 0]), float(k6[1, 3]))
 
     def __call__(self, s: tuple[float, ...], ref: Reference) -> ControlOutput:
         p, c = self.vehicle, self.params
@@ -98,13 +122,24 @@ class Controller:
         k = self._k
         th0 = -(k[0] * ex + k[1] * evx + k[2] * ey + k[3] * evy) + ref.acc[0] / g
         ph0 = -(k[4] * ex + k[5] * evx + k[6] * ey + k[7] * evy) - ref.acc[1] / g
+        ki = self._ki
+        if ki is not None:
+            ix, iy = self.integral
+            th0 -= ki[0] * ix + ki[1] * iy
+            ph0 -= ki[2] * ix + ki[3] * iy
         # (θ0, φ0) are the demands at ψ = 0; rotate the demanded acceleration into the body yaw
         axd, ayd = g * th0, -g * ph0
         psi = s[5]
         cps, sps = math.cos(psi), math.sin(psi)
         tmax = c.max_tilt
-        theta_r = max(-tmax, min(tmax, (cps * axd + sps * ayd) / g))
-        phi_r = max(-tmax, min(tmax, (sps * axd - cps * ayd) / g))
+        th_u = (cps * axd + sps * ayd) / g
+        ph_u = (sps * axd - cps * ayd) / g
+        theta_r = max(-tmax, min(tmax, th_u))
+        phi_r = max(-tmax, min(tmax, ph_u))
+        if ki is not None and self.dt is not None and theta_r == th_u and phi_r == ph_u:
+            # conditional integration (anti-windup): only while the tilt is not clipped
+            self.integral[0] += ex * self.dt
+            self.integral[1] += ey * self.dt
         mode = c.switching
         # altitude (32) + (34)
         phi, th = s[3], s[4]

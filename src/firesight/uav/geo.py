@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InputError
 from .camera import Camera, Pose
 
-__all__ = ["HeightMap", "GeoEstimate", "ground_point", "geolocate", "fuse"]
+__all__ = ["HeightMap", "GeoEstimate", "ground_point", "geolocate", "fuse", "with_extent"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,12 +44,16 @@ class HeightMap:
 
 @dataclass(frozen=True)
 class GeoEstimate:
-    """A ground position ``(x, y)`` [m] with its 2×2 covariance; ``sigma`` = √(trace/2)."""
+    """A ground position ``(x, y)`` [m] with its 2×2 covariance; ``sigma`` = √(trace/2).
+
+    ``cov_corr`` is the part of ``cov`` that is correlated from frame to frame (pose error from a
+    GNSS/AHRS that wanders slowly, the object's extent): averaging frames does not shrink it."""
 
     x: float
     y: float
     cov: tuple[tuple[float, float], tuple[float, float]]
     n: int = 1
+    cov_corr: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
 
     @property
     def sigma(self) -> float:
@@ -80,20 +84,27 @@ def ground_point(camera: Camera, pose: Pose, u: float, v: float, ground_z: float
 
 def geolocate(camera: Camera, pose: Pose, u: float, v: float, *, pixel_sigma: float = 1.0,
               position_sigma: float = 0.0, attitude_sigma: float = 0.0, ground_z: float = 0.0,
-              heightmap: HeightMap | None = None) -> GeoEstimate:
+              heightmap: HeightMap | None = None, pose_sigmas: tuple[float, ...] | None = None,
+              pose_correlated: bool = False) -> GeoEstimate:
     """:func:`ground_point` with a first-order covariance from pixel, position and attitude σ.
 
     ``pixel_sigma`` [px] is the centroid's uncertainty, ``position_sigma`` [m] and
-    ``attitude_sigma`` [rad] the pose's (independent, isotropic).
+    ``attitude_sigma`` [rad] the pose's (independent, isotropic); ``pose_sigmas`` (6 values:
+    x, y, z [m], roll, pitch, yaw [rad]) overrides them per axis, e.g. from the estimator's
+    covariance. ``pose_correlated``: the pose part goes into ``cov_corr`` too (a pose error that
+    does not average over a hover).
     """
     x0 = np.array([u, v, pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw], float)
-    sig = np.array([pixel_sigma] * 2 + [position_sigma] * 3 + [attitude_sigma] * 3, float)
+    ps = list(pose_sigmas) if pose_sigmas is not None else \
+        [position_sigma] * 3 + [attitude_sigma] * 3
+    sig = np.array([pixel_sigma] * 2 + ps, float)
 
     def f(q: np.ndarray) -> np.ndarray:
         return np.array(ground_point(camera, Pose(*q[2:]), q[0], q[1], ground_z, heightmap))
 
     p0 = f(x0)
     cov = np.zeros((2, 2))
+    corr = np.zeros((2, 2))
     steps = [0.5, 0.5, 1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5]
     for i, s in enumerate(sig):
         if s <= 0:
@@ -102,25 +113,44 @@ def geolocate(camera: Camera, pose: Pose, u: float, v: float, *, pixel_sigma: fl
         q[i] += steps[i]
         col = (f(q) - p0) / steps[i]
         cov += np.outer(col, col) * s * s
-    return GeoEstimate(float(p0[0]), float(p0[1]), ((cov[0, 0], cov[0, 1]),
-                                                    (cov[1, 0], cov[1, 1])))
+        if pose_correlated and i >= 2:
+            corr += np.outer(col, col) * s * s
+    return GeoEstimate(float(p0[0]), float(p0[1]), _t2(cov), 1, _t2(corr))
+
+
+def _t2(c: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+    return ((float(c[0, 0]), float(c[0, 1])), (float(c[1, 0]), float(c[1, 1])))
+
+
+def with_extent(g: GeoEstimate, sigma: float) -> GeoEstimate:
+    """``g`` with an isotropic correlated term ``sigma`` [m] added (the object's extent: where in
+    the blob the fire's position is does not average out over frames)."""
+    s2 = sigma * sigma
+    c, k = g.cov, g.cov_corr
+    return GeoEstimate(g.x, g.y, ((c[0][0] + s2, c[0][1]), (c[1][0], c[1][1] + s2)), g.n,
+                       ((k[0][0] + s2, k[0][1]), (k[1][0], k[1][1] + s2)))
 
 
 def fuse(estimates: Sequence[GeoEstimate], floor: float = 1e-6) -> GeoEstimate:
-    """Inverse-covariance weighted mean of independent estimates (the confirmation views).
+    """Inverse-covariance weighted mean of the estimates (the confirmation views).
 
-    ``floor`` [m²] regularises covariances that are exactly zero (noise-free poses).
+    The independent parts (``cov − cov_corr``) are fused by information; the correlated parts
+    are common to all views (a slowly wandering pose error), so their mean is added back
+    undiminished. ``floor`` [m²] regularises covariances that are exactly zero.
     """
     if not estimates:
         raise InputError("geolocation", "no estimates to fuse")
     info = np.zeros((2, 2))
     vec = np.zeros(2)
+    corr = np.zeros((2, 2))
     for e in estimates:
-        c = np.array(e.cov) + np.eye(2) * floor
+        k = np.array(e.cov_corr)
+        c = np.array(e.cov) - k + np.eye(2) * floor
         w = np.linalg.inv(c)
         info += w
         vec += w @ np.array([e.x, e.y])
+        corr += k / len(estimates)
     cov = np.linalg.inv(info)
     m = cov @ vec
-    return GeoEstimate(float(m[0]), float(m[1]), ((cov[0, 0], cov[0, 1]), (cov[1, 0], cov[1, 1])),
-                       sum(e.n for e in estimates))
+    return GeoEstimate(float(m[0]), float(m[1]), _t2(cov + corr), sum(e.n for e in estimates),
+                       _t2(corr))

@@ -68,6 +68,14 @@ class PathLeg:
         seg = np.linalg.norm(np.diff(self.pts, axis=0), axis=1)
         self._cum = [0.0] + [float(v) for v in np.cumsum(seg)]
         self.length = self._cum[-1]
+        # du/ds per segment (central difference of the unit directions): the centripetal
+        # feed-forward v²·du/ds on arcs (zero on straight legs and at the ends)
+        u = np.diff(self.pts, axis=0) / np.maximum(seg, 1e-12)[:, None]
+        self._dus = np.zeros_like(u)
+        for k in range(1, len(u) - 1):
+            if np.dot(u[k - 1], u[k + 1]) > 0.5:  # a smooth turn, not a corner
+                ds = 0.5 * seg[k - 1] + seg[k] + 0.5 * seg[k + 1]
+                self._dus[k] = (u[k + 1] - u[k - 1]) / ds
         if r_min is not None and r_min > 0:
             speed = min(speed, math.sqrt(lat_accel * r_min))
         self.accel = accel
@@ -83,15 +91,15 @@ class PathLeg:
         self.t0 = t0
         self.t_end = t0 + 2 * self.t_acc + self.t_cruise
 
-    def _at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+    def _at(self, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         cum = self._cum
         if len(cum) < 2:
-            return self.b, np.zeros(3)
+            return self.b, np.zeros(3), np.zeros(3)
         k = min(max(bisect.bisect_right(cum, s) - 1, 0), len(cum) - 2)
         n = cum[k + 1] - cum[k]
         f = (s - cum[k]) / n if n > 0 else 0.0
         d = self.pts[k + 1] - self.pts[k]
-        return self.pts[k] + f * d, d / n if n > 0 else np.zeros(3)
+        return self.pts[k] + f * d, d / n if n > 0 else np.zeros(3), self._dus[k]
 
     def reference(self, t: float) -> Reference:
         tau = t - self.t0
@@ -107,8 +115,8 @@ class PathLeg:
         else:
             r = 2 * ta + tc - tau
             s, v, acc = self.length - 0.5 * a * r * r, a * r, -a
-        p, u = self._at(s)
-        return Reference(tuple(p), tuple(u * v), tuple(u * acc))  # type: ignore[arg-type]
+        p, u, dus = self._at(s)
+        return Reference(tuple(p), tuple(u * v), tuple(u * acc + dus * v * v))  # type: ignore
 
 
 class BrakeLeg:

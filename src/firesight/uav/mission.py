@@ -787,13 +787,16 @@ def _route_poly(pts: np.ndarray, c: tuple[float, float], radius: float) -> np.nd
 
 
 def _view_mean(geos: Sequence[GeoEstimate]) -> GeoEstimate:
-    """Mean of one view's per-frame estimates; σ from the mean covariance over √n, floored by the
-    scatter of the frames."""
+    """Mean of one view's per-frame estimates. σ: the independent part (pixel noise) of the mean
+    covariance over n, floored by the frames' scatter over n, plus the correlated part (pose,
+    extent) undiminished — a slowly wandering pose error does not average out over a hover."""
     xs = np.array([g.x for g in geos])
     ys = np.array([g.y for g in geos])
     n = len(geos)
-    c = np.mean([np.array(g.cov) for g in geos], axis=0) / n
+    k = np.mean([np.array(g.cov_corr) for g in geos], axis=0)
+    c = (np.mean([np.array(g.cov) for g in geos], axis=0) - k) / n
     scatter = np.cov(np.vstack([xs, ys])) / n if n > 1 else np.zeros((2, 2))
-    c = c + scatter
+    c = c + scatter + k
     return GeoEstimate(float(xs.mean()), float(ys.mean()), ((c[0, 0], c[0, 1]),
-                                                            (c[1, 0], c[1, 1])), n)
+                                                            (c[1, 0], c[1, 1])), n,
+                       ((k[0, 0], k[0, 1]), (k[1, 0], k[1, 1])))

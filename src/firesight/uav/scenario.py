@@ -54,8 +54,17 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from .estimation import SensorParams
 from .mission import MissionParams
-from .params import CameraParams, ControlParams, VehicleParams
+from .params import (
+    BATTERY_PRESETS,
+    CONTROL_PRESETS,
+    VEHICLE_PRESETS,
+    BatteryParams,
+    CameraParams,
+    ControlParams,
+    VehicleParams,
+)
 from .scene import DISTRACTOR_KINDS, GROUNDS, Distractor, Field, Fire
 
 __all__ = ["Scenario", "SimParams", "Wind", "load_scenario", "parse_scenario",
@@ -64,11 +73,23 @@ __all__ = ["Scenario", "SimParams", "Wind", "load_scenario", "parse_scenario",
 
 @dataclass(frozen=True)
 class Wind:
-    """Wind: ``speed`` [m/s] towards ``direction`` [deg, CCW from east]; ``gust`` σ [m/s]."""
+    """Wind: ``speed`` [m/s] towards ``direction`` [deg, CCW from east]; ``gust`` σ [m/s] of a
+    first-order gust (τ = 2 s, the original model); ``turbulence = "dryden"`` adds the
+    low-altitude Dryden model of MIL-F-8785C (:mod:`firesight.uav.wind`) with ``w20`` the wind
+    speed at 20 ft [m/s] (default: ``speed``)."""
 
     speed: float = 0.0
     direction: float = 0.0
     gust: float = 0.0
+    turbulence: str = "none"
+    w20: float = -1.0
+
+    def __post_init__(self) -> None:
+        if self.turbulence not in ("none", "dryden"):
+            raise ConfigError("wind.turbulence", f"must be 'none' or 'dryden', got "
+                              f"{self.turbulence!r}")
+        if self.speed > 30:
+            raise ConfigError("wind.speed", f"{self.speed} m/s: beyond any small UAV's limit")
 
     @property
     def vector(self) -> tuple[float, float]:
@@ -86,6 +107,11 @@ class SimParams:
     ``px_per_m``: ground-raster resolution (0 = automatic). ``position_sigma`` [m] and
     ``attitude_sigma`` [rad]: noise on the pose the geolocation uses (the true pose when 0).
     ``pixel_sigma``: centroid uncertainty [px] in the geolocation's error budget.
+    ``estimator``: ``"truth"`` (the controller, mission and geolocation see the true state — the
+    thesis's lab under motion capture) or ``"kf"`` (the IMU/GNSS/AHRS models of ``[sensors]`` and
+    the Kalman filter of :mod:`firesight.uav.estimation`; the geolocation's pose σ is then the
+    filter's). ``extent_sigma``: σ of where the fire's position lies inside its blob, as a
+    fraction of the blob's equivalent diameter (*chosen* 0.1; correlated over frames).
     """
 
     physics_hz: float = 200.0
@@ -97,8 +123,14 @@ class SimParams:
     position_sigma: float = 0.0
     attitude_sigma: float = 0.0
     pixel_sigma: float = 2.0
+    estimator: str = "truth"
+    extent_sigma: float = 0.1
 
     def __post_init__(self) -> None:
+        if self.estimator not in ("truth", "kf"):
+            raise ConfigError("sim.estimator", f"must be 'truth' or 'kf', got {self.estimator!r}")
+        if not 0 <= self.extent_sigma <= 1:
+            raise ConfigError("sim.extent_sigma", f"must be in [0, 1], got {self.extent_sigma}")
         if not self.physics_hz >= 200:
             raise ConfigError("sim.physics_hz", f"must be ≥ 200 (spec §8), got {self.physics_hz}")
         for name in ("log_hz",):
@@ -128,6 +160,8 @@ class Scenario:
     camera: CameraParams = dataclasses.field(default_factory=CameraParams)
     mission: MissionParams = dataclasses.field(default_factory=MissionParams)
     sim: SimParams = dataclasses.field(default_factory=SimParams)
+    sensors: SensorParams = dataclasses.field(default_factory=SensorParams)
+    battery: BatteryParams = dataclasses.field(default_factory=BatteryParams)
 
     @property
     def home_xy(self) -> tuple[float, float]:
@@ -164,10 +198,23 @@ def _check_value(key: str, value: Any, hint: Any) -> Any:
     return value
 
 
+_PRESETS: dict[str, dict[str, Any]] = {"vehicle": VEHICLE_PRESETS, "control": CONTROL_PRESETS,
+                                       "battery": BATTERY_PRESETS}
+
+
 def _build(cls: type, table: Any, section: str, skip: tuple[str, ...] = ()) -> Any:
-    """Dataclass ``cls`` from a TOML table, naming ``section.key`` in every error."""
+    """Dataclass ``cls`` from a TOML table, naming ``section.key`` in every error. Sections with
+    presets (``vehicle``, ``control``, ``battery``) take ``preset = "name"`` as the base."""
     if not isinstance(table, dict):
         raise ConfigError(section, f"expected a table, got {type(table).__name__}")
+    base = None
+    if section in _PRESETS and "preset" in table:
+        table = dict(table)
+        name = _check_value(f"{section}.preset", table.pop("preset"), str)
+        if name not in _PRESETS[section]:
+            raise ConfigError(f"{section}.preset", f"must be one of "
+                              f"{', '.join(_PRESETS[section])}, got {name!r}")
+        base = _PRESETS[section][name]
     hints = typing.get_type_hints(cls)
     known = [f.name for f in fields(cls) if f.name not in skip]
     kw = {}
@@ -177,7 +224,7 @@ def _build(cls: type, table: Any, section: str, skip: tuple[str, ...] = ()) -> A
                               f"unknown key; known keys: {', '.join(known)}")
         kw[key] = _check_value(f"{section}.{key}", value, hints[key])
     try:
-        return cls(**kw)
+        return cls(**kw) if base is None else dataclasses.replace(base, **kw)
     except ConfigError as exc:
         if exc.key.split(".")[-1] in kw and not exc.key.startswith(section):
             raise ConfigError(f"{section}.{exc.key.split('.')[-1]}", exc.problem) from None
@@ -185,7 +232,7 @@ def _build(cls: type, table: Any, section: str, skip: tuple[str, ...] = ()) -> A
 
 
 _TOP = ("name", "description", "duration", "seed", "home", "field", "fires", "distractors",
-        "wind", "vehicle", "control", "camera", "mission", "sim")
+        "wind", "vehicle", "control", "camera", "mission", "sim", "sensors", "battery")
 
 
 def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
@@ -247,7 +294,8 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
     kw: dict[str, Any] = {"field": fld, "ground": ground, "fires": tuple(fires),
                           "distractors": tuple(dis)}
     for key, cls in (("wind", Wind), ("vehicle", VehicleParams), ("control", ControlParams),
-                     ("camera", CameraParams), ("mission", MissionParams), ("sim", SimParams)):
+                     ("camera", CameraParams), ("mission", MissionParams), ("sim", SimParams),
+                     ("sensors", SensorParams), ("battery", BatteryParams)):
         if key in data:
             kw[key] = _build(cls, data[key], key)
     if kw.get("wind") is not None and (kw["wind"].speed < 0 or kw["wind"].gust < 0):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,11 +29,13 @@ from ..types import Frame, FrameResult
 from .camera import Camera, Pose
 from .control import Controller
 from .dynamics import rk4_step
-from .geo import geolocate
+from .estimation import Navigation
+from .geo import geolocate, with_extent
 from .mission import AlarmSink, Mission, Sighting, State
 from .planner import lawnmower
 from .scenario import Scenario
 from .scene import Scene
+from .wind import DrydenTurbulence
 
 __all__ = ["Simulator", "SimResult", "LOG_COLUMNS", "FrameSink", "build_scene"]
 
@@ -88,7 +91,8 @@ class Simulator:
         self.render = render
         self.method = method or scenario.sim.method
         self.camera = Camera(scenario.camera)
-        self.controller = Controller(scenario.vehicle, scenario.control)
+        self.controller = Controller(scenario.vehicle, scenario.control,
+                                     dt=1.0 / scenario.sim.physics_hz)
         m = scenario.mission
         self.home = (*scenario.home_xy, 0.0)
         self.path = lawnmower(scenario.field, m.spacing, m.altitude, m.speed, m.path_margin,
@@ -98,6 +102,7 @@ class Simulator:
         self.scene = build_scene(scenario) if render else None
         self.detector = detector or (make_detector(self.method, config) if render else None)
         self._rng = np.random.default_rng(scenario.seed + 5)
+        self.nav: Navigation | None = None
 
     # ------------------------------------------------------------------ perception
     def _measured_pose(self, s: Sequence[float]) -> Pose:
@@ -111,8 +116,18 @@ class Simulator:
         return pose
 
     def _sightings(self, result: FrameResult, pose: Pose) -> tuple[FrameResult, list[Sighting]]:
-        """Geolocate every detection: the result with positions filled in, and the sightings."""
+        """Geolocate every detection: the result with positions filled in, and the sightings.
+
+        σ per frame: the pixel noise (independent between frames) ⊕ the pose σ (the filter's
+        covariance with ``sim.estimator = "kf"``, correlated between frames) ⊕ the blob's extent
+        (``extent_sigma`` × its equivalent diameter, correlated)."""
         sp = self.sc.sim
+        nav = self.nav
+        pose_sig: tuple[float, ...] | None = None
+        if nav is not None:
+            e = nav.estimate
+            a = e.att_sigma
+            pose_sig = (*(math.sqrt(v) for v in e.pos_var), a, a, a)
         cam = self.camera
         out = []
         depth = max(1e-3, cam.center(pose)[2])
@@ -123,7 +138,8 @@ class Simulator:
             try:
                 geo = geolocate(cam, pose, det.centroid[0], det.centroid[1],
                                 pixel_sigma=sp.pixel_sigma, position_sigma=sp.position_sigma,
-                                attitude_sigma=sp.attitude_sigma)
+                                attitude_sigma=sp.attitude_sigma, pose_sigmas=pose_sig,
+                                pose_correlated=nav is not None)
             except Exception:  # a ray above the horizon: not on the ground
                 dets.append(det)
                 continue
@@ -131,7 +147,10 @@ class Simulator:
             dets.append(det)
             x, y, w, h = det.bbox
             clipped = x <= 0 or y <= 0 or x + w >= cam.params.width or y + h >= cam.params.height
-            out.append(Sighting(det, geo, det.area * px_area, clipped))
+            area = det.area * px_area
+            if sp.extent_sigma > 0:
+                geo = with_extent(geo, sp.extent_sigma * 2.0 * math.sqrt(area / math.pi))
+            out.append(Sighting(det, geo, area, clipped))
         return dataclasses.replace(result, detections=tuple(dets)), out
 
     # ------------------------------------------------------------------ loop
@@ -147,6 +166,20 @@ class Simulator:
         gx = gy = 0.0
         tau_g = 2.0
         state: tuple[float, ...] = (self.home[0], self.home[1], 0.0) + (0.0,) * 13
+        turb = (DrydenTurbulence(sc.wind.direction, sc.wind.w20 if sc.wind.w20 >= 0
+                                 else sc.wind.speed, dt, np.random.default_rng(sc.seed + 77))
+                if sc.wind.turbulence == "dryden" else None)
+        tx = ty = tz = 0.0
+        n_delay = int(round(veh.motor_delay / dt))
+        cmd_queue: deque[tuple[float, ...]] = deque()
+        bat = sc.battery
+        energy_j = bat.capacity_wh * 3600.0
+        used_j = 0.0
+        u_hover = veh.mass * veh.g / 4.0
+        rth_t: float | None = None
+        nav = self.nav = (Navigation(sc.sensors, dt, sc.seed, state)
+                          if sc.sim.estimator == "kf" else None)
+        est = state
         rows: list[tuple[float, ...]] = []
         records: list[dict[str, Any]] = []
         n_events = 0
@@ -163,20 +196,45 @@ class Simulator:
         near_min: float | None = None
         for k in range(n_steps):
             t = k * dt
-            mission.step(t, state[:3], state[6:9])
+            mission.step(t, est[:3], est[6:9])
             ref = mission.reference(t)
-            out = ctl(state, ref)
+            out = ctl(est, ref)
+            prev = state
             if gust > 0:
                 a = dt / tau_g
                 n1, n2 = self._rng.standard_normal(2)
                 gx += -a * gx + gust * math.sqrt(2 * a) * n1
                 gy += -a * gy + gust * math.sqrt(2 * a) * n2
-            state = rk4_step(state, out.commands, dt, veh, (wx + gx, wy + gy, 0.0))
+            if turb is not None:
+                air = math.hypot(state[6] - wx, state[7] - wy)
+                tx, ty, tz = turb.step(state[2], air)
+            cmds = out.commands
+            if n_delay:
+                cmd_queue.append(cmds)
+                cmds = cmd_queue.popleft() if len(cmd_queue) > n_delay else (0.0,) * 4
+            state = rk4_step(state, cmds, dt, veh, (wx + gx + tx, wy + gy + ty, tz))
+            if bat.enabled:
+                used_j += dt * (bat.avionics_power_w + bat.hover_power_w * 0.25 * sum(
+                    (max(u, 0.0) / u_hover) ** 1.5 for u in state[12:16]))
+                if rth_t is None and k % 200 == 0 and mission.state not in ("return", "done") \
+                        and mission.state != "takeoff":
+                    home_d = math.hypot(est[0] - self.home[0], est[1] - self.home[1])
+                    need = (home_d / sc.mission.transit_speed + est[2] / max(
+                        sc.mission.takeoff_speed, 0.1)) * bat.hover_power_w * bat.rth_factor
+                    if energy_j - used_j - need < bat.reserve * energy_j:
+                        rth_t = t
+                        mission.return_home(t, "battery")
             if state[2] < 0.0:  # ground contact
                 st = list(state)
                 st[2] = 0.0
                 st[8] = max(0.0, st[8])
                 state = tuple(st)
+            if nav is not None:
+                acc = ((state[6] - prev[6]) / dt, (state[7] - prev[7]) / dt,
+                       (state[8] - prev[8]) / dt)
+                est = nav.step(state, acc, t + dt).state
+            else:
+                est = state
             hovering = mission.phase is State.HOVER
             if mission.phase in _NEAR_FIRE and fires_xy:
                 d = min(math.hypot(state[0] - fx, state[1] - fy) for fx, fy in fires_xy)
@@ -205,6 +263,8 @@ class Simulator:
         wall = time.perf_counter() - wall0
         log = np.array(rows, float)
         self._near_min = near_min
+        self._battery = (used_j / 3600.0, (1 - used_j / energy_j) if energy_j > 0 else None,
+                         rth_t)
         summary = self._summary(log, t + dt, wall, frame_idx, det_ms, first_fire_t, hover_err)
         records.append({"t": round(t + dt, 4), "type": "summary", **summary})
         return SimResult(sc, log, records, mission.alarms, summary, self.path.waypoints, det_ms)
@@ -214,7 +274,8 @@ class Simulator:
         assert self.scene is not None and self.detector is not None
         true_pose = Pose.from_state(state)
         img, ir = self.scene.render(self.camera, true_pose, t, ir=self.sc.sim.ir)
-        pose = self._measured_pose(state)
+        pose = (Pose.from_state(self.nav.estimate.state) if self.nav is not None
+                else self._measured_pose(state))
         frame = Frame(img, idx, t, f"{idx:06d}", self.sc.name, ir, pose)
         t0 = time.perf_counter()
         result = self.detector.process(frame)
@@ -319,4 +380,8 @@ class Simulator:
             "timeouts": sum(1 for e in m.events if e["type"] == "timeout"),
             "failure": m.failure,
             "time_in_state_s": {k: r(v, 2) for k, v in m.time_in.items() if v > 0},
+            "battery_used_wh": r(self._battery[0], 2) if sc.battery.enabled else None,
+            "battery_left": r(self._battery[1], 3) if sc.battery.enabled else None,
+            "return_home_battery_s": r(self._battery[2], 2),
+            "estimator": sc.sim.estimator,
         }
