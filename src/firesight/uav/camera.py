@@ -75,6 +75,7 @@ class Camera:
         rx = np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)],
                        [0.0, math.sin(a), math.cos(a)]])
         self.R_bc = r_bc0 @ rx
+        self._gimbal: tuple[np.ndarray, tuple[float, float, float]] | None = None
 
     @property
     def size(self) -> tuple[int, int]:
@@ -84,8 +85,38 @@ class Camera:
     def rotation(self, pose: Pose) -> np.ndarray:
         """``R_ec``: camera vectors → earth vectors (with a gimbal, only the yaw counts)."""
         if self.params.gimbal:
+            if self._gimbal is not None:
+                r_cmd, (r0, p0, y0) = self._gimbal
+                return rotation_ebody(pose.roll - r0, pose.pitch - p0, pose.yaw - y0) @ r_cmd
             return rotation_ebody(0.0, 0.0, pose.yaw) @ self.R_bc
         return rotation_ebody(pose.roll, pose.pitch, pose.yaw) @ self.R_bc
+
+    def point(self, est: Pose, aim: tuple[float, float, float] | None) -> None:
+        """Command the gimbal from the *estimated* pose ``est``: optical axis at the earth point
+        ``aim`` (None: straight down), image top towards the heading. The command is an
+        earth-frame rotation held by the stabiliser, which sees the attitude through the same
+        AHRS: for any pose, :meth:`rotation` is the command rotated by the pose's attitude minus
+        ``est``'s (the true pose → the stabiliser's error; the estimate → the command)."""
+        if not self.params.gimbal:
+            return
+        r = (self._look_at(est, aim) if aim is not None
+             else rotation_ebody(0.0, 0.0, est.yaw) @ self.R_bc)
+        self._gimbal = (r, (est.roll, est.pitch, est.yaw))
+
+    def _look_at(self, pose: Pose, aim: tuple[float, float, float]) -> np.ndarray:
+        c = np.array([pose.x, pose.y, pose.z])
+        z = np.asarray(aim, float) - c
+        n = np.linalg.norm(z)
+        if n < 1e-6 or z[2] > -1e-3 * n:  # not below the vehicle: straight down
+            return rotation_ebody(0.0, 0.0, pose.yaw) @ self.R_bc
+        z = z / n
+        fwd = np.array([math.cos(pose.yaw), math.sin(pose.yaw), 0.0])
+        up = fwd - z * float(fwd @ z)  # image top (−y_cam) towards the heading
+        if np.linalg.norm(up) < 1e-6:
+            up = np.array([-math.sin(pose.yaw), math.cos(pose.yaw), 0.0]) - z * 0.0
+        y = -up / np.linalg.norm(up)
+        x = np.cross(y, z)
+        return np.column_stack([x, y, z])
 
     def center(self, pose: Pose) -> np.ndarray:
         """Optical centre in the earth frame (``mount_offset`` below the vehicle centre)."""

@@ -120,6 +120,7 @@ class MissionParams:
     arrive_tol: float = 0.1
     wait_timeout: float = 20.0
     geofence_margin: float = 0.0
+    safety_margin: float = 0.0
     return_home: bool = True
     uav_id: str = "uav-1"
 
@@ -132,7 +133,7 @@ class MissionParams:
                                            and v > 0):
                 raise ConfigError(f"mission.{name}", f"must be a positive number, got {v!r}")
         for name in ("settle_time", "view_radius", "observe_time", "flicker_min", "min_area_m2",
-                     "max_area_m2", "geofence_margin"):
+                     "max_area_m2", "geofence_margin", "safety_margin"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v)
                                            and v >= 0):
@@ -159,6 +160,11 @@ class MissionParams:
     @property
     def path_margin(self) -> float | None:
         return None if self.margin < 0 else self.margin
+
+    @property
+    def circle(self) -> float:
+        """The radius the confirmation flies: ``view_radius`` + ``safety_margin``."""
+        return self.view_radius + self.safety_margin
 
     @property
     def revisit_after(self) -> float:
@@ -309,6 +315,9 @@ class Mission:
         self._view_k = 0
         self._view_dir = 1.0
         self._still_since: float | None = None
+        self.on_circle = False
+        """True once the current confirmation reached its first viewpoint (the safe radius is
+        kept from then on; a candidate found closer than it is left on the shortest line)."""
         self.candidate: GeoEstimate | None = None
         self.failure: str | None = None
         self.first_detection_t: float | None = None
@@ -336,9 +345,10 @@ class Mission:
     def _go(self, phase: State, **kw: Any) -> None:
         """Enter ``phase``; a ``state`` event when the coarse stage changes."""
         old = self.phase.stage
+        force = kw.pop("force_log", False)
         self.phase = phase
         self._phase_t = self._t
-        if phase.stage != old or kw.pop("force_log", False):
+        if phase.stage != old or force:
             self._log("state", state=phase.stage, **kw)
 
     @property
@@ -444,10 +454,12 @@ class Mission:
                 self._plan_to_view(t, first=True)
             return
         if t >= self._leg.t_end and self._arrived(view.target):
+            self.on_circle = True
             self._go(State.SETTLE)
         elif self._timed_out(t):
             self._timeout("settle")
             view.flags.append("late")
+            self.on_circle = True
             self._go(State.SETTLE)
 
     def _on_settle(self, t: float) -> None:
@@ -514,7 +526,7 @@ class Mission:
     def _routed_leg(self, a: np.ndarray, b: np.ndarray, t: float) -> PathLeg:
         pts = np.array([a, b])
         for cx, cy in self.confirmed:
-            pts = _route_poly(pts, (cx, cy), self.p.view_radius)
+            pts = _route_poly(pts, (cx, cy), self.p.circle)
         return PathLeg(pts, self.p.transit_speed, t, self.p.accel)
 
     def _resume(self, t: float) -> None:
@@ -533,8 +545,8 @@ class Mission:
         p, c = self.p, self.candidate
         assert c is not None
         n = p.n_views
-        ok = [self._inside(c.x + p.view_radius * math.cos(b0 + math.radians(d)),
-                           c.y + p.view_radius * math.sin(b0 + math.radians(d)))
+        ok = [self._inside(c.x + p.circle * math.cos(b0 + math.radians(d)),
+                           c.y + p.circle * math.sin(b0 + math.radians(d)))
               for d in range(360)]
         if all(ok) or not any(ok):
             return [b0 + 2 * math.pi * k / n for k in range(n)], 1.0
@@ -561,20 +573,23 @@ class Mission:
         self.resume_s = self.s
         self.candidate_t = self.candidate_t if self.candidate_t is not None else t
         self.candidates.append({"t": t, "x": cand.x, "y": cand.y})
-        brake, dmin = plan_brake(self._pos, self._vel, (cand.x, cand.y), p.view_radius, p.accel,
+        brake, dmin = plan_brake(self._pos, self._vel, (cand.x, cand.y), p.circle, p.accel,
                                  p.max_accel, t, self._inside)
         self._leg = brake
         stop = brake.b
         b0 = bearing((cand.x, cand.y), stop)
         bearings, self._view_dir = self._view_bearings(b0)
         z = p.confirm_z
-        self._views = [_View(np.array([cand.x + p.view_radius * math.cos(a),
-                                       cand.y + p.view_radius * math.sin(a), z]), a)
+        self._views = [_View(np.array([cand.x + p.circle * math.cos(a),
+                                       cand.y + p.circle * math.sin(a), z]), a)
                        for a in bearings]
         self._view_k = 0
+        self.on_circle = False
         self._go(State.BRAKE, candidate=cand.to_json(), waypoint=self.waypoint_index,
                  s=round(self.s, 3))
-        self._log("brake", min_distance=round(dmin, 3), stop=[round(float(v), 3) for v in stop])
+        d0 = math.hypot(self._pos[0] - cand.x, self._pos[1] - cand.y)
+        self._log("brake", start_distance=round(d0, 3), min_distance=round(dmin, 3),
+                  stop=[round(float(v), 3) for v in stop])
 
     def _plan_to_view(self, t: float, first: bool = False) -> None:
         """The leg from the current reference to the current viewpoint: radially onto the safe
@@ -585,7 +600,7 @@ class Mission:
         view = self._views[self._view_k]
         q = np.asarray(self._leg.reference(t).pos, float)
         cxy = (c.x, c.y)
-        R = p.view_radius
+        R = p.circle
         z = view.target[2]
         bq = bearing(cxy, q)
         rq = math.hypot(q[0] - c.x, q[1] - c.y)
@@ -643,8 +658,8 @@ class Mission:
         c = self.candidate
         if c is not None:  # re-centre the remaining viewpoints on the refined estimate
             for v in self._views[self._view_k:]:
-                v.target = np.array([c.x + p.view_radius * math.cos(v.bearing),
-                                     c.y + p.view_radius * math.sin(v.bearing), v.target[2]])
+                v.target = np.array([c.x + p.circle * math.cos(v.bearing),
+                                     c.y + p.circle * math.sin(v.bearing), v.target[2]])
         self._plan_to_view(t)
 
     def _reject(self, t: float) -> None:
@@ -685,7 +700,7 @@ class Mission:
         self.candidate = None
         # observe from the edge of the safe circle around the fused estimate, at the bearing
         # the vehicle is on (a short spiral from where it is)
-        R = self.p.view_radius
+        R = self.p.circle
         q = np.asarray(self._leg.reference(t).pos, float)
         b = bearing((est.x, est.y), q)
         rq = math.hypot(q[0] - est.x, q[1] - est.y)
@@ -722,6 +737,10 @@ class Mission:
         if self.phase is State.SEARCH:
             self._cluster(t, fires)
         elif self.phase is State.HOVER:
+            # the area gate makes candidates; looking again at one, half of it is enough (a
+            # fire near the gate's size flickers across it)
+            fires = [s for s in sightings if s.detection.kind == "fire"
+                     and 0.5 * p.min_area_m2 <= s.area_m2 <= p.max_area_m2]
             view = self._views[self._view_k]
             view.frames += 1
             c = self.candidate
@@ -768,7 +787,8 @@ class Mission:
         geo = _view_mean([s.geo for s in recent])
         revisit = self._revisit_ok(geo.x, geo.y) is True
         self._log("candidate", track_id=recent[-1].detection.track_id, frames=best.frames,
-                  area_m2=round(best.area_max, 5), position=[round(geo.x, 4), round(geo.y, 4)],
+                  area_m2=round(float(best.area_max), 5),
+                  position=[round(geo.x, 4), round(geo.y, 4)],
                   **({"revisit": True} if revisit else {}))
         self._clusters.clear()
         self._start_confirm(t, geo)

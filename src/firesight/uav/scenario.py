@@ -112,6 +112,9 @@ class SimParams:
     the Kalman filter of :mod:`firesight.uav.estimation`; the geolocation's pose σ is then the
     filter's). ``extent_sigma``: σ of where the fire's position lies inside its blob, as a
     fraction of the blob's equivalent diameter (*chosen* 0.1; correlated over frames).
+    ``perception``: ``"detector"`` (render every frame and run the detector) or ``"oracle"`` (no
+    rendering: sightings from the truth, :mod:`firesight.uav.oracle` — for mission/estimation
+    studies over many runs).
     """
 
     physics_hz: float = 200.0
@@ -125,10 +128,14 @@ class SimParams:
     pixel_sigma: float = 2.0
     estimator: str = "truth"
     extent_sigma: float = 0.1
+    perception: str = "detector"
 
     def __post_init__(self) -> None:
         if self.estimator not in ("truth", "kf"):
             raise ConfigError("sim.estimator", f"must be 'truth' or 'kf', got {self.estimator!r}")
+        if self.perception not in ("detector", "oracle"):
+            raise ConfigError("sim.perception", f"must be 'detector' or 'oracle', got "
+                              f"{self.perception!r}")
         if not 0 <= self.extent_sigma <= 1:
             raise ConfigError("sim.extent_sigma", f"must be in [0, 1], got {self.extent_sigma}")
         if not self.physics_hz >= 200:
@@ -348,6 +355,12 @@ def check_feasible(sc: Scenario) -> None:
                           f"{a_max:.2f} m/s²")
     half_across, _ = footprint_half_sizes(m.altitude, cam.focal_mm, cam.sensor_w_mm,
                                           cam.sensor_h_mm)
+    hc, ha = footprint_half_sizes(m.confirm_z, cam.focal_mm, cam.sensor_w_mm, cam.sensor_h_mm)
+    if not cam.gimbal and cam.tilt_deg == 0 and m.circle > 0.9 * min(hc, ha):
+        raise ConfigError("mission.view_radius", f"the confirmation circle ({m.circle} m) is "
+                          f"outside 90 % of the nadir camera's half-footprint "
+                          f"({min(hc, ha):.2f} m at {m.confirm_z} m): the fire would not be "
+                          "in view (a gimbal camera can point at it)")
     if cam.tilt_deg == 0 and m.spacing > 2 * half_across + 1e-9:
         raise ConfigError("mission.spacing", f"{m.spacing} m is wider than the camera's "
                           f"footprint ({2 * half_across:.2f} m at {m.altitude} m): part of the "

@@ -32,6 +32,7 @@ from .dynamics import rk4_step
 from .estimation import Navigation
 from .geo import geolocate, with_extent
 from .mission import AlarmSink, Mission, Sighting, State
+from .oracle import Oracle
 from .planner import lawnmower
 from .scenario import Scenario
 from .scene import Scene
@@ -46,7 +47,8 @@ LOG_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
                "state", "hover")
 STATES = ("takeoff", "search", "confirm", "observe", "return", "done")
 _NEAR_FIRE = (State.APPROACH, State.SETTLE, State.HOVER, State.OBSERVE)
-"""Phases that must keep the safe radius (after the brake, which may start inside it)."""
+"""Phases that must keep the safe radius — once the first viewpoint is reached (a candidate
+found closer than the radius is left first on the shortest line; counted apart)."""
 
 
 @dataclass
@@ -99,6 +101,12 @@ class Simulator:
                               start=scenario.home_xy)
         self.mission = Mission(self.path, m, self.home, alarm_sinks, fence=scenario.field)
         self.frame_sinks = list(frame_sinks)
+        self.oracle = None
+        if scenario.sim.perception == "oracle":
+            render = self.render = False
+            self.oracle = Oracle(self.camera, scenario.fires, scenario.distractors,
+                                 scenario.sim.pixel_sigma, scenario.seed,
+                                 frame_period=1.0 / scenario.camera.fps)
         self.scene = build_scene(scenario) if render else None
         self.detector = detector or (make_detector(self.method, config) if render else None)
         self._rng = np.random.default_rng(scenario.seed + 5)
@@ -236,7 +244,8 @@ class Simulator:
             else:
                 est = state
             hovering = mission.phase is State.HOVER
-            if mission.phase in _NEAR_FIRE and fires_xy:
+            if mission.phase in _NEAR_FIRE and fires_xy and (
+                    mission.on_circle or mission.phase is State.OBSERVE):
                 d = min(math.hypot(state[0] - fx, state[1] - fy) for fx, fy in fires_xy)
                 near_min = d if near_min is None else min(near_min, d)
             if hovering:
@@ -244,9 +253,10 @@ class Simulator:
             if k % log_every == 0:
                 rows.append((t + dt, *state[:9], *ref.pos, out.theta_r, out.phi_r,
                              *out.commands, state_code[mission.state], float(hovering)))
-            if self.render and t + dt >= next_frame - 1e-9:
+            if (self.render or self.oracle is not None) and t + dt >= next_frame - 1e-9:
                 next_frame += frame_period
-                ms, fire_seen = self._frame(t + dt, frame_idx, state, records)
+                ms, fire_seen = (self._frame(t + dt, frame_idx, state, records) if self.render
+                                 else self._oracle_frame(t + dt, frame_idx, state, records))
                 det_ms.append(ms)
                 if fire_seen and first_fire_t is None:
                     first_fire_t = t + dt
@@ -269,13 +279,28 @@ class Simulator:
         records.append({"t": round(t + dt, 4), "type": "summary", **summary})
         return SimResult(sc, log, records, mission.alarms, summary, self.path.waypoints, det_ms)
 
+    def _point_gimbal(self, est: Pose) -> None:
+        """A gimbal camera looks at the candidate / confirmed fire while confirming/observing,
+        straight down otherwise; commanded from the estimated pose."""
+        if not self.camera.params.gimbal:
+            return
+        m = self.mission
+        c = m.candidate
+        aim: tuple[float, float, float] | None = None
+        if m.state == "confirm" and c is not None:
+            aim = (c.x, c.y, 0.0)
+        elif m.state == "observe" and m.confirmed:
+            aim = (*m.confirmed[-1], 0.0)
+        self.camera.point(est, aim)
+
     def _frame(self, t: float, idx: int, state: tuple[float, ...],
                records: list[dict[str, Any]]) -> tuple[float, bool]:
         assert self.scene is not None and self.detector is not None
         true_pose = Pose.from_state(state)
-        img, ir = self.scene.render(self.camera, true_pose, t, ir=self.sc.sim.ir)
         pose = (Pose.from_state(self.nav.estimate.state) if self.nav is not None
                 else self._measured_pose(state))
+        self._point_gimbal(pose)
+        img, ir = self.scene.render(self.camera, true_pose, t, ir=self.sc.sim.ir)
         frame = Frame(img, idx, t, f"{idx:06d}", self.sc.name, ir, pose)
         t0 = time.perf_counter()
         result = self.detector.process(frame)
@@ -296,6 +321,25 @@ class Simulator:
         for sink in self.frame_sinks:
             sink(result, annotated, self.mission)
         return ms, fire_seen
+
+    def _oracle_frame(self, t: float, idx: int, state: tuple[float, ...],
+                      records: list[dict[str, Any]]) -> tuple[float, bool]:
+        """:mod:`firesight.uav.oracle` sightings instead of rendering + detection."""
+        assert self.oracle is not None
+        pose = (Pose.from_state(self.nav.estimate.state) if self.nav is not None
+                else self._measured_pose(state))
+        self._point_gimbal(pose)
+        dets = self.oracle.detections(Pose.from_state(state), t)
+        w, h = self.camera.size
+        frame = Frame(np.zeros((1, 1, 3), np.uint8), idx, t, f"{idx:06d}", self.sc.name, None,
+                      pose)
+        result = FrameResult(frame, np.zeros((1, 1), bool), tuple(dets))
+        result, sightings = self._sightings(result, pose)
+        self.mission.on_frame(t, sightings, None)
+        gate = self.sc.mission.gate
+        seen = any(f.diameter(t) > 0 and math.hypot(s.geo.x - f.x, s.geo.y - f.y) <= gate
+                   for s in sightings for f in self.sc.fires)
+        return 0.0, seen
 
     def _overlay(self, result: FrameResult, sightings: list[Sighting]) -> np.ndarray:
         img = annotate(result)
@@ -347,6 +391,7 @@ class Simulator:
         return {
             "scenario": sc.name,
             "method": self.method if self.render else None,
+            "perception": sc.sim.perception,
             "rendered": self.render,
             "sim_time_s": r(t_end, 2),
             "wall_time_s": r(wall, 2),
@@ -378,6 +423,9 @@ class Simulator:
             "safe_radius_m": sc.mission.view_radius,
             "min_fire_distance_confirm_m": r(near, 3),
             "timeouts": sum(1 for e in m.events if e["type"] == "timeout"),
+            "candidates_found_inside_radius": sum(
+                1 for e in m.events if e["type"] == "brake"
+                and e["start_distance"] < sc.mission.circle),
             "failure": m.failure,
             "time_in_state_s": {k: r(v, 2) for k, v in m.time_in.items() if v > 0},
             "battery_used_wh": r(self._battery[0], 2) if sc.battery.enabled else None,

@@ -1,0 +1,162 @@
+"""Issue 16: stability check, presets, integral action, wind/Dryden, gimbal, battery, sensors and
+the Kalman filter, many runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from firesight.uav.camera import Camera, Pose
+from firesight.uav.control import Controller, Reference
+from firesight.uav.dynamics import hover_state, rk4_step
+from firesight.uav.estimation import Navigation, SensorParams
+from firesight.uav.params import (
+    CONTROL_PRESETS,
+    VEHICLE_PRESETS,
+    BatteryParams,
+    CameraParams,
+    ControlParams,
+    VehicleParams,
+)
+from firesight.uav.runs import RunSpec, aggregate, draw_run, run_many
+from firesight.uav.scenario import load_scenario
+from firesight.uav.sim import Simulator
+from firesight.uav.stability import closed_loop_poles, design_poles
+from firesight.uav.wind import DrydenTurbulence, dryden_parameters
+
+
+def test_design_poles_of_the_thesis_gains():
+    """The LQR design poles are −2.05 and −9.59 rad/s (the old docs said ≈ −1.5)."""
+    p = sorted(design_poles(ControlParams(), 9.81).real)
+    assert p[0] == pytest.approx(-9.594, abs=2e-3) and p[-1] == pytest.approx(-2.045, abs=2e-3)
+
+
+def test_qball_closed_loop_is_lightly_damped_and_a_15ms_delay_destabilises_it():
+    ev = closed_loop_poles(VehicleParams(), ControlParams())
+    assert max(ev.real) < 0
+    osc = [q for q in ev if abs(q.imag) > 1e-6]
+    assert min(-q.real / abs(q) for q in osc) == pytest.approx(0.199, abs=0.005)
+    assert max(closed_loop_poles(VehicleParams(), ControlParams(), 0.015).real) > 0
+
+
+def test_survey_preset_is_stable_with_its_motor_delay():
+    v, c = VEHICLE_PRESETS["survey-4kg"], CONTROL_PRESETS["survey-4kg"]
+    assert 4 * v.Km / (v.mass * v.g) == pytest.approx(2.2, abs=0.01)
+    for d in (0.0, v.motor_delay, 0.03):
+        ev = closed_loop_poles(v, c, d)
+        assert max(ev.real) < -0.3
+        osc = [q for q in ev if abs(q.imag) > 1e-6]
+        assert min(-q.real / abs(q) for q in osc) > 0.2
+
+
+def hover_in_wind(control: ControlParams, wind: float, seconds: float = 40.0) -> float:
+    v = VEHICLE_PRESETS["survey-4kg"]
+    dt = 0.005
+    ctl = Controller(v, control, dt=dt)
+    s = hover_state(v, 0.0, 0.0, 10.0)
+    ref = Reference((0.0, 0.0, 10.0))
+    for _ in range(int(seconds / dt)):
+        s = rk4_step(s, ctl(s, ref).commands, dt, v, (wind, 0.0, 0.0))
+    return s[0]
+
+
+def test_wind_loads_the_survey_vehicle_and_integral_action_removes_the_offset():
+    c = CONTROL_PRESETS["survey-4kg"]
+    no_int = hover_in_wind(dataclasses.replace(c, q_int=0.0), 8.0)
+    with_int = hover_in_wind(c, 8.0, 60.0)
+    assert no_int > 0.5  # 9 N of drag: a clear steady offset downwind
+    assert abs(with_int) < 0.05
+    # the thesis's Qball: K = 0.01, 8 m/s of wind is 0.08 N → a negligible offset
+    v = VehicleParams()
+    ctl = Controller(v, ControlParams())
+    s = hover_state(v, 0.0, 0.0, 1.0)
+    for _ in range(4000):
+        s = rk4_step(s, ctl(s, Reference((0.0, 0.0, 1.0))).commands, 0.005, v, (8.0, 0, 0))
+    assert abs(s[0]) < 0.01
+
+
+def test_dryden_known_values_and_variance():
+    s_uv, s_w, l_uv, l_w = dryden_parameters(20 * 0.3048, 10.0)
+    d = 0.177 + 0.000823 * 20
+    assert s_w == pytest.approx(1.0)
+    assert s_uv == pytest.approx(1.0 / d ** 0.4)
+    assert l_uv == pytest.approx(20 / d ** 1.2 * 0.3048)
+    assert l_w == pytest.approx(20 * 0.3048)
+    turb = DrydenTurbulence(0.0, 10.0, 0.05, np.random.default_rng(0))
+    u = np.array([turb.step(20 * 0.3048, 10.0) for _ in range(40000)])
+    assert np.std(u[:, 0]) == pytest.approx(s_uv, rel=0.15)
+    assert np.std(u[:, 2]) == pytest.approx(s_w, rel=0.15)
+
+
+def test_gimbal_camera_ignores_roll_and_pitch():
+    fixed, gim = Camera(CameraParams()), Camera(CameraParams(gimbal=True))
+    p0, p1 = Pose(0, 0, 10, 0, 0, 0.3), Pose(0, 0, 10, 0.2, -0.15, 0.3)
+    assert np.allclose(gim.rotation(p0), gim.rotation(p1))
+    assert not np.allclose(fixed.rotation(p0), fixed.rotation(p1))
+
+
+def test_kalman_filter_estimates_the_bias_and_its_sigma_covers_the_error():
+    sp = SensorParams()
+    dt = 0.005
+    state = (0.0, 0.0, 10.0) + (0.0,) * 13
+    errs, sig = [], []
+    for seed in range(6):
+        nav = Navigation(sp, dt, seed, state)
+        for k in range(int(60 / dt)):  # a vehicle at rest: true acceleration 0
+            e = nav.step(state, (0.0, 0.0, 0.0), k * dt)
+        errs.append(e.state[0])
+        sig.append(math.sqrt(e.pos_var[0]))
+        assert nav.x[0][2] == pytest.approx(nav.bias[0], abs=0.02)
+    # the GNSS Gauss–Markov error is not observable: σ stays near gnss_corr, and covers it
+    assert all(s == pytest.approx(sp.gnss_corr, rel=0.3) for s in sig)
+    assert sum(abs(e) <= 2 * s for e, s in zip(errs, sig, strict=True)) >= 5
+
+
+def test_battery_triggers_return_home(tmp_path):
+    sc = load_scenario("lab")
+    sc = dataclasses.replace(sc, battery=BatteryParams(capacity_wh=1.0, hover_power_w=60.0),
+                             duration=120.0)
+    res = Simulator(sc, render=False).run()
+    s = res.summary
+    assert s["return_home_battery_s"] is not None and s["final_state"] == "done"
+    assert any(r.get("type") == "return_home" and r["reason"] == "battery" for r in res.records)
+    assert s["battery_left"] >= 0.1
+
+
+def test_runs_draw_reproducibly_inside_the_field_and_aggregate():
+    sc = load_scenario("forest")
+    a, b = draw_run(sc, 3, 7), draw_run(sc, 3, 7)
+    assert a == b and draw_run(sc, 4, 7) != a
+    for f in a.fires:
+        assert sc.field.contains(f.x, f.y)
+    lab = dataclasses.replace(load_scenario("lab"), duration=15.0)
+    rows = run_many([RunSpec(draw_run(lab, k), "lab", k, render=False) for k in range(2)],
+                    scheduler="serial")
+    agg = aggregate(rows)["lab"]
+    assert agg["runs"] == 2 and agg["fires"] == 2 and agg["detection_probability"] == 0.0
+    fake = [dict(rows[0], fires=1, fires_confirmed=1, confirmation_times_s=[40.0],
+                 alarm_errors=[{"error_m": 0.3, "sigma_m": 0.2}], false_alarms=1,
+                 sim_time_s=1800.0),
+            dict(rows[0], fires=1, fires_confirmed=0, confirmation_times_s=[None],
+                 alarm_errors=[], false_alarms=0, sim_time_s=1800.0)]
+    g = aggregate(fake)["lab"]
+    assert g["detection_probability"] == 0.5 and g["within_2sigma"] == 1.0
+    assert g["false_alarms_per_hour"] == pytest.approx(1.0)
+
+
+def test_simulate_check_and_runs_cli(tmp_path, capsys):
+    from firesight.cli import main
+
+    assert main(["simulate", "--scenario", "field", "--check"]) == 0
+    out = capsys.readouterr().out
+    assert "stable" in out and "ζ" in out and "15 ms" in out
+    code = main(["simulate", "--scenario", "lab", "--runs", "2", "--no-render", "--scheduler",
+                 "serial", "--duration", "10", "--out", str(tmp_path / "r")])
+    assert code == 0
+    for name in ("runs.csv", "runs.json", "runs.md", "runs_detection.png",
+                 "runs_geolocation.png", "runs_confirmation.png"):
+        assert (tmp_path / "r" / name).is_file()
+    assert len((tmp_path / "r" / "runs.csv").read_text().splitlines()) == 3
