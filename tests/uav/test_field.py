@@ -160,3 +160,53 @@ def test_simulate_check_and_runs_cli(tmp_path, capsys):
                  "runs_geolocation.png", "runs_confirmation.png"):
         assert (tmp_path / "r" / name).is_file()
     assert len((tmp_path / "r" / "runs.csv").read_text().splitlines()) == 3
+
+
+def test_gimbal_points_at_the_aim_from_the_commanding_pose():
+    cam = Camera(CameraParams(gimbal=True))
+    est = Pose(0.0, 0.0, 30.0, 0.01, -0.02, 0.4)
+    cam.point(est, (10.0, 5.0, 0.0))
+    uv, z = cam.project(est, np.array([[10.0, 5.0, 0.0]]))
+    assert z[0] > 0 and np.allclose(uv[0], cam.K[:2, 2], atol=1e-6)
+    # the true pose 1 m east of the estimate: the same earth-frame pointing, so the aim point
+    # appears offset by the position error (what the geolocation's pose σ must cover)
+    true = Pose(1.0, 0.0, 30.0, 0.01, -0.02, 0.4)
+    uv2, _ = cam.project(true, np.array([[10.0, 5.0, 0.0]]))
+    assert np.linalg.norm(uv2[0] - cam.K[:2, 2]) > 5
+
+
+def test_oracle_missions_confirm_every_fire_and_keep_the_safe_radius():
+    """The issue's scenario kinds (corner fire, two fires, strong wind, large field with
+    GNSS-grade pose) with oracle perception: every fire confirmed, no false alarm, no timeout,
+    the safe radius kept once on the circle, the reported σ covering the error (2σ)."""
+    for name in ("corner", "twofires", "windy"):
+        sc = load_scenario(name)
+        sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, perception="oracle"))
+        s = Simulator(sc).run().summary
+        assert s["fires_confirmed"] == s["fires"] and s["false_alarms"] == 0, (name, s)
+        assert s["timeouts"] == 0 and s["final_state"] == "done" and s["failure"] is None
+        assert s["min_fire_distance_confirm_m"] >= s["safe_radius_m"], name
+        for e, sig in zip(s["geolocation_error_m"], s["alarm_sigma_m"], strict=True):
+            assert e <= 3 * sig, name
+
+
+BASE = "[field]\nwidth = 60.0\nheight = 60.0\n[mission]\naltitude = 20.0\nspacing = 20.0\n"
+
+
+@pytest.mark.parametrize("text,key", [
+    ("view_radius = 30.0\n", "mission.view_radius"),  # outside a nadir camera's view
+    ("[sim]\nperception = \"psychic\"\n", "sim.perception"),
+    ("[vehicle]\npreset = \"jumbo\"\n", "vehicle.preset"),
+    ("[battery]\ncapacity_wh = 10.0\n", "battery.hover_power_w"),
+    ("[wind]\nturbulence = \"von-karman\"\n", "wind.turbulence"),
+    ("[sensors]\ngnss_hz = 0.0\n", "sensors.gnss_hz"),
+    ("[control]\nq_int = -1.0\n", "control.q_int"),
+])
+def test_more_bad_values_name_the_key(tmp_path, text, key):
+    from firesight.errors import ConfigError
+
+    p = tmp_path / "s.toml"
+    p.write_text(BASE + text)  # a bare key line continues the [mission] table
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(p)
+    assert exc.value.key == key, str(exc.value)

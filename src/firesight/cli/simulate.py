@@ -53,6 +53,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, help="with --runs: worker processes of the local "
                    "cluster (default: one per core)")
     p.add_argument("--seed", type=int, default=0, help="with --runs: base seed of the draws")
+    p.add_argument("--oracle", action="store_true",
+                   help="no rendering and no detector: sightings from the scene's truth "
+                        "(sim.perception = oracle; for mission/estimation studies, not a "
+                        "detector result)")
     p.add_argument("--check", action="store_true",
                    help="print the closed-loop poles (motor lag included) and stability "
                         "margins of the scenario's vehicle and controller, then exit")
@@ -62,7 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_scenario(scenario: str | Path, out: Path, method: str | None = None,
                  render: bool = True, video: bool = True, plots: bool = True,
                  duration: float | None = None, config_path: Path | None = None,
-                 alarm_sinks: list | None = None) -> tuple[Any, dict[str, Path]]:
+                 alarm_sinks: list | None = None, oracle: bool = False
+                 ) -> tuple[Any, dict[str, Path]]:
     """Load, fly and write one scenario; returns the :class:`SimResult` and the output paths."""
     from ..config import Config, load_config
     from ..uav.outputs import AlarmFolder, OnboardVideo, write_outputs
@@ -70,6 +75,10 @@ def run_scenario(scenario: str | Path, out: Path, method: str | None = None,
     from ..uav.sim import Simulator
 
     sc = load_scenario(scenario)
+    if oracle:
+        sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, perception="oracle"))
+    if sc.sim.perception == "oracle":
+        render = False  # nothing is rendered: no video
     if duration is not None:
         if not duration > 0:
             raise ConfigError("--duration", f"must be > 0, got {duration}")
@@ -111,6 +120,8 @@ def simulate_runs(args: argparse.Namespace) -> int:
             if not args.duration > 0:
                 raise ConfigError("--duration", f"must be > 0, got {args.duration}")
             sc = dataclasses.replace(sc, duration=args.duration)
+        if args.oracle:
+            sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, perception="oracle"))
         label = sc.name
         specs += [RunSpec(draw_run(sc, k, args.seed), label, k, args.method, not args.no_render)
                   for k in range(args.runs)]
@@ -163,7 +174,7 @@ def simulate(args: argparse.Namespace) -> int:
     try:
         res, paths = run_scenario(args.scenario, args.out, args.method, not args.no_render,
                                   not args.no_video, not args.no_plots, args.duration,
-                                  args.config, alarm_sinks=sinks)
+                                  args.config, alarm_sinks=sinks, oracle=args.oracle)
     finally:
         if client is not None:
             client.close(flush_timeout=args.gcs_wait)
