@@ -210,3 +210,14 @@ def test_more_bad_values_name_the_key(tmp_path, text, key):
     with pytest.raises(ConfigError) as exc:
         load_scenario(p)
     assert exc.value.key == key, str(exc.value)
+
+
+def test_demo_keeps_its_four_summary_lines_and_simulate_adds_one():
+    from firesight.uav.outputs import summary_lines
+
+    sc = dataclasses.replace(load_scenario("lab"), duration=8.0)
+    s = Simulator(sc, render=False).run().summary
+    assert len(summary_lines(s)) == 4
+    full = summary_lines(s, full=True)
+    assert len(full) == 5 and full[:4] == summary_lines(s)
+    assert full[4].startswith("fires confirmed 0 of 1, missed 1")

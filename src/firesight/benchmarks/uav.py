@@ -1,6 +1,8 @@
-"""Speed of the UAV simulator: dynamics + control alone, rendering, rendering + detection, and
-the whole mission loop — against the targets ≥ 50× real time without rendering and ≥ 1× real
-time with rendering + detection at the camera's frame rate (issue 7).
+"""Speed of the UAV simulator: dynamics + control alone (also with the Kalman filter and
+turbulence of the field scenario), the oracle mission loop, rendering, rendering + detection,
+and the whole mission loop — against the targets ≥ 50× real time without rendering and ≥ 1× real
+time with rendering + detection at the camera's frame rate (issue 7; issue 16 asks ≥ 100× and
+≥ 5×).
 
 The camera is always the Table 3.2 one (752 × 582); the ``sizes`` argument is not used.
 """
@@ -22,8 +24,11 @@ from . import Row
 __all__ = ["run"]
 
 
-def _loop(scenario: str, seconds: float, render: bool) -> tuple[float, float, int]:
+def _loop(scenario: str, seconds: float, render: bool,
+          **sim_kw: object) -> tuple[float, float, int]:
     sc = dataclasses.replace(load_scenario(scenario), duration=seconds)
+    if sim_kw:
+        sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, **sim_kw))
     sim = Simulator(sc, render=render)
     w0, c0 = time.perf_counter(), time.process_time()
     res = sim.run()
@@ -37,6 +42,14 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
     rows.append(Row("dynamics+control (200 Hz)", "-", wall / sim_s * 1e3,
                     f"ms per simulated s: {sim_s / wall:.0f}× real time "
                     f"({sim_s / cpu:.0f}× by CPU time)"))
+    wall, cpu, _ = _loop("field", sim_s, render=False)
+    rows.append(Row("dynamics+control+KF+Dryden (field)", "-", wall / sim_s * 1e3,
+                    f"ms per simulated s: {sim_s / wall:.0f}× real time "
+                    f"({sim_s / cpu:.0f}× by CPU time)"))
+    wall, cpu, _ = _loop("field", 60.0, render=False, perception="oracle")
+    rows.append(Row("mission loop field (oracle)", "-", wall / 60.0 * 1e3,
+                    f"ms per simulated s: {60.0 / wall:.0f}× real time "
+                    f"({60.0 / cpu:.0f}× by CPU time)"))
     cam_size = "752x582"
     for name in ("lab", "forest"):
         sc = load_scenario(name)
