@@ -487,11 +487,15 @@ class Mission:
             self._end_view(t)
 
     def _on_observe(self, t: float) -> None:
-        arrived = t >= self._leg.t_end
-        if arrived and t - max(self._phase_t, self._leg.t_end) >= self.p.observe_time:
-            self._after_observe(t)
-        elif self._timed_out(t) and t - self._phase_t >= self.p.observe_time:
-            self._timeout("resume")
+        if self._still_since is None:  # not yet on the circle's edge
+            if t >= self._leg.t_end and self._arrived(self._leg.b):
+                self._still_since = t
+            elif self._timed_out(t):
+                self._timeout("observe")
+                self._still_since = t  # observe from where it is
+            return
+        if t - self._still_since >= self.p.observe_time:
+            self._still_since = None
             self._after_observe(t)
 
     def _on_return(self, t: float) -> None:
@@ -708,6 +712,7 @@ class Mission:
         self._leg = PathLeg([q, target], self.p.transit_speed, t, self.p.accel) if rq >= R \
             else PathLeg(arc_points((est.x, est.y), b, b, rq, R, q[2], target[2]),
                          self.p.transit_speed, t, self.p.accel)
+        self._still_since = None
         self._go(State.OBSERVE, position=[round(est.x, 4), round(est.y, 4)])
 
     def _after_observe(self, t: float) -> None:
