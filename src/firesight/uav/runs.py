@@ -2,7 +2,9 @@
 
 Each run draws its own seed, fire positions and distractor positions (uniformly in the field,
 inset by ``inset`` of its size; sizes, start times, growth and kinds from the scenario) and flies
-the whole mission. Runs are Dask tasks on the same clusters as ``firesight eval`` (a local
+the whole mission. The draw depends on the run index and ``--seed`` only, so run k of two
+scenarios with fields of the same size puts the fires at the same places (paired comparison).
+Runs are Dask tasks on the same clusters as ``firesight eval`` (a local
 cluster, ``--scheduler tcp://…`` or ``serial``). Outputs in DIR: ``runs.csv`` (one row per run),
 ``runs.json`` (per scenario aggregates and every run), ``runs.md`` (the table) and plots:
 ``runs_detection.png`` (detection probability, false alarms per hour), ``runs_confirmation.png``
@@ -142,6 +144,7 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
                 if r["min_fire_distance_confirm_m"] is not None]
         radius = rs[0]["safe_radius_m"]
         out[label] = {
+            "perception": rs[0].get("perception", "detector"),
             "runs": len(rs),
             "fires": fires,
             "detection_probability": conf / fires if fires else None,
@@ -187,7 +190,8 @@ def table_lines(agg: dict[str, dict[str, Any]]) -> list[str]:
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for label, a in agg.items():
         lines.append(
-            f"| {label} | {a['runs']} | {_fmt(a['detection_probability'], 3)} | "
+            f"| {label} ({a.get('perception', 'detector')}) | {a['runs']} | "
+            f"{_fmt(a['detection_probability'], 3)} | "
             f"{a['fires_missed']} | {_fmt(a['time_to_confirmation_median_s'], 1)} / "
             f"{_fmt(a['time_to_confirmation_p90_s'], 1)} | "
             f"{_fmt(a['geolocation_error_median_m'], 3)} / {_fmt(a['geolocation_error_p90_m'], 3)}"
@@ -240,7 +244,8 @@ def _plots(out: Path, rows: Sequence[dict[str, Any]],
     for ax in (a1, a2):
         ax.tick_params(axis="x", rotation=20)
         ax.grid(alpha=0.3, axis="y")
-    fig.suptitle(f"{len(rows)} missions")
+    kinds = sorted({str(a.get("perception", "detector")) for a in agg.values()})
+    fig.suptitle(f"{len(rows)} missions (perception: {', '.join(kinds)})")
     p = out / "runs_detection.png"
     fig.savefig(p, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -276,6 +281,7 @@ def _plots(out: Path, rows: Sequence[dict[str, Any]],
         xs = np.linspace(0, mx * 1.05, 10)
         ax.plot(xs, 2 * xs, "k--", lw=1, label="error = 2σ")
         ax.plot(xs, xs, "k:", lw=1, label="error = σ")
+    ax.set_title("geolocation error against the alarm's σ", fontsize=9)
     ax.set_xlabel("reported σ [m]")
     ax.set_ylabel("geolocation error [m]")
     ax.grid(alpha=0.3)

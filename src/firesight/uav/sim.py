@@ -47,8 +47,10 @@ LOG_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
                "state", "hover")
 STATES = ("takeoff", "search", "confirm", "observe", "return", "done")
 _NEAR_FIRE = (State.APPROACH, State.SETTLE, State.HOVER, State.OBSERVE)
-"""Phases that must keep the safe radius — once the first viewpoint is reached (a candidate
-found closer than the radius is left first on the shortest line; counted apart)."""
+"""Phases that must keep the safe radius from the fire being confirmed / observed — once the
+first viewpoint is reached (a candidate found closer than the radius is left first on the
+shortest line; counted apart). Circling a distractor near an unknown fire is not counted, as
+the search passing over a fire is not."""
 
 
 @dataclass
@@ -201,6 +203,7 @@ class Simulator:
         state_code = {s: i for i, s in enumerate(STATES)}
         done_at: float | None = None
         fires_xy = [(f.x, f.y) for f in sc.fires]
+        match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
         near_min: float | None = None
         for k in range(n_steps):
             t = k * dt
@@ -246,8 +249,14 @@ class Simulator:
             hovering = mission.phase is State.HOVER
             if mission.phase in _NEAR_FIRE and fires_xy and (
                     mission.on_circle or mission.phase is State.OBSERVE):
-                d = min(math.hypot(state[0] - fx, state[1] - fy) for fx, fy in fires_xy)
-                near_min = d if near_min is None else min(near_min, d)
+                # the true fire(s) the vehicle knows of: the one it is confirming, or observing
+                known = ([(mission.candidate.x, mission.candidate.y)]
+                         if mission.candidate is not None else mission.confirmed[-1:])
+                d = min((math.hypot(state[0] - fx, state[1] - fy) for fx, fy in fires_xy
+                         if any(math.hypot(fx - kx, fy - ky) <= match for kx, ky in known)),
+                        default=None)
+                if d is not None:
+                    near_min = d if near_min is None else min(near_min, d)
             if hovering:
                 hover_err.append((state[0] - ref.pos[0]) ** 2 + (state[1] - ref.pos[1]) ** 2)
             if k % log_every == 0:
