@@ -4,6 +4,7 @@ the Kalman filter, many runs."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -160,6 +161,13 @@ def test_simulate_check_and_runs_cli(tmp_path, capsys):
                  "runs_geolocation.png", "runs_confirmation.png"):
         assert (tmp_path / "r" / name).is_file()
     assert len((tmp_path / "r" / "runs.csv").read_text().splitlines()) == 3
+    stored = sorted((tmp_path / "r" / "runs").glob("*.json"))
+    assert len(stored) == 2
+    # a rerun resumes: the stored runs are reused, not flown again (their wall time is kept)
+    before = [json.loads(p.read_text())["wall_time_s"] for p in stored]
+    assert main(["simulate", "--scenario", "lab", "--runs", "2", "--no-render", "--scheduler",
+                 "serial", "--duration", "10", "--out", str(tmp_path / "r")]) == 0
+    assert [json.loads(p.read_text())["wall_time_s"] for p in stored] == before
 
 
 def test_gimbal_points_at_the_aim_from_the_commanding_pose():

@@ -126,7 +126,7 @@ def simulate_runs(args: argparse.Namespace) -> int:
         specs += [RunSpec(draw_run(sc, k, args.seed), label, k, args.method, not args.no_render)
                   for k in range(args.runs)]
     print(f"firesight simulate: {len(specs)} missions …", flush=True)
-    rows = run_many(specs, args.scheduler, args.workers)
+    rows = run_many(specs, args.scheduler, args.workers, folder=args.out / "runs")
     paths = write_runs(args.out, rows, plots=not args.no_plots)
     from ..uav.runs import aggregate
 

@@ -6,7 +6,8 @@ the whole mission. The draw depends on the run index and ``--seed`` only, so run
 scenarios with fields of the same size puts the fires at the same places (paired comparison).
 Runs are Dask tasks on the same clusters as ``firesight eval`` (a local
 cluster, ``--scheduler tcp://…`` or ``serial``). Outputs in DIR: ``runs.csv`` (one row per run),
-``runs.json`` (per scenario aggregates and every run), ``runs.md`` (the table) and plots:
+``runs.json`` (per scenario aggregates and every run), ``runs.md`` (the table), ``runs/`` (each
+run's summary as it finishes: a rerun of the same command resumes) and plots:
 ``runs_detection.png`` (detection probability, false alarms per hour), ``runs_confirmation.png``
 (time to confirmation), ``runs_geolocation.png`` (error against reported σ, with the 2σ line).
 """
@@ -99,25 +100,64 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     return s
 
 
+def _run_path(folder: Path, spec: RunSpec) -> Path:
+    return folder / f"{spec.label}-{spec.index:04d}.json"
+
+
 def run_many(specs: Sequence[RunSpec], scheduler: str | None = None,
-             workers: int | None = None) -> list[dict[str, Any]]:
-    """Every spec as a Dask task (``scheduler``: None → local cluster, ``"serial"`` → here)."""
-    if scheduler == "serial" or not specs:
-        return [run_one(s) for s in specs]
+             workers: int | None = None, folder: Path | None = None) -> list[dict[str, Any]]:
+    """Every spec as a Dask task (``scheduler``: None → local cluster, ``"serial"`` → here).
+
+    With ``folder``, each finished run is written there at once (``<label>-<k>.json``) and runs
+    already there — with the same drawn scenario — are not flown again (a rerun resumes)."""
+    out: list[dict[str, Any] | None] = [None] * len(specs)
+    todo = []
+    for k, spec in enumerate(specs):
+        if folder is not None and _run_path(folder, spec).is_file():
+            try:
+                data = json.loads(_run_path(folder, spec).read_text())
+            except ValueError:
+                data = None
+            if data is not None and data.get("key") == _key(spec):
+                out[k] = data
+                continue
+        todo.append(k)
+
+    def store(k: int, res: dict[str, Any]) -> None:
+        out[k] = res
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+            res["key"] = _key(specs[k])
+            tmp = _run_path(folder, specs[k]).with_suffix(".partial")
+            tmp.write_text(json.dumps(res, default=str))
+            tmp.replace(_run_path(folder, specs[k]))
+
+    if scheduler == "serial" or not todo:
+        for k in todo:
+            store(k, run_one(specs[k]))
+        return [o for o in out if o is not None]
     from distributed import as_completed
 
     from ..eval.runner import close_client, open_client
 
     client = open_client(scheduler, workers)
     try:
-        futs = {client.submit(run_one, s, pure=False, key=f"firesight-uav-{s.label}-{s.index}"):
-                k for k, s in enumerate(specs)}
-        out: list[dict[str, Any] | None] = [None] * len(specs)
+        futs = {client.submit(run_one, specs[k], pure=False,
+                              key=f"firesight-uav-{specs[k].label}-{specs[k].index}"): k
+                for k in todo}
         for fut in as_completed(list(futs)):
-            out[futs[fut]] = fut.result()
+            store(futs[fut], fut.result())
     finally:
         close_client(client)
     return [o for o in out if o is not None]
+
+
+def _key(spec: RunSpec) -> str:
+    """What makes a stored run reusable: the drawn scenario, method and rendering."""
+    import hashlib
+
+    text = repr((spec.scenario, spec.method, spec.render))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _q(v: Sequence[float], q: float) -> float | None:
