@@ -119,6 +119,34 @@ def write_plots(folder: Path, res: SimResult) -> list[Path]:
     fig.savefig(p, dpi=110, bbox_inches="tight")
     plt.close(fig)
     out.append(p)
+    # plan view: the field, the path, the true fires with the safe radius, the alarms
+    fig, ax = plt.subplots(figsize=(6, 6))
+    fld = res.scenario.field
+    ax.add_patch(plt.Rectangle((fld.x, fld.y), fld.width, fld.height, fill=False, ec="0.5",
+                               ls=":", label="field (geofence)"))
+    ax.plot(log[:, c["x_ref"]], log[:, c["y_ref"]], "r--", lw=0.8, label="desired")
+    ax.plot(log[:, c["x"]], log[:, c["y"]], "b-", lw=0.8, label="actual")
+    m = res.scenario.mission
+    for i, fi in enumerate(res.scenario.fires):
+        ax.scatter([fi.x], [fi.y], c="orange", s=60, marker="^",
+                   label="fire (truth)" if i == 0 else None)
+        ax.add_patch(plt.Circle((fi.x, fi.y), m.view_radius, fill=False, ec="orange",
+                                label="safe radius" if i == 0 else None))
+    for d in res.scenario.distractors:
+        ax.scatter([d.x], [d.y], c="brown", s=30, marker="s")
+    for i, a in enumerate(res.alarms):
+        ax.scatter([a.position[0]], [a.position[1]], c="k", s=40, marker="x",
+                   label="alarm position" if i == 0 else None)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{res.scenario.name}: plan view (squares: distractors)")
+    ax.legend(loc="best", fontsize=7)
+    ax.grid(alpha=0.3)
+    p = folder / "trajectory_xy.png"
+    fig.savefig(p, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    out.append(p)
     for axis, fig_no in (("x", "3.18"), ("y", "3.19"), ("z", None)):
         fig, ax = plt.subplots(figsize=(8, 3.2))
         ax.plot(t, log[:, c[f"{axis}_ref"]], "r--", lw=1, label="desired")
