@@ -119,6 +119,34 @@ def write_plots(folder: Path, res: SimResult) -> list[Path]:
     fig.savefig(p, dpi=110, bbox_inches="tight")
     plt.close(fig)
     out.append(p)
+    # plan view: the field, the path, the true fires with the safe radius, the alarms
+    fig, ax = plt.subplots(figsize=(6, 6))
+    fld = res.scenario.field
+    ax.add_patch(plt.Rectangle((fld.x, fld.y), fld.width, fld.height, fill=False, ec="0.5",
+                               ls=":", label="field (geofence)"))
+    ax.plot(log[:, c["x_ref"]], log[:, c["y_ref"]], "r--", lw=0.8, label="desired")
+    ax.plot(log[:, c["x"]], log[:, c["y"]], "b-", lw=0.8, label="actual")
+    m = res.scenario.mission
+    for i, fi in enumerate(res.scenario.fires):
+        ax.scatter([fi.x], [fi.y], c="orange", s=60, marker="^",
+                   label="fire (truth)" if i == 0 else None)
+        ax.add_patch(plt.Circle((fi.x, fi.y), m.view_radius, fill=False, ec="orange",
+                                label="safe radius" if i == 0 else None))
+    for d in res.scenario.distractors:
+        ax.scatter([d.x], [d.y], c="brown", s=30, marker="s")
+    for i, a in enumerate(res.alarms):
+        ax.scatter([a.position[0]], [a.position[1]], c="k", s=40, marker="x",
+                   label="alarm position" if i == 0 else None)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{res.scenario.name}: plan view (squares: distractors)")
+    ax.legend(loc="best", fontsize=7)
+    ax.grid(alpha=0.3)
+    p = folder / "trajectory_xy.png"
+    fig.savefig(p, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    out.append(p)
     for axis, fig_no in (("x", "3.18"), ("y", "3.19"), ("z", None)):
         fig, ax = plt.subplots(figsize=(8, 3.2))
         ax.plot(t, log[:, c[f"{axis}_ref"]], "r--", lw=1, label="desired")
@@ -154,8 +182,9 @@ def write_outputs(folder: Path, res: SimResult, plots: bool = True) -> dict[str,
     return paths
 
 
-def summary_lines(s: dict[str, Any]) -> list[str]:
-    """The summary as short human-readable lines."""
+def summary_lines(s: dict[str, Any], full: bool = False) -> list[str]:
+    """The summary as short human-readable lines (``full``: one more line on fires confirmed /
+    missed, the safe radius and timeouts — ``firesight simulate``; the demo prints the four)."""
 
     def f(v: Any, unit: str = "") -> str:
         return "—" if v is None else f"{v}{unit}"
@@ -173,4 +202,12 @@ def summary_lines(s: dict[str, Any]) -> list[str]:
         f"hover position error {f(s['hover_rms_m'], ' m')} RMS, search tracking "
         f"{f(s['search_tracking_rms_m'], ' m')} RMS; final state {s['final_state']}",
     ]
+    if full and "fires_confirmed" in s:
+        lines.append(
+            f"fires confirmed {s['fires_confirmed']} of {s['fires']}, missed {s['fires_missed']}; "
+            f"first true candidate {f(s['time_to_first_true_candidate_s'], ' s')}, "
+            f"confirmation {f(s['time_to_first_true_confirmation_s'], ' s')}; closest to a fire "
+            f"while confirming/observing {f(s['min_fire_distance_confirm_m'], ' m')} (safe "
+            f"radius {s['safe_radius_m']} m); timeouts {s['timeouts']}"
+            + (f"; FAILURE {s['failure']}" if s.get("failure") else ""))
     return lines

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,11 +29,14 @@ from ..types import Frame, FrameResult
 from .camera import Camera, Pose
 from .control import Controller
 from .dynamics import rk4_step
-from .geo import geolocate
-from .mission import AlarmSink, Mission, Sighting
+from .estimation import Navigation
+from .geo import geolocate, with_extent
+from .mission import AlarmSink, Mission, Sighting, State
+from .oracle import Oracle
 from .planner import lawnmower
 from .scenario import Scenario
 from .scene import Scene
+from .wind import DrydenTurbulence
 
 __all__ = ["Simulator", "SimResult", "LOG_COLUMNS", "FrameSink", "build_scene"]
 
@@ -42,6 +46,11 @@ LOG_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
                "x_ref", "y_ref", "z_ref", "theta_ref", "phi_ref", "uc1", "uc2", "uc3", "uc4",
                "state", "hover")
 STATES = ("takeoff", "search", "confirm", "observe", "return", "done")
+_NEAR_FIRE = (State.APPROACH, State.SETTLE, State.HOVER, State.OBSERVE)
+"""Phases that must keep the safe radius from the fire being confirmed / observed — once the
+first viewpoint is reached (a candidate found closer than the radius is left first on the
+shortest line; counted apart). Circling a distractor near an unknown fire is not counted, as
+the search passing over a fire is not."""
 
 
 @dataclass
@@ -86,16 +95,24 @@ class Simulator:
         self.render = render
         self.method = method or scenario.sim.method
         self.camera = Camera(scenario.camera)
-        self.controller = Controller(scenario.vehicle, scenario.control)
+        self.controller = Controller(scenario.vehicle, scenario.control,
+                                     dt=1.0 / scenario.sim.physics_hz)
         m = scenario.mission
         self.home = (*scenario.home_xy, 0.0)
         self.path = lawnmower(scenario.field, m.spacing, m.altitude, m.speed, m.path_margin,
                               start=scenario.home_xy)
-        self.mission = Mission(self.path, m, self.home, alarm_sinks)
+        self.mission = Mission(self.path, m, self.home, alarm_sinks, fence=scenario.field)
         self.frame_sinks = list(frame_sinks)
+        self.oracle = None
+        if scenario.sim.perception == "oracle":
+            render = self.render = False
+            self.oracle = Oracle(self.camera, scenario.fires, scenario.distractors,
+                                 scenario.sim.pixel_sigma, scenario.seed,
+                                 frame_period=1.0 / scenario.camera.fps)
         self.scene = build_scene(scenario) if render else None
         self.detector = detector or (make_detector(self.method, config) if render else None)
         self._rng = np.random.default_rng(scenario.seed + 5)
+        self.nav: Navigation | None = None
 
     # ------------------------------------------------------------------ perception
     def _measured_pose(self, s: Sequence[float]) -> Pose:
@@ -109,8 +126,18 @@ class Simulator:
         return pose
 
     def _sightings(self, result: FrameResult, pose: Pose) -> tuple[FrameResult, list[Sighting]]:
-        """Geolocate every detection: the result with positions filled in, and the sightings."""
+        """Geolocate every detection: the result with positions filled in, and the sightings.
+
+        σ per frame: the pixel noise (independent between frames) ⊕ the pose σ (the filter's
+        covariance with ``sim.estimator = "kf"``, correlated between frames) ⊕ the blob's extent
+        (``extent_sigma`` × its equivalent diameter, correlated)."""
         sp = self.sc.sim
+        nav = self.nav
+        pose_sig: tuple[float, ...] | None = None
+        if nav is not None:
+            e = nav.estimate
+            a = e.att_sigma
+            pose_sig = (*(math.sqrt(v) for v in e.pos_var), a, a, a)
         cam = self.camera
         out = []
         depth = max(1e-3, cam.center(pose)[2])
@@ -121,7 +148,8 @@ class Simulator:
             try:
                 geo = geolocate(cam, pose, det.centroid[0], det.centroid[1],
                                 pixel_sigma=sp.pixel_sigma, position_sigma=sp.position_sigma,
-                                attitude_sigma=sp.attitude_sigma)
+                                attitude_sigma=sp.attitude_sigma, pose_sigmas=pose_sig,
+                                pose_correlated=nav is not None)
             except Exception:  # a ray above the horizon: not on the ground
                 dets.append(det)
                 continue
@@ -129,7 +157,10 @@ class Simulator:
             dets.append(det)
             x, y, w, h = det.bbox
             clipped = x <= 0 or y <= 0 or x + w >= cam.params.width or y + h >= cam.params.height
-            out.append(Sighting(det, geo, det.area * px_area, clipped))
+            area = det.area * px_area
+            if sp.extent_sigma > 0:
+                geo = with_extent(geo, sp.extent_sigma * 2.0 * math.sqrt(area / math.pi))
+            out.append(Sighting(det, geo, area, clipped))
         return dataclasses.replace(result, detections=tuple(dets)), out
 
     # ------------------------------------------------------------------ loop
@@ -145,6 +176,20 @@ class Simulator:
         gx = gy = 0.0
         tau_g = 2.0
         state: tuple[float, ...] = (self.home[0], self.home[1], 0.0) + (0.0,) * 13
+        turb = (DrydenTurbulence(sc.wind.direction, sc.wind.w20 if sc.wind.w20 >= 0
+                                 else sc.wind.speed, dt, np.random.default_rng(sc.seed + 77))
+                if sc.wind.turbulence == "dryden" else None)
+        tx = ty = tz = 0.0
+        n_delay = int(round(veh.motor_delay / dt))
+        cmd_queue: deque[tuple[float, ...]] = deque()
+        bat = sc.battery
+        energy_j = bat.capacity_wh * 3600.0
+        used_j = 0.0
+        u_hover = veh.mass * veh.g / 4.0
+        rth_t: float | None = None
+        nav = self.nav = (Navigation(sc.sensors, dt, sc.seed, state)
+                          if sc.sim.estimator == "kf" else None)
+        est = state
         rows: list[tuple[float, ...]] = []
         records: list[dict[str, Any]] = []
         n_events = 0
@@ -157,31 +202,70 @@ class Simulator:
         t = 0.0
         state_code = {s: i for i, s in enumerate(STATES)}
         done_at: float | None = None
+        fires_xy = [(f.x, f.y) for f in sc.fires]
+        match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
+        near_min: float | None = None
         for k in range(n_steps):
             t = k * dt
-            ref = mission.reference(t, state[:3])
-            out = ctl(state, ref)
+            mission.step(t, est[:3], est[6:9])
+            ref = mission.reference(t)
+            out = ctl(est, ref)
+            prev = state
             if gust > 0:
                 a = dt / tau_g
                 n1, n2 = self._rng.standard_normal(2)
                 gx += -a * gx + gust * math.sqrt(2 * a) * n1
                 gy += -a * gy + gust * math.sqrt(2 * a) * n2
-            state = rk4_step(state, out.commands, dt, veh, (wx + gx, wy + gy, 0.0))
+            if turb is not None:
+                air = math.hypot(state[6] - wx, state[7] - wy)
+                tx, ty, tz = turb.step(state[2], air)
+            cmds = out.commands
+            if n_delay:
+                cmd_queue.append(cmds)
+                cmds = cmd_queue.popleft() if len(cmd_queue) > n_delay else (0.0,) * 4
+            state = rk4_step(state, cmds, dt, veh, (wx + gx + tx, wy + gy + ty, tz))
+            if bat.enabled:
+                used_j += dt * (bat.avionics_power_w + bat.hover_power_w * 0.25 * sum(
+                    (max(u, 0.0) / u_hover) ** 1.5 for u in state[12:16]))
+                if rth_t is None and k % 200 == 0 and mission.state not in ("return", "done") \
+                        and mission.state != "takeoff":
+                    home_d = math.hypot(est[0] - self.home[0], est[1] - self.home[1])
+                    need = (home_d / sc.mission.transit_speed + est[2] / max(
+                        sc.mission.takeoff_speed, 0.1)) * bat.hover_power_w * bat.rth_factor
+                    if energy_j - used_j - need < bat.reserve * energy_j:
+                        rth_t = t
+                        mission.return_home(t, "battery")
             if state[2] < 0.0:  # ground contact
                 st = list(state)
                 st[2] = 0.0
                 st[8] = max(0.0, st[8])
                 state = tuple(st)
-            mission.update_done(t + dt, state[:3])
-            hovering = mission.state == "confirm" and mission._phase == "hover"
+            if nav is not None:
+                acc = ((state[6] - prev[6]) / dt, (state[7] - prev[7]) / dt,
+                       (state[8] - prev[8]) / dt)
+                est = nav.step(state, acc, t + dt).state
+            else:
+                est = state
+            hovering = mission.phase is State.HOVER
+            if mission.phase in _NEAR_FIRE and fires_xy and (
+                    mission.on_circle or mission.phase is State.OBSERVE):
+                # the true fire(s) the vehicle knows of: the one it is confirming, or observing
+                known = ([(mission.candidate.x, mission.candidate.y)]
+                         if mission.candidate is not None else mission.confirmed[-1:])
+                d = min((math.hypot(state[0] - fx, state[1] - fy) for fx, fy in fires_xy
+                         if any(math.hypot(fx - kx, fy - ky) <= match for kx, ky in known)),
+                        default=None)
+                if d is not None:
+                    near_min = d if near_min is None else min(near_min, d)
             if hovering:
                 hover_err.append((state[0] - ref.pos[0]) ** 2 + (state[1] - ref.pos[1]) ** 2)
             if k % log_every == 0:
                 rows.append((t + dt, *state[:9], *ref.pos, out.theta_r, out.phi_r,
                              *out.commands, state_code[mission.state], float(hovering)))
-            if self.render and t + dt >= next_frame - 1e-9:
+            if (self.render or self.oracle is not None) and t + dt >= next_frame - 1e-9:
                 next_frame += frame_period
-                ms, fire_seen = self._frame(t + dt, frame_idx, state, records)
+                ms, fire_seen = (self._frame(t + dt, frame_idx, state, records) if self.render
+                                 else self._oracle_frame(t + dt, frame_idx, state, records))
                 det_ms.append(ms)
                 if fire_seen and first_fire_t is None:
                     first_fire_t = t + dt
@@ -197,16 +281,35 @@ class Simulator:
                     break
         wall = time.perf_counter() - wall0
         log = np.array(rows, float)
+        self._near_min = near_min
+        self._battery = (used_j / 3600.0, (1 - used_j / energy_j) if energy_j > 0 else None,
+                         rth_t)
         summary = self._summary(log, t + dt, wall, frame_idx, det_ms, first_fire_t, hover_err)
         records.append({"t": round(t + dt, 4), "type": "summary", **summary})
         return SimResult(sc, log, records, mission.alarms, summary, self.path.waypoints, det_ms)
+
+    def _point_gimbal(self, est: Pose) -> None:
+        """A gimbal camera looks at the candidate / confirmed fire while confirming/observing,
+        straight down otherwise; commanded from the estimated pose."""
+        if not self.camera.params.gimbal:
+            return
+        m = self.mission
+        c = m.candidate
+        aim: tuple[float, float, float] | None = None
+        if m.state == "confirm" and c is not None:
+            aim = (c.x, c.y, 0.0)
+        elif m.state == "observe" and m.confirmed:
+            aim = (*m.confirmed[-1], 0.0)
+        self.camera.point(est, aim)
 
     def _frame(self, t: float, idx: int, state: tuple[float, ...],
                records: list[dict[str, Any]]) -> tuple[float, bool]:
         assert self.scene is not None and self.detector is not None
         true_pose = Pose.from_state(state)
+        pose = (Pose.from_state(self.nav.estimate.state) if self.nav is not None
+                else self._measured_pose(state))
+        self._point_gimbal(pose)
         img, ir = self.scene.render(self.camera, true_pose, t, ir=self.sc.sim.ir)
-        pose = self._measured_pose(state)
         frame = Frame(img, idx, t, f"{idx:06d}", self.sc.name, ir, pose)
         t0 = time.perf_counter()
         result = self.detector.process(frame)
@@ -228,6 +331,25 @@ class Simulator:
             sink(result, annotated, self.mission)
         return ms, fire_seen
 
+    def _oracle_frame(self, t: float, idx: int, state: tuple[float, ...],
+                      records: list[dict[str, Any]]) -> tuple[float, bool]:
+        """:mod:`firesight.uav.oracle` sightings instead of rendering + detection."""
+        assert self.oracle is not None
+        pose = (Pose.from_state(self.nav.estimate.state) if self.nav is not None
+                else self._measured_pose(state))
+        self._point_gimbal(pose)
+        dets = self.oracle.detections(Pose.from_state(state), t)
+        w, h = self.camera.size
+        frame = Frame(np.zeros((1, 1, 3), np.uint8), idx, t, f"{idx:06d}", self.sc.name, None,
+                      pose)
+        result = FrameResult(frame, np.zeros((1, 1), bool), tuple(dets))
+        result, sightings = self._sightings(result, pose)
+        self.mission.on_frame(t, sightings, None)
+        gate = self.sc.mission.gate
+        seen = any(f.diameter(t) > 0 and math.hypot(s.geo.x - f.x, s.geo.y - f.y) <= gate
+                   for s in sightings for f in self.sc.fires)
+        return 0.0, seen
+
     def _overlay(self, result: FrameResult, sightings: list[Sighting]) -> np.ndarray:
         img = annotate(result)
         m = self.mission
@@ -239,7 +361,7 @@ class Simulator:
         p = result.frame.pose
         text = f"t={result.frame.t:6.2f}s  {m.state.upper()}"
         if m.state == "confirm":
-            text += f" view {m._view_k + 1}/{m.p.n_views} {m._phase}"
+            text += f" view {m.view_index + 1}/{m.p.n_views} {m.phase.value}"
         if p is not None:
             text += f"  pos ({p.x:.2f}, {p.y:.2f}, {p.z:.2f})"
         cv2.putText(img, text, (6, img.shape[0] - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
@@ -253,12 +375,19 @@ class Simulator:
         sc = self.sc
         geo_err = []
         false_alarms = 0
+        match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
+        fire_alarm_t: dict[int, float] = {}
         for a in m.alarms:
             d = [math.hypot(a.position[0] - f.x, a.position[1] - f.y) for f in sc.fires]
-            if d and min(d) <= max(sc.mission.reject_radius, 2 * sc.mission.gate):
+            if d and min(d) <= match:
                 geo_err.append(min(d))
+                i = int(np.argmin(d))
+                fire_alarm_t.setdefault(i, a.t)
             else:
                 false_alarms += 1
+        true_cand = [c["t"] for c in m.candidates
+                     if any(math.hypot(c["x"] - f.x, c["y"] - f.y) <= match for f in sc.fires)]
+        near = getattr(self, "_near_min", None)
         search = log[log[:, LOG_COLUMNS.index("state")] == STATES.index("search")] \
             if len(log) else log
         track_rms = float(np.sqrt(np.mean((search[:, 1] - search[:, 10]) ** 2
@@ -271,6 +400,7 @@ class Simulator:
         return {
             "scenario": sc.name,
             "method": self.method if self.render else None,
+            "perception": sc.sim.perception,
             "rendered": self.render,
             "sim_time_s": r(t_end, 2),
             "wall_time_s": r(wall, 2),
@@ -290,4 +420,25 @@ class Simulator:
             "hover_rms_m": r(math.sqrt(np.mean(hover_err)) if hover_err else None, 4),
             "search_tracking_rms_m": r(track_rms, 4),
             "final_state": m.state,
+            "fires_confirmed": len(fire_alarm_t),
+            "fires_missed": len(sc.fires) - len(fire_alarm_t),
+            "time_to_first_true_detection_s": r(first_fire_t, 2),
+            "time_to_first_true_candidate_s": r(min(true_cand) if true_cand else None, 2),
+            "time_to_first_true_confirmation_s": r(min(fire_alarm_t.values())
+                                                    if fire_alarm_t else None, 2),
+            "confirmation_times_s": [r(fire_alarm_t.get(i)) for i in range(len(sc.fires))],
+            "candidates": len(m.candidates),
+            "false_alarms_per_hour": r(false_alarms / (t_end / 3600.0) if t_end > 0 else None, 3),
+            "safe_radius_m": sc.mission.view_radius,
+            "min_fire_distance_confirm_m": r(near, 3),
+            "timeouts": sum(1 for e in m.events if e["type"] == "timeout"),
+            "candidates_found_inside_radius": sum(
+                1 for e in m.events if e["type"] == "brake"
+                and e["start_distance"] < sc.mission.circle),
+            "failure": m.failure,
+            "time_in_state_s": {k: r(v, 2) for k, v in m.time_in.items() if v > 0},
+            "battery_used_wh": r(self._battery[0], 2) if sc.battery.enabled else None,
+            "battery_left": r(self._battery[1], 3) if sc.battery.enabled else None,
+            "return_home_battery_s": r(self._battery[2], 2),
+            "estimator": sc.sim.estimator,
         }
