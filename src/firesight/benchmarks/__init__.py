@@ -30,6 +30,7 @@ SUITES: dict[str, str] = {
     "motion": "firesight.benchmarks.motion:run",
     "smoke": "firesight.benchmarks.smoke:run",
     "ir": "firesight.benchmarks.infrared:run",
+    "ir-real": "firesight.benchmarks.infrared_real:run",
     "uav": "firesight.benchmarks.uav:run",
 }
 """Suite name → ``"module:function"``."""

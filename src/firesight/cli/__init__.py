@@ -19,6 +19,7 @@ __all__ = ["main", "COMMANDS"]
 COMMANDS = [
     "detect", "demo", "simulate", "eval", "batch", "gcs", "calibrate", "train_smoke", "bench",
     "methods",
+    "train_ir",  # `firesight train-ir` (issue 14; to become `firesight train ir`)
 ]
 """Sub-command modules of :mod:`firesight.cli`, in help order."""
 

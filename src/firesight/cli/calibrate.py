@@ -1,8 +1,11 @@
 """``firesight calibrate``: fit the visible → IR homography H (spec §6) and write the TOML file.
 
 From a correspondences file (JSON ``{"visible_px": [[x, y], …], "thermal_px": [[x, y], …]}``,
-same order; e.g. ``../shared/data/registration/*/correspondences.json``), or from a chessboard
-seen in a visible and a thermal image (``--pattern-visible IMG --pattern-thermal IMG``). Image
+same order; e.g. ``../shared/data/registration/*/correspondences.json``), from a chessboard
+seen in a visible and a thermal image (``--pattern-visible IMG --pattern-thermal IMG``), or from
+the content of ordinary scene pairs of a fixed camera head (``--content FOLDER…``: triplet
+folders with ``rgb.*`` and ``temperature_c.tiff`` or ``thermal.*``, or folders of such;
+edge-image ECC, :mod:`firesight.register.content`). Image
 sizes come from ``--visible``/``--thermal`` images, from ``visible.png``/``thermal.png`` beside
 the correspondences file, or from ``--visible-size``/``--thermal-size WxH``. Prints the
 reprojection error (mean/max, in the thermal and the visible plane).
@@ -41,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pattern-visible", type=Path, help="visible image of the chessboard")
     p.add_argument("--pattern-thermal", type=Path, help="thermal image of the chessboard")
     p.add_argument("--pattern", default="9x6", help="inner corners COLSxROWS (default 9x6)")
+    p.add_argument("--content", type=Path, nargs="+", metavar="FOLDER",
+                   help="fit H from the image content of these visible+thermal pair folders "
+                   "(rgb.* + temperature_c.tiff or thermal.*; a folder of such folders works)")
     p.add_argument("--visible", type=Path, help="a visible image (for its size)")
     p.add_argument("--thermal", type=Path, help="a thermal image (for its size)")
     p.add_argument("--visible-size", help="visible image size WxH")
@@ -85,6 +91,8 @@ def _size_of(image: Path | None, text: str | None, name: str) -> tuple[int, int]
 
 def calibrate(args: argparse.Namespace) -> int:
     vis_img, th_img = args.visible, args.thermal
+    if args.content:
+        return _calibrate_content(args)
     if args.pattern_visible or args.pattern_thermal:
         if not (args.pattern_visible and args.pattern_thermal):
             raise InputError("--pattern-visible/--pattern-thermal", "give both images")
@@ -132,5 +140,55 @@ def calibrate(args: argparse.Namespace) -> int:
           f", rms {rms:.3f} px")
     print(f"reprojection error, visible plane: mean {e_vis.mean():.3f} px, "
           f"max {e_vis.max():.3f} px")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _pair_folders(folders: list[Path]) -> list[Path]:
+    out = []
+    for f in folders:
+        if not f.is_dir():
+            raise SourceError(str(f), "not a folder")
+        if any(f.glob("rgb.*")):
+            out.append(f)
+        else:
+            out += sorted(d for d in f.iterdir() if d.is_dir() and any(d.glob("rgb.*")))
+    if not out:
+        raise InputError("--content", "no pair folders (with rgb.*) found")
+    return out
+
+
+def _calibrate_content(args: argparse.Namespace) -> int:
+    from ..ir.thermal import read_thermal
+    from ..register.content import fit_content_homography, thermal_display
+
+    vis, th = [], []
+    folders = _pair_folders(args.content)
+    for f in folders:
+        rgb = next(iter(sorted(f.glob("rgb.*"))))
+        v = cv2.imread(str(rgb), cv2.IMREAD_GRAYSCALE)
+        if v is None:
+            raise SourceError(str(rgb), "not a readable image")
+        temp = f / "temperature_c.tiff"
+        if temp.is_file():
+            t = thermal_display(read_thermal(temp))
+        else:
+            tj = next(iter(sorted(f.glob("thermal.*"))), None)
+            if tj is None:
+                raise SourceError(str(f), "no temperature_c.tiff or thermal.* image")
+            t = thermal_display(read_thermal(tj).astype(np.float32))
+        if vis and (v.shape != vis[0].shape or t.shape != th[0].shape):
+            raise InputError(str(f), "all pairs of one camera head must share image sizes")
+        vis.append(v)
+        th.append(t)
+    fit = fit_content_homography(vis, th)
+    vsize = (vis[0].shape[1], vis[0].shape[0])
+    tsize = (th[0].shape[1], th[0].shape[0])
+    save_calibration(args.out, Calibration(fit.H, vsize, tsize, "content-ecc", len(vis)))
+    print(f"H (visible {vsize[0]}x{vsize[1]} → thermal {tsize[0]}x{tsize[1]}) from the content "
+          f"of {len(vis)} pairs (edge-image ECC; fitted on {folders[fit.source].name})")
+    print("edge correlation per pair: " + ", ".join(
+        f"{f.name} {c:.3f}" for f, c in zip(folders, fit.per_pair, strict=True))
+          + f"; mean {fit.correlation:.3f}")
     print(f"wrote {args.out}")
     return 0

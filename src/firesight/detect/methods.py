@@ -28,6 +28,7 @@ METHODS: dict[str, str] = {
     "ir": "firesight.ir.detector:IRDetector",
     "ir-otsu": "firesight.ir.detector:IROtsuDetector",
     "ir-plus": "firesight.ir.plus:IRPlusDetector",
+    "ir-learned": "firesight.ir.learned:IRLearnedDetector",
     "fusion": "firesight.detect.fusion:FusionDetector",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""

@@ -28,6 +28,7 @@ import numpy as np
 from .. import __version__
 from . import metrics as M
 from .datasets import Issue
+from .groups import GROUP_COLUMNS, group_rows, group_summaries
 from .runner import HARNESS_VERSION, Failure, slug, write_json_atomic
 from .scoring import SCORE_BINS, summarise
 
@@ -113,6 +114,7 @@ def build_metrics(results: Sequence[dict[str, Any]], failures: Sequence[Failure]
         "firesight": __version__, "harness": HARNESS_VERSION, "dataset": dataset,
         "methods": sorted(methods) if methods else sorted({e["method"] for e in entries}),
         "entries": entries, "summary": summary,
+        "per_camera": group_summaries(res, "camera"), "per_site": group_summaries(res, "site"),
         "not_applicable": sorted((i.to_json() for i in not_applicable),
                                  key=lambda x: (x["path"], x["problem"])),
         "failures": [f.to_json() for f in failures],
@@ -545,6 +547,12 @@ def write_report(out: Path, results: Sequence[dict[str, Any]], doc: dict[str, An
            "Definitions:", "", *(f"- {d}" for d in DEFINITIONS), ""]
     for title, head, rows in tables:
         md += [f"### {title}", "", _md_table(head, rows), ""]
+    for by in ("camera", "site"):  # eval/groups.py: clips of one camera type / one site pooled
+        rows = group_rows(doc.get(f"per_{by}", []), by)
+        if rows:
+            md += [f"## Per {by}" + (" type (pooled over sites)" if by == "camera" else
+                                     " (pooled over its cameras)"), "",
+                   _md_table(["method", "dataset", by, *GROUP_COLUMNS], rows), ""]
     md += ["## Figures", ""]
     for name in figs:
         md += [f"![{name}](figures/{name}.png)", ""]

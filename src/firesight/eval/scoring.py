@@ -187,6 +187,8 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
     """
     config = config or Config()
     det = make_detector(method, config)
+    # fusion reads the visible plane and answers in the thermal plane (spec §6)
+    out_plane = "thermal" if getattr(det, "modality", None) == "fusion" else None
     target = clip.target
     frames: list[dict[str, Any]] = []
     hist_pos = np.zeros(SCORE_BINS, np.int64)
@@ -227,8 +229,8 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
             "max_area": max((d.area for d in dets), default=0),
             "max_score": max((d.score for d in dets if d.score is not None), default=None),
         }
-        if lab is not None and lab.plane == sample.plane:
-            if lab.mask is not None:
+        if lab is not None and lab.plane == (out_plane or sample.plane):
+            if lab.mask is not None and lab.mask.shape == result.mask.shape:
                 c = M.pixel_counts(result.mask, lab.mask)
                 rec["px"] = [c.tp, c.fp, c.fn, c.tn]
                 score = result.stages.get("score")
@@ -276,6 +278,7 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
     out.update({
         "method": method, "dataset": clip.dataset, "clip": clip.name, "layout": clip.layout,
         "target": target, "plane": plane, "sequential": clip.sequential,
+        "camera": getattr(clip, "camera", None) or None,  # per-camera pooling (eval/groups.py)
         "issues": [i.to_json() for i in (*clip.issues, *clip.read_issues)],
         "speed": {"seconds": seconds, "fps": M.frames_per_second(len(frames), seconds)},
         "frames_detail": frames,

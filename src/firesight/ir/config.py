@@ -65,6 +65,22 @@ class IRConfig:
     the spot's own hysteresis extent (the default before); ``hot`` — the whole Otsu hot object
     α (44)–(50) it lies in when that object covers at most ``spot_grow_max`` of the frame.
     For large fire fronts (UAV stills), which are ridges, not spots (``docs/infrared.md``).
+
+    Method ``ir-learned`` (:mod:`firesight.ir.learned`): ``learned_model`` — model file (empty:
+    the shipped ``firesight/ir/models/ir_learned.json``); ``learned_threshold`` — P(fire)
+    threshold (NaN: the model's, chosen on validation). ``overlay`` — ignore static on-screen
+    overlay pixels (:mod:`firesight.ir.overlay`), for every thermal method: ``on``; ``off``;
+    ``auto`` (default) = off for every method today (the overlay's motion gate cannot yet tell
+    a slowly panning drone from a jittering fixed camera; ``docs/infrared.md``).
+    ``counts_to_kelvin`` — ``[gain, offset]``: uint16 frames are linear radiometric counts,
+    ``T[K] = gain · counts + offset`` (:func:`firesight.ir.context.counts_to_celsius`), turned
+    into °C before normalisation; empty = counts are not radiometric. ``context_test`` — the
+    contextual test of the satellite active-fire algorithms on °C input
+    (:func:`firesight.ir.context.contextual_test`; ``ir-learned`` only): hotter than the valid
+    background window by ``context_k`` σ and ``context_min_delta_k`` K, the window grown until
+    ``context_min_valid`` of it is valid background; ``or`` (default) — a candidate is kept when
+    the verifier *or* the contextual test accepts it (radiometric evidence where it exists);
+    ``gate`` — only when both do; ``off``.
     """
 
     celsius_range: tuple[float, float] = (0.0, 500.0)
@@ -98,6 +114,15 @@ class IRConfig:
     spot_grow_spread: float = 2.0
     spot_grow_scale: int = 64
     spot_grow_summit: str = "spots"
+    # ir-learned, overlay, radiometric evidence (docs/infrared.md; not in the thesis)
+    learned_model: str = ""
+    learned_threshold: float = float("nan")
+    overlay: str = "auto"
+    counts_to_kelvin: tuple[float, ...] = ()
+    context_test: str = "or"
+    context_k: float = 3.0
+    context_min_delta_k: float = 10.0
+    context_min_valid: float = 0.25
 
     def __post_init__(self) -> None:
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
@@ -156,6 +181,19 @@ class IRConfig:
             raise ValueError(f"ir.spot_grow_scale must be ≥ 8 px, got {self.spot_grow_scale}")
         if not 0 < self.spot_grow_max <= 1:
             raise ValueError(f"ir.spot_grow_max must be in (0, 1], got {self.spot_grow_max}")
+        if self.context_test not in ("off", "gate", "or"):
+            raise ValueError(f"ir.context_test must be off, gate or or, "
+                             f"got {self.context_test!r}")
+        if self.overlay not in ("auto", "on", "off"):
+            raise ValueError(f"ir.overlay must be auto, on or off, got {self.overlay!r}")
+        if self.counts_to_kelvin and (len(self.counts_to_kelvin) != 2
+                                      or not self.counts_to_kelvin[0] > 0):
+            raise ValueError(f"ir.counts_to_kelvin must be [] or [gain > 0, offset], "
+                             f"got {list(self.counts_to_kelvin)}")
+        if not 0 < self.context_min_valid <= 1 or self.context_k < 0 \
+                or self.context_min_delta_k < 0:
+            raise ValueError("ir.context_k and ir.context_min_delta_k must be ≥ 0 and "
+                             "ir.context_min_valid in (0, 1]")
         if self.spot_motion not in ("off", "incoherent"):
             raise ValueError(f"ir.spot_motion must be 'off' or 'incoherent', "
                              f"got {self.spot_motion!r}")

@@ -40,6 +40,7 @@ from ..ir.config import IRConfig
 from ..types import Frame, FrameResult
 from .hot import HotObjects, hot_objects
 from .motion_rule import MotionResult, incoherent_blobs, motion_rule
+from .overlay import StaticOverlay, overlay_enabled
 from .thermal import ThermalImage, gray_to_rgb, to_intensity
 
 __all__ = ["IRDetector", "IROtsuDetector",
@@ -50,6 +51,13 @@ __all__ = ["IRDetector", "IROtsuDetector",
 def thermal_of_frame(frame: Frame, cfg: IRConfig) -> ThermalImage:
     """The normalised thermal image of a frame (see the module docstring, step 1)."""
     if frame.ir is not None:
+        if cfg.counts_to_kelvin and np.issubdtype(frame.ir.dtype, np.integer) \
+                and frame.ir.dtype != np.uint8:  # linear radiometric counts → °C
+            from .context import counts_to_celsius
+
+            ir = counts_to_celsius(frame.ir, *cfg.counts_to_kelvin)
+            return to_intensity(ir, cfg.celsius_range, palette=cfg.palette,
+                                name=f"frame {frame.name!r} ir")
         return to_intensity(frame.ir, cfg.celsius_range, cfg.counts_range, cfg.palette,
                             name=f"frame {frame.name!r} ir")
     return to_intensity(frame.image, palette=cfg.palette, name=f"frame {frame.name!r}")
@@ -126,10 +134,15 @@ class IRDetector(Detector):
         self.needs_motion = motion
         if not motion:
             self.name = "ir-otsu"
+        # static on-screen overlay (ir.overlay; off by default for the thesis methods)
+        self.overlay = (StaticOverlay() if overlay_enabled(self.config.ir.overlay, self.name)
+                        else None)
 
     def reset(self) -> None:
         self.core.reset()
         self.tail.reset()
+        if self.overlay is not None:
+            self.overlay.reset()
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
@@ -138,7 +151,12 @@ class IRDetector(Detector):
         stages = {"hot": st.hot.alpha, "motion": st.fire}
         if st.flow is not None:
             stages["flow_valid"] = st.hot.alpha & st.flow.valid
-        res = self.tail(out_frame, st.fire, sw, stages)
+        fire = st.fire
+        if self.overlay is not None:
+            over = self.overlay.update(st.thermal.intensity)
+            stages["overlay"] = over
+            fire = fire & ~over
+        res = self.tail(out_frame, fire, sw, stages)
         if res.detections:
             res = with_features(res, st, self.config.blobs.connectivity)
         return res

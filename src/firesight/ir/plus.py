@@ -54,6 +54,7 @@ from ..types import Blob, Frame, FrameResult
 from .detector import thermal_frame, thermal_of_frame
 from .hot import hot_objects
 from .motion_rule import incoherent_blobs
+from .overlay import StaticOverlay, overlay_enabled
 from .spots import HotSpots, grow_spots, hot_spots
 from .thermal import ThermalImage
 
@@ -93,10 +94,14 @@ class IRPlusDetector(Detector):
         self.config = config or Config()
         self.tail = MaskTracker(plus_tail_config(self.config), "fire", apply_opening=False)
         self._history: deque[np.ndarray] = deque(maxlen=self.config.ir.spot_history)
+        self.overlay = (StaticOverlay() if overlay_enabled(self.config.ir.overlay, self.name)
+                        else None)
 
     def reset(self) -> None:
         self._history.clear()
         self.tail.reset()
+        if self.overlay is not None:
+            self.overlay.reset()
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
@@ -105,6 +110,10 @@ class IRPlusDetector(Detector):
         st = self.spot_stages(th, sw)
         a, flicker = th.intensity, st.flicker
         stages = {"spot_core": st.spots.core, "spots": st.mask, "candidate": st.candidate}
+        cand = st.candidate
+        if self.overlay is not None:  # static on-screen overlay (ir.overlay, docs/infrared.md)
+            stages["overlay"] = over = self.overlay.update(a)
+            cand = cand & ~over
         score, temp = st.spots.score, th.temperature_c
 
         def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
@@ -118,8 +127,7 @@ class IRPlusDetector(Detector):
                 out["temp_max_c"] = float(temp[box][region].max())
             return out
 
-        return self.tail(thermal_frame(frame, a), st.candidate, sw, stages,
-                         blob_features=features)
+        return self.tail(thermal_frame(frame, a), cand, sw, stages, blob_features=features)
 
     def spot_stages(self, th: ThermalImage, sw: Stopwatch) -> SpotStages:
         """Steps 2–3 of the module docstring on one normalised thermal image (stateful: the

@@ -84,9 +84,18 @@ def save_calibration(path: str | Path, cal: Calibration) -> None:
     Path(path).write_text(text, encoding="utf-8")
 
 
+SHIPPED = ("flame3",)
+"""Calibrations shipped as package data (``firesight/register/calibrations/<name>.toml``),
+loadable by name: ``flame3`` = the FLAME 3 drone camera head (RGB 640×512 → thermal 640×512,
+fitted from image content by ``firesight calibrate --content``; ``docs/infrared.md``)."""
+
+
 def load_calibration(path: str | Path) -> Calibration:
-    """Read a calibration file; ConfigError naming the key on a missing or malformed entry."""
+    """Read a calibration file (or a :data:`SHIPPED` name); ConfigError naming the key on a
+    missing or malformed entry."""
     p = Path(path)
+    if str(path) in SHIPPED and not p.exists():
+        p = Path(__file__).with_name("calibrations") / f"{path}.toml"
     data = read_toml(p, "calibration")
     sec = data.get("homography")
     if not isinstance(sec, dict):
