@@ -72,7 +72,7 @@ def test_train_ir_command_end_to_end(tmp_path):
     require_data("thermal-boxes", "flame-t-point-a")
     out = tmp_path / "m.json"
     rc = main(["train-ir", str(data), "--out", str(out), "--sites",
-               "flame-t-point-a,flame-t-point-d", "--max-frames", "6", "--no-triplets"])
+               "flame-t-point-a,flame-t-point-d", "--max-frames", "6"])
     assert rc == 0
     model = json.loads(out.read_text())
     assert model["format"] == "firesight-ir-verifier-1"

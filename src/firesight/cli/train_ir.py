@@ -1,12 +1,13 @@
 """``firesight train-ir DATA --out MODEL.json``: train the ``ir-learned`` verifier.
 
-DATA is the data root (``thermal-boxes/<site>/`` and optionally ``uav-rgb-thermal/<id>/``
-below it). Collects the candidates of every site (:func:`firesight.ir.learned_train.collect`),
-validates leaving whole sites out (nested: reported scores never see the held-out site, neither
-in the trees nor in the threshold), fits the shipped model on all sites with the threshold from
-the leave-one-site-out out-of-fold predictions, and writes the model (JSON), its model card
-(Markdown, next to it) and the validation report (JSON). Needs scikit-learn at train time only
-(``pip install 'firesight[train-ir]'``); the model runs with NumPy.
+DATA is the data root (``thermal-boxes/<site>/`` and optionally ``uav-rgb-thermal/<id>/`` below
+it, used only with ``--triplets``). Collects the candidates of every site
+(:func:`firesight.ir.learned_train.collect`), validates leaving whole sites out (nested:
+reported scores never see the held-out site, neither in the trees nor in the threshold), fits
+the shipped model on all sites with the threshold from the leave-one-site-out out-of-fold
+predictions, and writes the model (JSON), its model card (Markdown, next to it) and the
+validation report (JSON). Needs scikit-learn at train time only (``pip install
+'firesight[train-ir]'``); the model runs with NumPy.
 
 Reproduce the shipped model:
 ``firesight train-ir ../shared/data --out src/firesight/ir/models/ir_learned.json``.
@@ -28,8 +29,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "model card goes next to it (.md), the validation report to .report.json")
     p.add_argument("--sites", default="", help="comma-separated thermal-boxes site folder "
                    "names (default: every folder under thermal-boxes/)")
-    p.add_argument("--no-triplets", action="store_true",
-                   help="do not add the uav-rgb-thermal triplets with a thermal_mask.png")
+    p.add_argument("--triplets", action="store_true",
+                   help="also train on the uav-rgb-thermal triplets with a thermal_mask.png "
+                   "(off by default: they are the only 640×512 frames and all fire, which "
+                   "teaches the trees that a large frame means fire)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the trees (default 0)")
     p.add_argument("--max-false", type=float, default=0.3,
                    help="false-box budget per frame on validation when choosing the threshold "
@@ -67,14 +70,14 @@ def run(args: argparse.Namespace) -> int:
         if not (s / "images").is_dir():
             raise InputError(str(s), "not a thermal-boxes site")
     trip_root = root / "uav-rgb-thermal"
-    triplets = [] if args.no_triplets or not trip_root.is_dir() else sorted(
+    triplets = [] if not args.triplets or not trip_root.is_dir() else sorted(
         p for p in trip_root.iterdir() if (p / "thermal_mask.png").is_file())
     data = collect(sites, triplets, max_frames=args.max_frames)
     res = train(data, seed=args.seed, max_false=args.max_false, nested=not args.no_nested)
     cmd = (f"firesight train-ir {root} --out {args.out} --seed {args.seed} "
            f"--max-false {args.max_false}"
            + (f" --sites {args.sites}" if args.sites else "")
-           + (" --no-triplets" if args.no_triplets else "")
+           + (" --triplets" if args.triplets else "")
            + (f" --max-frames {args.max_frames}" if args.max_frames else "")
            + (" --no-nested" if args.no_nested else ""))
     res.model.meta["command"] = cmd

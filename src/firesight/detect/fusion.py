@@ -8,7 +8,9 @@ Per frame (``Frame.image`` = visible RGB, ``Frame.ir`` = the paired thermal fram
    neighbour; ``s·q_IR = H·q_vis`` (55));
 3. the IR mask = ``config.fusion.ir_mask``: ``fire`` (Otsu α ∧ LK motion rule (51)–(54), the
    ``ir`` candidate), ``hot`` (α only) or ``spots`` (the ``ir-plus`` candidate, this project's);
-4. fused = warped visible ∧ IR, then opening (25), blob counter, tracking, alarm (§4).
+4. fused = warped visible ∧ IR (``fusion.combine = "pixel"``, thesis) — or, with ``"blob"``,
+   every IR blob with a warped visible pixel within ``fusion.blob_tolerance`` px, kept whole
+   (:func:`blobs_near`; not in the thesis) — then opening (25), blob counter, tracking, alarm.
 
 Results are in the IR image plane: the result's frame shows the thermal intensity as grey RGB
 (same index, time, name). Stages, all in the IR plane: ``visible`` (warped visible candidate),
@@ -30,7 +32,7 @@ from ..register.calibration import Calibration, load_calibration
 from ..types import Frame, FrameResult
 from .pipeline import Detector, MaskTracker, Stopwatch
 
-__all__ = ["FusionDetector", "warp_mask", "fuse_masks"]
+__all__ = ["FusionDetector", "warp_mask", "fuse_masks", "blobs_near"]
 
 
 def warp_mask(mask: np.ndarray, h: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -47,6 +49,20 @@ def fuse_masks(visible: np.ndarray, ir: np.ndarray, h: np.ndarray) -> tuple[np.n
         raise InputError("fusion masks", "expected bool masks")
     warped = warp_mask(visible, h, ir.shape)
     return warped, warped & ir
+
+
+def blobs_near(ir: np.ndarray, visible: np.ndarray, tolerance: int) -> np.ndarray:
+    """The connected blobs of ``ir`` (8-connected) that have a ``visible`` pixel within
+    ``tolerance`` px (square neighbourhood), kept whole (``fusion.combine = "blob"``)."""
+    near = visible
+    if tolerance > 0 and visible.any():
+        k = np.ones((2 * tolerance + 1, 2 * tolerance + 1), np.uint8)
+        near = cv2.dilate(visible.view(np.uint8), k).astype(bool)
+    n, lab = cv2.connectedComponents(ir.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    keep = np.zeros(n, bool)
+    keep[lab[near & ir]] = True
+    keep[0] = False
+    return keep[lab]
 
 
 class FusionDetector(Detector):
@@ -95,6 +111,8 @@ class FusionDetector(Detector):
         else:
             ir_mask = st.fire if self.config.fusion.ir_mask == "fire" else st.hot.alpha
         warped, fused = fuse_masks(vis, ir_mask, self.calibration.H)
+        if self.config.fusion.combine == "blob":  # object-level fusion (FusionConfig.combine)
+            fused = blobs_near(ir_mask, warped, self.config.fusion.blob_tolerance)
         sw.lap("fusion")
         out_frame = thermal_frame(frame, st.thermal.intensity, always=True)
         stages = {"visible": warped, "hot": st.hot.alpha, "ir": ir_mask, "fused": fused}

@@ -80,6 +80,7 @@ def evaluate_fusion_triplets(folders: Sequence[Path], calibration: Calibration,
     return {"triplets": [f.name for f in folders],
             "calibration": {"method": calibration.method, "H": calibration.H.tolist()},
             "visible_method": config.fusion.visible_method, "ir_mask": config.fusion.ir_mask,
+            "combine": config.fusion.combine,
             "pooled": {k: _scores(M.Counts(*v.tolist())) for k, v in pooled.items()},
             "per_triplet": per}
 
@@ -91,10 +92,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--calib", default="flame3", help="calibration file or shipped name")
     ap.add_argument("--ir-mask", default="spots", choices=["fire", "hot", "spots"])
     ap.add_argument("--visible-method", default="colour")
+    ap.add_argument("--combine", default="pixel", choices=["pixel", "blob"])
     args = ap.parse_args(argv)
     cfg = Config()
     cfg = dataclasses.replace(cfg, fusion=dataclasses.replace(
-        cfg.fusion, ir_mask=args.ir_mask, visible_method=args.visible_method))
+        cfg.fusion, ir_mask=args.ir_mask, visible_method=args.visible_method,
+        combine=args.combine))
     out = evaluate_fusion_triplets(_triplets(args.data), load_calibration(args.calib), cfg)
     json.dump(out, sys.stdout, indent=1)
     print()

@@ -4,7 +4,8 @@ Per frame:
 
 1. thermal intensity A (:func:`thermal_of_frame`): from ``Frame.ir`` when present (8-bit, counts,
    °C — normalised per ``config.ir``), else from ``Frame.image`` (grey RGB → one channel;
-   colour-mapped RGB → palette inversion);
+   colour-mapped RGB → palette inversion; uint16 counts → °C first when ``ir.counts_to_kelvin``
+   is set, :func:`firesight.ir.context.counts_to_celsius`);
 2. hot objects: Otsu T, α, β (44)–(50), with the optional °C floor;
 3. dense Lucas–Kanade flow (8)–(9) between the previous and the current β (``flow_input="hot"``)
    or A (``"image"``);
@@ -17,12 +18,14 @@ flow: its motion mask is empty (the rule needs flow — nothing is invented). ``
 the Otsu-only baseline (α → opening → blobs), used by :mod:`firesight.ir.evaluate`.
 
 Stages: ``hot`` (α), ``flow_valid`` (hot pixels with a valid flow), ``motion`` (pixels passing
-(54)), ``opening``. Results are in the thermal image plane: when the thermal frame's size differs
-from ``Frame.image`` (a paired visible+IR source), the result's frame is the thermal frame shown
-as a grey RGB image, with the same index, time and name. Per-detection features: ``ir_speed``
-(mean LK speed, px/frame), ``ir_flow_valid`` (fraction of the blob with a valid flow),
-``ir_dir_var`` and ``ir_speed_var`` (the statistics (51), (53) over the detection's valid-flow
-pixels, circular variant) and, for °C input, ``temp_max_c``.
+(54)), ``opening``; ``overlay`` when ``ir.overlay = "on"`` (static on-screen overlay pixels,
+:mod:`firesight.ir.overlay`, removed from the mask before the opening; off by default, so the
+thesis method is unchanged). Results are in the thermal image plane: when the thermal frame's
+size differs from ``Frame.image`` (a paired visible+IR source), the result's frame is the
+thermal frame shown as a grey RGB image, with the same index, time and name. Per-detection
+features: ``ir_speed`` (mean LK speed, px/frame), ``ir_flow_valid`` (fraction of the blob with a
+valid flow), ``ir_dir_var`` and ``ir_speed_var`` (the statistics (51), (53) over the detection's
+valid-flow pixels, circular variant) and, for °C input, ``temp_max_c``.
 """
 
 from __future__ import annotations

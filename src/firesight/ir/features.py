@@ -31,8 +31,8 @@ Features of a candidate C (pixels p ∈ C, thermal intensity A, uint8):
   ``lk_dir_var`` = b_k (circular direction variance, rad²), ``lk_speed`` = c_k (mean speed),
   ``lk_speed_var`` = e_k, ``lk_valid`` = k / |C| (fraction of C with a valid flow).
 
-Everything is vectorised with ``np.bincount`` / ``ndimage`` over component labels; no per-pixel
-or per-candidate Python loop.
+Everything is vectorised with ``np.bincount`` / ``np.maximum.at`` over the candidates' pixels;
+no per-pixel or per-candidate Python loop.
 """
 
 from __future__ import annotations
@@ -42,7 +42,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from ..errors import InputError
 from ..flow.lucas_kanade import Flow
@@ -129,6 +128,13 @@ def _rank_desc(v: np.ndarray) -> np.ndarray:
     return start[dense].astype(np.float64)
 
 
+def _max_per(ids: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Maximum of ``values`` per candidate id 1…n (every candidate has ≥ 1 pixel)."""
+    m = np.full(n + 1, -np.inf)
+    np.maximum.at(m, ids, values)
+    return m[1:]
+
+
 def _per(ids: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     """Mean of ``values`` per candidate id 1…n (NaN where a candidate has no value)."""
     k = np.bincount(ids, minlength=n + 1)[1:].astype(np.float64)
@@ -166,13 +172,12 @@ def candidate_features(
     out[:, col["box_h"]] = h
     out[:, col["fill"]] = area / (w * h)
     out[:, col["aspect"]] = np.maximum(w, h) / np.minimum(w, h)
-    idx = np.arange(1, n + 1)
     vals = a[ys, xs].astype(np.float64)
-    peak = np.asarray(ndimage.maximum(a, cands.labels, idx), np.float64)
+    peak = _max_per(ids, vals, n)
     out[:, col["peak"]] = peak
     out[:, col["mean"]] = _per(ids, vals, n)
     for k, r in enumerate(RADII):
-        out[:, col[f"ring_{r}"]] = ndimage.maximum(rings[k], cands.labels, idx)
+        out[:, col[f"ring_{r}"]] = _max_per(ids, rings[k][ys, xs].astype(np.float64), n)
     bgs, dev, block = background
     by, bx = ys // block, xs // block
     bg = np.full(n + 1, 255.0)

@@ -64,6 +64,12 @@ HYPER = {"max_iter": 150, "learning_rate": 0.1, "max_leaf_nodes": 15, "min_sampl
 
 ROLES = ("other", "hot", "fire")
 
+ACCEPTED_KINDS = ("gray8", "celsius")
+"""Input kinds every trained model accepts: the features are computed on the 8-bit intensity
+A, and °C frames are normalised to A linearly (``ir.celsius_range``). A model trained on 8-bit
+sites only is measured on the °C FLAME 3 stills (``docs/infrared.md``). Raw counts stay
+refused unless converted to °C (``ir.counts_to_kelvin``)."""
+
 
 @dataclass
 class CandidateData:
@@ -336,7 +342,7 @@ def train(data: CandidateData, seed: int = 0, max_false: float = 0.3,
             "hot_rows": int((data.role == 1).sum()), "trained_on": all_groups,
             "sklearn_version": _sk_version()}
     model = VerifierModel(trees, FEATURE_NAMES, thr, dict(CANDIDATE),
-                          tuple(sorted(data.kinds)), (min(hs), min(ws)),
+                          tuple(sorted(data.kinds | set(ACCEPTED_KINDS))), (min(hs), min(ws)),
                           (2 * max(hs), 2 * max(ws)), meta)
     return TrainResult(model, report, time.perf_counter() - t0)
 

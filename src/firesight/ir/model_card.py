@@ -60,11 +60,13 @@ def card_text(model: VerifierModel, report: dict[str, Any], data_root: Path | No
         "|---|---|---|---|",
     ]
     for _key, (fname, what, lic) in _SOURCES.items():
+        if _key == "flame3" and not m.get("triplets"):
+            continue  # not trained on (docs: measured on the FLAME 3 stills only)
         lines.append(f"| {_key} | {what} | {lic} | `sources/{fname}` of the data root |")
     lines += [
         "",
         "The data is not redistributed with firesight (non-commercial licences); only the "
-        "trained tree parameters are. Both sources are CC BY-NC 4.0: the model file inherits "
+        "trained tree parameters are. The data is CC BY-NC 4.0: the model file inherits "
         "that non-commercial condition as far as it is a derivative of the data.",
         "",
         "## Validation protocol",
@@ -103,8 +105,11 @@ def card_text(model: VerifierModel, report: dict[str, Any], data_root: Path | No
                   f"same predictions, so this row is not an independent score): hit rate "
                   f"{_f(oof['hit_rate'])}, false boxes/frame {_f(oof['false_per_frame'], 2)}."]
     lines += ["", "## Limits", "",
-              "- Four ground-camera sites and one UAV site: a new camera type or a scene unlike "
-              "these (sea, city) is outside what was validated.",
+              "- Trained on ground-camera sites of three cameras (FLIR A35, Lepton, Tau; "
+              "8-bit frames). °C frames (UAV stills) are accepted — the features are computed "
+              "on the same 8-bit intensity — and were measured (docs/infrared.md), not trained "
+              "on unless `--triplets` was given. A new camera type or scene (sea, city, an "
+              "airborne video with a burned-in display) is outside what was validated.",
               "- Persistence, flicker and motion features need a frame sequence; on single "
               "stills they are missing (NaN) and the trees use the missing-value branches "
               "learned from the first frames of each sequence and the stills.",

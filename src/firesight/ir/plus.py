@@ -32,7 +32,9 @@ Per frame:
    (``[alarm] n`` of ``m`` frames) is the temporal evidence for alarms; its ``min_area`` is
    lowered to ``ir.spot_min_area`` for the same reason.
 
-Stages: ``spot_core``, ``spots`` (after hysteresis and growth), ``candidate`` (after the gates).
+Stages: ``spot_core``, ``spots`` (after hysteresis and growth), ``candidate`` (after the gates);
+``overlay`` when ``ir.overlay = "on"`` (static on-screen overlay pixels, removed from the
+candidate; :mod:`firesight.ir.overlay`).
 Per-detection features: ``spot_prominence`` (max S over the blob, grey levels), ``spot_peak``
 (max A), ``ir_flicker`` (mean temporal std of A over the blob, grey levels; ≥ 2 frames of
 history) and, for °C input, ``temp_max_c``.

@@ -54,15 +54,28 @@ class TreeEnsemble:
         """Raw scores ``baseline + Σ leaf values`` of the rows of ``x`` (n × F)."""
         x = np.asarray(x, np.float64)
         n = x.shape[0]
+        feat, thr, mleft, left, right = self._walk_tables()
+        xt = np.ascontiguousarray(x.T).ravel()  # feature-major: x[i, f] = xt[f·n + i]
+        col = np.arange(n)
         node = np.repeat(self.roots[:, None], n, axis=1)  # trees × n
-        rows = np.broadcast_to(np.arange(n), node.shape)
         for _ in range(self.depth):
-            f = self.feature[node]
-            v = x[rows, f]
-            go_left = np.where(np.isnan(v), self.missing_left[node], v <= self.threshold[node])
-            nxt = np.where(go_left, self.left[node], self.right[node])
-            node = np.where(self.leaf[node], node, nxt)
+            v = xt[feat[node] * n + col]
+            go_left = (v <= thr[node]) | (np.isnan(v) & mleft[node])
+            node = np.where(go_left, left[node], right[node])
         return self.baseline + self.value[node].sum(axis=0)
+
+    def _walk_tables(self) -> tuple[np.ndarray, ...]:
+        """Node tables where a leaf points to itself (so a walk needs no leaf test)."""
+        cached = self.__dict__.get("_tables")
+        if cached is None:
+            idx = np.arange(len(self.leaf), dtype=np.int32)
+            left = np.where(self.leaf, idx, self.left)
+            right = np.where(self.leaf, idx, self.right)
+            feat = np.where(self.leaf, 0, self.feature).astype(np.intp)
+            thr = np.where(self.leaf, np.inf, self.threshold)
+            cached = (feat, thr, self.missing_left & ~self.leaf, left, right)
+            object.__setattr__(self, "_tables", cached)
+        return cached
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         """P(fire) of each row of ``x``."""
