@@ -5,6 +5,8 @@ Tasks are sub-commands so further learned models plug in with one entry in :data
 
 - ``detector`` — the visible fire + smoke segmentation network of method ``learned``
   (:mod:`firesight.train.detector`).
+- ``ir`` — the gradient-boosted candidate verifier of method ``ir-learned``
+  (:mod:`firesight.train.ir_verifier`).
 """
 
 from __future__ import annotations
@@ -17,8 +19,12 @@ __all__ = ["register", "TASKS"]
 TASKS: dict[str, tuple[str, str]] = {
     "detector": ("firesight.train.detector",
                  "visible fire + smoke segmentation network (method `learned`)"),
+    "ir": ("firesight.train.ir_verifier",
+           "thermal candidate verifier, gradient-boosted trees (method `ir-learned`; "
+           "needs scikit-learn: pip install 'firesight[train-ir]')"),
 }
-"""Task name → (module with ``add_arguments``/``run``, help)."""
+"""Task name → (module: ``<module>_args`` has ``add_arguments``, ``<module>_args`` or
+``<module>`` has ``run``, help)."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,7 +50,8 @@ def _runner(module: str):
         from ..errors import FiresightError
 
         try:
-            mod = importlib.import_module(module)
+            args_mod = importlib.import_module(module + "_args")
+            mod = args_mod if hasattr(args_mod, "run") else importlib.import_module(module)
         except ImportError as exc:
             raise FiresightError(f"firesight train needs PyTorch: pip install "
                                  f"'firesight[train]' ({exc})") from None

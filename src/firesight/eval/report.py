@@ -28,6 +28,7 @@ import numpy as np
 from .. import __version__
 from . import metrics as M
 from .datasets import Issue
+from .groups import GROUP_COLUMNS, group_rows, group_summaries
 from .results import (
     ClipResult,
     DatasetSummary,
@@ -97,7 +98,8 @@ def build_metrics(results: Sequence[ClipResult], failures: Sequence[Failure] = (
         tuple(sorted(methods) if methods else sorted({r.method for r in res})),
         tuple(res), tuple(summary),
         tuple(sorted(not_applicable, key=lambda x: (x.path, x.problem))),
-        tuple(failures), tuple(all_issues), run)
+        tuple(failures), tuple(all_issues), run,
+        tuple(group_summaries(res, "camera")), tuple(group_summaries(res, "site")))
 
 
 # ------------------------------------------------------------------------------------- figures
@@ -540,6 +542,12 @@ def write_report(out: Path, results: Sequence[ClipResult], doc: MetricsDoc,
            "Definitions:", "", *(f"- {d}" for d in DEFINITIONS), ""]
     for title, head, rows in tables:
         md += [f"### {title}", "", _md_table(head, rows), ""]
+    for by in ("camera", "site"):  # eval/groups.py: clips of one camera type / one site pooled
+        rows = group_rows(getattr(doc, f"per_{by}"), by)
+        if rows:
+            md += [f"## Per {by}" + (" type (pooled over sites)" if by == "camera" else
+                                     " (pooled over its cameras)"), "",
+                   _md_table(["method", "dataset", by, *GROUP_COLUMNS], rows), ""]
     md += ["## Figures", ""]
     for name in figs:
         md += [f"![{name}](figures/{name}.png)", ""]

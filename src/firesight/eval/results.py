@@ -297,6 +297,9 @@ class ClipResult:
     gallery: tuple[tuple[GalleryItem, ...], tuple[GalleryItem, ...]] | None = None
     panel: Panel | None = None
     key: str = ""
+    #: The camera of a per-camera clip (``yolo-boxes`` camera sequences), for per-camera and
+    #: per-site pooling (:mod:`firesight.eval.groups`).
+    camera: str | None = None
 
     def entry_json(self) -> Json:
         """The ``metrics.json`` entry: identity, metrics, speed, score histogram, ``scoring``."""
@@ -306,6 +309,8 @@ class ClipResult:
                "speed": self.speed.to_json(), "scoring": self.scores.scoring}
         if self.score_hist is not None:
             out["score_hist"] = {"pos": list(self.score_hist[0]), "neg": list(self.score_hist[1])}
+        if self.camera is not None:
+            out["camera"] = self.camera
         return out
 
     def to_json(self) -> Json:
@@ -338,6 +343,7 @@ class ClipResult:
              tuple(GalleryItem(**g) for g in gal["worst"])) if gal else None,
             Panel.from_json(d["panel"]) if d.get("panel") else None,
             d.get("key", ""),
+            d.get("camera"),
         )
 
     @property
@@ -449,9 +455,15 @@ class MetricsDoc:
     failures: tuple[Failure, ...] = ()
     issues: tuple[Issue, ...] = ()
     run: RunInfo | None = None
+    #: Pooled summaries per camera type and per site (:mod:`firesight.eval.groups`).
+    per_camera: tuple[Json, ...] = ()
+    per_site: tuple[Json, ...] = ()
 
     def to_json(self) -> Json:
-        return {
+        groups: Json = {}
+        if self.per_camera or self.per_site:
+            groups = {"per_camera": list(self.per_camera), "per_site": list(self.per_site)}
+        return {**groups,
             "firesight": self.firesight, "harness": self.harness, "dataset": self.dataset,
             "methods": list(self.methods),
             "entries": [e.entry_json() for e in self.entries],

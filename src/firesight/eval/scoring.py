@@ -199,6 +199,8 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
     """
     config = config or Config()
     det = make_detector(method, config)
+    # fusion reads the visible plane and answers in the thermal plane (spec §6)
+    out_plane = "thermal" if getattr(det, "modality", None) == "fusion" else None
     target = clip.target
     frames: list[FrameScore] = []
     hist_pos = np.zeros(SCORE_BINS, np.int64)
@@ -232,8 +234,8 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
             write_png(p, result.mask.astype(np.uint8) * 255)
         lab = sample.label
         px = box = distractor = None
-        if lab is not None and lab.plane == sample.plane:
-            if lab.mask is not None:
+        if lab is not None and lab.plane == (out_plane or sample.plane):
+            if lab.mask is not None and lab.mask.shape == result.mask.shape:
                 px = M.pixel_counts(result.mask, lab.mask)
                 score = result.stages.get("score")
                 if score is not None and np.issubdtype(np.asarray(score).dtype, np.floating) \
@@ -290,7 +292,8 @@ def evaluate_clip(method: str, clip: Clip, config: Config | None = None,
         (tuple(hist_pos.tolist()), tuple(hist_neg.tolist())) if has_score_map else None,
         (tuple(GalleryItem(i, q, b) for q, i, b in best),
          tuple(GalleryItem(i, q, b) for q, i, b in worst)) if images else None,
-        panel if images else None)
+        panel if images else None,
+        camera=getattr(clip, "camera", None) or None)
 
 
 def summarise(frames: Sequence[FrameScore], sequential: bool) -> ClipScores:

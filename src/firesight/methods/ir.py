@@ -4,7 +4,8 @@ Per frame:
 
 1. thermal intensity A (:func:`thermal_of_frame`): from ``Frame.ir`` when present (8-bit, counts,
    °C — normalised per ``config.ir``), else from ``Frame.image`` (grey RGB → one channel;
-   colour-mapped RGB → palette inversion);
+   colour-mapped RGB → palette inversion; uint16 counts → °C first when ``ir.counts_to_kelvin``
+   is set, :func:`firesight.ir.context.counts_to_celsius`);
 2. hot objects: Otsu T, α, β (44)–(50), with the optional °C floor;
 3. dense Lucas–Kanade flow (8)–(9) between the previous and the current β (``flow_input="hot"``)
    or A (``"image"``);
@@ -17,12 +18,14 @@ flow: its motion mask is empty (the rule needs flow — nothing is invented). ``
 the Otsu-only baseline (α → opening → blobs), used by :mod:`firesight.ir.evaluate`.
 
 Stages: ``hot`` (α), ``flow_valid`` (hot pixels with a valid flow), ``motion`` (pixels passing
-(54)), ``opening``. Results are in the thermal image plane: when the thermal frame's size differs
-from ``Frame.image`` (a paired visible+IR source), the result's frame is the thermal frame shown
-as a grey RGB image, with the same index, time and name. Per-detection features: ``ir_speed``
-(mean LK speed, px/frame), ``ir_flow_valid`` (fraction of the blob with a valid flow),
-``ir_dir_var`` and ``ir_speed_var`` (the statistics (51), (53) over the detection's valid-flow
-pixels, circular variant) and, for °C input, ``temp_max_c``.
+(54)), ``opening``; ``overlay`` when ``ir.overlay = "on"`` (static on-screen overlay pixels,
+:mod:`firesight.ir.overlay`, removed from the mask before the opening; off by default, so the
+thesis method is unchanged). Results are in the thermal image plane: when the thermal frame's
+size differs from ``Frame.image`` (a paired visible+IR source), the result's frame is the
+thermal frame shown as a grey RGB image, with the same index, time and name. Per-detection
+features: ``ir_speed`` (mean LK speed, px/frame), ``ir_flow_valid`` (fraction of the blob with a
+valid flow), ``ir_dir_var`` and ``ir_speed_var`` (the statistics (51), (53) over the detection's
+valid-flow pixels, circular variant) and, for °C input, ``temp_max_c``.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from ..config.ir import IRConfig
 from ..flow.lucas_kanade import Flow, lucas_kanade_dense
 from ..ir.hot import HotObjects, hot_objects
 from ..ir.motion_rule import MotionResult, incoherent_blobs, motion_rule
+from ..ir.overlay import StaticOverlay, overlay_enabled
 from ..ir.thermal import ThermalImage, gray_to_rgb, to_intensity
 from ..pipeline.blobs import blob_labels
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
@@ -50,6 +54,13 @@ __all__ = ["IRDetector", "IROtsuDetector",
 def thermal_of_frame(frame: Frame, cfg: IRConfig) -> ThermalImage:
     """The normalised thermal image of a frame (see the module docstring, step 1)."""
     if frame.ir is not None:
+        if cfg.counts_to_kelvin and np.issubdtype(frame.ir.dtype, np.integer) \
+                and frame.ir.dtype != np.uint8:  # linear radiometric counts → °C
+            from ..ir.context import counts_to_celsius
+
+            ir = counts_to_celsius(frame.ir, *cfg.counts_to_kelvin)
+            return to_intensity(ir, cfg.celsius_range, palette=cfg.palette,
+                                name=f"frame {frame.name!r} ir")
         return to_intensity(frame.ir, cfg.celsius_range, cfg.counts_range, cfg.palette,
                             name=f"frame {frame.name!r} ir")
     return to_intensity(frame.image, palette=cfg.palette, name=f"frame {frame.name!r}")
@@ -126,10 +137,15 @@ class IRDetector(Detector):
         self.needs_motion = motion
         if not motion:
             self.name = "ir-otsu"
+        # static on-screen overlay (ir.overlay; off by default for the thesis methods)
+        self.overlay = (StaticOverlay() if overlay_enabled(self.config.ir.overlay, self.name)
+                        else None)
 
     def reset(self) -> None:
         self.core.reset()
         self.tail.reset()
+        if self.overlay is not None:
+            self.overlay.reset()
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
@@ -138,7 +154,12 @@ class IRDetector(Detector):
         stages = {"hot": st.hot.alpha, "motion": st.fire}
         if st.flow is not None:
             stages["flow_valid"] = st.hot.alpha & st.flow.valid
-        res = self.tail(out_frame, st.fire, sw, stages)
+        fire = st.fire
+        if self.overlay is not None:
+            over = self.overlay.update(st.thermal.intensity)
+            stages["overlay"] = over
+            fire = fire & ~over
+        res = self.tail(out_frame, fire, sw, stages)
         if res.detections:
             res = with_features(res, st, self.config.blobs.connectivity)
         return res

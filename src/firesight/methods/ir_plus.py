@@ -32,7 +32,9 @@ Per frame:
    (``[alarm] n`` of ``m`` frames) is the temporal evidence for alarms; its ``min_area`` is
    lowered to ``ir.spot_min_area`` for the same reason.
 
-Stages: ``spot_core``, ``spots`` (after hysteresis and growth), ``candidate`` (after the gates).
+Stages: ``spot_core``, ``spots`` (after hysteresis and growth), ``candidate`` (after the gates);
+``overlay`` when ``ir.overlay = "on"`` (static on-screen overlay pixels, removed from the
+candidate; :mod:`firesight.ir.overlay`).
 Per-detection features: ``spot_prominence`` (max S over the blob, grey levels), ``spot_peak``
 (max A), ``ir_flicker`` (mean temporal std of A over the blob, grey levels; ≥ 2 frames of
 history) and, for °C input, ``temp_max_c``.
@@ -51,6 +53,7 @@ from ..config import Config
 from ..flow.lucas_kanade import lucas_kanade_dense
 from ..ir.hot import hot_objects
 from ..ir.motion_rule import incoherent_blobs
+from ..ir.overlay import StaticOverlay, overlay_enabled
 from ..ir.spots import HotSpots, grow_spots, hot_spots
 from ..ir.thermal import ThermalImage
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
@@ -93,10 +96,14 @@ class IRPlusDetector(Detector):
         self.config = config or Config()
         self.tail = MaskTracker(plus_tail_config(self.config), "fire", apply_opening=False)
         self._history: deque[np.ndarray] = deque(maxlen=self.config.ir.spot_history)
+        self.overlay = (StaticOverlay() if overlay_enabled(self.config.ir.overlay, self.name)
+                        else None)
 
     def reset(self) -> None:
         self._history.clear()
         self.tail.reset()
+        if self.overlay is not None:
+            self.overlay.reset()
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
@@ -105,6 +112,10 @@ class IRPlusDetector(Detector):
         st = self.spot_stages(th, sw)
         a, flicker = th.intensity, st.flicker
         stages = {"spot_core": st.spots.core, "spots": st.mask, "candidate": st.candidate}
+        cand = st.candidate
+        if self.overlay is not None:  # static on-screen overlay (ir.overlay, docs/notes/)
+            stages["overlay"] = over = self.overlay.update(a)
+            cand = cand & ~over
         score, temp = st.spots.score, th.temperature_c
 
         def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
@@ -118,8 +129,7 @@ class IRPlusDetector(Detector):
                 out["temp_max_c"] = float(temp[box][region].max())
             return out
 
-        return self.tail(thermal_frame(frame, a), st.candidate, sw, stages,
-                         blob_features=features)
+        return self.tail(thermal_frame(frame, a), cand, sw, stages, blob_features=features)
 
     def spot_stages(self, th: ThermalImage, sw: Stopwatch) -> SpotStages:
         """Steps 2–3 of the module docstring on one normalised thermal image (stateful: the

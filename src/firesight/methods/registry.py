@@ -28,6 +28,7 @@ METHODS: dict[str, str] = {
     "ir": "firesight.methods.ir:IRDetector",
     "ir-otsu": "firesight.methods.ir:IROtsuDetector",
     "ir-plus": "firesight.methods.ir_plus:IRPlusDetector",
+    "ir-learned": "firesight.methods.ir_learned:IRLearnedDetector",
     "fusion": "firesight.methods.fusion:FusionDetector",
     "learned": "firesight.methods.learned:learned",
     "learned-smoke": "firesight.methods.learned:learned_smoke",

@@ -47,6 +47,7 @@ PROTOCOLS: dict[str, str] = {
     "motion-warp": "firesight.eval.protocols.motion:MOTION_WARP",
     "motion-pan": "firesight.eval.protocols.motion:MOTION_PAN",
     "motion-breakdown": "firesight.eval.protocols.motion_breakdown:PROTOCOL",
+    "fusion-triplets": "firesight.eval.protocols.fusion_triplets:PROTOCOL",
 }
 """Protocol name → ``"module:attribute"`` of its :class:`Protocol`."""
 
