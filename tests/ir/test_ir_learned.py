@@ -72,17 +72,17 @@ def test_train_ir_command_end_to_end(tmp_path):
     require_data("thermal-boxes", "flame-t-point-a")
     out = tmp_path / "m.json"
     rc = main(["train-ir", str(data), "--out", str(out), "--sites",
-               "flame-t-point-a,flame-t-point-d", "--max-frames", "6"])
+               "flame-t-point-a,flame-t-point-b,flame-t-point-d", "--max-frames", "5"])
     assert rc == 0
     model = json.loads(out.read_text())
     assert model["format"] == "firesight-ir-verifier-1"
     report = json.loads(out.with_suffix(".report.json").read_text())
-    assert set(report["per_site"]) == {"flame-t-point-a", "flame-t-point-d"}
+    assert set(report["per_site"]) == {"flame-t-point-a", "flame-t-point-b", "flame-t-point-d"}
     for e in report["per_site"].values():
         assert set(e["per_camera"]) == {"A35", "Lepton", "Tau"}
-        assert e["boxes"]["frames"] == 18
+        assert e["boxes"]["frames"] == 15
     card = out.with_suffix(".md").read_text()
     assert "CC BY-NC 4.0" in card and "leave-one-site-out" in card
     cfg = config_from_dict({"ir": {"learned_model": str(out)}})
     assert make_detector("ir-learned", cfg).model.meta["sites"] == [
-        "flame-t-point-a", "flame-t-point-d"]
+        "flame-t-point-a", "flame-t-point-b", "flame-t-point-d"]

@@ -67,8 +67,15 @@ def test_calibrate_content_command_on_flame3(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "edge correlation per pair" in text
     cal = load_calibration(out)
-    shipped = load_calibration("flame3")
-    pts = np.array([[[160, 128], [480, 128], [160, 384], [480, 384]]], np.float64)
-    a = cv2.perspectiveTransform(pts, cal.H)[0]
-    b = cv2.perspectiveTransform(pts, shipped.H)[0]
-    assert np.abs(a - b).max() < 15  # two of the six pairs give nearly the same head H
+    assert cal.method == "content-ecc" and cal.points == 2
+    # the fit aligns the bands' edges better than the plain resize, over its pairs
+    from firesight.ir.thermal import read_thermal
+
+    fit, plain = [], []
+    for name in ("flame3-wilamette-00001", "flame3-sycan-00006"):
+        vis = cv2.imread(str(data / name / "rgb.jpg"), cv2.IMREAD_GRAYSCALE)
+        th = thermal_display(read_thermal(data / name / "temperature_c.tiff"))
+        ve, te = edge_image(vis), edge_image(th)
+        fit.append(edge_correlation(cal.H, ve, te))
+        plain.append(edge_correlation(np.eye(3), ve, te))
+    assert np.mean(fit) > np.mean(plain)

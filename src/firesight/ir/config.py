@@ -68,10 +68,10 @@ class IRConfig:
 
     Method ``ir-learned`` (:mod:`firesight.ir.learned`): ``learned_model`` — model file (empty:
     the shipped ``firesight/ir/models/ir_learned.json``); ``learned_threshold`` — P(fire)
-    threshold (NaN: the model's, chosen on validation). ``overlay`` — ignore static on-screen
-    overlay pixels (:mod:`firesight.ir.overlay`), for every thermal method: ``on``; ``off``;
-    ``auto`` (default) = off for every method today (the overlay's motion gate cannot yet tell
-    a slowly panning drone from a jittering fixed camera; ``docs/infrared.md``).
+    threshold (negative, default: the model's, chosen on validation). ``overlay`` — ignore
+    static on-screen overlay pixels (:mod:`firesight.ir.overlay`), for every thermal method:
+    ``on``; ``off``; ``auto`` (default) = off for every method today (the overlay's motion gate
+    cannot yet tell a slowly panning drone from a jittering fixed camera; ``docs/infrared.md``).
     ``counts_to_kelvin`` — ``[gain, offset]``: uint16 frames are linear radiometric counts,
     ``T[K] = gain · counts + offset`` (:func:`firesight.ir.context.counts_to_celsius`), turned
     into °C before normalisation; empty = counts are not radiometric. ``context_test`` — the
@@ -116,7 +116,7 @@ class IRConfig:
     spot_grow_summit: str = "spots"
     # ir-learned, overlay, radiometric evidence (docs/infrared.md; not in the thesis)
     learned_model: str = ""
-    learned_threshold: float = float("nan")
+    learned_threshold: float = -1.0
     overlay: str = "auto"
     counts_to_kelvin: tuple[float, ...] = ()
     context_test: str = "or"

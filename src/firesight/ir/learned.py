@@ -76,7 +76,7 @@ class IRLearnedDetector(Detector):
         cfg = self.config.ir
         self.model = model if model is not None else load_verifier(cfg.learned_model)
         thr = cfg.learned_threshold
-        self.threshold = self.model.threshold if np.isnan(thr) else float(thr)
+        self.threshold = self.model.threshold if thr < 0 else float(thr)
         self.tail = MaskTracker(plus_tail_config(self.config), "fire", apply_opening=False)
         self._frames: deque[np.ndarray] = deque(maxlen=cfg.spot_history - 1)
         self._masks: deque[np.ndarray] = deque(maxlen=cfg.spot_history - 1)

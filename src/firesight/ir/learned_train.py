@@ -238,7 +238,7 @@ def choose_threshold(data: CandidateData, proba: np.ndarray, frame_sel: np.ndarr
     """The lowest threshold (highest hit rate) whose pooled false boxes per frame over the
     selected frames is ≤ ``max_false`` (module docstring)."""
     sel = frame_sel & (data.frame_fire >= 0)
-    rows = sel[data.frame]
+    rows = sel[data.frame] & np.isfinite(proba)  # rows of frames with a validation prediction
     p = proba[rows]
     neg = data.role[rows] != 2
     nf = max(int(sel.sum()), 1)
@@ -268,8 +268,8 @@ def _oof(data: CandidateData, rows: np.ndarray, groups: Sequence[str], seed: int
     out = np.full(len(data.y), np.nan)
     for _g, tr, va in leave_one_group_out(data.group[rows], only=groups):
         tr, va = rows[tr], rows[va]
-        if len(va) == 0:
-            continue
+        if len(va) == 0 or len(np.unique(data.y[tr])) < 2:
+            continue  # nothing to predict, or no model to fit (NaN stays: not validated)
         m = _fit(data.x[tr], data.y[tr], seed)
         out[va] = TreeEnsemble.from_sklearn(m).predict_proba(data.x[va])
     return out
