@@ -3,7 +3,6 @@ motion rule, and the hot spots of ``ir-plus``."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 __all__ = ["IRConfig"]
@@ -12,10 +11,6 @@ _RULES = ("literal", "circular")
 _SCOPES = ("frame", "blob")
 _FLOW_INPUTS = ("hot", "image")
 _GROW = ("off", "hot", "relative")
-
-
-MODEL_THRESHOLD = float("nan")
-"""``ir.learned_threshold`` default: use the model's own threshold (chosen on validation)."""
 
 
 @dataclass(frozen=True)
@@ -72,10 +67,11 @@ class IRConfig:
 
     Method ``ir-learned`` (:mod:`firesight.methods.ir_learned`): ``learned_model`` — model file
     (empty: the shipped ``firesight/ir/models/ir_learned.json``); ``learned_threshold`` — P(fire)
-    threshold (NaN: the model's, chosen on validation). ``overlay`` — ignore static on-screen
-    overlay pixels (:mod:`firesight.ir.overlay`), for every thermal method: ``on``; ``off``;
-    ``auto`` (default) = off for every method today (the overlay's motion gate cannot yet tell
-    a slowly panning drone from a jittering fixed camera; ``docs/notes/infrared.md``).
+    threshold (negative, default: the model's, chosen on validation). ``overlay`` — ignore
+    static on-screen overlay pixels (:mod:`firesight.ir.overlay`), for every thermal method:
+    ``on``; ``off``; ``auto`` (default) = off for every method today (the overlay's motion gate
+    cannot yet tell a slowly panning drone from a jittering fixed camera;
+    ``docs/notes/infrared.md``).
     ``counts_to_kelvin`` — ``[gain, offset]``: uint16 frames are linear radiometric counts,
     ``T[K] = gain · counts + offset`` (:func:`firesight.ir.context.counts_to_celsius`), turned
     into °C before normalisation; empty = counts are not radiometric. ``context_test`` — the
@@ -120,7 +116,7 @@ class IRConfig:
     spot_grow_summit: str = "spots"
     # ir-learned, overlay, radiometric evidence (docs/notes/infrared.md; not in the thesis)
     learned_model: str = ""
-    learned_threshold: float = MODEL_THRESHOLD
+    learned_threshold: float = -1.0
     overlay: str = "auto"
     counts_to_kelvin: tuple[float, ...] = ()
     context_test: str = "or"
@@ -129,8 +125,6 @@ class IRConfig:
     context_min_valid: float = 0.25
 
     def __post_init__(self) -> None:
-        if math.isnan(self.learned_threshold):  # one NaN object: configs compare equal
-            object.__setattr__(self, "learned_threshold", MODEL_THRESHOLD)
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
             raise ValueError(f"ir.celsius_range must be [lo, hi] with lo < hi, "
                              f"got {list(self.celsius_range)}")
