@@ -54,7 +54,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-HARNESS_VERSION = "2"
+HARNESS_VERSION = "3"  # 3: clip results carry "camera"; fusion scored in the thermal plane
 """Bump when scoring changes so stale per-clip results are recomputed."""
 
 
