@@ -83,7 +83,7 @@ def test_real_root_is_a_collection() -> None:
     ds = open_dataset(require_data())
     assert set(ds.datasets()) == {"visible-fire-video", "visible-fire-boxes", "thermal-boxes",
                                   "uav-rgb-thermal", "smoke-masks", "smoke-polygons",
-                                  "image-labels", "fire-smoke-masks", "smoke-masks-synthetic"}
+                                  "image-labels", "fire-smoke-masks"}
     skipped = {Path(i.path).name for i in ds.skipped}
-    assert {"thermal-video", "smoke-video"} <= skipped
+    assert {"thermal-video", "smoke-video", "smoke-masks-synthetic"} <= skipped
     assert any(n.startswith("fwi-checkerboard") for n in skipped)

@@ -54,3 +54,16 @@ def test_image_masks(tmp_path: Path) -> None:
     assert c.layout == "image-masks" and not c.sequential and c.target == "smoke"
     assert len(items(c)) == 3 and all(x.label.mask is not None for x in items(c))
     assert detect_layout(d) == "image-masks"
+
+
+def test_synthetic_sets_below_the_root_are_skipped_not_scored(tmp_path: Path) -> None:
+    """The shared data's synthetic smoke composites are training material: a walk over a folder
+    of datasets lists them as skipped; given as the dataset itself, they are read."""
+    fx.image_masks(tmp_path / "data" / "smoke-masks-synthetic")
+    fx.image_masks(tmp_path / "data" / "real")
+    ds = open_dataset(tmp_path / "data")
+    assert len(ds.clips) == 1 and "synthetic" not in str(ds.clips[0].root)
+    assert any("synthetic" in i.problem and "smoke-masks-synthetic" in i.path
+               for i in ds.skipped)
+    (c,) = open_dataset(tmp_path / "data" / "smoke-masks-synthetic").clips
+    assert len(c) == 3

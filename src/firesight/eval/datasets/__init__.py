@@ -210,6 +210,11 @@ def open_dataset(path: str | Path, target: str | None = None, max_depth: int = 6
     found: list[tuple[Path, str]] = []
 
     def walk(folder: Path, depth: int) -> None:
+        if depth > 0 and "synthetic" in folder.name.lower():
+            ds.skipped.append(Issue(str(folder), "synthetic data: training material, never a "
+                                    "measure of real accuracy (not evaluated; give this folder "
+                                    "as the dataset to score it anyway)"))
+            return
         layout = detect_layout(folder)
         if layout is not None:
             found.append((folder, layout))
