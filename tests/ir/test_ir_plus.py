@@ -3,7 +3,6 @@ gates, still images, bad input, a FLAME-T camera sequence and the CLI end to end
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import cv2
@@ -11,7 +10,7 @@ import numpy as np
 import pytest
 
 from firesight.cli import main
-from firesight.config import Config, config_from_dict
+from firesight.config import Config, config_from_dict, with_settings
 from firesight.errors import ConfigError, InputError
 from firesight.ir.spots import annulus_max, grow_spots, hot_spots, spot_score
 from firesight.ir.thermal import gray_to_rgb
@@ -24,7 +23,7 @@ ROOF = (slice(60, 74), slice(70, 90))  # 14×20 px warm roof
 
 
 def _with_ir(cfg: Config, **kw) -> Config:
-    return dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **kw))
+    return with_settings(cfg, {"ir": kw})  # flat spot_* names: the old keys still work
 
 
 def scene(n: int = 6, seed: int = 0, flicker: float = 25.0, fire: float = 220.0,
@@ -152,10 +151,12 @@ def test_bad_input():
         hot_spots(np.zeros((10, 10), np.uint8), radii=(0, 2))
     with pytest.raises(InputError, match="annulus"):
         annulus_max(np.zeros((10, 10), np.uint8), 3, 2)
-    for key, value in (("spot_extent", 0.0), ("spot_prominence", -1.0), ("spot_radii", []),
-                       ("spot_history", 1), ("spot_motion", "lk")):
-        with pytest.raises(ConfigError, match=f"ir.{key}"):
-            config_from_dict({"ir": {key: value}})
+    for key, value in (("extent", 0.0), ("prominence", -1.0), ("radii", []),
+                       ("history", 1), ("motion", "lk")):
+        with pytest.raises(ConfigError, match=f"ir.spots.{key}"):
+            config_from_dict({"ir": {"spots": {key: value}}})
+        with pytest.raises(ConfigError, match=f"ir.spots.{key}"):  # the old flat key
+            config_from_dict({"ir": {f"spot_{key}": value}})
     det = IRPlusDetector()
     with pytest.raises(InputError):
         det.process(Frame(np.zeros((8, 8, 3), np.uint8), 0, 0.0, "x", "x",
@@ -301,7 +302,7 @@ def test_grow_dim_spot_next_to_a_hotter_one_keeps_its_extent():
 
 
 def test_grow_bad_input():
-    for key, value in (("spot_grow", "otsu"), ("spot_grow_fraction", 1.0),
-                       ("spot_grow_spread", -1.0), ("spot_grow_scale", 4)):
-        with pytest.raises(ConfigError, match=f"ir.{key}"):
-            config_from_dict({"ir": {key: value}})
+    for key, value in (("grow", "otsu"), ("grow_fraction", 1.0),
+                       ("grow_spread", -1.0), ("grow_scale", 4)):
+        with pytest.raises(ConfigError, match=f"ir.spots.{key}"):
+            config_from_dict({"ir": {"spots": {key: value}}})

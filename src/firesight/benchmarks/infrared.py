@@ -15,7 +15,7 @@ import time
 import cv2
 import numpy as np
 
-from ..config import Config
+from ..config import Config, with_settings
 from ..flow.lucas_kanade import lucas_kanade_dense
 from ..ir.spots import spot_score
 from ..ir.thermal import gray_to_rgb
@@ -55,7 +55,7 @@ def thermal_frames(size: tuple[int, int], n: int, seed: int = 0,
 def fire_front_frames(size: tuple[int, int], n: int, seed: int = 0) -> list[Frame]:
     """``n`` synthetic 8-bit UAV stills of a fire front: warm terrain ≈ 40 ± 2, a burning band
     (≈ 3 % of the frame, 90–140 grey levels) ending in a flaming line with hotter cores, so
-    ``ir-plus`` grows every core into the band (the default ``spot_grow = "relative"``)."""
+    ``ir-plus`` grows every core into the band (the default ``[ir.spots] grow = "relative"``)."""
     h, w = size
     rng = np.random.default_rng(seed)
     frames = []
@@ -108,11 +108,10 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
         wall, cpu = _median_ms(det.process, spread[2:])
         rows.append(Row("ir (thesis), hot spread", size, wall,
                         f"cpu {cpu:.2f} ms, hot class {hot:.0%} of the frame"))
-        for name, var in (("ir-plus", {}), ("ir-plus (spot_grow=off)", {"spot_grow": "off"}),
-                          ("ir-plus (spot_grow=hot)", {"spot_grow": "hot"}),
-                          ("ir-plus (spot_min_flicker=1)", {"spot_min_flicker": 1.0})):
-            cfg = Config()
-            cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **var))
+        for name, var in (("ir-plus", {}), ("ir-plus (spots.grow=off)", {"grow": "off"}),
+                          ("ir-plus (spots.grow=hot)", {"grow": "hot"}),
+                          ("ir-plus (spots.min_flicker=1)", {"min_flicker": 1.0})):
+            cfg = with_settings(Config(), {"ir": {"spots": var}})
             det = make_detector("ir-plus", cfg)
             det.process(fr[0])
             rows.append(_row(name, size, _median_ms(det.process, fr[1:])))

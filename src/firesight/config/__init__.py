@@ -30,6 +30,7 @@ from .ir import IRConfig
 from .loader import config_from_dict, config_to_toml, load_config
 from .motion import MotionConfig
 from .pipeline import AlarmConfig, BlobConfig, OpeningConfig, TrackerConfig
+from .presets import apply_preset, with_settings
 from .section import Section
 from .settings import Config
 from .smoke import SmokeConfig
@@ -49,4 +50,6 @@ __all__ = [
     "load_config",
     "config_from_dict",
     "config_to_toml",
+    "apply_preset",
+    "with_settings",
 ]

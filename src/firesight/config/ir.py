@@ -3,18 +3,73 @@ motion rule, and the hot spots of ``ir-plus``."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 
-__all__ = ["IRConfig"]
+from .section import Section
+
+__all__ = ["IRConfig", "SpotsConfig", "SPOT_KEYS"]
 
 _RULES = ("literal", "circular")
 _SCOPES = ("frame", "blob")
 _FLOW_INPUTS = ("hot", "image")
-_GROW = ("off", "hot", "relative")
 
 
 @dataclass(frozen=True)
-class IRConfig:
+class SpotsConfig(Section):
+    """``[ir.spots]``: the hot spots of ``ir-plus`` and the candidates of ``ir-learned``
+    (:mod:`firesight.ir.spots`; not in the thesis; ``ir`` ignores these).
+
+    ``prominence`` — a spot's core is at least this many grey levels of A hotter than every pixel
+    on a ring around it; ``extent`` — its extent is the connected region scoring ≥ this fraction
+    of the prominence; ``radii`` — ring radii r (px; ring = r…2r); ``min_area`` — fewest pixels
+    of a spot (replaces ``[blobs] min_area`` and the opening for these methods); ``history`` —
+    frames over which a spot's flicker is measured; ``min_flicker`` — optional flicker gate in
+    grey levels (0 = off); ``motion`` — ``off`` or ``incoherent`` (also require the LK blob
+    decision); ``grow`` — how far a spot extends: ``relative`` grows it into the connected region
+    hotter than the local background (median over ≈ 2·``grow_scale`` px) by ``grow_fraction`` of
+    the spot's own contrast and by ``grow_spread`` times the background's spread (median absolute
+    deviation), when that region covers at most ``grow_max`` of the frame and the spot is its
+    summit (``grow_summit``: ``spots`` — no hotter spot in it; ``image`` — no hotter pixel;
+    ``off``); ``off`` — the spot's own hysteresis extent; ``hot`` — the whole Otsu hot object
+    (44)–(50) it lies in when that object covers at most ``grow_max`` of the frame.
+
+    The flat keys of earlier releases (``[ir] spot_prominence`` …) are still read (with a
+    deprecation warning naming the new key).
+    """
+
+    SECTION = "ir.spots"
+    prominence: float = 30.0
+    extent: float = 0.5
+    radii: tuple[int, ...] = (1, 2, 4, 8, 16)
+    min_area: int = 2
+    history: int = 5
+    min_flicker: float = 0.0
+    motion: Literal["off", "incoherent"] = "off"
+    grow: Literal["relative", "hot", "off"] = "relative"
+    grow_max: float = 0.05
+    grow_fraction: float = 0.14
+    grow_spread: float = 2.0
+    grow_scale: int = 64
+    grow_summit: Literal["spots", "image", "off"] = "spots"
+
+    def check(self) -> None:
+        self._require(self.prominence > 0, "prominence", f"must be positive, got {self.prominence}")
+        self._require(0 < self.extent <= 1, "extent", f"must be in (0, 1], got {self.extent}")
+        self._require(bool(self.radii) and all(int(r) == r and r >= 1 for r in self.radii),
+                      "radii", f"must be a non-empty list of integers ≥ 1, got {list(self.radii)}")
+        self._require(self.min_area >= 1, "min_area", f"must be ≥ 1, got {self.min_area}")
+        self._require(self.history >= 2, "history", f"must be ≥ 2 frames, got {self.history}")
+        self._require(self.min_flicker >= 0, "min_flicker", f"must be ≥ 0, got {self.min_flicker}")
+        self._require(0 < self.grow_fraction < 1, "grow_fraction",
+                      f"must be in (0, 1), got {self.grow_fraction}")
+        self._require(self.grow_spread >= 0, "grow_spread", f"must be ≥ 0, got {self.grow_spread}")
+        self._require(self.grow_scale >= 8, "grow_scale", f"must be ≥ 8 px, got {self.grow_scale}")
+        self._require(0 < self.grow_max <= 1, "grow_max", f"must be in (0, 1], got {self.grow_max}")
+
+
+@dataclass(frozen=True)
+class IRConfig(Section):
     """IR detector settings (method ``ir``, and the IR half of ``fusion``).
 
     Thermal normalisation to the 8-bit intensity A that Otsu and LK see
@@ -45,25 +100,7 @@ class IRConfig:
     Lucas–Kanade (8)–(9): ``lk_window`` (odd px), ``lk_weighting`` (box|gaussian), ``lk_levels``,
     ``lk_iterations``, ``lk_min_eigenvalue`` (ill-conditioned pixels get no flow).
 
-    Method ``ir-plus`` (hot spots, :mod:`firesight.ir.spots` and
-    :mod:`firesight.methods.ir_plus`; not in the thesis; ``ir`` ignores these):
-    ``spot_prominence`` — a spot's core is at least this many grey levels of A hotter than every
-    pixel on a ring around it (30); ``spot_extent`` — its
-    extent is the connected region scoring ≥ this fraction of the prominence (0.5);
-    ``spot_radii`` — ring radii r (px; ring = r…2r) (1, 2, 4, 8, 16); ``spot_min_area`` — fewest
-    pixels of a spot (2; replaces ``[blobs] min_area`` and the opening for this method);
-    ``spot_history`` — frames over which a spot's flicker is measured (5); ``spot_min_flicker``
-    — optional flicker gate in grey levels (0 = off); ``spot_motion`` — ``off`` or
-    ``incoherent`` (also require the LK blob decision on the spots; measured, off by default);
-    ``spot_grow`` — how far a spot extends: ``relative`` (default) grows it into the connected
-    region hotter than the local background (median over ≈ 2·``spot_grow_scale`` px, 64) by
-    ``spot_grow_fraction`` of the spot's own contrast (0.14) and by ``spot_grow_spread`` times
-    the background's spread (median absolute deviation; 2.0), when that region covers at most
-    ``spot_grow_max`` of the frame (0.05) and the spot is its summit (``spot_grow_summit``:
-    ``spots`` — no hotter spot in it, default; ``image`` — no hotter pixel; ``off``); ``off`` —
-    the spot's own hysteresis extent (the default before); ``hot`` — the whole Otsu hot object
-    α (44)–(50) it lies in when that object covers at most ``spot_grow_max`` of the frame.
-    For large fire fronts (UAV stills), which are ridges, not spots (``docs/notes/infrared.md``).
+    Methods ``ir-plus`` and ``ir-learned``: the hot spots, ``[ir.spots]`` (:class:`SpotsConfig`).
 
     Method ``ir-learned`` (:mod:`firesight.methods.ir_learned`): ``learned_model`` — model file
     (empty: the shipped ``firesight/ir/models/ir_learned.json``); ``learned_threshold`` — P(fire)
@@ -83,48 +120,37 @@ class IRConfig:
     ``gate`` — only when both do; ``off``.
     """
 
+    SECTION = "ir"
     celsius_range: tuple[float, float] = (0.0, 500.0)
     counts_range: tuple[float, ...] = ()
     palette: str = "auto"
     otsu_levels: int = 256
     min_temperature_c: float = float("-inf")
-    rule: str = "literal"
-    scope: str = "frame"
-    flow_input: str = "hot"
-    decision: str = "pixel"
+    rule: Literal["literal", "circular"] = "literal"
+    scope: Literal["frame", "blob"] = "frame"
+    flow_input: Literal["hot", "image"] = "hot"
+    decision: Literal["pixel", "blob"] = "pixel"
     blob_min_dir_var: float = 1.0
     blob_min_speed: float = 0.2
     blob_min_pixels: int = 5
     otsu_passes: int = 1
     lk_window: int = 7
-    lk_weighting: str = "gaussian"
+    lk_weighting: Literal["box", "gaussian"] = "gaussian"
     lk_levels: int = 1
     lk_iterations: int = 1
     lk_min_eigenvalue: float = 1e-4
-    spot_prominence: float = 30.0
-    spot_extent: float = 0.5
-    spot_radii: tuple[int, ...] = (1, 2, 4, 8, 16)
-    spot_min_area: int = 2
-    spot_history: int = 5
-    spot_min_flicker: float = 0.0
-    spot_motion: str = "off"
-    spot_grow: str = "relative"
-    spot_grow_max: float = 0.05
-    spot_grow_fraction: float = 0.14
-    spot_grow_spread: float = 2.0
-    spot_grow_scale: int = 64
-    spot_grow_summit: str = "spots"
+    spots: SpotsConfig = field(default_factory=SpotsConfig)
     # ir-learned, overlay, radiometric evidence (docs/notes/infrared.md; not in the thesis)
     learned_model: str = ""
     learned_threshold: float = -1.0
-    overlay: str = "auto"
+    overlay: Literal["auto", "on", "off"] = "auto"
     counts_to_kelvin: tuple[float, ...] = ()
-    context_test: str = "or"
+    context_test: Literal["or", "gate", "off"] = "or"
     context_k: float = 3.0
     context_min_delta_k: float = 10.0
     context_min_valid: float = 0.25
 
-    def __post_init__(self) -> None:
+    def check(self) -> None:
         if len(self.celsius_range) != 2 or not self.celsius_range[0] < self.celsius_range[1]:
             raise ValueError(f"ir.celsius_range must be [lo, hi] with lo < hi, "
                              f"got {list(self.celsius_range)}")
@@ -154,33 +180,6 @@ class IRConfig:
         if not self.lk_min_eigenvalue > 0:
             raise ValueError(f"ir.lk_min_eigenvalue must be positive, "
                              f"got {self.lk_min_eigenvalue}")
-        if not self.spot_prominence > 0:
-            raise ValueError(f"ir.spot_prominence must be positive, got {self.spot_prominence}")
-        if not 0 < self.spot_extent <= 1:
-            raise ValueError(f"ir.spot_extent must be in (0, 1], got {self.spot_extent}")
-        if not self.spot_radii or any(int(r) != r or r < 1 for r in self.spot_radii):
-            raise ValueError(f"ir.spot_radii must be a non-empty list of integers ≥ 1, "
-                             f"got {list(self.spot_radii)}")
-        if self.spot_min_area < 1:
-            raise ValueError(f"ir.spot_min_area must be ≥ 1, got {self.spot_min_area}")
-        if self.spot_history < 2:
-            raise ValueError(f"ir.spot_history must be ≥ 2 frames, got {self.spot_history}")
-        if self.spot_min_flicker < 0:
-            raise ValueError(f"ir.spot_min_flicker must be ≥ 0, got {self.spot_min_flicker}")
-        if self.spot_grow not in _GROW:
-            raise ValueError(f"ir.spot_grow must be one of {_GROW}, got {self.spot_grow!r}")
-        if not 0 < self.spot_grow_fraction < 1:
-            raise ValueError(f"ir.spot_grow_fraction must be in (0, 1), "
-                             f"got {self.spot_grow_fraction}")
-        if self.spot_grow_spread < 0:
-            raise ValueError(f"ir.spot_grow_spread must be ≥ 0, got {self.spot_grow_spread}")
-        if self.spot_grow_summit not in ("image", "spots", "off"):
-            raise ValueError(f"ir.spot_grow_summit must be image, spots or off, "
-                             f"got {self.spot_grow_summit!r}")
-        if self.spot_grow_scale < 8:
-            raise ValueError(f"ir.spot_grow_scale must be ≥ 8 px, got {self.spot_grow_scale}")
-        if not 0 < self.spot_grow_max <= 1:
-            raise ValueError(f"ir.spot_grow_max must be in (0, 1], got {self.spot_grow_max}")
         if self.context_test not in ("off", "gate", "or"):
             raise ValueError(f"ir.context_test must be off, gate or or, "
                              f"got {self.context_test!r}")
@@ -194,6 +193,11 @@ class IRConfig:
                 or self.context_min_delta_k < 0:
             raise ValueError("ir.context_k and ir.context_min_delta_k must be ≥ 0 and "
                              "ir.context_min_valid in (0, 1]")
-        if self.spot_motion not in ("off", "incoherent"):
-            raise ValueError(f"ir.spot_motion must be 'off' or 'incoherent', "
-                             f"got {self.spot_motion!r}")
+
+
+SPOT_KEYS: dict[str, str] = {f"spot_{f}": f"spots.{f}" for f in (
+    "prominence", "extent", "radii", "min_area", "history", "min_flicker", "motion", "grow",
+    "grow_max", "grow_fraction", "grow_spread", "grow_scale", "grow_summit")}
+"""Flat ``[ir] spot_*`` keys of earlier releases → their key under ``[ir]`` now."""
+
+IRConfig.ALIASES = SPOT_KEYS

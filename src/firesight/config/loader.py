@@ -21,8 +21,8 @@ from ..errors import ConfigError
 from ..tomlfile import read_toml
 from .section import literal_choices
 
-__all__ = ["toml_fields", "build_section", "config_from_dict", "load_config", "config_to_toml",
-           "leaf_keys"]
+__all__ = ["toml_fields", "normalise_keys", "build_section", "config_from_dict", "load_config",
+           "config_to_toml", "leaf_keys"]
 
 
 def toml_fields(cls_or_obj: Any) -> list[dataclasses.Field]:
@@ -85,6 +85,22 @@ def _unalias(cls: type, data: dict[str, Any], prefix: str) -> dict[str, Any]:
         if leaf in node:
             raise ConfigError(full_old, f"given twice: as {full_old} (old name) and {full_new}")
         node[leaf] = value
+    return out
+
+
+def normalise_keys(cls: type, data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``data`` with every old key moved to its new place, recursively (no warnings)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        data = _unalias(cls, data, prefix)
+    hints = typing.get_type_hints(cls)
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        hint = hints.get(key)
+        if hint is not None and dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            out[key] = normalise_keys(hint, value, f"{prefix}.{key}" if prefix else key)
+        else:
+            out[key] = value
     return out
 
 

@@ -16,9 +16,9 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..tomlfile import read_toml
-from .loader import build_section, leaf_keys, toml_fields
+from .loader import build_section, leaf_keys, normalise_keys, toml_fields
 
-__all__ = ["preset_names", "load_preset", "apply_preset"]
+__all__ = ["preset_names", "load_preset", "apply_preset", "with_settings"]
 
 
 def _dir():
@@ -75,3 +75,21 @@ def apply_preset(config: Any, name: str) -> Any:
             continue
         _set(current, key, _get(preset, key))
     return dataclasses.replace(build_section(Config, current, ""), explicit=config.explicit)
+
+
+def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in top.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def with_settings(config: Any, data: dict[str, Any]) -> Any:
+    """``config`` with the settings of ``data`` (nested like a TOML file; old keys allowed)
+    laid over it and checked — e.g. ``with_settings(cfg, {"ir": {"spots": {"grow": "off"}}})``.
+    The keys ``data`` sets count as the user's (``Config.explicit``)."""
+    from .settings import Config
+
+    new = normalise_keys(Config, data)
+    merged = build_section(Config, _merge(_as_dict(config), new), "")
+    return dataclasses.replace(merged, explicit=config.explicit | leaf_keys(new, Config))

@@ -21,7 +21,7 @@ separable, OpenCV), so the cost is independent of the image content.
 extent is the connected component of ``S ≥ extent · prominence`` that contains it (so a fire is
 kept or dropped whole, with its fringe). Components without a core pixel are dropped.
 
-**Spot growth** (:func:`grow_spots`, ``ir.spot_grow = "relative"``, the default of ``ir-plus``):
+**Spot growth** (:func:`grow_spots`, ``ir.spots.grow = "relative"``, the default of ``ir-plus``):
 a large fire front is a hot *ridge*, not a spot — only its hottest cores pass the ring test. Each
 spot (peak ``P``) is grown into the connected region ``{A ≥ L}`` around it, with its own level
 

@@ -11,7 +11,7 @@ Not in the thesis (a new named method; the thesis's ``ir`` is unchanged). Per fr
    their hysteresis extent — many more than ``ir-plus`` keeps, for recall;
 4. features of each candidate (:func:`firesight.ir.features.candidate_features`): shape, level,
    contrast against each ring, local background, frame context, flicker / frame difference /
-   persistence over the last ``ir.spot_history`` frames, and the Lucas–Kanade statistics
+   persistence over the last ``ir.spots.history`` frames, and the Lucas–Kanade statistics
    (51)–(53) per candidate on the flow (8)–(9) of A from the previous frame;
 5. the verifier (:mod:`firesight.ir.verifier`, gradient-boosted trees trained by
    ``firesight train ir`` leaving whole sites out; ``docs/notes/infrared.md``) gives P(fire); the
@@ -23,7 +23,7 @@ Not in the thesis (a new named method; the thesis's ``ir`` is unchanged). Per fr
    ``gate``: it must pass both; ``off``);
 7. the kept spots grow into their hot region (:func:`firesight.ir.spots.grow_spots`, the
    ``ir-plus`` settings ``ir.spot_grow_*``), the optional °C floor applies, then the ``ir-plus``
-   tail (:class:`~firesight.pipeline.detector.MaskTracker`, no opening, ``ir.spot_min_area``).
+   tail (:class:`~firesight.pipeline.detector.MaskTracker`, no opening, ``ir.spots.min_area``).
 
 Stages: ``overlay`` (when on), ``candidates``, ``verified``, ``candidate`` (final mask before
 blobs). Per-detection features: ``verifier_p`` (highest P of the candidates in the blob),
@@ -78,8 +78,8 @@ class IRLearnedDetector(Detector):
         thr = cfg.learned_threshold
         self.threshold = self.model.threshold if thr < 0 else float(thr)
         self.tail = MaskTracker(plus_tail_config(self.config), "fire", apply_opening=False)
-        self._frames: deque[np.ndarray] = deque(maxlen=cfg.spot_history - 1)
-        self._masks: deque[np.ndarray] = deque(maxlen=cfg.spot_history - 1)
+        self._frames: deque[np.ndarray] = deque(maxlen=cfg.spots.history - 1)
+        self._masks: deque[np.ndarray] = deque(maxlen=cfg.spots.history - 1)
         self.overlay = (StaticOverlay() if overlay_enabled(cfg.overlay, self.name) else None)
 
     def reset(self) -> None:
@@ -116,7 +116,7 @@ class IRLearnedDetector(Detector):
                                       cfg.lk_min_eigenvalue, cfg.lk_levels, cfg.lk_iterations,
                                       mask=cands.mask)
         sw.lap("flow")
-        bg, dev = local_background(a, cfg.spot_grow_scale, BLOCK)
+        bg, dev = local_background(a, cfg.spots.grow_scale, BLOCK)
         feats = candidate_features(a, cands, rings, (bg, dev, BLOCK), list(self._frames),
                                    list(self._masks), flow)
         sw.lap("features")
@@ -145,10 +145,10 @@ class IRLearnedDetector(Detector):
         verified = keep[cands.labels]
         sw.lap("verify")
         mask = verified
-        if cfg.spot_grow == "relative" and verified.any():
-            mask = grow_spots(a, verified, cfg.spot_grow_fraction, cfg.spot_grow_spread,
-                              cfg.spot_grow_scale, cfg.spot_grow_max,
-                              summit=cfg.spot_grow_summit)
+        if cfg.spots.grow == "relative" and verified.any():
+            mask = grow_spots(a, verified, cfg.spots.grow_fraction, cfg.spots.grow_spread,
+                              cfg.spots.grow_scale, cfg.spots.grow_max,
+                              summit=cfg.spots.grow_summit)
         if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
             mask = mask & (th.temperature_c >= cfg.min_temperature_c)
         if tab.overlay is not None:

@@ -7,30 +7,30 @@ Per frame:
 
 1. thermal intensity A (:func:`~firesight.methods.ir.thermal_of_frame`, same normalisation as
    ``ir``; the optional °C floor ``ir.min_temperature_c`` applies to the spots too);
-2. hot spots (:func:`firesight.ir.spots.hot_spots`): a spot's core is ≥ ``ir.spot_prominence``
-   grey levels hotter than every pixel on a ring around it (radii ``ir.spot_radii``), its extent
-   the connected region scoring ≥ ``ir.spot_extent`` of that; each spot is kept or dropped
+2. hot spots (:func:`firesight.ir.spots.hot_spots`): a spot's core is ≥ ``ir.spots.prominence``
+   grey levels hotter than every pixel on a ring around it (radii ``ir.spots.radii``), its extent
+   the connected region scoring ≥ ``ir.spots.extent`` of that; each spot is kept or dropped
    whole; then each spot grows into the region around it that is itself clearly hot
-   (``ir.spot_grow = "relative"``, default; :func:`firesight.ir.spots.grow_spots`): the
-   connected region hotter than the local background by ``ir.spot_grow_fraction`` of the spot's
-   own contrast and by ``ir.spot_grow_spread`` times the background's spread, taken when it
-   covers at most ``ir.spot_grow_max`` of the frame and the spot is its summit
-   (``ir.spot_grow_summit``) — a large fire front is a hot ridge, not a spot, and only its
+   (``ir.spots.grow = "relative"``, default; :func:`firesight.ir.spots.grow_spots`): the
+   connected region hotter than the local background by ``ir.spots.grow_fraction`` of the spot's
+   own contrast and by ``ir.spots.grow_spread`` times the background's spread, taken when it
+   covers at most ``ir.spots.grow_max`` of the frame and the spot is its summit
+   (``ir.spots.grow_summit``) — a large fire front is a hot ridge, not a spot, and only its
    hottest cores pass the ring test. ``"off"``: the spot's own hysteresis extent (the default
    before); ``"hot"``: the whole Otsu hot object α (44)–(50) the spot lies in, when that object
-   covers at most ``ir.spot_grow_max`` of the frame;
+   covers at most ``ir.spots.grow_max`` of the frame;
 3. optional temporal gates, both off by default (measured, ``docs/notes/infrared.md``): flicker —
-   a spot's mean temporal standard deviation of A over the last ``ir.spot_history`` frames must
-   be ≥ ``ir.spot_min_flicker`` grey levels; motion — ``ir.spot_motion = "incoherent"`` also
+   a spot's mean temporal standard deviation of A over the last ``ir.spots.history`` frames must
+   be ≥ ``ir.spots.min_flicker`` grey levels; motion — ``ir.spots.motion = "incoherent"`` also
    requires the LK blob decision of ``ir`` (:func:`~firesight.ir.motion_rule.incoherent_blobs`,
    flow (8)–(9) of A on the spot pixels). A gate that has no evidence yet (a single still
    image, the first frame of a source, or after a size change) is skipped: the decision is then
    the hot-spot test alone;
 4. :class:`~firesight.pipeline.detector.MaskTracker` without the opening (25) and with
-   ``ir.spot_min_area`` as the smallest blob (a distant fire on a 160×120 sensor is 2–5 px:
+   ``ir.spots.min_area`` as the smallest blob (a distant fire on a 160×120 sensor is 2–5 px:
    the 3 px opening and the 10 px ``[blobs] min_area`` would erase it). The persistence alarm
    (``[alarm] n`` of ``m`` frames) is the temporal evidence for alarms; its ``min_area`` is
-   lowered to ``ir.spot_min_area`` for the same reason.
+   lowered to ``ir.spots.min_area`` for the same reason.
 
 Stages: ``spot_core``, ``spots`` (after hysteresis and growth), ``candidate`` (after the gates);
 ``overlay`` when ``ir.overlay = "on"`` (static on-screen overlay pixels, removed from the
@@ -76,9 +76,9 @@ class SpotStages:
 
 
 def plus_tail_config(config: Config) -> Config:
-    """``config`` with ``[blobs] min_area = ir.spot_min_area`` and the alarm's ``min_area``
+    """``config`` with ``[blobs] min_area = ir.spots.min_area`` and the alarm's ``min_area``
     at most that (module docstring, step 4)."""
-    m = config.ir.spot_min_area
+    m = config.ir.spots.min_area
     return dataclasses.replace(
         config,
         blobs=dataclasses.replace(config.blobs, min_area=m),
@@ -95,7 +95,7 @@ class IRPlusDetector(Detector):
     def __init__(self, config: Config | None = None):
         self.config = config or Config()
         self.tail = MaskTracker(plus_tail_config(self.config), "fire", apply_opening=False)
-        self._history: deque[np.ndarray] = deque(maxlen=self.config.ir.spot_history)
+        self._history: deque[np.ndarray] = deque(maxlen=self.config.ir.spots.history)
         self.overlay = (StaticOverlay() if overlay_enabled(self.config.ir.overlay, self.name)
                         else None)
 
@@ -141,28 +141,28 @@ class IRPlusDetector(Detector):
             self._history.clear()
         prev = self._history[-1] if self._history else None
         self._history.append(a)
-        spots = hot_spots(a, cfg.spot_prominence, cfg.spot_extent, cfg.spot_radii)
+        spots = hot_spots(a, cfg.spots.prominence, cfg.spots.extent, cfg.spots.radii)
         mask = spots.mask
-        if cfg.spot_grow == "hot" and spots.core.any():
+        if cfg.spots.grow == "hot" and spots.core.any():
             mask = mask | self._grown(th, spots.core)
-        elif cfg.spot_grow == "relative" and spots.core.any():
-            mask = grow_spots(a, mask, cfg.spot_grow_fraction, cfg.spot_grow_spread,
-                              cfg.spot_grow_scale, cfg.spot_grow_max,
-                              summit=cfg.spot_grow_summit)
+        elif cfg.spots.grow == "relative" and spots.core.any():
+            mask = grow_spots(a, mask, cfg.spots.grow_fraction, cfg.spots.grow_spread,
+                              cfg.spots.grow_scale, cfg.spots.grow_max,
+                              summit=cfg.spots.grow_summit)
         if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
             mask = mask & (th.temperature_c >= cfg.min_temperature_c)
         sw.lap("spots")
         flicker = self._flicker(mask)
         cand = mask
-        if flicker is not None and cfg.spot_min_flicker > 0 and cand.any():
+        if flicker is not None and cfg.spots.min_flicker > 0 and cand.any():
             n, labels = cv2.connectedComponents(cand.view(np.uint8), connectivity=8,
                                                 ltype=cv2.CV_32S)
             lab = labels[cand]
             mean = np.bincount(lab, flicker[cand], n) / np.maximum(np.bincount(lab, None, n), 1)
-            keep = mean >= cfg.spot_min_flicker
+            keep = mean >= cfg.spots.min_flicker
             keep[0] = False
             cand = keep[labels]
-        if cfg.spot_motion == "incoherent" and prev is not None and cand.any():
+        if cfg.spots.motion == "incoherent" and prev is not None and cand.any():
             flow = lucas_kanade_dense(prev, a, cfg.lk_window, cfg.lk_weighting,  # type: ignore[arg-type]
                                       cfg.lk_min_eigenvalue, cfg.lk_levels, cfg.lk_iterations,
                                       mask=cand)
@@ -180,7 +180,7 @@ class IRPlusDetector(Detector):
             alpha.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
         keep = np.zeros(n, bool)
         keep[labels[core]] = True
-        keep &= stats[:, cv2.CC_STAT_AREA] <= cfg.spot_grow_max * alpha.size
+        keep &= stats[:, cv2.CC_STAT_AREA] <= cfg.spots.grow_max * alpha.size
         keep[0] = False
         return keep[labels]
 

@@ -62,7 +62,7 @@ def test_synthetic_sets_below_the_root_are_skipped_not_scored(tmp_path: Path) ->
     fx.image_masks(tmp_path / "data" / "smoke-masks-synthetic")
     fx.image_masks(tmp_path / "data" / "real")
     ds = open_dataset(tmp_path / "data")
-    assert len(ds.clips) == 1 and "synthetic" not in str(ds.clips[0].root)
+    assert len(ds.clips) == 1 and "synthetic" not in str(ds.clips[0].root.relative_to(tmp_path))
     assert any("synthetic" in i.problem and "smoke-masks-synthetic" in i.path
                for i in ds.skipped)
     (c,) = open_dataset(tmp_path / "data" / "smoke-masks-synthetic").clips

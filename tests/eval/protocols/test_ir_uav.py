@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
-from firesight.config import Config
+from firesight.config import Config, with_settings
 from firesight.eval.protocols.ir_uav import evaluate_uav, pixel_scores
 from tests.conftest import require_data
 
 
 def _with_ir(cfg: Config, **kw) -> Config:
-    return dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **kw))
+    return with_settings(cfg, {"ir": kw})  # flat spot_* names: the old keys still work
 
 
 def test_pixel_scores_known_answer_and_empty_prediction():

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 from ...config import Config, load_config
@@ -23,7 +22,8 @@ def add_ir_config_arguments(p: argparse.ArgumentParser, rule_scope: bool = False
         p.add_argument("--rule", choices=["literal", "circular"])
         p.add_argument("--scope", choices=["frame", "blob"])
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override an [ir] setting (repeatable), e.g. --set decision=blob")
+                   help="override an [ir] setting (repeatable), e.g. --set decision=blob or "
+                   "--set spots.grow=off")
 
 
 def ir_config(args: argparse.Namespace) -> Config:
@@ -32,17 +32,28 @@ def ir_config(args: argparse.Namespace) -> Config:
     cfg = load_config(getattr(args, "config", None))
     changes: dict[str, object] = {k: getattr(args, k) for k in ("rule", "scope")
                                   if getattr(args, k, None)}
+    from ...config.ir import SPOT_KEYS
+    from ...config.presets import with_settings
+
     for item in getattr(args, "set", None) or []:
         key, _, value = item.partition("=")
-        if not hasattr(cfg.ir, key):
-            raise SystemExit(f"unknown [ir] key {key!r}")
-        cur = getattr(cfg.ir, key)
+        path = SPOT_KEYS.get(key, key).split(".")  # old flat spot_* names still work
+        node: object = cfg.ir
+        for part in path:
+            if not hasattr(node, part):
+                raise SystemExit(f"unknown [ir] key {key!r}")
+            node = getattr(node, part)
+        cur = node
         if isinstance(cur, tuple):  # a list: comma-separated numbers
-            changes[key] = tuple(type(cur[0] if cur else 0.0)(v) for v in value.split(",") if v)
+            val: object = tuple(type(cur[0] if cur else 0.0)(v) for v in value.split(",") if v)
         else:
-            changes[key] = type(cur)(value) if not isinstance(cur, str) else value
+            val = type(cur)(value) if not isinstance(cur, str) else value
+        target = changes
+        for part in path[:-1]:
+            target = target.setdefault(part, {})  # type: ignore[assignment]
+        target[path[-1]] = val
     if changes:
-        cfg = dataclasses.replace(cfg, ir=dataclasses.replace(cfg.ir, **changes))
+        cfg = with_settings(cfg, {"ir": changes})
     return cfg
 
 
