@@ -53,6 +53,7 @@ from ..eval.datasets.furg import is_furg_xml as _is_furg_xml
 from ..eval.datasets.via import find_via_json as _find_via_json
 from ..eval.datasets.via import region_polygon as _region_polygon
 from ..eval.datasets.via import via_entries as _via_entries
+from ..eval.datasets.yolo import parse_yolo_line
 from ..eval.datasets.yolo_yaml import read_class_names
 from ..io.sources import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, read_image
 
@@ -225,25 +226,17 @@ def _read_yolo(r: _Reader, names: dict[int, str] | None) -> None:
         for ln, line in enumerate(text.splitlines(), 1):
             if not line.strip():
                 continue
-            f = line.split()
             try:
-                if len(f) != 5:
-                    raise ValueError(f"expected 5 fields, got {len(f)}")
-                c = int(f[0])
-                xc, yc, bw, bh = (float(v) for v in f[1:])
-                if not np.isfinite([xc, yc, bw, bh]).all() or bw <= 0 or bh <= 0:
-                    raise ValueError("non-finite or non-positive box")
+                box = parse_yolo_line(line, normalised=False)
             except ValueError as exc:
                 r.issue(f"{lab}:{ln}", f"malformed YOLO line ({exc}); line skipped")
                 continue
-            x0, y0 = (xc - bw / 2) * w, (yc - bh / 2) * h
-            x1, y1 = x0 + bw * w, y0 + bh * h
-            cx0, cy0, cx1, cy1 = max(0.0, x0), max(0.0, y0), min(w, x1), min(h, y1)
-            if cx1 - cx0 < 1 or cy1 - cy0 < 1:
+            px = box.clipped(w, h)
+            if px is None:
                 r.issue(f"{lab}:{ln}", "box outside the image; box skipped")
                 continue
-            if c in cls_of:
-                boxes.setdefault(cls_of[c], []).append((cx0, cy0, cx1 - cx0, cy1 - cy0))
+            if box.cls in cls_of:
+                boxes.setdefault(cls_of[box.cls], []).append(px)
         fire, smoke = _box_maps((h, w), boxes)
         r.add(img, fire, smoke, stem)
 

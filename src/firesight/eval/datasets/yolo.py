@@ -29,7 +29,7 @@ from .base import (
     read_raw,
 )
 
-__all__ = ["YoloBox", "YoloLineError", "parse_yolo", "read_yolo", "YoloClip",
+__all__ = ["parse_yolo_line", "YoloBox", "YoloLineError", "parse_yolo", "read_yolo", "YoloClip",
            "YoloSequenceClip", "yolo_clips"]
 
 
@@ -48,6 +48,16 @@ class YoloBox:
         return ((self.xc - self.w / 2) * width, (self.yc - self.h / 2) * height,
                 self.w * width, self.h * height)
 
+    def clipped(self, width: int, height: int) -> BoxT | None:
+        """:meth:`pixels` clipped to the image; None when less than 1 px of width or height
+        remains (a box outside the image)."""
+        x, y, w, h = self.pixels(width, height)
+        x0, y0 = max(0.0, x), max(0.0, y)
+        x1, y1 = min(float(width), x + w), min(float(height), y + h)
+        if x1 - x0 < 1 or y1 - y0 < 1:
+            return None
+        return (x0, y0, x1 - x0, y1 - y0)
+
     def pixel_grid(self, width: int, height: int) -> tuple[int, int, int, int]:
         """``(x, y, w, h)`` snapped to whole pixels: ``w' = max(1, round(w·W))``,
         ``x' = round(xc·W − w'/2)`` (likewise y, h; Python's round-half-even)."""
@@ -63,30 +73,41 @@ class YoloLineError(ValueError):
         self.line = line
 
 
-def parse_yolo(text: str) -> list[YoloBox]:
-    """Every box of a YOLO label file's text; blank lines are skipped.
+def parse_yolo_line(line: str, normalised: bool = True) -> YoloBox:
+    """One label line ``cls xc yc w h`` → :class:`YoloBox`; ``ValueError`` naming the problem.
 
-    Raises :class:`YoloLineError` for a line that is not 5 fields ``cls xc yc w h`` with an
-    integer class, finite centre in [0, 1] and size in (0, 1] (tolerance 1e-6).
+    Every reader of YOLO labels uses this rule: 5 fields, an integer class, finite numbers and a
+    positive size. ``normalised`` (the evaluation readers) also requires the centre in [0, 1] and
+    the size in (0, 1] (tolerance 1e-6); the visible ``yolo-yaml`` reader and the training reader
+    accept any such box and clip it to the image (:meth:`YoloBox.clipped`).
+    """
+    parts = line.split()
+    if len(parts) != 5:
+        raise ValueError(f"expected 5 fields 'cls xc yc w h', got {len(parts)}")
+    cls = int(parts[0])
+    xc, yc, w, h = (float(v) for v in parts[1:])
+    if not all(np.isfinite([xc, yc, w, h])):
+        raise ValueError("non-finite coordinate")
+    if normalised and not (-1e-6 <= xc <= 1 + 1e-6 and -1e-6 <= yc <= 1 + 1e-6
+                           and 0 < w <= 1 + 1e-6 and 0 < h <= 1 + 1e-6):
+        raise ValueError("coordinates not normalised to [0, 1]")
+    if not (w > 0 and h > 0):
+        raise ValueError("non-positive box size")
+    return YoloBox(cls, xc, yc, w, h)
+
+
+def parse_yolo(text: str) -> list[YoloBox]:
+    """Every box of a YOLO label file's text (:func:`parse_yolo_line`, normalised); blank lines
+    are skipped. Raises :class:`YoloLineError` (with the 1-based line number) for a bad line.
     """
     out = []
     for ln, line in enumerate(text.splitlines(), 1):
         if not line.strip():
             continue
-        parts = line.split()
         try:
-            if len(parts) != 5:
-                raise ValueError(f"expected 5 fields 'cls xc yc w h', got {len(parts)}")
-            cls = int(parts[0])
-            xc, yc, w, h = (float(v) for v in parts[1:])
-            if not all(np.isfinite([xc, yc, w, h])):
-                raise ValueError("non-finite coordinate")
-            if not (-1e-6 <= xc <= 1 + 1e-6 and -1e-6 <= yc <= 1 + 1e-6
-                    and 0 < w <= 1 + 1e-6 and 0 < h <= 1 + 1e-6):
-                raise ValueError("coordinates not normalised to [0, 1]")
+            out.append(parse_yolo_line(line))
         except ValueError as exc:
             raise YoloLineError(ln, str(exc)) from None
-        out.append(YoloBox(cls, xc, yc, w, h))
     return out
 
 

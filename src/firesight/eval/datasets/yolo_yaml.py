@@ -15,13 +15,12 @@ import re
 from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
-
 from ...errors import FiresightError
 from ...io.sources import IMAGE_EXTENSIONS, read_image
 from .base import Clip, Label, Plane, Sample
 from .base import files_by_stem as _files_by_stem
 from .base import natural_key as _natural_key
+from .yolo import parse_yolo_line
 
 __all__ = ["YoloYamlClip", "is_yolo_yaml", "yolo_yaml_clips", "read_yaml_names",
            "read_class_names"]
@@ -112,26 +111,19 @@ class YoloYamlClip(Clip):
         for ln, line in enumerate(text.splitlines(), 1):
             if not line.strip():
                 continue
-            f = line.split()
             try:
-                if len(f) != 5:
-                    raise ValueError(f"expected 5 fields 'cls xc yc w h', got {len(f)}")
-                c = int(f[0])
-                xc, yc, bw, bh = (float(v) for v in f[1:])
-                if not np.isfinite([xc, yc, bw, bh]).all() or bw <= 0 or bh <= 0:
-                    raise ValueError("non-finite or non-positive box")
+                box = parse_yolo_line(line, normalised=False)
             except ValueError as exc:
                 self._issue(f"{path}:{ln}", f"malformed YOLO line ({exc}); item not scored",
                             read=True)
                 return None
-            if c not in self.class_ids:
+            if box.cls not in self.class_ids:
                 continue
-            x0, y0 = max(0.0, (xc - bw / 2) * w), max(0.0, (yc - bh / 2) * h)
-            x1, y1 = min(float(w), (xc + bw / 2) * w), min(float(h), (yc + bh / 2) * h)
-            if x1 - x0 < 1 or y1 - y0 < 1:
+            px = box.clipped(w, h)
+            if px is None:
                 self._issue(f"{path}:{ln}", "box outside the image; box ignored", read=True)
                 continue
-            out.append((x0, y0, x1 - x0, y1 - y0))
+            out.append(px)
         return out
 
     def _iter(self, plane: Plane) -> Iterator[Sample]:
