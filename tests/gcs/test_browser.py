@@ -122,6 +122,12 @@ def test_dashboard_live_confirm(mapped: LiveServer, browser, tmp_path: Path) -> 
     _until(lambda: browser.find_elements(By.CSS_SELECTOR, "#map path.track"))
     _until(lambda: browser.find_elements(By.CSS_SELECTOR, "#map canvas.leaflet-tile"))
     assert "offline" in browser.find_element(By.ID, "map-frame").text
+    # the layer switcher is a text label (the package ships no image files)
+    toggle = browser.find_element(By.CSS_SELECTOR, ".leaflet-control-layers-toggle")
+    assert browser.execute_script(
+        "return getComputedStyle(arguments[0], '::after').content", toggle) == '"Layers"'
+    assert browser.execute_script(
+        "return getComputedStyle(arguments[0]).backgroundImage", toggle) == "none"
     # local (120 E, 80 N) m from the origin 42, -8 shown in WGS84
     shown = browser.find_element(By.CSS_SELECTOR, "#d-info").text
     assert "42.00072" in shown and "-7.99855" in shown, shown
