@@ -3,11 +3,20 @@
 
 from __future__ import annotations
 
+import functools
 import typing
 from dataclasses import dataclass, fields
 from typing import Any, Literal
 
 __all__ = ["Section", "literal_choices"]
+
+
+@functools.cache
+def _literal_fields(cls: type) -> tuple[tuple[str, tuple[Any, ...]], ...]:
+    """``(name, choices)`` of the ``Literal`` fields of a section class (resolved once)."""
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, c) for f in fields(cls)
+                 if (c := literal_choices(hints[f.name])) is not None)
 
 
 def literal_choices(annotation: Any) -> tuple[Any, ...] | None:
@@ -33,13 +42,11 @@ class Section:
     ALIASES: typing.ClassVar[dict[str, str]] = {}
 
     def __post_init__(self) -> None:
-        hints = typing.get_type_hints(type(self))
-        for f in fields(self):
-            choices = literal_choices(hints[f.name])
-            if choices is not None and getattr(self, f.name) not in choices:
+        for name, choices in _literal_fields(type(self)):
+            if getattr(self, name) not in choices:
                 raise ValueError(
-                    f"{self.SECTION}.{f.name} must be one of "
-                    f"{', '.join(repr(c) for c in choices)}, got {getattr(self, f.name)!r}")
+                    f"{self.SECTION}.{name} must be one of "
+                    f"{', '.join(repr(c) for c in choices)}, got {getattr(self, name)!r}")
         self.check()
 
     def check(self) -> None:

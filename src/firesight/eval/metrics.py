@@ -323,6 +323,26 @@ def frames_per_second(frames: int, seconds: float) -> float | None:
     return ratio(frames, seconds) if seconds > 0 else None
 
 
+def _threshold_sweep(scores: Sequence[float | None], positive: Sequence[bool]
+                     ) -> list[tuple[float, int, int]]:
+    """``(τ, TP(τ), FP(τ))`` for every distinct score ``τ``, descending, where an item counts
+    when its score ``≥ τ`` (``None`` = never): the one sweep behind :func:`pr_curve` and
+    :func:`tpr_at_fpr`."""
+    pairs = sorted(((float(s), bool(p)) for s, p in zip(scores, positive, strict=True)
+                    if s is not None), key=lambda x: -x[0])
+    out: list[tuple[float, int, int]] = []
+    tp = fp = 0
+    i = 0
+    while i < len(pairs):
+        s = pairs[i][0]
+        while i < len(pairs) and pairs[i][0] == s:
+            tp += pairs[i][1]
+            fp += not pairs[i][1]
+            i += 1
+        out.append((s, tp, fp))
+    return out
+
+
 def pr_curve(scores: Sequence[float | None], positive: Sequence[bool],
              ) -> tuple[list[float], list[float], list[float]]:
     """Precision–recall points from sweeping a threshold ``τ`` over per-item scores.
@@ -332,25 +352,11 @@ def pr_curve(scores: Sequence[float | None], positive: Sequence[bool],
     ``R(τ) = TP(τ) / #positives``. Returns ``(thresholds, precision, recall)``.
     """
     pos_total = int(sum(bool(p) for p in positive))
-    pairs = [(float(s), bool(p)) for s, p in zip(scores, positive, strict=True) if s is not None]
-    if not pairs or pos_total == 0:
+    sweep = _threshold_sweep(scores, positive)
+    if not sweep or pos_total == 0:
         return [], [], []
-    pairs.sort(key=lambda t: -t[0])
-    thr: list[float] = []
-    prec: list[float] = []
-    rec: list[float] = []
-    tp = fp = 0
-    i = 0
-    while i < len(pairs):
-        s = pairs[i][0]
-        while i < len(pairs) and pairs[i][0] == s:
-            tp += pairs[i][1]
-            fp += not pairs[i][1]
-            i += 1
-        thr.append(s)
-        prec.append(tp / (tp + fp))
-        rec.append(tp / pos_total)
-    return thr, prec, rec
+    return ([s for s, _, _ in sweep], [tp / (tp + fp) for _, tp, fp in sweep],
+            [tp / pos_total for _, tp, _ in sweep])
 
 
 ROC_FPRS = (0.01, 0.02, 0.05, 0.10)
@@ -371,18 +377,8 @@ def tpr_at_fpr(scores: Sequence[float | None], positive: Sequence[bool],
     neg_total = len(positive) - pos_total
     if pos_total == 0 or neg_total == 0:
         return [{"fpr_max": float(a), "tpr": None, "fpr": None, "threshold": None} for a in fprs]
-    pairs = sorted(((float(s), bool(p)) for s, p in zip(scores, positive, strict=True)
-                    if s is not None), key=lambda t: -t[0])
     pts = [(float("inf"), 0.0, 0.0)]  # (threshold, tpr, fpr)
-    tp = fp = 0
-    i = 0
-    while i < len(pairs):
-        s = pairs[i][0]
-        while i < len(pairs) and pairs[i][0] == s:
-            tp += pairs[i][1]
-            fp += not pairs[i][1]
-            i += 1
-        pts.append((s, tp / pos_total, fp / neg_total))
+    pts += [(s, tp / pos_total, fp / neg_total) for s, tp, fp in _threshold_sweep(scores, positive)]
     out: list[dict[str, float | None]] = []
     for a in fprs:
         ok = [p for p in pts if p[2] <= a + 1e-12]

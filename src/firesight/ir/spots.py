@@ -155,6 +155,7 @@ def grow_spots(
     step: int = 4,
     block: int = 8,
     summit: str = "spots",
+    background: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Each spot of ``spots`` grown into the connected region hotter than its own level
     ``L = B + max(fraction · (P − B), spread · D)`` (module docstring: ``P`` the spot's peak,
@@ -163,7 +164,8 @@ def grow_spots(
     ``max_fraction`` of the frame and the spot is its summit (``summit``: ``"spots"`` — no other
     spot in it has a higher peak; ``"image"`` — no pixel in it is hotter than the spot's peak;
     ``"off"``); otherwise the spot keeps its own extent. Levels are rounded up to multiples of
-    ``step`` grey levels (one labelling per distinct level)."""
+    ``step`` grey levels (one labelling per distinct level). ``background``: the
+    ``local_background(a, scale, block)`` the caller already has (not computed twice)."""
     out = spots.copy()
     n, lab = cv2.connectedComponents(spots.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
     if n <= 1:
@@ -173,7 +175,7 @@ def grow_spots(
     vals = a[ys, xs].astype(np.int32)
     peak = np.zeros(n, np.int32)
     np.maximum.at(peak, ids, vals)
-    bgs, dev = local_background(a, scale, block)
+    bgs, dev = local_background(a, scale, block) if background is None else background
     by, bx = ys // block, xs // block
     bg = np.full(n, 255, np.int32)
     np.minimum.at(bg, ids, bgs[by, bx].astype(np.int32))

@@ -44,9 +44,9 @@ from ..ir.overlay import StaticOverlay, overlay_enabled
 from ..ir.thermal import ThermalImage, gray_to_rgb, to_intensity
 from ..pipeline.blobs import blob_labels
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
-from ..types import Frame, FrameResult
+from ..types import Blob, Frame, FrameResult
 
-__all__ = ["IRDetector", "IROtsuDetector",
+__all__ = ["IRDetector", "IROtsuDetector", "blob_max",
            "IRStages", "IRCore", "thermal_of_frame", "thermal_frame",
            "with_features"]
 
@@ -172,6 +172,12 @@ def IROtsuDetector(config: Config | None = None) -> IRDetector:  # noqa: N802 - 
     against, and the IR method that works on single still images.
     """
     return IRDetector(config, motion=False)
+
+
+def blob_max(values: np.ndarray, blob: Blob, region: np.ndarray) -> float:
+    """The largest of ``values`` over a blob's pixels (``region``: its mask within its bbox)."""
+    x, y, w, h = blob.bbox
+    return float(values[y:y + h, x:x + w][region].max())
 
 
 def with_features(res: FrameResult, st: IRStages, connectivity: int = 8) -> FrameResult:

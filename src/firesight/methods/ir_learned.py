@@ -46,7 +46,7 @@ from ..ir.thermal import ThermalImage
 from ..ir.verifier import VerifierModel, load_verifier
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..types import Blob, Frame, FrameResult
-from .ir import thermal_frame, thermal_of_frame
+from .ir import blob_max, thermal_frame, thermal_of_frame
 from .ir_plus import plus_tail_config
 
 __all__ = ["IRLearnedDetector", "CandidateTable"]
@@ -63,6 +63,9 @@ class CandidateTable:
     candidates: Candidates
     features: np.ndarray
     overlay: np.ndarray | None
+    #: ``local_background(A, spots.grow_scale, BLOCK)``: the features' background, reused by
+    #: the growth step.
+    background: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class IRLearnedDetector(Detector):
@@ -122,7 +125,7 @@ class IRLearnedDetector(Detector):
         sw.lap("features")
         self._frames.append(a)
         self._masks.append(cands.mask)
-        return CandidateTable(th, cands, feats, over)
+        return CandidateTable(th, cands, feats, over, (bg, dev))
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
@@ -147,8 +150,8 @@ class IRLearnedDetector(Detector):
         mask = verified
         if cfg.spots.grow == "relative" and verified.any():
             mask = grow_spots(a, verified, cfg.spots.grow_fraction, cfg.spots.grow_spread,
-                              cfg.spots.grow_scale, cfg.spots.grow_max,
-                              summit=cfg.spots.grow_summit)
+                              cfg.spots.grow_scale, cfg.spots.grow_max, block=BLOCK,
+                              summit=cfg.spots.grow_summit, background=tab.background)
         if th.temperature_c is not None and cfg.min_temperature_c > -np.inf:
             mask = mask & (th.temperature_c >= cfg.min_temperature_c)
         if tab.overlay is not None:
@@ -161,12 +164,10 @@ class IRLearnedDetector(Detector):
         temp = th.temperature_c
 
         def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
-            x, y, w, h = blob.bbox
-            box = (slice(y, y + h), slice(x, x + w))
-            out = {"verifier_p": float(pmap[box][region].max()),
-                   "spot_peak": float(a[box][region].max())}
+            out = {"verifier_p": blob_max(pmap, blob, region),
+                   "spot_peak": blob_max(a, blob, region)}
             if temp is not None:
-                out["temp_max_c"] = float(temp[box][region].max())
+                out["temp_max_c"] = blob_max(temp, blob, region)
             return out
 
         return self.tail(thermal_frame(frame, a), mask, sw, stages, blob_features=features)

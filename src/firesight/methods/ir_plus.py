@@ -58,7 +58,7 @@ from ..ir.spots import HotSpots, grow_spots, hot_spots
 from ..ir.thermal import ThermalImage
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..types import Blob, Frame, FrameResult
-from .ir import thermal_frame, thermal_of_frame
+from .ir import blob_max, thermal_frame, thermal_of_frame
 
 __all__ = ["IRPlusDetector", "SpotStages", "plus_tail_config"]
 
@@ -119,14 +119,13 @@ class IRPlusDetector(Detector):
         score, temp = st.spots.score, th.temperature_c
 
         def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
-            x, y, w, h = blob.bbox
-            box = (slice(y, y + h), slice(x, x + w))
-            out = {"spot_prominence": float(score[box][region].max()),
-                   "spot_peak": float(a[box][region].max())}
+            out = {"spot_prominence": blob_max(score, blob, region),
+                   "spot_peak": blob_max(a, blob, region)}
             if flicker is not None:
-                out["ir_flicker"] = float(flicker[box][region].mean())
+                x, y, w, h = blob.bbox
+                out["ir_flicker"] = float(flicker[y:y + h, x:x + w][region].mean())
             if temp is not None:
-                out["temp_max_c"] = float(temp[box][region].max())
+                out["temp_max_c"] = blob_max(temp, blob, region)
             return out
 
         return self.tail(thermal_frame(frame, a), cand, sw, stages, blob_features=features)

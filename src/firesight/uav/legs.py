@@ -1,5 +1,6 @@
 """Reference generators for the mission's flight legs (issue 16).
 
+- :class:`Trapezoid`: the rest-to-rest speed profile every straight or polyline leg follows.
 - :class:`PathLeg`: a 3-D polyline flown from rest to rest with a trapezoidal speed profile along
   its arc length (position, velocity and acceleration feed-forward). Arcs around a fire are
   polylines of 3° steps (:func:`arc_points`).
@@ -18,6 +19,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,6 +41,42 @@ def segment_distance(a: Sequence[float], b: Sequence[float], c: Sequence[float])
     n = dx * dx + dy * dy
     f = 0.0 if n <= 0 else max(0.0, min(1.0, ((c[0] - ax) * dx + (c[1] - ay) * dy) / n))
     return math.hypot(ax + f * dx - c[0], ay + f * dy - c[1])
+
+
+@dataclass(frozen=True)
+class Trapezoid:
+    """Rest-to-rest speed profile over ``length`` [m]: accelerate at ``accel`` to ``v_peak``,
+    cruise ``t_cruise`` s, decelerate to rest (a triangle when the leg is too short to reach the
+    requested speed)."""
+
+    length: float
+    accel: float
+    v_peak: float
+    t_acc: float
+    t_cruise: float
+
+    @classmethod
+    def plan(cls, length: float, speed: float, accel: float) -> Trapezoid:
+        if length * accel < speed * speed:  # triangular profile
+            v = math.sqrt(length * accel)
+            return cls(length, accel, v, v / accel, 0.0)
+        return cls(length, accel, speed, speed / accel, (length - speed * speed / accel) / speed)
+
+    def end(self, t0: float) -> float:
+        """The time the leg started at ``t0`` comes to rest."""
+        return t0 + 2 * self.t_acc + self.t_cruise
+
+    def at(self, tau: float) -> tuple[float, float, float]:
+        """Arc length, speed and acceleration along the leg ``tau`` s after its start."""
+        a, vp, ta, tc = self.accel, self.v_peak, self.t_acc, self.t_cruise
+        if tau <= 0:
+            return 0.0, 0.0, 0.0
+        if tau < ta:
+            return 0.5 * a * tau * tau, a * tau, a
+        if tau < ta + tc:
+            return 0.5 * a * ta * ta + vp * (tau - ta), vp, 0.0
+        r = 2 * ta + tc - tau
+        return self.length - 0.5 * a * r * r, a * r, -a
 
 
 class Hold:
@@ -78,18 +116,9 @@ class PathLeg:
                 self._dus[k] = (u[k + 1] - u[k - 1]) / ds
         if r_min is not None and r_min > 0:
             speed = min(speed, math.sqrt(lat_accel * r_min))
-        self.accel = accel
-        L = self.length
-        if L * accel < speed * speed:
-            self.v_peak = math.sqrt(L * accel)
-            self.t_acc = self.v_peak / accel
-            self.t_cruise = 0.0
-        else:
-            self.v_peak = speed
-            self.t_acc = speed / accel
-            self.t_cruise = (L - speed * speed / accel) / speed
+        self.profile = Trapezoid.plan(self.length, speed, accel)
         self.t0 = t0
-        self.t_end = t0 + 2 * self.t_acc + self.t_cruise
+        self.t_end = self.profile.end(t0)
 
     def _at(self, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         cum = self._cum
@@ -105,16 +134,7 @@ class PathLeg:
         tau = t - self.t0
         if tau >= self.t_end - self.t0 or self.length <= 0:
             return Reference(tuple(self.b))  # type: ignore[arg-type]
-        a, vp, ta, tc = self.accel, self.v_peak, self.t_acc, self.t_cruise
-        if tau <= 0:
-            s, v, acc = 0.0, 0.0, 0.0
-        elif tau < ta:
-            s, v, acc = 0.5 * a * tau * tau, a * tau, a
-        elif tau < ta + tc:
-            s, v, acc = 0.5 * a * ta * ta + vp * (tau - ta), vp, 0.0
-        else:
-            r = 2 * ta + tc - tau
-            s, v, acc = self.length - 0.5 * a * r * r, a * r, -a
+        s, v, acc = self.profile.at(tau)
         p, u, dus = self._at(s)
         return Reference(tuple(p), tuple(u * v), tuple(u * acc + dus * v * v))  # type: ignore
 

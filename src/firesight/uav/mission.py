@@ -52,7 +52,7 @@ from ..errors import ConfigError
 from ..types import Alarm, Detection
 from .control import Reference
 from .geo import GeoEstimate, fuse
-from .legs import Hold, PathLeg, arc_points, bearing, plan_brake, route_around
+from .legs import Hold, PathLeg, Trapezoid, arc_points, bearing, plan_brake, route_around
 from .planner import Path
 from .scene import Field
 
@@ -195,33 +195,16 @@ class Leg:
         d = self.b - self.a
         self.length = float(np.linalg.norm(d))
         self.u = d / self.length if self.length > 0 else np.zeros(3)
-        self.accel = accel
-        if self.length * accel < speed * speed:  # triangular profile
-            self.v_peak = math.sqrt(self.length * accel)
-            self.t_acc = self.v_peak / accel
-            self.t_cruise = 0.0
-        else:
-            self.v_peak = speed
-            self.t_acc = speed / accel
-            self.t_cruise = (self.length - speed * speed / accel) / speed
+        self.profile = Trapezoid.plan(self.length, speed, accel)
         self.speed = speed
         self.t0 = t0
-        self.t_end = t0 + 2 * self.t_acc + self.t_cruise
+        self.t_end = self.profile.end(t0)
 
     def reference(self, t: float) -> Reference:
         tau = t - self.t0
         if tau >= self.t_end - self.t0:
             return Reference(tuple(self.b))  # type: ignore[arg-type]
-        a, vp, ta, tc = self.accel, self.v_peak, self.t_acc, self.t_cruise
-        if tau <= 0:
-            s, v, acc = 0.0, 0.0, 0.0
-        elif tau < ta:
-            s, v, acc = 0.5 * a * tau * tau, a * tau, a
-        elif tau < ta + tc:
-            s, v, acc = 0.5 * a * ta * ta + vp * (tau - ta), vp, 0.0
-        else:
-            r = 2 * ta + tc - tau
-            s, v, acc = self.length - 0.5 * a * r * r, a * r, -a
+        s, v, acc = self.profile.at(tau)
         u = self.u
         return Reference(tuple(self.a + u * s), tuple(u * v), tuple(u * acc))  # type: ignore
 

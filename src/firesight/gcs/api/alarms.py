@@ -9,7 +9,7 @@ from fastapi.responses import JSONResponse
 
 from ..schemas import ID_PATTERN, AlarmAck, AlarmIn, AlarmPage, Problem, StatusIn
 from ..store import NotFound
-from .deps import AlarmId, Operator, Reader, Uav, check_uav_binding, store_of
+from .deps import AlarmId, Operator, Reader, Uav, check_uav_binding, page, store_of
 
 router = APIRouter(prefix="/api/v1/alarms")
 _ERRS: dict[int | str, dict[str, Any]] = {
@@ -45,9 +45,7 @@ def list_alarms(
     store = store_of(request)
     items = store.list_alarms(status, limit, offset, since, uav_id)
     total = store.count_alarms(status)
-    more = len(items) == limit and offset + limit < total
-    return {"alarms": items, "total": total, "offset": offset, "limit": limit,
-            "next_offset": offset + limit if more else None}
+    return page("alarms", items, total, offset, limit)
 
 
 @router.get("/{alarm_id}", tags=["read"], responses={404: {"model": Problem}})

@@ -60,6 +60,14 @@ def store_of(request: Request) -> Store:
     return request.app.state.store  # type: ignore[no-any-return]
 
 
+def page(key: str, items: list[Any], total: int, offset: int, limit: int) -> dict[str, Any]:
+    """One page of a list endpoint: ``{key: items, total, offset, limit, next_offset}``;
+    ``next_offset`` is the next page's offset, or None on the last page."""
+    more = len(items) == limit and offset + limit < total
+    return {key: items, "total": total, "offset": offset, "limit": limit,
+            "next_offset": offset + limit if more else None}
+
+
 def _bearer(request: Request) -> str | None:
     h = request.headers.get("authorization", "")
     if h[:7].lower() == "bearer ":

@@ -8,7 +8,7 @@ from fastapi import APIRouter, Query, Request
 
 from ..schemas import IncidentStatusIn, Problem
 from ..store import NotFound
-from .deps import AlarmId, Operator, Reader, store_of
+from .deps import AlarmId, Operator, Reader, page, store_of
 
 router = APIRouter(prefix="/api/v1/incidents")
 
@@ -25,9 +25,7 @@ def list_incidents(
     store = store_of(request)
     items = store.list_incidents(status, limit, offset)
     total = store.count_incidents(status)
-    more = len(items) == limit and offset + limit < total
-    return {"incidents": items, "total": total, "offset": offset, "limit": limit,
-            "next_offset": offset + limit if more else None}
+    return page("incidents", items, total, offset, limit)
 
 
 @router.get("/{incident_id}", tags=["read"], responses={404: {"model": Problem}})
