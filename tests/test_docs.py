@@ -22,7 +22,7 @@ METHODS = ROOT / "docs" / "methods"
 #: Top-level section → the reference page that documents its keys.
 PAGES = {"colour": "colour.md", "opening": "tail.md", "blobs": "tail.md", "tracker": "tail.md",
          "alarm": "tail.md", "motion": "visible.md", "ir": "infrared.md", "fusion": "fusion.md",
-         "smoke": "smoke.md"}
+         "smoke": "smoke.md", "learned": "learned.md"}
 
 _HEADING = re.compile(r"^#+ ")
 _SECTION = re.compile(r"`\[([\w.]+)\]`")

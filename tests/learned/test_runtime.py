@@ -148,3 +148,39 @@ def test_learned_motion_gates_on_video_only() -> None:
         assert "motion" in r.stages and "colour" in r.stages
         # the gate only removes: the final mask lies inside the learned candidate mask
         assert not (r.mask & ~r.stages["colour"]).any()
+
+
+def test_learned_section_sets_threshold_model_and_upscaling(tmp_path: Path) -> None:
+    from firesight.config import config_from_dict
+    from firesight.errors import ConfigError
+    from firesight.learned.model_file import DEFAULT_MODEL
+
+    img = np.random.default_rng(5).integers(0, 256, (60, 80, 3), dtype=np.uint8)
+    frame = Frame(img, 0, 0.0, "0")
+    base = make_detector("learned")
+    own = make_detector("learned", config_from_dict({"learned": {"fire_threshold": 0.3}}))
+    assert own.thresholds["fire"] == 0.3 != base.thresholds["fire"]
+    r = own.process(frame)
+    assert np.array_equal(r.stages["fire"], r.stages["score"] >= 0.3)
+    # upscaling: the network sees 2× the frame, the maps come back at the frame size
+    up = make_detector("learned", config_from_dict({"learned": {"upscale_below": 100}}))
+    seg = up.model
+    r_up = up.process(frame)
+    assert r_up.stages["score"].shape == (60, 80)
+    twice = seg.probabilities(img, ("fire",), scale=2).maps["fire"]
+    assert np.allclose(r_up.stages["score"], twice)
+    assert not np.allclose(twice, seg.probabilities(img, ("fire",)).maps["fire"])
+    # a frame at/above the limit is not enlarged
+    big = make_detector("learned", config_from_dict({"learned": {"upscale_below": 80}}))
+    assert np.allclose(big.process(frame).stages["score"], base.process(frame).stages["score"])
+    # a model path in the section is used (and a missing one names the file)
+    copy = tmp_path / "copy.onnx"
+    copy.write_bytes(Path(DEFAULT_MODEL).read_bytes())
+    assert make_detector("learned", config_from_dict(
+        {"learned": {"model": str(copy)}})).model.info.path == copy
+    with pytest.raises(ModelFileError, match="nowhere.onnx"):
+        make_detector("learned", config_from_dict(
+            {"learned": {"model": str(tmp_path / "nowhere.onnx")}}))
+    for bad in ({"fire_threshold": 1.5}, {"threads": 0}, {"upscale_below": -1}):
+        with pytest.raises(ConfigError, match="learned"):
+            config_from_dict({"learned": bad})

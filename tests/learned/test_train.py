@@ -106,3 +106,64 @@ def test_onnx_export_matches_pytorch(tmp_path: Path) -> None:
                         "thresholds": {"fire": 0.5, "smoke": 0.5}})
     for shape in ((64, 96), (96, 160), (224, 320)):
         assert max_export_error(model, path, shape) <= 1e-4
+
+
+def test_refit_ships_all_source_network_with_validation_thresholds(trained: Path) -> None:
+    """--refit (default): the shipped network trained on every source; the validation network
+    (never saw the validation sources) is kept beside it and gave the thresholds."""
+    card = json.loads((trained / "model_card.json").read_text())
+    assert card["refit"] is True
+    val_file = trained / card["validation_model_file"]
+    shipped = SegmentationModel(trained / "fire_smoke.onnx")
+    val = SegmentationModel(val_file)
+    assert shipped.info.thresholds == val.info.thresholds == card["thresholds"]
+    assert shipped.info.temperature == val.info.temperature
+    x = np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8)
+    assert not np.allclose(shipped.logits(x), val.logits(x))  # two different networks
+    assert "refit" in (trained / "model_card.md").read_text()
+
+
+def test_no_refit_ships_the_validation_network(tiny: Path, tmp_path: Path) -> None:
+    rc = main(["train", "detector", str(tiny), "--out", str(tmp_path), *TINY, "--no-refit",
+               "--val", "visible-fire-video/clip-b"])
+    assert rc == 0
+    card = json.loads((tmp_path / "model_card.json").read_text())
+    assert card["refit"] is False and card["validation_model_file"] is None
+    assert sorted(p.name for p in tmp_path.glob("*.onnx")) == ["fire_smoke.onnx"]
+
+
+def test_hard_negative_mining_draws_confusing_negatives_more_often(tiny: Path) -> None:
+    from firesight.train.loop import Sampler
+
+    srcs = [s for s in load_sources(tiny, include=["image-labels/*"], max_side=64) if s.items]
+    sampler = Sampler(srcs, TrainConfig(batch=32, crop=64, mine_fraction=1.0))
+    (name,) = sampler.negatives
+    neg = sampler.negatives[name]
+    assert neg.size == 3  # the three nofire photos
+    # the network "still calls" the first negative fire: its hardness grows
+    for step in range(6):
+        sampler.batch(step)
+        sampler.update({n: (5.0 if ref == (name, int(neg[0])) else 0.01)
+                        for n, ref in enumerate(sampler.last) if ref is not None})
+    counts = {int(k): 0 for k in neg}
+    for step in range(6, 12):
+        sampler.batch(step)
+        for ref in sampler.last:
+            if ref is not None and ref[1] in counts:
+                counts[ref[1]] += 1
+    assert counts[int(neg[0])] > 3 * max(counts[int(neg[1])], counts[int(neg[2])], 1)
+
+
+def test_negative_crop_with_padding_still_pushes_its_score_down() -> None:
+    """A flame-free crop padded (small photo) is still an image-level negative."""
+    from firesight.train.loop import losses
+
+    t = torch.full((1, 2, 8, 8), NEG, dtype=torch.uint8)
+    t[:, :, :, 6:] = IGNORE  # padding
+    low, high = torch.full((1, 2, 8, 8), -4.0), torch.full((1, 2, 8, 8), -4.0)
+    high[0, 0, 2, 2] = 6.0  # one confident "fire" pixel inside the labelled part
+    cfg = TrainConfig(dice_weight=0.0)
+    terms_low: dict[int, float] = {}
+    terms_high: dict[int, float] = {}
+    assert losses(high, t, cfg, terms_high) > losses(low, t, cfg, terms_low)
+    assert terms_high[0] > terms_low[0] > 0

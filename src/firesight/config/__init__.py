@@ -27,6 +27,7 @@ from __future__ import annotations
 from .colour import ColourConfig
 from .fusion import FusionConfig
 from .ir import IRConfig
+from .learned import LearnedConfig
 from .loader import config_from_dict, config_to_toml, load_config
 from .motion import MotionConfig
 from .pipeline import AlarmConfig, BlobConfig, OpeningConfig, TrackerConfig
@@ -46,6 +47,7 @@ __all__ = [
     "MotionConfig",
     "IRConfig",
     "FusionConfig",
+    "LearnedConfig",
     "SmokeConfig",
     "load_config",
     "config_from_dict",

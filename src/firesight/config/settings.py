@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from .colour import ColourConfig
 from .fusion import FusionConfig
 from .ir import IRConfig
+from .learned import LearnedConfig
 from .motion import MotionConfig
 from .pipeline import AlarmConfig, BlobConfig, OpeningConfig, TrackerConfig
 from .smoke import SmokeConfig
@@ -31,5 +32,6 @@ class Config:
     smoke: SmokeConfig = field(default_factory=SmokeConfig)
     ir: IRConfig = field(default_factory=IRConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
+    learned: LearnedConfig = field(default_factory=LearnedConfig)
     explicit: frozenset[str] = field(default=frozenset(), compare=False, repr=False,
                                      metadata={"toml": False})

@@ -2,13 +2,14 @@
 network through ONNX Runtime, then the shared tail.
 
 Per frame: :class:`~firesight.learned.runtime.SegmentationModel` gives calibrated per-class
-probabilities at the frame size (``network`` + ``probability`` stages); the candidate mask of a
+probabilities at the frame size (``network`` + ``probability`` stages; a frame whose long side
+is below ``[learned] upscale_below`` goes through the network at ×2); the candidate mask of a
 class is ``p ≥ threshold`` (the threshold chosen on validation data, stored in the model
-file); each class goes through its own
-:class:`~firesight.pipeline.detector.MaskTracker` (opening → blobs → tracking → alarm), so fire
-and smoke are tracked and alarmed separately; a detection's score is the mean calibrated
-probability over its blob. ``stages["score"]`` is the probability map of the method's kind
-(the harness's pixel PR curve).
+file, unless ``[learned] fire_threshold`` / ``smoke_threshold`` set one); each class goes
+through its own :class:`~firesight.pipeline.detector.MaskTracker` (opening → blobs →
+tracking → alarm), so fire and smoke are tracked and alarmed separately; a detection's score
+is the mean calibrated probability over its blob. ``stages["score"]`` is the probability map
+of the method's kind (the harness's pixel PR curve).
 
 - ``learned``: fire (mask = fire).
 - ``learned-smoke``: smoke (mask = smoke).
@@ -47,18 +48,23 @@ class LearnedDetector(Detector):
 
     def __init__(self, config: Config | None = None, kinds: tuple[str, ...] = ("fire",),
                  name: str = "learned", model_path: str | Path | None = None,
-                 threads: int = 1):
+                 threads: int | None = None):
         self.config = config or Config()
+        lc = self.config.learned
         self.name = name
         self.kinds = kinds
         self.kind = kinds[0]
-        self.model = _model(Path(model_path) if model_path else None, threads)
+        model_path = model_path or lc.model or None
+        self.model = _model(Path(model_path) if model_path else None, threads or lc.threads)
+        self.upscale_below = lc.upscale_below
         missing = [k for k in kinds if k not in self.model.classes]
         if missing:
             from ..errors import MethodError
 
             raise MethodError(f"model {self.model.info.path} has no output for {missing}")
-        self.thresholds = {k: self.model.info.thresholds[k] for k in kinds}
+        own = {"fire": lc.fire_threshold, "smoke": lc.smoke_threshold}
+        self.thresholds = {k: (own[k] if own.get(k, -1.0) > 0 else self.model.info.thresholds[k])
+                           for k in kinds}
         self.tails = {k: MaskTracker(self.config, k) for k in kinds}  # type: ignore[arg-type]
         self.tail = self.tails[self.kind]
 
@@ -68,7 +74,8 @@ class LearnedDetector(Detector):
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
-        probs = self.model.probabilities(frame.image, self.kinds)
+        scale = 2 if max(frame.image.shape[:2]) < self.upscale_below else 1
+        probs = self.model.probabilities(frame.image, self.kinds, scale=scale)
         sw.lap("network")
         sw.timings.pop("network")  # split into the runtime's own stages (same total)
         sw.timings["network"] = probs.timings["network"]

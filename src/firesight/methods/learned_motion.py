@@ -12,6 +12,8 @@ candidates. Like every motion method it needs a previous frame: the first frame 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..config import Config
@@ -22,18 +24,24 @@ __all__ = ["LearnedRule", "learned_motion"]
 
 
 class LearnedRule:
-    """A colour-rule stand-in: RGB image → bool mask of learned fire probability ≥ threshold."""
+    """A colour-rule stand-in: RGB image → bool mask of learned fire probability ≥ threshold
+    (model, threads, threshold and upscaling from ``[learned]``, as for ``learned``)."""
 
-    def __init__(self, threads: int = 1):
-        self.model = _model(None, threads)
-        self.threshold = self.model.info.thresholds["fire"]
+    def __init__(self, config: Config | None = None):
+        lc = (config or Config()).learned
+        self.model = _model(Path(lc.model) if lc.model else None, lc.threads)
+        self.threshold = (lc.fire_threshold if lc.fire_threshold > 0
+                          else self.model.info.thresholds["fire"])
+        self.upscale_below = lc.upscale_below
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
-        return self.model.probabilities(image, ("fire",)).maps["fire"] >= self.threshold
+        scale = 2 if max(image.shape[:2]) < self.upscale_below else 1
+        return self.model.probabilities(image, ("fire",), scale=scale).maps["fire"] \
+            >= self.threshold
 
 
 def learned_motion(config: Config | None = None) -> VisibleDetector:
     """Factory of ``learned-motion`` (module doc)."""
     det = VisibleDetector(plus_config(config), "learned-motion")
-    det.rule = LearnedRule()
+    det.rule = LearnedRule(config)
     return det

@@ -31,37 +31,85 @@ def _describe(data_root: Path, s: SourceData) -> dict:
             **source_licence(data_root, s.name)}
 
 
+def _fit(data: Path, load: dict, cfg: TrainConfig, label: str) -> dict:
+    """Load the sources ``load`` selects and train one network (runs in a worker process when
+    the two trainings of ``--refit`` run side by side; the result does not depend on that)."""
+    t0 = time.perf_counter()
+    sources = [s for s in load_sources(data, **load) if s.items]
+    if not sources:
+        raise InputError(str(data), "no usable training items in any known layout")
+    print(f"[{label}] {len(sources)} sources, {sum(len(s.items) for s in sources)} items, "
+          f"loaded in {time.perf_counter() - t0:.0f} s", flush=True)
+    res = train(sources, cfg, progress=lambda k, loss, sec: print(
+        f"[{label}] step {k + 1}/{cfg.steps} loss {loss:.4f} {sec / 60:.1f} min", flush=True))
+    return {"state": {k: v.detach().numpy().copy() for k, v in res.model.state_dict().items()},
+            "losses": res.losses, "seconds": res.seconds,
+            "sources": [_describe(data, s) for s in sources],
+            "issues": [i.to_json() for s in sources for i in s.issues]}
+
+
+def _model_from(fit: dict, width: float):
+    import torch
+
+    from .model import FireSmokeNet
+
+    m = FireSmokeNet(width)
+    m.load_state_dict({k: torch.from_numpy(v) for k, v in fit["state"].items()})
+    m.eval()
+    return m
+
+
+def _run_fits(data: Path, jobs: list[tuple[dict, str]], cfg: TrainConfig, parallel: bool
+              ) -> list[dict]:
+    if not parallel or len(jobs) == 1:
+        return [_fit(data, load, cfg, label) for load, label in jobs]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(len(jobs), mp_context=mp.get_context("spawn")) as ex:
+        futs = [ex.submit(_fit, data, load, cfg, label) for load, label in jobs]
+        return [f.result() for f in futs]
+
+
 def train_detector(args: argparse.Namespace, log=print) -> dict:
-    """Run the whole task; returns the model card dict (also written to ``args.out``)."""
+    """Run the whole task; returns the model card dict (also written to ``args.out``).
+
+    Without ``--refit`` one network is trained with the validation sources held out, validated
+    (calibration, thresholds, per-source scores) and shipped. With ``--refit`` (the default) a
+    second network with the same recipe and seed is trained on **all** sources, validation
+    sources included, and shipped with the first one's temperatures and thresholds; the card's
+    scores stay those of the first (validation) network, which never saw the scored sources.
+    """
     t_start = time.perf_counter()
     val_pat = _patterns(args.val)
     syn_pat = _patterns(args.synthetic)
     excl = _patterns(args.exclude)
-    sources = list(load_sources(args.data, exclude=excl + val_pat, max_side=args.max_side,
-                                frame_step=args.frame_step, synthetic=syn_pat))
+    refit = bool(getattr(args, "refit", False)) and bool(val_pat)
+    common = {"max_side": args.max_side, "frame_step": args.frame_step, "synthetic": syn_pat}
     val_sources = list(load_sources(args.data, include=val_pat, exclude=excl + syn_pat,
                                     max_side=640, frame_step=args.frame_step)) if val_pat else []
-    issues = [i.to_json() for s in sources + val_sources for i in s.issues]
+    log(f"validation sources: {len(val_sources)} "
+        f"({sum(len(s.items) for s in val_sources)} items)")
+    cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr,
+                      seed=args.seed, threads=args.threads, width=args.width,
+                      mine_fraction=args.mine_fraction)
+    jobs = [({"exclude": excl + val_pat, **common}, "validation model")]
+    if refit:
+        jobs.append(({"exclude": excl, **common}, "shipped model, all sources"))
+    fits = _run_fits(args.data, jobs, cfg, parallel=getattr(args, "jobs", 1) > 1)
+    fit = fits[0]
+    issues = fit["issues"] + [i.to_json() for s in val_sources for i in s.issues]
     for i in issues:
         log(f"data issue: {i['path']}: {i['problem']}")
-    train_src = [s for s in sources if s.items]
-    if not train_src:
-        raise InputError(str(args.data), "no usable training items in any known layout")
-    n_items = sum(len(s.items) for s in train_src)
-    log(f"training sources: {len(train_src)} ({n_items} items); validation sources: "
-        f"{len(val_sources)} ({sum(len(s.items) for s in val_sources)} items); "
-        f"{len(issues)} data issues; loaded in {time.perf_counter() - t_start:.0f} s")
-    cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr,
-                      seed=args.seed, threads=args.threads, width=args.width)
-    res = train(train_src, cfg, progress=lambda k, loss, sec: log(
-        f"step {k + 1}/{cfg.steps} loss {loss:.4f} {sec / 60:.1f} min"))
+    train_desc = fit["sources"]
+    res_model = _model_from(fit, cfg.width)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / args.name
     base_meta = {"input_size": cfg.crop, "seed": cfg.seed,
                  "temperature": {c: 1.0 for c in CLASSES}, "thresholds": {c: 0.5 for c in CLASSES}}
-    export_onnx(res.model, path, base_meta)
-    err = max_export_error(res.model, path)
+    export_onnx(res_model, path, base_meta)
+    err = max_export_error(res_model, path)
     notes = [
         "Licences: the weights are derived from the training sources in the table; several "
         "state no licence for their images or restrict them to research use (see each "
@@ -79,7 +127,20 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         validation = {"per_source": {}, "pooled": {}, "curves": {}}
         notes.append("no validation sources matched --val: thresholds 0.5 and T = 1 are "
                      "defaults, not chosen on data")
-    export_onnx(res.model, path, meta)  # final file: calibrated temperatures and thresholds
+    export_onnx(res_model, path, meta)  # calibrated temperatures and thresholds
+    shipped_model = res_model
+    if refit:
+        val_path = path.with_name(path.stem + ".validation" + path.suffix)
+        path.replace(val_path)
+        shipped_model = _model_from(fits[1], cfg.width)
+        export_onnx(shipped_model, path, meta)
+        err = max_export_error(shipped_model, path)
+        notes.insert(0, f"The shipped file is a refit: the same recipe and seed trained on all "
+                     f"sources, the validation sources included; its temperatures and "
+                     f"thresholds are those chosen for the validation network "
+                     f"({val_path.name}, which never saw the validation sources). The scores "
+                     f"below are the validation network's; the shipped network has no score on "
+                     f"held-out data of its own here.")
     seconds = time.perf_counter() - t_start
     la = os.getloadavg() if hasattr(os, "getloadavg") else (0, 0, 0)
     card = {
@@ -93,13 +154,16 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         "seed": cfg.seed,
         "config": {k: getattr(cfg, k) for k in ("steps", "batch", "crop", "lr", "weight_decay",
                                                "threads", "width", "pretrain_fraction",
+                                               "mine_fraction", "scale_range",
                                                "image_loss_weight", "dice_weight",
                                                "group_weights")},
-        "train_seconds": res.seconds,
+        "train_seconds": max(f["seconds"] for f in fits),
+        "refit": refit,
+        "validation_model_file": (path.stem + ".validation" + path.suffix) if refit else None,
         "total_seconds": seconds,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, load average at the end "
                    f"{la[0]:.1f}/{la[1]:.1f}/{la[2]:.1f} (shared machine)",
-        "parameters": count_parameters(res.model),
+        "parameters": count_parameters(shipped_model),
         "file_bytes": path.stat().st_size,
         "opset": OPSET,
         "export_max_abs_error": err,
@@ -115,12 +179,13 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
                     "used for pre-training only (the first "
                     f"{cfg.pretrain_fraction:.0%} of the steps) and never scored",
         "sources": {
-            "train": [_describe(args.data, s) for s in train_src if not s.synthetic],
-            "pretrain": [_describe(args.data, s) for s in train_src if s.synthetic],
+            "train": [d for d in train_desc if d["group"] != "synthetic"],
+            "pretrain": [d for d in train_desc if d["group"] == "synthetic"],
             "validation": [_describe(args.data, s) for s in val_sources],
         },
         "validation": validation,
-        "losses_every_25": res.losses[::25],
+        "losses_every_25": fit["losses"][::25],
+        **({"losses_every_25_shipped": fits[1]["losses"][::25]} if refit else {}),
         "issues": issues,
         "notes": notes,
     }

@@ -25,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "the layouts of docs/evaluation.md")
     p.add_argument("--out", type=Path, required=True,
                    help="output folder: fire_smoke.onnx, model_card.json, model_card.md")
-    p.add_argument("--steps", type=int, default=1300, help="optimiser steps (default 1300)")
+    p.add_argument("--steps", type=int, default=4500, help="optimiser steps (default 4500)")
     p.add_argument("--batch", type=int, default=12, help="crops per step (default 12)")
     p.add_argument("--crop", type=int, default=192, help="training crop size, px (default 192)")
     p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
@@ -43,6 +43,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--synthetic", default=",".join(DEFAULT_SYNTHETIC),
                    help="patterns of pre-training-only sources (default '*synthetic*')")
     p.add_argument("--exclude", default="", help="patterns of sources not to use at all")
+    p.add_argument("--mine-fraction", type=float, default=0.5,
+                   help="share of draws from a source with flame-free items that pick among "
+                   "them by hardness (hard-negative mining; default 0.5, 0 = off)")
+    p.add_argument("--refit", action=argparse.BooleanOptionalAction, default=True,
+                   help="also train the same recipe on all sources, validation sources "
+                   "included, and ship that network with the validation network's thresholds "
+                   "(default on; --no-refit ships the validation network itself)")
+    p.add_argument("--jobs", type=int, default=2,
+                   help="with --refit, train the two networks in this many processes side by "
+                   "side (default 2; the weights do not depend on it)")
     p.add_argument("--max-fpr", type=float, default=0.05,
                    help="image-level false-positive rate allowed when choosing thresholds")
     p.add_argument("--name", default="fire_smoke.onnx", help="model file name")

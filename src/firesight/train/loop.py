@@ -5,9 +5,16 @@ kind: video masks, web masks, box sets, image-level folders, smoke sets), with f
 weights, then a source and an item uniformly. Synthetic sources are drawn only during the first
 ``pretrain_fraction`` of the steps (pre-training), never afterwards and never scored.
 
-**Augmentation** (numpy/OpenCV, seeded per step): random scale 0.6–1.4, random ``crop``×``crop``
-window (padding marked unknown), horizontal flip, mild brightness/contrast/saturation jitter
-(no hue change: colour is the evidence).
+**Hard-negative mining.** Every item whose fire target is all ``NEG`` (the flame-free photos,
+box-set frames without fire) keeps a *hardness*: an exponential moving average of its last
+image-level loss (how strongly the network still calls it fire), starting at 1. When a source
+with such items is drawn, with probability ``mine_fraction`` the item is drawn among its
+negatives with probability ∝ hardness instead of uniformly — the sunsets and autumn leaves the
+network still confuses with flames come back more often than the ones it has learned.
+
+**Augmentation** (numpy/OpenCV, seeded per step): random scale ``scale_range``, random
+``crop``×``crop`` window (padding marked unknown), horizontal flip, mild
+brightness/contrast/saturation jitter (no hue change: colour is the evidence).
 
 **Loss** per class over the output grid (1/2 resolution), with the target values of
 :mod:`firesight.train.data`:
@@ -15,7 +22,7 @@ window (padding marked unknown), horizontal flip, mild brightness/contrast/satur
 - pixel: binary cross-entropy on ``POS``/``NEG`` pixels + soft Dice over the batch;
 - image (multiple-instance): the pooled score = mean of the top-``k`` logits (k = 1 % of the
   region, ≥ 4) over the region that must contain the class (``POS``∪``WEAK``) is pushed up; over
-  a crop whose labelled pixels are all ``NEG`` the pooled score of the whole crop is pushed down —
+  a crop whose labelled pixels are all ``NEG`` the pooled score of those pixels is pushed down —
   this is where flame-free look-alikes (sunsets, autumn leaves) teach what is *not* fire.
 
 **Determinism.** ``torch.manual_seed``, ``torch.use_deterministic_algorithms(True)``, a fixed
@@ -46,7 +53,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class TrainConfig:
-    steps: int = 1300
+    steps: int = 4500
     batch: int = 12
     crop: int = 192
     lr: float = 3e-3
@@ -55,11 +62,13 @@ class TrainConfig:
     threads: int = 1
     width: float = 1.0
     pretrain_fraction: float = 0.2
+    mine_fraction: float = 0.5
+    scale_range: tuple[float, float] = (0.5, 1.5)
     image_loss_weight: float = 0.5
     dice_weight: float = 0.5
     group_weights: dict[str, float] = field(default_factory=lambda: {
-        "video-masks": 0.20, "web-masks": 0.25, "boxes": 0.20, "image-level": 0.25,
-        "smoke": 0.10})
+        "video-masks": 0.20, "web-masks": 0.22, "boxes": 0.18, "image-level": 0.25,
+        "smoke": 0.15})
 
 
 @dataclass
@@ -93,10 +102,10 @@ def seed_everything(seed: int, threads: int) -> None:
     torch.use_deterministic_algorithms(True)
 
 
-def _augment(img: np.ndarray, tgt: np.ndarray, crop: int, rng: np.random.Generator
-             ) -> tuple[np.ndarray, np.ndarray]:
+def _augment(img: np.ndarray, tgt: np.ndarray, crop: int, rng: np.random.Generator,
+             scale_range: tuple[float, float] = (0.6, 1.4)) -> tuple[np.ndarray, np.ndarray]:
     h, w = img.shape[:2]
-    s = float(rng.uniform(0.6, 1.4))
+    s = float(rng.uniform(*scale_range))
     if max(h, w) * s < crop * 0.75:  # small images (250 px folders): keep them near crop size
         s = crop * 0.9 / max(h, w)
     nh, nw = max(8, round(h * s)), max(8, round(w * s))
@@ -142,8 +151,13 @@ def _topk_mean(logits: torch.Tensor, region: torch.Tensor) -> torch.Tensor:
     return torch.topk(vals, k).values.mean()
 
 
-def losses(logits: torch.Tensor, target: torch.Tensor, cfg: TrainConfig) -> torch.Tensor:
-    """Pixel BCE + Dice + multiple-instance image loss (module doc); ``target`` N×2×h×w uint8."""
+def losses(logits: torch.Tensor, target: torch.Tensor, cfg: TrainConfig,
+           negative_terms: dict[int, float] | None = None) -> torch.Tensor:
+    """Pixel BCE + Dice + multiple-instance image loss (module doc); ``target`` N×2×h×w uint8.
+
+    With ``negative_terms``, the fire image loss of every all-``NEG`` crop is stored there by
+    batch index (the hardness of :class:`Sampler`'s mining).
+    """
     t = target.long()
     total = logits.new_zeros(())
     for c in range(logits.shape[1]):
@@ -162,8 +176,13 @@ def losses(logits: torch.Tensor, target: torch.Tensor, cfg: TrainConfig) -> torc
             present = (tn == POS) | (tn == WEAK)
             if present.any():
                 img_terms.append(F.softplus(-_topk_mean(ln, present)))
-            elif (tn == NEG).any() and not (tn == IGNORE).any():
-                img_terms.append(F.softplus(_topk_mean(ln, torch.ones_like(tn, dtype=torch.bool))))
+            elif (tn == NEG).any():
+                # every labelled pixel is background (padding and unlabelled pixels are not
+                # evidence either way): the crop's pooled score is pushed down
+                term = F.softplus(_topk_mean(ln, tn == NEG))
+                img_terms.append(term)
+                if negative_terms is not None and c == 0:
+                    negative_terms[n] = float(term.detach())
         if img_terms:
             total = total + cfg.image_loss_weight * torch.stack(img_terms).mean()
     return total
@@ -178,6 +197,38 @@ class Sampler:
         for s in sources:
             if s.items:
                 self.groups.setdefault(group_of(s), []).append(s)
+        # hard-negative mining: per source, the indices of its fire-negative items and their
+        # hardness (module doc)
+        self.negatives: dict[str, np.ndarray] = {}
+        self.hardness: dict[str, np.ndarray] = {}
+        for group in self.groups.values():
+            for s in group:
+                neg = np.array([k for k, it in enumerate(s.items) if (it.target[0] == NEG).all()],
+                               np.int64)
+                if neg.size:
+                    self.negatives[s.name] = neg
+                    self.hardness[s.name] = np.ones(neg.size)
+        self.last: list[tuple[str, int] | None] = []
+
+    def _item(self, src: SourceData, rng: np.random.Generator) -> int:
+        neg = self.negatives.get(src.name)
+        if neg is not None and self.cfg.mine_fraction > 0 and rng.random() < self.cfg.mine_fraction:
+            h = self.hardness[src.name]
+            return int(neg[int(rng.choice(neg.size, p=h / h.sum()))])
+        return int(rng.integers(len(src.items)))
+
+    def update(self, terms: dict[int, float], decay: float = 0.5) -> None:
+        """Feed back the image losses of the last batch's negative crops (mining hardness)."""
+        for n, v in terms.items():
+            ref = self.last[n] if n < len(self.last) else None
+            if ref is None:
+                continue
+            name, k = ref
+            neg = self.negatives[name]
+            j = int(np.searchsorted(neg, k))
+            if j < neg.size and neg[j] == k:
+                h = self.hardness[name]
+                h[j] = decay * h[j] + (1 - decay) * max(v, 1e-3)
 
     def weights(self, step: int) -> dict[str, float]:
         w = {g: self.cfg.group_weights.get(g, 0.1) for g in self.groups if g != "synthetic"}
@@ -194,11 +245,14 @@ class Sampler:
         names = sorted(w)
         p = np.array([w[g] for g in names])
         imgs, tgts = [], []
+        self.last = []
         for _ in range(self.cfg.batch):
             g = names[int(rng.choice(len(names), p=p))]
             src = self.groups[g][int(rng.integers(len(self.groups[g])))]
-            it = src.items[int(rng.integers(len(src.items)))]
-            i, t = _augment(it.image, it.target, self.cfg.crop, rng)
+            k = self._item(src, rng)
+            it = src.items[k]
+            self.last.append((src.name, k) if src.name in self.negatives else None)
+            i, t = _augment(it.image, it.target, self.cfg.crop, rng, self.cfg.scale_range)
             imgs.append(i)
             tgts.append(_half(t))
         x = np.stack(imgs).transpose(0, 3, 1, 2).astype(np.float32) / 255.0
@@ -225,7 +279,9 @@ def train(sources: list[SourceData], cfg: TrainConfig,
     for step in range(cfg.steps):
         x, t = sampler.batch(step)
         logits = model(torch.from_numpy(x))
-        loss = losses(logits, torch.from_numpy(t), cfg)
+        terms: dict[int, float] = {}
+        loss = losses(logits, torch.from_numpy(t), cfg, terms)
+        sampler.update(terms)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()

@@ -1,0 +1,41 @@
+"""The ``[learned]`` section: run-time settings of the learned visible methods (issue 13)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .section import Section
+
+__all__ = ["LearnedConfig"]
+
+
+@dataclass(frozen=True)
+class LearnedConfig(Section):
+    """Methods ``learned``, ``learned-smoke``, ``learned-fire-smoke`` and ``learned-motion``.
+
+    ``model``: the ONNX model file (``firesight train detector`` writes one); empty = the model
+    shipped inside the package. ``threads``: ONNX Runtime intra-op threads (1 = the one-core
+    budget the speed targets are set for). ``fire_threshold`` / ``smoke_threshold``: the
+    calibrated probability a pixel needs; a negative value = the threshold stored in the model
+    file (chosen on validation data, see its model card). ``upscale_below``: frames whose long
+    side is shorter than this many pixels run through the network at twice their size (the
+    probability map is brought back to the frame size), so a fire of a few pixels in a small
+    frame still spans several output cells of the 1/2-resolution head; 0 = never.
+    """
+
+    SECTION = "learned"
+
+    model: str = ""
+    threads: int = 1
+    fire_threshold: float = -1.0
+    smoke_threshold: float = -1.0
+    upscale_below: int = 0
+
+    def check(self) -> None:
+        self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
+        for key in ("fire_threshold", "smoke_threshold"):
+            v = getattr(self, key)
+            self._require(v < 0 or 0.0 < v < 1.0, key,
+                          f"must be in (0, 1), or negative for the model's own, got {v}")
+        self._require(self.upscale_below >= 0, "upscale_below",
+                      f"must be ≥ 0, got {self.upscale_below}")
