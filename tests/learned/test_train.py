@@ -167,3 +167,16 @@ def test_negative_crop_with_padding_still_pushes_its_score_down() -> None:
     terms_high: dict[int, float] = {}
     assert losses(high, t, cfg, terms_high) > losses(low, t, cfg, terms_low)
     assert terms_high[0] > terms_low[0] > 0
+
+
+def test_threshold_rule_balances_pixel_f1_and_youden_j_within_the_fpr_limit() -> None:
+    from firesight.train.validate import _balance
+
+    rows = [{"pixel_f1": 0.5, "image_tpr": 1.0, "image_fpr": 0.6},   # 0.9
+            {"pixel_f1": 0.7, "image_tpr": 0.9, "image_fpr": 0.2},   # 1.4  ← best balance
+            {"pixel_f1": 0.6, "image_tpr": 0.5, "image_fpr": 0.04}]  # 1.06 ← only one ≤ 0.05
+    assert max(range(3), key=lambda j: _balance(rows, j)) == 1
+    ok = [j for j, r in enumerate(rows) if r["image_fpr"] <= 0.05]
+    assert max(ok, key=lambda j: _balance(rows, j)) == 2
+    tie = [{"pixel_f1": 0.5, "image_tpr": 1.0, "image_fpr": 0.5}] * 2
+    assert max(range(2), key=lambda j: _balance(tie, j)) == 0  # ties → the lower threshold

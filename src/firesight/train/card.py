@@ -92,6 +92,22 @@ def write_card(out_dir: Path, card: dict[str, Any]) -> tuple[Path, Path]:
         L.append(f"- {c}: " + ", ".join(f"{k} {_fmt(v)}" for k, v in r.items()))
     L += ["", "These are validation numbers: the thresholds and the temperature were chosen on "
           "these same sources (the network never trained on them).", ""]
+    sc = card["validation"].get("source_curves") or {}
+    if sc:
+        show = (0.3, 0.5, 0.7, 0.9)
+        L += ["### Per source at other thresholds (for `[learned] fire_threshold` / "
+              "`smoke_threshold`)", "",
+              "Pixel F1 · image TPR · image FPR (– where the source has no such label):", "",
+              "| source | class | " + " | ".join(f"p ≥ {t}" for t in show) + " |",
+              "|---|---|" + "---|" * len(show)]
+        for name, per in sorted(sc.items()):
+            for c, rows in sorted(per.items()):
+                by = {round(r["threshold"], 2): r for r in rows}
+                cells = [" · ".join(_fmt(by[t].get(k)) for k in ("pixel_f1", "image_tpr",
+                                                                "image_fpr"))
+                         if t in by else "" for t in show]
+                L.append(f"| {name} | {c} | " + " | ".join(cells) + " |")
+        L.append("")
     if card.get("notes"):
         L += ["## Notes", ""] + [f"- {n}" for n in card["notes"]] + [""]
     mp = out_dir / "model_card.md"

@@ -121,7 +121,8 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
     if val_sources:
         v = validate(path, val_sources, max_fpr=args.max_fpr)
         meta = {**base_meta, "temperature": v.temperature, "thresholds": v.thresholds}
-        validation = {"per_source": v.per_source, "pooled": v.pooled, "curves": v.curves}
+        validation = {"per_source": v.per_source, "pooled": v.pooled, "curves": v.curves,
+                      "source_curves": v.source_curves}
     else:
         meta = base_meta
         validation = {"per_source": {}, "pooled": {}, "curves": {}}
@@ -171,13 +172,16 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         "temperature": meta["temperature"],
         "thresholds": meta["thresholds"],
         "threshold_rule": f"per class, on the grid 0.05…0.95, the largest pooled pixel F1 + "
-                          f"image TPR on the validation sources among thresholds whose "
-                          f"image-level FPR on validation negatives is ≤ {args.max_fpr}; when no "
-                          f"threshold reaches it, the largest pixel F1 + image TPR − image FPR",
+                          f"image TPR − image FPR on the validation sources among thresholds "
+                          f"whose image-level FPR on validation negatives is ≤ {args.max_fpr} "
+                          f"(else among all)",
         "protocol": "whole sources held out for validation (a clip, a dataset folder is never "
                     "split): " + ", ".join(s.name for s in val_sources) + "; synthetic sources "
                     "used for pre-training only (the first "
-                    f"{cfg.pretrain_fraction:.0%} of the steps) and never scored",
+                    f"{cfg.pretrain_fraction:.0%} of the steps) and never scored"
+                    + ("; the shipped network is a refit of the same recipe and seed on all "
+                       "sources, validation sources included, with the validation network's "
+                       "temperatures and thresholds" if refit else ""),
         "sources": {
             "train": [d for d in train_desc if d["group"] != "synthetic"],
             "pretrain": [d for d in train_desc if d["group"] == "synthetic"],

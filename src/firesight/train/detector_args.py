@@ -53,6 +53,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=2,
                    help="with --refit, train the two networks in this many processes side by "
                    "side (default 2; the weights do not depend on it)")
-    p.add_argument("--max-fpr", type=float, default=0.05,
-                   help="image-level false-positive rate allowed when choosing thresholds")
+    p.add_argument("--max-fpr", type=float, default=1.0,
+                   help="largest image-level false-positive rate on the validation negatives a "
+                   "threshold may have (default 1: no limit; the threshold with the best pixel "
+                   "F1 + TPR − FPR is chosen among those within it)")
     p.add_argument("--name", default="fire_smoke.onnx", help="model file name")

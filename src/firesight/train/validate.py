@@ -9,9 +9,12 @@ SegmentationModel`, ONNX Runtime), so the numbers are those of what ships.
 - **Image decision** at threshold ``t``: the frame is flagged when the mask ``p ≥ t`` after the
   3×3 opening still has a connected component of ≥ ``min_area`` pixels (the method's tail,
   blobs ``min_area`` = 10 by default).
-- **Threshold choice** (per class, on the grid 0.05…0.95): the largest pooled pixel F1 plus
-  image-level TPR among thresholds whose image-level FPR on the validation negatives is ≤
-  ``max_fpr``; if none qualifies, the largest pixel F1 + TPR − FPR (Youden's J).
+- **Threshold choice** (per class, on the grid 0.05…0.95): the largest *balance* — pooled pixel
+  F1 + image-level TPR − image-level FPR (pixel F1 plus Youden's J) — among the thresholds
+  whose image-level FPR on the validation negatives is ≤ ``max_fpr`` (default 1: no limit);
+  if none qualifies, the largest balance among all. (A hard 5 % limit, the earlier default,
+  pushed the fire threshold to 0.9 where the validation network found 0.40 of the fire
+  images: the limit was met on indoor look-alikes by missing small and dim fires.)
 """
 
 from __future__ import annotations
@@ -86,6 +89,8 @@ class Validation:
     per_source: dict[str, dict[str, dict[str, float | None]]]
     pooled: dict[str, dict[str, float | None]]
     curves: dict[str, list[dict[str, float | None]]]
+    source_curves: dict[str, dict[str, list[dict[str, float | None]]]] | None = None
+    """Per source and class, the scores at every threshold of :data:`THRESHOLDS`."""
 
 
 def _fit_temperature(logits: list[np.ndarray], labels: list[np.ndarray]) -> float:
@@ -102,7 +107,14 @@ def _fit_temperature(logits: list[np.ndarray], labels: list[np.ndarray]) -> floa
     return best_t
 
 
-def validate(model_path, sources: list[SourceData], max_fpr: float = 0.05, min_area: int = 10,
+def _balance(rows: list[dict[str, float | None]], j: int) -> tuple[float, int]:
+    """Pixel F1 + Youden's J (image TPR − image FPR) of threshold ``j``; ties → lower ``j``."""
+    r = rows[j]
+    return ((r.get("pixel_f1") or 0.0) + (r.get("image_tpr") or 0.0)
+            - (r.get("image_fpr") or 0.0), -j)
+
+
+def validate(model_path, sources: list[SourceData], max_fpr: float = 1.0, min_area: int = 10,
              pixel_sample: int = 4000, seed: int = 0) -> Validation:
     """Calibrate, choose thresholds and score every validation source (module doc)."""
     seg = SegmentationModel(model_path)
@@ -159,6 +171,7 @@ def validate(model_path, sources: list[SourceData], max_fpr: float = 0.05, min_a
     per_source: dict[str, dict[str, dict[str, float | None]]] = {}
     pooled: dict[str, dict[str, float | None]] = {}
     curves: dict[str, list[dict[str, float | None]]] = {}
+    source_curves: dict[str, dict[str, list[dict[str, float | None]]]] = {}
     for c in classes:
         tot = _Acc.new()
         for a in acc[c].values():
@@ -167,17 +180,14 @@ def validate(model_path, sources: list[SourceData], max_fpr: float = 0.05, min_a
         curves[c] = [{"threshold": THRESHOLDS[j], **rows[j]} for j in range(len(THRESHOLDS))]
         ok = [j for j, r in enumerate(rows)
               if r.get("image_fpr") is None or r["image_fpr"] <= max_fpr]
-        if ok:
-            j = max(ok, key=lambda j: ((rows[j].get("pixel_f1") or 0.0)
-                                       + (rows[j].get("image_tpr") or 0.0), -j))
-        elif rows:  # no threshold reaches max_fpr: balance them (pixel F1 + Youden's J)
-            j = max(range(len(rows)), key=lambda j: ((rows[j].get("pixel_f1") or 0.0)
-                                                     + (rows[j].get("image_tpr") or 0.0)
-                                                     - (rows[j].get("image_fpr") or 0.0), -j))
+        if rows:  # the best balance among the thresholds within max_fpr (else among all)
+            j = max(ok or range(len(rows)), key=lambda j, rows=rows: _balance(rows, j))
         else:
             j = 9
         thresholds[c] = THRESHOLDS[j] if tot.pixel_items or tot.img_pos or tot.img_neg else 0.5
         pooled[c] = {"threshold": thresholds[c], **tot.at(j)}
         for name, a in sorted(acc[c].items()):
             per_source.setdefault(name, {})[c] = {"threshold": thresholds[c], **a.at(j)}
-    return Validation(temperature, thresholds, per_source, pooled, curves)
+            source_curves.setdefault(name, {})[c] = [
+                {"threshold": THRESHOLDS[i], **a.at(i)} for i in range(len(THRESHOLDS))]
+    return Validation(temperature, thresholds, per_source, pooled, curves, source_curves)
