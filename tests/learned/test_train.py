@@ -31,7 +31,7 @@ def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def trained(tiny: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("model")
-    rc = main(["train", "detector", str(tiny), "--out", str(out), *TINY,
+    rc = main(["train", "detector", str(tiny), "--out", str(out), *TINY, "--refit",
                "--val", "visible-fire-video/clip-b,image-labels/*"])
     assert rc == 0
     return out
@@ -109,7 +109,7 @@ def test_onnx_export_matches_pytorch(tmp_path: Path) -> None:
 
 
 def test_refit_ships_all_source_network_with_validation_thresholds(trained: Path) -> None:
-    """--refit (default): the shipped network trained on every source; the validation network
+    """--refit: the shipped network trained on every source; the validation network
     (never saw the validation sources) is kept beside it and gave the thresholds."""
     card = json.loads((trained / "model_card.json").read_text())
     assert card["refit"] is True
@@ -123,8 +123,8 @@ def test_refit_ships_all_source_network_with_validation_thresholds(trained: Path
     assert "refit" in (trained / "model_card.md").read_text()
 
 
-def test_no_refit_ships_the_validation_network(tiny: Path, tmp_path: Path) -> None:
-    rc = main(["train", "detector", str(tiny), "--out", str(tmp_path), *TINY, "--no-refit",
+def test_default_ships_the_validation_network(tiny: Path, tmp_path: Path) -> None:
+    rc = main(["train", "detector", str(tiny), "--out", str(tmp_path), *TINY,
                "--val", "visible-fire-video/clip-b"])
     assert rc == 0
     card = json.loads((tmp_path / "model_card.json").read_text())

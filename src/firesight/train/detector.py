@@ -75,7 +75,7 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
     """Run the whole task; returns the model card dict (also written to ``args.out``).
 
     Without ``--refit`` one network is trained with the validation sources held out, validated
-    (calibration, thresholds, per-source scores) and shipped. With ``--refit`` (the default) a
+    (calibration, thresholds, per-source scores) and shipped (the default). With ``--refit`` a
     second network with the same recipe and seed is trained on **all** sources, validation
     sources included, and shipped with the first one's temperatures and thresholds; the card's
     scores stay those of the first (validation) network, which never saw the scored sources.

@@ -46,10 +46,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mine-fraction", type=float, default=0.5,
                    help="share of draws from a source with flame-free items that pick among "
                    "them by hardness (hard-negative mining; default 0.5, 0 = off)")
-    p.add_argument("--refit", action=argparse.BooleanOptionalAction, default=True,
+    p.add_argument("--refit", action=argparse.BooleanOptionalAction, default=False,
                    help="also train the same recipe on all sources, validation sources "
                    "included, and ship that network with the validation network's thresholds "
-                   "(default on; --no-refit ships the validation network itself)")
+                   "(default off: measured, the transferred thresholds do not fit the refit "
+                   "network — docs/learned.md)")
     p.add_argument("--jobs", type=int, default=2,
                    help="with --refit, train the two networks in this many processes side by "
                    "side (default 2; the weights do not depend on it)")
