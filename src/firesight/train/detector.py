@@ -40,8 +40,12 @@ def _fit(data: Path, load: dict, cfg: TrainConfig, label: str) -> dict:
         raise InputError(str(data), "no usable training items in any known layout")
     print(f"[{label}] {len(sources)} sources, {sum(len(s.items) for s in sources)} items, "
           f"loaded in {time.perf_counter() - t0:.0f} s", flush=True)
-    res = train(sources, cfg, progress=lambda k, loss, sec: print(
-        f"[{label}] step {k + 1}/{cfg.steps} loss {loss:.4f} {sec / 60:.1f} min", flush=True))
+    def progress(k: int, loss: float, sec: float) -> None:
+        eta = sec / (k + 1) * (cfg.steps - k - 1) / 60
+        print(f"[{label}] step {k + 1}/{cfg.steps} loss {loss:.4f} {sec / 60:.1f} min "
+              f"(≈ {eta:.0f} min left)", flush=True)
+
+    res = train(sources, cfg, progress=progress)
     return {"state": {k: v.detach().numpy().copy() for k, v in res.model.state_dict().items()},
             "losses": res.losses, "seconds": res.seconds,
             "sources": [_describe(data, s) for s in sources],
