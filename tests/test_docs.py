@@ -115,7 +115,8 @@ def _leaves(data: dict, prefix: str = "") -> dict[str, object]:
 
 @pytest.mark.parametrize("name", preset_names())
 def test_every_preset_value_is_in_the_preset_table(name):
-    text = (METHODS / "visible.md").read_text(encoding="utf-8")
+    page = {"learned": "learned.md"}.get(name, "visible.md")
+    text = (METHODS / page).read_text(encoding="utf-8")
     table = text[text.index("### Presets"):]
     header = next(line for line in table.splitlines() if line.startswith("| key |"))
     column = [c.strip() for c in header.strip("|").split("|")].index(f"`{name}`")

@@ -184,3 +184,17 @@ def test_learned_section_sets_threshold_model_and_upscaling(tmp_path: Path) -> N
     for bad in ({"fire_threshold": 1.5}, {"threads": 0}, {"upscale_below": -1}):
         with pytest.raises(ConfigError, match="learned"):
             config_from_dict({"learned": bad})
+
+
+def test_learned_preset_merges_fragments_unless_the_user_says_otherwise() -> None:
+    from firesight.config import config_from_dict
+
+    assert make_detector("learned").config.blobs.merge_gap == 15
+    assert make_detector("learned-fire-smoke").config.blobs.merge_gap == 15
+    own = make_detector("learned", config_from_dict({"blobs": {"merge_gap": 0}}))
+    assert own.config.blobs.merge_gap == 0  # the user's file wins, also at the default value
+    det = make_detector("learned")
+    det.thresholds["fire"] = 0.0
+    img = np.zeros((40, 60, 3), np.uint8)
+    r = det.process(Frame(img, 0, 0.0, "0"))
+    assert len(r.detections) == 1

@@ -24,11 +24,20 @@ class OpeningConfig(Section):
 
 @dataclass(frozen=True)
 class BlobConfig(Section):
-    """Blob counter (§4): components smaller than ``min_area`` pixels are ignored."""
+    """Blob counter (§4): components smaller than ``min_area`` pixels are ignored.
+
+    ``merge_gap`` (px, 0 = off, not in the thesis): mask pieces at most this far apart are one
+    blob (one detection), so a flame or plume broken into fragments is not counted several
+    times.
+    """
 
     SECTION = "blobs"
     min_area: int = 10
     connectivity: Literal[4, 8] = 8
+    merge_gap: int = 0
+
+    def check(self) -> None:
+        self._require(self.merge_gap >= 0, "merge_gap", f"must be ≥ 0, got {self.merge_gap}")
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ import dataclasses
 from pathlib import Path
 
 from ..config import Config
+from ..config.presets import apply_preset
 from ..learned.runtime import SegmentationModel
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..types import Frame, FrameResult
@@ -102,13 +103,18 @@ class LearnedDetector(Detector):
                            sw.timings)
 
 
+def _preset(config: Config | None) -> Config:
+    """The ``learned`` preset (``config/presets/learned.toml``) under the user's values."""
+    return apply_preset(config or Config(), "learned")
+
+
 def learned(config: Config) -> LearnedDetector:
-    return LearnedDetector(config, ("fire",), "learned")
+    return LearnedDetector(_preset(config), ("fire",), "learned")
 
 
 def learned_smoke(config: Config) -> LearnedDetector:
-    return LearnedDetector(config, ("smoke",), "learned-smoke")
+    return LearnedDetector(_preset(config), ("smoke",), "learned-smoke")
 
 
 def learned_fire_smoke(config: Config) -> LearnedDetector:
-    return LearnedDetector(config, ("fire", "smoke"), "learned-fire-smoke")
+    return LearnedDetector(_preset(config), ("fire", "smoke"), "learned-fire-smoke")

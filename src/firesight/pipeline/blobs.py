@@ -24,24 +24,69 @@ def blob_labels(
     )
 
 
+def _merged_labels(mask: np.ndarray, gap: int, connectivity: int
+                   ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """Components of ``mask`` where pieces ``≤ gap`` px apart (Chebyshev) count as one blob.
+
+    The mask is dilated by a square of radius ``r = ⌈(gap − 1) / 2⌉`` (two pixels at distance d
+    join iff ``d ≤ 2r + 1``: exact for odd ``gap``, even values act as ``gap + 1``), labelled, and
+    each original pixel takes its dilated component's label; area, box and centroid are those of
+    the original pixels only.
+    """
+    r = max(0, -(-(gap - 1) // 2))
+    grown = cv2.dilate(mask.view(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+    n, big = cv2.connectedComponents(grown, connectivity=connectivity, ltype=cv2.CV_32S)
+    labels = np.where(mask, big, 0).astype(np.int32)
+    ys, xs = np.nonzero(mask)
+    lab = labels[ys, xs]
+    area = np.bincount(lab, minlength=n)
+    stats = np.zeros((n, 5), np.int64)
+    cents = np.zeros((n, 2))
+    if lab.size:
+        x0 = np.full(n, np.iinfo(np.int64).max)
+        y0 = x0.copy()
+        x1 = np.full(n, -1)
+        y1 = x1.copy()
+        np.minimum.at(x0, lab, xs)
+        np.minimum.at(y0, lab, ys)
+        np.maximum.at(x1, lab, xs)
+        np.maximum.at(y1, lab, ys)
+        ok = area > 0
+        stats[ok, 0], stats[ok, 1] = x0[ok], y0[ok]
+        stats[ok, 2], stats[ok, 3] = x1[ok] - x0[ok] + 1, y1[ok] - y0[ok] + 1
+        cents[ok, 0] = np.bincount(lab, xs, n)[ok] / area[ok]
+        cents[ok, 1] = np.bincount(lab, ys, n)[ok] / area[ok]
+    stats[:, 4] = area
+    return n, labels, stats, cents
+
+
 def label_blobs(
-    mask: np.ndarray, min_area: int = 1, connectivity: int = 8
+    mask: np.ndarray, min_area: int = 1, connectivity: int = 8, merge_gap: int = 0
 ) -> tuple[list[Blob], np.ndarray]:
-    """:func:`count_blobs` plus the component image its labels refer to (one labelling pass)."""
-    n, labels, stats, cents = blob_labels(mask, connectivity)
+    """:func:`count_blobs` plus the component image its labels refer to (one labelling pass).
+
+    ``merge_gap`` > 0: pieces at most that many pixels apart form one blob (not in the thesis:
+    a flame or a plume the mask breaks into fragments is one detection, not several).
+    """
+    if merge_gap > 0:
+        check_mask(mask)
+        n, labels, stats, cents = _merged_labels(mask, merge_gap, connectivity)
+    else:
+        n, labels, stats, cents = blob_labels(mask, connectivity)
     blobs = []
     for k in range(1, n):
         x, y, w, h, area = (int(v) for v in stats[k])
-        if area >= min_area:
+        if area >= min_area and area > 0:
             blobs.append(Blob(k, area, (x, y, w, h), (float(cents[k, 0]), float(cents[k, 1]))))
     blobs.sort(key=lambda b: -b.area)
     return blobs, labels
 
 
-def count_blobs(mask: np.ndarray, min_area: int = 1, connectivity: int = 8) -> list[Blob]:
+def count_blobs(mask: np.ndarray, min_area: int = 1, connectivity: int = 8,
+                merge_gap: int = 0) -> list[Blob]:
     """Connected components of ``mask`` with area ≥ ``min_area`` pixels, largest first.
 
     Each blob has its label in the component image, area (pixels), bbox ``(x, y, w, h)`` and
     centroid ``(x, y)`` in pixels.
     """
-    return label_blobs(mask, min_area, connectivity)[0]
+    return label_blobs(mask, min_area, connectivity, merge_gap)[0]

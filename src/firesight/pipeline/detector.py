@@ -110,7 +110,8 @@ class MaskTracker:
             stopwatch.lap("opening")
         else:
             mask = candidate
-        blobs, labels = label_blobs(mask, cfg.blobs.min_area, cfg.blobs.connectivity)
+        blobs, labels = label_blobs(mask, cfg.blobs.min_area, cfg.blobs.connectivity,
+                                    cfg.blobs.merge_gap)
         stopwatch.lap("blobs")
         detections = []
         alarm = False
