@@ -45,6 +45,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..flow.lucas_kanade import Flow
+from .components import components, foreground
 from .spots import annulus_max
 
 __all__ = ["RADII", "FEATURE_NAMES", "ring_scores", "Candidates", "find_candidates",
@@ -78,12 +79,22 @@ def ring_scores(a: np.ndarray, radii: Sequence[int] = RADII) -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class Candidates:
     """Candidate spots of one frame: ``labels`` (int32 H×W, 0 = none, 1…n), ``n`` candidates,
-    ``mask`` (bool), ``stats`` (n×5 ``x, y, w, h, area`` of each, row i = label i + 1)."""
+    ``mask`` (bool), ``stats`` (n×5 ``x, y, w, h, area`` of each, row i = label i + 1);
+    ``pixels``: the mask's pixels ``(idx, ys, xs, ids)`` in row-major order (flat index,
+    coordinates, label) when the caller has them (:func:`find_candidates` does)."""
 
     labels: np.ndarray
     n: int
     mask: np.ndarray
     stats: np.ndarray
+    pixels: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def pixel_list(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``pixels``, computed from ``mask`` and ``labels`` when not given."""
+        if self.pixels is not None:
+            return self.pixels
+        idx, ys, xs = foreground(self.mask)
+        return idx, ys, xs, self.labels.ravel()[idx]
 
     @property
     def boxes(self) -> list[tuple[int, int, int, int]]:
@@ -100,22 +111,32 @@ def find_candidates(score: np.ndarray, prominence: float, extent: float = 0.5,
                          f"{prominence}, {extent}")
     core = score >= prominence
     low = score >= extent * prominence
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(low.view(np.uint8), connectivity=8,
-                                                        ltype=cv2.CV_32S)
-    keep = np.zeros(n, bool)
-    keep[lab[core]] = True
-    keep &= stats[:, cv2.CC_STAT_AREA] >= min_area
+    comp = components(low)  # labels, boxes and areas from the (few) low pixels
+    keep = np.zeros(comp.n, bool)
+    keep[comp.labels.ravel()[np.flatnonzero(core)]] = True
+    keep &= comp.stats[:, cv2.CC_STAT_AREA] >= min_area
     keep[0] = False
-    new = np.zeros(n, np.int32)
-    new[keep] = np.arange(1, int(keep.sum()) + 1, dtype=np.int32)
-    labels = new[lab]
-    return Candidates(labels, int(keep.sum()), labels > 0, stats[keep].astype(np.int64))
+    k = int(keep.sum())
+    new = np.zeros(comp.n, np.int32)
+    new[keep] = np.arange(1, k + 1, dtype=np.int32)
+    sel = keep[comp.ids]
+    idx, ids = comp.idx[sel], new[comp.ids[sel]]
+    labels = np.zeros(score.shape, np.int32)
+    labels.ravel()[idx] = ids
+    mask = np.zeros(score.shape, bool)
+    mask.ravel()[idx] = True
+    return Candidates(labels, k, mask, comp.stats[keep], (idx, comp.ys[sel], comp.xs[sel], ids))
 
 
 def temporal_std(history: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
     """Temporal standard deviation of the frames ``history`` at the ``mask`` pixels (float32
     vector, in ``mask`` pixel order)."""
-    stack = np.stack([h[mask] for h in history]).astype(np.float32)
+    return _temporal_std(history, np.flatnonzero(mask))
+
+
+def _temporal_std(history: Sequence[np.ndarray], idx: np.ndarray) -> np.ndarray:
+    """:func:`temporal_std` at the flat pixel indices ``idx``."""
+    stack = np.stack([h.ravel()[idx] for h in history]).astype(np.float32)
     return stack.std(axis=0)
 
 
@@ -163,8 +184,7 @@ def candidate_features(
     if n == 0:
         return out
     col = {name: i for i, name in enumerate(FEATURE_NAMES)}
-    ys, xs = np.nonzero(cands.mask)
-    ids = cands.labels[ys, xs]
+    idx, ys, xs, ids = cands.pixel_list()
     st = cands.stats.astype(np.float64)
     w, h, area = st[:, 2], st[:, 3], st[:, 4]
     out[:, col["area"]] = area
@@ -172,12 +192,12 @@ def candidate_features(
     out[:, col["box_h"]] = h
     out[:, col["fill"]] = area / (w * h)
     out[:, col["aspect"]] = np.maximum(w, h) / np.minimum(w, h)
-    vals = a[ys, xs].astype(np.float64)
+    vals = a.ravel()[idx].astype(np.float64)
     peak = _max_per(ids, vals, n)
     out[:, col["peak"]] = peak
     out[:, col["mean"]] = _per(ids, vals, n)
     for k, r in enumerate(RADII):
-        out[:, col[f"ring_{r}"]] = _max_per(ids, rings[k][ys, xs].astype(np.float64), n)
+        out[:, col[f"ring_{r}"]] = _max_per(ids, rings[k].ravel()[idx].astype(np.float64), n)
     bgs, dev, block = background
     by, bx = ys // block, xs // block
     bg = np.full(n + 1, 255.0)
@@ -204,21 +224,21 @@ def candidate_features(
     out[:, col["frame_pixels"]] = np.log10(a.size)
     hist_frames = [f for f in history if f.shape == a.shape]
     if hist_frames:
-        out[:, col["flicker"]] = _per(ids, temporal_std([*hist_frames, a], cands.mask), n)
+        out[:, col["flicker"]] = _per(ids, _temporal_std([*hist_frames, a], idx), n)
         prev = hist_frames[-1]
-        out[:, col["diff"]] = _per(ids, np.abs(vals - prev[ys, xs]), n)
+        out[:, col["diff"]] = _per(ids, np.abs(vals - prev.ravel()[idx]), n)
     masks = [m for m in past_masks if m.shape == a.shape]
     if masks:
         hits = np.zeros(n + 1)
         for m in masks:
-            hits += np.bincount(ids[m[ys, xs]], minlength=n + 1) > 0
+            hits += np.bincount(ids[m.ravel()[idx]], minlength=n + 1) > 0
         out[:, col["persistence"]] = hits[1:] / len(masks)
     if flow is not None and flow.u.shape == a.shape:
         out[:, col["lk_valid"]] = 0.0
-        ok = flow.valid[ys, xs]
+        ok = flow.valid.ravel()[idx]
         g = ids[ok]
-        fu = flow.u[ys, xs][ok].astype(np.float64)
-        fv = flow.v[ys, xs][ok].astype(np.float64)
+        fu = flow.u.ravel()[idx][ok].astype(np.float64)
+        fv = flow.v.ravel()[idx][ok].astype(np.float64)
         k = np.bincount(g, minlength=n + 1).astype(np.float64)
         out[:, col["lk_valid"]] = k[1:] / area
         if g.size:

@@ -37,8 +37,8 @@ spot keeps its own extent. On a UAV still of a front over cool forest (D ≈ 0) 
 whole burning region; on an 8-bit ground camera whose terrain is bright and textured the level
 sits above the terrain's texture and a small distant fire stays its own size.
 
-Everything is vectorised (dilations, one labelling per distinct level, NumPy indexing); no
-per-pixel loop.
+Everything is vectorised (dilations, NumPy indexing; the growth is one flood fill per grown
+region, inside a window around its spot, :func:`region_at_level`); no per-pixel loop.
 """
 
 from __future__ import annotations
@@ -48,12 +48,13 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from ..errors import InputError
 from ..validate import check_gray
+from .components import components
 
-__all__ = ["annulus_max", "spot_score", "HotSpots", "hot_spots", "local_background", "grow_spots"]
+__all__ = ["annulus_max", "spot_score", "HotSpots", "hot_spots", "local_background", "grow_spots",
+           "region_at_level"]
 
 
 def annulus_max(a: np.ndarray, r: int, r_out: int | None = None) -> np.ndarray:
@@ -156,6 +157,7 @@ def grow_spots(
     block: int = 8,
     summit: str = "spots",
     background: tuple[np.ndarray, np.ndarray] | None = None,
+    margin: int = 16,
 ) -> np.ndarray:
     """Each spot of ``spots`` grown into the connected region hotter than its own level
     ``L = B + max(fraction · (P − B), spread · D)`` (module docstring: ``P`` the spot's peak,
@@ -164,15 +166,21 @@ def grow_spots(
     ``max_fraction`` of the frame and the spot is its summit (``summit``: ``"spots"`` — no other
     spot in it has a higher peak; ``"image"`` — no pixel in it is hotter than the spot's peak;
     ``"off"``); otherwise the spot keeps its own extent. Levels are rounded up to multiples of
-    ``step`` grey levels (one labelling per distinct level). ``background``: the
-    ``local_background(a, scale, block)`` the caller already has (not computed twice)."""
+    ``step`` grey levels. ``background``: the ``local_background(a, scale, block)`` the caller
+    already has (not computed twice).
+
+    The region of a spot is found by a flood fill of ``{A ≥ L}`` from the spot's pixels
+    (:func:`region_at_level`) inside a window around the spot (``margin`` px on each side of
+    its box, doubled until the region is complete or already too large), not by labelling the
+    whole frame: the cost follows the regions' size, not the frame's. Spots at the same level
+    whose pixels fall into one region share it. ``margin`` changes only the speed, never the
+    result."""
     out = spots.copy()
-    n, lab = cv2.connectedComponents(spots.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    comp = components(spots)
+    n, lab, sstats, ys, xs, ids = comp.n, comp.labels, comp.stats, comp.ys, comp.xs, comp.ids
     if n <= 1:
         return out
-    ys, xs = np.nonzero(spots)
-    ids = lab[ys, xs]
-    vals = a[ys, xs].astype(np.int32)
+    vals = a.ravel()[comp.idx].astype(np.int32)
     peak = np.zeros(n, np.int32)
     np.maximum.at(peak, ids, vals)
     bgs, dev = local_background(a, scale, block) if background is None else background
@@ -185,28 +193,71 @@ def grow_spots(
     level = np.maximum(np.ceil(level / step) * step, bg + 1).astype(np.int32)
     level[0] = 256
     limit = max_fraction * a.size
-    spot_level = level[ids]
     for lv in np.unique(level[1:]):
         if lv > 255:
             continue
-        n2, lab2, stats, _ = cv2.connectedComponentsWithStats(
-            (a >= lv).view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
-        sel = spot_level == lv
-        comp = lab2[ys[sel], xs[sel]]
-        keep = np.zeros(n2, bool)
-        keep[comp] = True
-        keep &= stats[:, cv2.CC_STAT_AREA] <= limit
-        keep[0] = False
-        cand = np.nonzero(keep)[0]
-        if summit != "off" and cand.size:
-            own = np.zeros(n2, np.int32)
-            np.maximum.at(own, comp, vals[sel])
-            if summit == "image":  # the region's hottest pixel is the seeding spot's peak
-                top = np.asarray(ndimage.maximum(a, lab2, cand), np.int32)
-            else:  # "spots": no other spot in the region has a higher peak
-                top_all = np.zeros(n2, np.int32)
-                np.maximum.at(top_all, lab2[ys, xs], vals)
-                top = top_all[cand]
-            keep[cand[top > own[cand]]] = False
-        out |= keep[lab2]
+        lv = int(lv)
+        covered = np.zeros(a.shape, bool)  # pixels of the regions already found at this level
+        for i in np.nonzero(level == lv)[0]:
+            x, y, w, h = (int(v) for v in sstats[i, :4])
+            box = np.s_[y:y + h, x:x + w]
+            seeds = (lab[box] == i) & (a[box] >= lv)
+            while True:  # one region per pass: a spot may touch several regions of {A ≥ L}
+                free = seeds & ~covered[box]
+                if not free.any():
+                    break
+                k = int(np.argmax(free))
+                region, (y0, x0), area = region_at_level(a, y + k // w, x + k % w, lv, limit,
+                                                         (x, y, w, h), margin)
+                rh, rw = region.shape
+                win = np.s_[y0:y0 + rh, x0:x0 + rw]
+                covered[win] |= region
+                if area > limit:
+                    continue
+                if summit != "off":
+                    ra, rl = a[win][region], lab[win][region]  # the region's pixels
+                    own = int(ra[level[rl] == lv].max())  # the seeding spots' hottest pixel
+                    # "image": no pixel of the region is hotter; "spots": no spot pixel is
+                    top = int(ra.max()) if summit == "image" else int(ra[rl > 0].max())
+                    if top > own:
+                        continue
+                out[win] |= region
     return out
+
+
+def region_at_level(
+    a: np.ndarray,
+    sy: int,
+    sx: int,
+    level: int,
+    limit: float,
+    box: tuple[int, int, int, int],
+    margin: int = 16,
+) -> tuple[np.ndarray, tuple[int, int], int]:
+    """The 8-connected region of ``{a ≥ level}`` that contains pixel ``(sy, sx)`` (which must
+    be in it), by flood fill (``cv2.floodFill``, fixed range) inside the window ``box = (x, y,
+    w, h)`` grown by ``margin`` px on each side. While the region reaches an edge of the window
+    that is not an edge of the image, the margin doubles and the fill is redone — unless the
+    region already has more than ``limit`` pixels (it can only be larger). Returns the region
+    (bool, cropped to its bounding box), that box's top-left ``(y0, x0)`` and the region's
+    area (exact when ≤ ``limit``; otherwise a lower bound > ``limit``)."""
+    hh, ww = a.shape
+    x, y, w, h = box
+    m = max(1, int(margin))
+    flags = 8 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (1 << 8)
+    lo = int(a[sy, sx]) - int(level)
+    if lo < 0:
+        raise InputError("region seed", f"pixel ({sy}, {sx}) = {a[sy, sx]} is below the "
+                         f"level {level}")
+    while True:
+        y0, y1 = max(y - m, 0), min(y + h + m, hh)
+        x0, x1 = max(x - m, 0), min(x + w + m, ww)
+        mask = np.zeros((y1 - y0 + 2, x1 - x0 + 2), np.uint8)
+        area, _, _, (rx, ry, rw, rh) = cv2.floodFill(a[y0:y1, x0:x1], mask, (sx - x0, sy - y0),
+                                                     0, lo, 255, flags)
+        open_edge = ((rx == 0 and x0 > 0) or (ry == 0 and y0 > 0)
+                     or (rx + rw == x1 - x0 and x1 < ww) or (ry + rh == y1 - y0 and y1 < hh))
+        if not open_edge or area > limit:
+            region = mask[1 + ry:1 + ry + rh, 1 + rx:1 + rx + rw].view(bool)
+            return region, (y0 + ry, x0 + rx), int(area)
+        m *= 2

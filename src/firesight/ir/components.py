@@ -1,0 +1,68 @@
+"""Connected components of a sparse mask with their boxes and areas, computed from the mask's
+foreground pixels only (not in the thesis; a speed kernel of ``ir-plus`` / ``ir-learned``).
+
+``cv2.connectedComponentsWithStats`` updates its statistics pixel by pixel over the whole frame
+(≈ 5× the labelling itself on a 640×512 frame); a thermal candidate mask has a few thousand
+foreground pixels. :func:`components` labels with ``cv2.connectedComponents`` and takes the
+boxes and areas from the foreground pixel list (``np.flatnonzero``, row-major — the order
+``np.nonzero`` gives, far faster on a 2-D array), with ``np.minimum.at`` / ``np.maximum.at`` /
+``np.bincount``. The statistics equal OpenCV's for every label ≥ 1 (label 0, the background,
+gets zeros); the pixel list is handed on to the callers, which need it anyway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["Components", "components", "foreground"]
+
+
+def foreground(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(idx, ys, xs)``: flat indices and coordinates of the nonzero pixels of a 2-D mask, in
+    row-major order (as ``np.nonzero``)."""
+    idx = np.flatnonzero(mask)
+    ys, xs = np.divmod(idx, mask.shape[1])
+    return idx, ys, xs
+
+
+@dataclass(frozen=True, eq=False)
+class Components:
+    """``n`` labels (0 = background) of ``labels`` (int32 H×W); ``stats`` (n × 5, int64: ``x, y,
+    w, h, area`` as ``cv2.CC_STAT_*``; row 0 zeros); the foreground pixels ``idx``, ``ys``,
+    ``xs`` (row-major) and their labels ``ids``."""
+
+    n: int
+    labels: np.ndarray
+    stats: np.ndarray
+    idx: np.ndarray
+    ys: np.ndarray
+    xs: np.ndarray
+    ids: np.ndarray
+
+
+def components(mask: np.ndarray, connectivity: int = 8) -> Components:
+    """Connected components of the bool (or 0/1 uint8) ``mask`` (module docstring)."""
+    m = mask.view(np.uint8)
+    n, lab = cv2.connectedComponents(m, connectivity=connectivity, ltype=cv2.CV_32S)
+    idx, ys, xs = foreground(m)
+    ids = lab.ravel()[idx]
+    stats = np.zeros((n, 5), np.int64)
+    if n > 1:
+        h, w = m.shape
+        x0 = np.full(n, w, np.int64)
+        np.minimum.at(x0, ids, xs)
+        x1 = np.full(n, -1, np.int64)
+        np.maximum.at(x1, ids, xs)
+        y0 = np.full(n, h, np.int64)
+        np.minimum.at(y0, ids, ys)
+        y1 = np.full(n, -1, np.int64)
+        np.maximum.at(y1, ids, ys)
+        stats[1:, 0] = x0[1:]
+        stats[1:, 1] = y0[1:]
+        stats[1:, 2] = x1[1:] - x0[1:] + 1
+        stats[1:, 3] = y1[1:] - y0[1:] + 1
+        stats[1:, 4] = np.bincount(ids, minlength=n)[1:]
+    return Components(n, lab, stats, idx, ys, xs, ids)
