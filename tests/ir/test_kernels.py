@@ -143,3 +143,86 @@ def test_components_match_opencv_stats(seed, h, w, density, connectivity):
     np.testing.assert_array_equal(c.ys, ys)
     np.testing.assert_array_equal(c.xs, xs)
     np.testing.assert_array_equal(c.ids, lab[ys, xs])
+
+
+# --- the verifier's tree evaluation -------------------------------------------------------
+
+def random_ensemble(rng: np.random.Generator, n_trees: int, max_leaves: int, n_feat: int,
+                    grid: np.ndarray):
+    """Random binary trees in the flattened layout of ``TreeEnsemble`` (global node indices,
+    trees concatenated), thresholds drawn from ``grid`` (so ties with the data are common)."""
+    from firesight.ir.verifier import TreeEnsemble
+
+    feat, thr, ml, left, right, leaf, val, roots = [], [], [], [], [], [], [], []
+    depth = 0
+
+    def node(d: int, budget: int) -> int:
+        nonlocal depth
+        i = len(feat)
+        for arr in (feat, thr, ml, left, right, leaf, val):
+            arr.append(0)
+        depth = max(depth, d)
+        if budget <= 1 or rng.random() < 0.15:
+            leaf[i], val[i] = True, float(rng.normal())
+            return i
+        feat[i] = int(rng.integers(n_feat))
+        thr[i] = float(rng.choice(grid))
+        ml[i] = bool(rng.random() < 0.5)
+        k = int(rng.integers(1, budget))
+        left[i] = node(d + 1, k)
+        right[i] = node(d + 1, budget - k)
+        return i
+
+    for _ in range(n_trees):
+        roots.append(node(0, int(rng.integers(1, max_leaves + 1))))
+    return TreeEnsemble(np.asarray(feat, np.int32), np.asarray(thr, np.float64),
+                        np.asarray(ml, bool), np.asarray(left, np.int32),
+                        np.asarray(right, np.int32), np.asarray(leaf, bool),
+                        np.asarray(val, np.float64), np.asarray(roots, np.int32),
+                        float(rng.normal()), depth)
+
+
+def walk_one(trees, row: np.ndarray, root: int) -> int:
+    """One sample down one tree, as scikit-learn does it."""
+    node = root
+    while not trees.leaf[node]:
+        v = row[trees.feature[node]]
+        go_left = v <= trees.threshold[node] if not np.isnan(v) else trees.missing_left[node]
+        node = trees.left[node] if go_left else trees.right[node]
+    return int(node)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 12), st.sampled_from([1, 2, 5, 15, 40, 70]),
+       st.integers(1, 6), st.integers(0, 60), st.integers(1, 9))
+def test_tree_evaluation_matches_per_sample_walk(seed, n_trees, max_leaves, n_feat, n, chunk):
+    rng = np.random.default_rng(seed)
+    grid = np.array([-np.inf, -2.0, -0.5, 0.0, 0.5, 1.0, 3.0, np.inf])
+    trees = random_ensemble(rng, n_trees, max_leaves, n_feat, grid)
+    x = rng.choice(np.concatenate([grid, [np.nan, 0.25, -1.0, 7.0]]), size=(n, n_feat))
+    fast = trees.exit_leaves(x, chunk=chunk)
+    ref = np.array([[walk_one(trees, row, r) for row in x] for r in trees.roots],
+                   np.intp).reshape(len(trees.roots), n)
+    np.testing.assert_array_equal(fast, ref)
+    np.testing.assert_array_equal(trees.decision(x), trees.decision_walk(x))  # same floats
+    ends = [*trees.roots[1:].tolist(), len(trees.leaf)]
+    most = max(int(trees.leaf[r:e].sum()) for r, e in
+               zip(trees.roots.tolist(), ends, strict=True))
+    assert (trees._quickscorer() is None) == (most > 64)  # more than 64 leaves: the walk
+
+
+def test_shipped_model_evaluation_equals_walk_on_real_like_rows():
+    from firesight.ir.verifier import load_verifier
+
+    trees = load_verifier().trees
+    assert trees._quickscorer() is not None  # the shipped model takes the fast path
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(700, 33)) * rng.choice([0.1, 1, 10, 100], size=33)
+    x[rng.random(x.shape) < 0.15] = np.nan
+    # values exactly on the thresholds, where ≤ and < differ
+    split = ~trees.leaf
+    f, t = trees.feature[split], trees.threshold[split]
+    pick = rng.integers(len(f), size=500)
+    x[rng.integers(700, size=500), f[pick]] = t[pick]
+    np.testing.assert_array_equal(trees.exit_leaves(x), trees._walk(x))
+    np.testing.assert_array_equal(trees.decision(x), trees.decision_walk(x))

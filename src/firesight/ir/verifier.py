@@ -10,7 +10,10 @@ index, threshold, where missing values go, left/right child, leaf flag and leaf 
 probability of fire is ``σ(baseline + Σ_trees leaf value)``; a sample goes left at a split
 when ``x ≤ threshold`` (or when x is NaN and ``missing_left``), as in scikit-learn.
 
-Evaluation walks all trees at once, one NumPy step per depth level (no per-sample loop).
+Evaluation tests every split of every tree at once and finds each tree's exit leaf from bit
+masks (:meth:`TreeEnsemble.exit_leaves`, "QuickScorer"); the plain walk of all trees at once,
+one NumPy step per depth level, is kept as its reference (:meth:`TreeEnsemble.decision_walk`).
+Neither has a per-sample loop.
 """
 
 from __future__ import annotations
@@ -51,8 +54,64 @@ class TreeEnsemble:
     depth: int
 
     def decision(self, x: np.ndarray) -> np.ndarray:
-        """Raw scores ``baseline + Σ leaf values`` of the rows of ``x`` (n × F)."""
+        """Raw scores ``baseline + Σ leaf values`` of the rows of ``x`` (n × F): the leaf of
+        every (tree, sample) by :meth:`exit_leaves`, then the same sum over trees as
+        :meth:`decision_walk` (identical floats)."""
         x = np.asarray(x, np.float64)
+        return self.baseline + self.value[self.exit_leaves(x)].sum(axis=0)
+
+    def exit_leaves(self, x: np.ndarray, chunk: int = 1024) -> np.ndarray:
+        """The leaf (global node index) each row of ``x`` reaches in each tree (trees × n),
+        with every split of every tree tested at once (the bit-vector traversal of Lucchese et
+        al., "QuickScorer", SIGIR 2015): the leaves of a tree are numbered left to right, and a
+        split that sends the sample right rules out the leaves of its left subtree (a bit mask);
+        with all the tree's splits that go right applied, the exit leaf is the lowest leaf left.
+        Equal to walking the tree (:meth:`decision_walk`; the tests pin it).
+
+        The comparisons run on small integers: per feature, the sorted distinct thresholds
+        ``t`` of its splits; a value ``v`` becomes ``b = #{t < v}`` (``np.searchsorted``), and
+        ``v ≤ t_k ⟺ b ≤ k`` exactly, ±inf included. A missing value (NaN) sorts after every
+        threshold (goes right); the splits that send it left read a second copy of the
+        feature where NaN is −1. Trees with more than 64 leaves fall back to the walk.
+        ``chunk`` rows at a time (bounded memory)."""
+        x = np.asarray(x, np.float64)
+        n = x.shape[0]
+        qs = self._quickscorer()
+        if qs is None:
+            return self._walk(x)
+        cuts, feat, mleft, kbin, clear, leaf_of = qs
+        n_feat = x.shape[1] if x.ndim == 2 else 0
+        if len(cuts) > n_feat:
+            raise InputError("verifier features", f"the trees read {len(cuts)} feature columns, "
+                             f"got shape {x.shape}")
+        col = feat + n_feat * mleft  # missing-left splits read the NaN → −1 copy
+        trees = np.arange(leaf_of.shape[0])[:, None]
+        out = np.empty((leaf_of.shape[0], n), np.intp)
+        for i in range(0, n, chunk):
+            xc = x[i:i + chunk]
+            m = xc.shape[0]
+            bins = np.zeros((2 * n_feat, m), np.int16)
+            for f, t in enumerate(cuts):
+                if len(t):
+                    v = xc[:, f]
+                    b = np.searchsorted(t, v)
+                    bins[f] = b
+                    bins[n_feat + f] = np.where(np.isnan(v), -1, b)
+            right = bins[col] > kbin[:, :, None]  # trees × splits × m: goes right
+            ruled_out = np.bitwise_or.reduce(right * clear[:, :, None], axis=1)  # trees × m
+            left = ~ruled_out
+            low = left & (ruled_out + clear.dtype.type(1))  # lowest set bit of ~ruled_out
+            k = np.log2(low.astype(np.float64)).astype(np.intp)  # its index: the exit leaf
+            out[:, i:i + m] = leaf_of[trees, k]
+        return out
+
+    def decision_walk(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`decision` by walking all trees at once, one NumPy step per depth level (the
+        reference for :meth:`exit_leaves`)."""
+        x = np.asarray(x, np.float64)
+        return self.baseline + self.value[self._walk(x)].sum(axis=0)
+
+    def _walk(self, x: np.ndarray) -> np.ndarray:
         n = x.shape[0]
         feat, thr, mleft, left, right = self._walk_tables()
         xt = np.ascontiguousarray(x.T).ravel()  # feature-major: x[i, f] = xt[f·n + i]
@@ -62,7 +121,7 @@ class TreeEnsemble:
             v = xt[feat[node] * n + col]
             go_left = (v <= thr[node]) | (np.isnan(v) & mleft[node])
             node = np.where(go_left, left[node], right[node])
-        return self.baseline + self.value[node].sum(axis=0)
+        return node
 
     def _walk_tables(self) -> tuple[np.ndarray, ...]:
         """Node tables where a leaf points to itself (so a walk needs no leaf test)."""
@@ -76,6 +135,79 @@ class TreeEnsemble:
             cached = (feat, thr, self.missing_left & ~self.leaf, left, right)
             object.__setattr__(self, "_tables", cached)
         return cached
+
+    def _quickscorer(self) -> tuple[Any, ...] | None:
+        """Tables of :meth:`exit_leaves`: the sorted distinct thresholds of each feature; per
+        (tree, split) — trees padded to the same number of splits with splits that never go
+        right — the feature read, whether missing values go left, the threshold's rank in its
+        feature's list, and the bits of the leaves it rules out when the sample goes right
+        (its left subtree's); and the leaf node of each (tree, leaf number). None when a tree
+        has more than 64 leaves."""
+        if "_qs" in self.__dict__:
+            return self.__dict__["_qs"]
+        trees = []
+        for root in self.roots.tolist():
+            leaves: list[int] = []
+            splits: list[tuple[int, int]] = []  # node, number of the first leaf under it
+            stack: list[int] = [int(root)]
+            while stack:  # pre-order, left first: the leaves come out left to right
+                node = stack.pop()
+                if self.leaf[node]:
+                    leaves.append(node)
+                else:
+                    splits.append((node, len(leaves)))
+                    stack.append(int(self.right[node]))
+                    stack.append(int(self.left[node]))
+            trees.append((leaves, splits))
+        max_leaves = max(len(lv) for lv, _ in trees)
+        if max_leaves > 64:
+            object.__setattr__(self, "_qs", None)
+            return None
+        dt = next(t for t, b in ((np.uint16, 16), (np.uint32, 32), (np.uint64, 64))
+                  if max_leaves <= b)
+        split = ~self.leaf
+        n_feat = int(self.feature[split].max()) + 1 if split.any() else 0
+        cuts = [np.unique(self.threshold[split & (self.feature == f)]) for f in range(n_feat)]
+        if max((len(c) for c in cuts), default=0) >= np.iinfo(np.int16).max:
+            object.__setattr__(self, "_qs", None)
+            return None
+        n_split = max(1, max(len(sp) for _, sp in trees))
+        shape = (len(trees), n_split)
+        feat = np.zeros(shape, np.intp)
+        mleft = np.zeros(shape, np.intp)
+        kbin = np.full(shape, np.iinfo(np.int16).max, np.int16)  # padding: never right
+        clear = np.zeros(shape, dt)
+        leaf_of = np.zeros((len(trees), max_leaves), np.intp)
+        below = self._left_leaves()
+        for t, (leaves, splits) in enumerate(trees):
+            leaf_of[t, :len(leaves)] = leaves
+            for j, (node, first) in enumerate(splits):
+                f = int(self.feature[node])
+                feat[t, j] = f
+                mleft[t, j] = int(self.missing_left[node])
+                kbin[t, j] = int(np.searchsorted(cuts[f], self.threshold[node]))
+                clear[t, j] = ((1 << int(below[node])) - 1) << first
+        cached = (cuts, feat, mleft, kbin, clear, leaf_of)
+        object.__setattr__(self, "_qs", cached)
+        return cached
+
+    def _left_leaves(self) -> np.ndarray:
+        """Number of leaves under each node's left child (0 for leaves)."""
+        m = len(self.leaf)
+        count = np.zeros(m, np.int64)
+        order = []  # post-order, iteratively
+        for root in self.roots.tolist():
+            stack = [int(root)]
+            while stack:
+                node = stack.pop()
+                order.append(node)
+                if not self.leaf[node]:
+                    stack.extend((int(self.left[node]), int(self.right[node])))
+        size = np.zeros(m, np.int64)
+        for node in reversed(order):  # children before parents
+            size[node] = 1 if self.leaf[node] else size[self.left[node]] + size[self.right[node]]
+        count[~self.leaf] = size[self.left[~self.leaf]]
+        return count
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         """P(fire) of each row of ``x``."""
