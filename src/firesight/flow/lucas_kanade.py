@@ -147,26 +147,118 @@ def _dense_level(i0: np.ndarray, i1: np.ndarray, window: int, weighting: Weighti
     v = np.zeros(i0.shape, np.float32)
     valid = np.zeros(i0.shape, bool)
     lam = np.zeros(i0.shape, np.float32)
-    x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
-    if w == 0 or h == 0:
+    gidx = np.flatnonzero(mask)  # row-major
+    if not len(gidx):
         return Flow(u, v, valid, lam)
-    # crop to the mask's box plus a margin covering the Sobel and window supports, so the
-    # sums inside the box equal the full-frame ones (border reflection only touches the margin)
-    m = window + 2
+    sums = _masked_sums(i0, i1, gidx, window, weighting)
+    su, sv, sval, slam = solve_2x2(*sums, min_eigenvalue)
+    for full, part in ((u, su), (v, sv), (valid, sval), (lam, slam)):
+        full.ravel()[gidx] = part
+    return Flow(u, v, valid, lam)
+
+
+TILE = 12
+"""Tile side (px) of :func:`_masked_sums`."""
+
+ALIGN = 64
+"""Column alignment (px) kept by :func:`_masked_sums`: a multiple of every SIMD width."""
+
+
+def _box_sums(i0: np.ndarray, i1: np.ndarray, gidx: np.ndarray, window: int,
+              weighting: Weighting) -> list[np.ndarray]:
+    """The five :func:`structure_sums` at the pixels ``gidx`` (flat, row-major), filtered on
+    the pixels' bounding box plus a margin covering the Sobel and window supports, so the sums
+    equal the full-frame ones (border reflection only touches the margin)."""
     hh, ww = i0.shape
-    y0, y1, x0, x1 = max(0, y - m), min(hh, y + h + m), max(0, x - m), min(ww, x + w + m)
+    m = window + 2
+    gy, gx = np.divmod(gidx, ww)
+    y0, y1 = max(0, int(gy.min()) - m), min(hh, int(gy.max()) + 1 + m)
+    x0, x1 = max(0, int(gx.min()) - m), min(ww, int(gx.max()) + 1 + m)
     crop = np.s_[y0:y1, x0:x1]
     sums = structure_sums(np.ascontiguousarray(i0[crop]), np.ascontiguousarray(i1[crop]),
                           window, weighting)
-    idx = np.flatnonzero(mask[crop])
-    su, sv, sval, slam = solve_2x2(*(s_.ravel().take(idx) for s_ in sums), min_eigenvalue)
-    for full, part in ((u, su), (v, sv), (valid, sval), (lam, slam)):
-        view = np.ascontiguousarray(full[crop]) if (x0, y0, x1, y1) != (0, 0, ww, hh) \
-            else full
-        view.ravel()[idx] = part
-        if view is not full:
-            full[crop] = view
-    return Flow(u, v, valid, lam)
+    idx = (gy - y0) * (x1 - x0) + (gx - x0)
+    return [s_.ravel().take(idx) for s_ in sums]
+
+
+def _masked_sums(i0: np.ndarray, i1: np.ndarray, gidx: np.ndarray, window: int,
+                 weighting: Weighting) -> list[np.ndarray]:
+    """The five :func:`structure_sums` at the pixels ``gidx`` (flat, row-major), equal — bit
+    for bit — to filtering the pixels' bounding box plus a margin ``m`` (the reference, and
+    the path taken when it is the smaller area). A pixel's sums depend only on the image
+    within ``m`` of it (or on the image edge, where the filters reflect) — and, in the last
+    bits, on whether OpenCV's row loop reaches it in a SIMD block or in the scalar tail at the
+    crop's right end. So:
+
+    - pixels in the bounding box's last ``ALIGN`` columns are filtered in crops ``[c0, x1)``
+      with the box's right end ``x1`` and ``c0 ≡ x0 (mod ALIGN)`` — the same tail as the box;
+    - the others, which the box reaches in SIMD blocks, in ``S × S`` crops (``S = TILE +
+      2m``) around their ``TILE × TILE`` tiles, moved inside the image at its edges, stacked
+      side by side in one image padded to a multiple of ``ALIGN`` columns (no tail; a crop at
+      the image's top or bottom edge has it at the stack's), and those at the image's left
+      edge one above the other in ``ALIGN``-wide crops (top to bottom: a crop at the image's
+      top or bottom edge is at the stack's).
+    """
+    hh, ww = i0.shape
+    m = window + 2
+    gy, gx = np.divmod(gidx, ww)
+    y0, y1 = max(0, int(gy.min()) - m), min(hh, int(gy.max()) + 1 + m)
+    x0, x1 = max(0, int(gx.min()) - m), min(ww, int(gx.max()) + 1 + m)
+    size = TILE + 2 * m
+    out = [np.empty(len(gidx), np.float32) for _ in range(5)]
+    ty, tx = gy // TILE, gx // TILE
+    cy = np.clip(ty * TILE - m, 0, hh - size)  # crop rows, moved inside the image
+    strip = gx >= x1 - ALIGN
+    c0 = x0 + ALIGN * max(0, (x1 - ALIGN - m - x0) // ALIGN)
+    left = ~strip & (tx * TILE - m < 0)
+    wide = ~strip & ~left
+    # the area each way: the box, or the crops (strip rows × its width, left crops, tiles)
+    n_strip = len(np.unique(cy[strip])) * (x1 - c0)
+    n_left = len(np.unique(cy[left])) * ALIGN
+    n_wide = len(np.unique(ty[wide] * (ww // TILE + 1) + tx[wide]))
+    if (hh < 2 * size or ww < 2 * ALIGN
+            or (n_strip + n_left + n_wide * size) * size >= (y1 - y0) * (x1 - x0)):
+        return _box_sums(i0, i1, gidx, window, weighting)
+    a0f, a1f = i0.ravel(), i1.ravel()
+    ar = np.arange(size)
+
+    def run(pick: np.ndarray, oy: np.ndarray, ox: np.ndarray, width: int,
+            side_by_side: bool) -> None:
+        """Filter the crops of origins (oy, ox) (each ``size × width``) of the pixels ``pick``
+        (``oy``, ``ox`` per pixel), stacked, and store their sums."""
+        key = oy * ww + ox
+        crops, inv = np.unique(key, return_inverse=True)  # sorted: top to bottom, left first
+        k = len(crops)
+        cols = np.arange(width)
+        if side_by_side:
+            flat = ar[:, None, None] * ww + crops[None, :, None] + cols[None, None, :]
+            flat = flat.reshape(size, k * width)
+            pad = -flat.shape[1] % ALIGN  # no scalar tail: pad to whole SIMD blocks
+            b0, b1 = a0f.take(flat), a1f.take(flat)
+            if pad:
+                b0, b1 = (np.pad(b, ((0, 0), (0, pad))) for b in (b0, b1))
+            pos = (gy[pick] - oy) * b0.shape[1] + inv * width + (gx[pick] - ox)
+        else:
+            flat = crops[:, None, None] + ar[None, :, None] * ww + cols[None, None, :]
+            b0, b1 = (a.take(flat.reshape(k * size, width)) for a in (a0f, a1f))
+            pos = (inv * size + gy[pick] - oy) * width + (gx[pick] - ox)
+        sums = structure_sums(b0, b1, window, weighting)
+        for o, s_ in zip(out, sums, strict=True):
+            o[pick] = s_.ravel().take(pos)
+
+    for group, width, side in ((wide, size, True), (left, ALIGN, False),
+                               (strip, x1 - c0, False)):
+        pick = np.flatnonzero(group)
+        if not len(pick):
+            continue
+        if group is wide:
+            ox = np.clip(tx[pick] * TILE - m, 0, ww - size)
+        elif group is left:
+            ox = np.zeros(len(pick), np.intp)
+        else:
+            ox = np.full(len(pick), c0, np.intp)
+        run(pick, cy[pick], ox, width, side)
+    return out
 
 
 def _warp(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:

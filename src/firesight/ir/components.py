@@ -17,13 +17,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["Components", "components", "foreground"]
+__all__ = ["Components", "components", "labelled", "box_stats", "foreground"]
 
 
 def foreground(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(idx, ys, xs)``: flat indices and coordinates of the nonzero pixels of a 2-D mask, in
     row-major order (as ``np.nonzero``)."""
-    idx = np.flatnonzero(mask)
+    idx = np.flatnonzero(mask if mask.dtype == np.bool_ else mask != 0)  # bool: ≈ 7× faster
     ys, xs = np.divmod(idx, mask.shape[1])
     return idx, ys, xs
 
@@ -43,26 +43,44 @@ class Components:
     ids: np.ndarray
 
 
-def components(mask: np.ndarray, connectivity: int = 8) -> Components:
-    """Connected components of the bool (or 0/1 uint8) ``mask`` (module docstring)."""
+def box_stats(ids: np.ndarray, ys: np.ndarray, xs: np.ndarray, n: int,
+              shape: tuple[int, int]) -> np.ndarray:
+    """``x, y, w, h, area`` (n × 5, int64) of the labels 1…n−1 of the pixels ``(ys, xs)`` with
+    labels ``ids`` (row 0 and labels without pixels: zeros)."""
+    stats = np.zeros((n, 5), np.int64)
+    if n <= 1 or not len(ids):
+        return stats
+    h, w = shape
+    x0 = np.full(n, w, np.int64)
+    np.minimum.at(x0, ids, xs)
+    x1 = np.full(n, -1, np.int64)
+    np.maximum.at(x1, ids, xs)
+    y0 = np.full(n, h, np.int64)
+    np.minimum.at(y0, ids, ys)
+    y1 = np.full(n, -1, np.int64)
+    np.maximum.at(y1, ids, ys)
+    area = np.bincount(ids, minlength=n)
+    has = area > 0
+    has[0] = False
+    stats[has, 0] = x0[has]
+    stats[has, 1] = y0[has]
+    stats[has, 2] = x1[has] - x0[has] + 1
+    stats[has, 3] = y1[has] - y0[has] + 1
+    stats[has, 4] = area[has]
+    return stats
+
+
+def labelled(mask: np.ndarray, connectivity: int = 8
+             ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(n, labels, idx, ys, xs, ids)``: ``cv2.connectedComponents`` of ``mask`` and its
+    foreground pixels with their labels (no statistics)."""
     m = mask.view(np.uint8)
     n, lab = cv2.connectedComponents(m, connectivity=connectivity, ltype=cv2.CV_32S)
-    idx, ys, xs = foreground(m)
-    ids = lab.ravel()[idx]
-    stats = np.zeros((n, 5), np.int64)
-    if n > 1:
-        h, w = m.shape
-        x0 = np.full(n, w, np.int64)
-        np.minimum.at(x0, ids, xs)
-        x1 = np.full(n, -1, np.int64)
-        np.maximum.at(x1, ids, xs)
-        y0 = np.full(n, h, np.int64)
-        np.minimum.at(y0, ids, ys)
-        y1 = np.full(n, -1, np.int64)
-        np.maximum.at(y1, ids, ys)
-        stats[1:, 0] = x0[1:]
-        stats[1:, 1] = y0[1:]
-        stats[1:, 2] = x1[1:] - x0[1:] + 1
-        stats[1:, 3] = y1[1:] - y0[1:] + 1
-        stats[1:, 4] = np.bincount(ids, minlength=n)[1:]
-    return Components(n, lab, stats, idx, ys, xs, ids)
+    idx, ys, xs = foreground(mask)
+    return n, lab, idx, ys, xs, lab.ravel()[idx]
+
+
+def components(mask: np.ndarray, connectivity: int = 8) -> Components:
+    """Connected components of the bool (or 0/1 uint8) ``mask`` (module docstring)."""
+    n, lab, idx, ys, xs, ids = labelled(mask, connectivity)
+    return Components(n, lab, box_stats(ids, ys, xs, n, lab.shape), idx, ys, xs, ids)

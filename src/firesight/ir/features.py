@@ -45,7 +45,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..flow.lucas_kanade import Flow
-from .components import components, foreground
+from .components import box_stats, foreground, labelled
 from .spots import annulus_max
 
 __all__ = ["RADII", "FEATURE_NAMES", "ring_scores", "Candidates", "find_candidates",
@@ -111,21 +111,23 @@ def find_candidates(score: np.ndarray, prominence: float, extent: float = 0.5,
                          f"{prominence}, {extent}")
     core = score >= prominence
     low = score >= extent * prominence
-    comp = components(low)  # labels, boxes and areas from the (few) low pixels
-    keep = np.zeros(comp.n, bool)
-    keep[comp.labels.ravel()[np.flatnonzero(core)]] = True
-    keep &= comp.stats[:, cv2.CC_STAT_AREA] >= min_area
+    n, lab, idx, ys, xs, ids = labelled(low)  # boxes and areas below, of the kept ones only
+    keep = np.zeros(n, bool)
+    keep[lab.ravel()[np.flatnonzero(core)]] = True
     keep[0] = False
+    if min_area > 1:
+        keep &= np.bincount(ids, minlength=n) >= min_area
     k = int(keep.sum())
-    new = np.zeros(comp.n, np.int32)
+    new = np.zeros(n, np.int32)
     new[keep] = np.arange(1, k + 1, dtype=np.int32)
-    sel = keep[comp.ids]
-    idx, ids = comp.idx[sel], new[comp.ids[sel]]
+    sel = keep[ids]
+    idx, ys, xs, ids = idx[sel], ys[sel], xs[sel], new[ids[sel]]
     labels = np.zeros(score.shape, np.int32)
     labels.ravel()[idx] = ids
     mask = np.zeros(score.shape, bool)
     mask.ravel()[idx] = True
-    return Candidates(labels, k, mask, comp.stats[keep], (idx, comp.ys[sel], comp.xs[sel], ids))
+    stats = box_stats(ids, ys, xs, k + 1, score.shape)[1:]
+    return Candidates(labels, k, mask, stats, (idx, ys, xs, ids))
 
 
 def temporal_std(history: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:

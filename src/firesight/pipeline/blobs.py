@@ -19,9 +19,50 @@ def blob_labels(
     check_mask(mask)
     if connectivity not in (4, 8):
         raise InputError("connectivity", f"must be 4 or 8, got {connectivity}")
-    return cv2.connectedComponentsWithStats(
-        mask.view(np.uint8), connectivity=connectivity, ltype=cv2.CV_32S
-    )
+    m = mask.view(np.uint8)
+    idx = np.flatnonzero(mask)
+    if not 0 < len(idx) <= m.size // SPARSE:
+        return cv2.connectedComponentsWithStats(m, connectivity=connectivity, ltype=cv2.CV_32S)
+    return _sparse_stats(m, idx, connectivity)
+
+
+SPARSE = 16
+"""A mask with at most 1/SPARSE of its pixels set takes :func:`_sparse_stats`."""
+
+
+def _sparse_stats(m: np.ndarray, idx: np.ndarray, connectivity: int
+                  ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """``cv2.connectedComponentsWithStats`` of a sparse mask, equal to it value for value:
+    OpenCV updates its statistics at every pixel of the frame; here they come from the
+    foreground pixels ``idx`` (row-major flat indices) — bounding boxes by ``np.minimum.at`` /
+    ``np.maximum.at``, areas and coordinate sums by ``np.bincount`` (integer-exact in float64,
+    then the same division) — and the background row from the totals."""
+    h, w = m.shape
+    n, labels = cv2.connectedComponents(m, connectivity=connectivity, ltype=cv2.CV_32S)
+    ys, xs = np.divmod(idx, w)
+    ids = labels.ravel()[idx]
+    x0 = np.full(n, w, np.int64)
+    np.minimum.at(x0, ids, xs)
+    x1 = np.full(n, -1, np.int64)
+    np.maximum.at(x1, ids, xs)
+    y0 = np.full(n, h, np.int64)
+    np.minimum.at(y0, ids, ys)
+    y1 = np.full(n, -1, np.int64)
+    np.maximum.at(y1, ids, ys)
+    area = np.bincount(ids, minlength=n)
+    sx = np.bincount(ids, xs.astype(np.float64), minlength=n)
+    sy = np.bincount(ids, ys.astype(np.float64), minlength=n)
+    # the background (label 0): the rows / columns not entirely foreground, the rest's sums
+    bg_rows = np.flatnonzero(np.bincount(ys, minlength=h) < w)
+    bg_cols = np.flatnonzero(np.bincount(xs, minlength=w) < h)
+    x0[0], x1[0], y0[0], y1[0] = bg_cols[0], bg_cols[-1], bg_rows[0], bg_rows[-1]
+    area[0] = m.size - len(idx)
+    sx[0] = float(h * (w * (w - 1) // 2) - int(xs.sum()))
+    sy[0] = float(w * (h * (h - 1) // 2) - int(ys.sum()))
+    stats = np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1, area], axis=1).astype(np.int32)
+    af = area.astype(np.float64)
+    cents = np.stack([sx / af, sy / af], axis=1)
+    return n, labels, stats, cents
 
 
 def label_blobs(
