@@ -233,10 +233,10 @@ def _masked_sums(i0: np.ndarray, i1: np.ndarray, gidx: np.ndarray, window: int,
         if side_by_side:
             flat = ar[:, None, None] * ww + crops[None, :, None] + cols[None, None, :]
             flat = flat.reshape(size, k * width)
-            pad = -flat.shape[1] % ALIGN  # no scalar tail: pad to whole SIMD blocks
+            pad = -flat.shape[1] % ALIGN  # no scalar tail: whole SIMD blocks, the last
+            if pad:  # column repeated (beyond the last crop's margin: no influence)
+                flat = np.concatenate([flat, np.repeat(flat[:, -1:], pad, axis=1)], axis=1)
             b0, b1 = a0f.take(flat), a1f.take(flat)
-            if pad:
-                b0, b1 = (np.pad(b, ((0, 0), (0, pad))) for b in (b0, b1))
             pos = (gy[pick] - oy) * b0.shape[1] + inv * width + (gx[pick] - ox)
         else:
             flat = crops[:, None, None] + ar[None, :, None] * ww + cols[None, None, :]

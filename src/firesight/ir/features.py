@@ -211,7 +211,7 @@ def candidate_features(
     out[:, col["contrast"]] = peak - bg[1:]
     out[:, col["contrast_spread"]] = (peak - bg[1:]) / (d[1:] + 1.0)
     mean, std = cv2.meanStdDev(a)
-    hist = np.bincount(a.ravel(), minlength=256).cumsum()
+    hist = cv2.calcHist([a], [0], None, [256], [0, 256]).ravel().astype(np.int64).cumsum()
     p99 = float(np.searchsorted(hist, 0.99 * a.size))
     out[:, col["frame_mean"]] = float(mean[0, 0])
     out[:, col["frame_std"]] = float(std[0, 0])

@@ -145,7 +145,9 @@ class IRLearnedDetector(Detector):
                 keep[1:] &= ok
             else:
                 keep[1:] |= ok
-        verified = keep[cands.labels]
+        idx, _, _, ids = cands.pixel_list()
+        verified = np.zeros(a.shape, bool)
+        verified.ravel()[idx[keep[ids]]] = True
         sw.lap("verify")
         mask = verified
         if cfg.spots.grow == "relative" and verified.any():
@@ -157,14 +159,15 @@ class IRLearnedDetector(Detector):
         if tab.overlay is not None:
             mask = mask & ~tab.overlay
         sw.lap("grow")
-        pmap = prob[cands.labels]
+        labels = cands.labels
         stages = {"candidates": cands.mask, "verified": verified, "candidate": mask}
         if tab.overlay is not None:
             stages["overlay"] = tab.overlay
         temp = th.temperature_c
 
         def features(blob: Blob, region: np.ndarray) -> dict[str, float]:
-            out = {"verifier_p": blob_max(pmap, blob, region),
+            x, y, w, h = blob.bbox  # P of the candidates under the blob (not a full-frame map)
+            out = {"verifier_p": float(prob[labels[y:y + h, x:x + w][region]].max()),
                    "spot_peak": blob_max(a, blob, region)}
             if temp is not None:
                 out["temp_max_c"] = blob_max(temp, blob, region)
