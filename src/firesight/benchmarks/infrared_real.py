@@ -12,7 +12,8 @@ Cases (each skipped with a note when ``../shared/data`` — or ``$FIRESIGHT_DATA
 - ``FLAME 3 °C still``: a radiometric 640×512 UAV still, repeated (stills: no history).
 
 Each row is the median per-frame time of ``detector.process`` over the frames in order (the
-first frame, which has no history, is not timed), as ``firesight detect`` runs them.
+first frame, which has no history, is not timed), as ``firesight detect`` runs them, its median
+CPU time, and the median wall time of each stage (``FrameResult.timings``).
 """
 
 from __future__ import annotations
@@ -76,10 +77,14 @@ def _frames_still(root: Path, n: int) -> list[Frame]:
     return [Frame(view, k, 0.0, f"{k}", "bench", ir=t) for k in range(n)]
 
 
-def _time(method: str, frames: list[Frame], still: bool) -> tuple[float, float, float]:
+def _time(method: str, frames: list[Frame], still: bool
+          ) -> tuple[float, float, float, dict[str, float]]:
+    """Median wall and CPU ms per frame, mean detections per frame, median wall ms per stage
+    (``FrameResult.timings``)."""
     det = make_detector(method)
     det.process(frames[0])
     wall, cpu, dets = [], [], []
+    stages: dict[str, list[float]] = {}
     for f in frames[1:]:
         if still:
             det.reset()
@@ -88,7 +93,11 @@ def _time(method: str, frames: list[Frame], still: bool) -> tuple[float, float, 
         wall.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
         dets.append(len(res.detections))
-    return float(np.median(wall)) * 1e3, float(np.median(cpu)) * 1e3, float(np.mean(dets))
+        for k, v in res.timings.items():
+            stages.setdefault(k, []).append(v)
+    per_stage = {k: float(np.median(v)) * 1e3 for k, v in stages.items()}
+    return (float(np.median(wall)) * 1e3, float(np.median(cpu)) * 1e3, float(np.mean(dets)),
+            per_stage)
 
 
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
@@ -108,7 +117,8 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
             continue
         h, w = fr[0].ir.shape[:2]
         for m in METHODS:
-            wall, cpu, dets = _time(m, fr, still)
+            wall, cpu, dets, stages = _time(m, fr, still)
+            per = ", ".join(f"{k} {v:.2f}" for k, v in stages.items() if v >= 0.05)
             rows.append(Row(f"{m} — {name}", f"{w}x{h}", wall,
-                            f"cpu {cpu:.2f} ms, {dets:.1f} detections/frame"))
+                            f"cpu {cpu:.2f} ms, {dets:.1f} detections/frame; stages (ms): {per}"))
     return rows
