@@ -30,15 +30,18 @@ SPARSE = 16
 """A mask with at most 1/SPARSE of its pixels set takes :func:`_sparse_stats`."""
 
 
-def _sparse_stats(m: np.ndarray, idx: np.ndarray, connectivity: int
+def _sparse_stats(m: np.ndarray, idx: np.ndarray, connectivity: int,
+                  components: tuple[int, np.ndarray] | None = None
                   ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """``cv2.connectedComponentsWithStats`` of a sparse mask, equal to it value for value:
     OpenCV updates its statistics at every pixel of the frame; here they come from the
     foreground pixels ``idx`` (row-major flat indices) — bounding boxes by ``np.minimum.at`` /
     ``np.maximum.at``, areas and coordinate sums by ``np.bincount`` (integer-exact in float64,
-    then the same division) — and the background row from the totals."""
+    then the same division) — and the background row from the totals. ``components`` = ``(n,
+    labels)`` given by the caller (e.g. merged components) instead of labelling ``m``."""
     h, w = m.shape
-    n, labels = cv2.connectedComponents(m, connectivity=connectivity, ltype=cv2.CV_32S)
+    n, labels = components or cv2.connectedComponents(m, connectivity=connectivity,
+                                                      ltype=cv2.CV_32S)
     ys, xs = np.divmod(idx, w)
     ids = labels.ravel()[idx]
     x0 = np.full(n, w, np.int64)
@@ -55,7 +58,10 @@ def _sparse_stats(m: np.ndarray, idx: np.ndarray, connectivity: int
     # the background (label 0): the rows / columns not entirely foreground, the rest's sums
     bg_rows = np.flatnonzero(np.bincount(ys, minlength=h) < w)
     bg_cols = np.flatnonzero(np.bincount(xs, minlength=w) < h)
-    x0[0], x1[0], y0[0], y1[0] = bg_cols[0], bg_cols[-1], bg_rows[0], bg_rows[-1]
+    if bg_rows.size and bg_cols.size:
+        x0[0], x1[0], y0[0], y1[0] = bg_cols[0], bg_cols[-1], bg_rows[0], bg_rows[-1]
+    else:  # no background at all (only on the merged path: a full mask)
+        x0[0] = x1[0] = y0[0] = y1[0] = 0
     area[0] = m.size - len(idx)
     sx[0] = float(h * (w * (w - 1) // 2) - int(xs.sum()))
     sy[0] = float(w * (h * (h - 1) // 2) - int(ys.sum()))
@@ -75,30 +81,11 @@ def _merged_labels(mask: np.ndarray, gap: int, connectivity: int
     the original pixels only.
     """
     r = max(0, -(-(gap - 1) // 2))
-    grown = cv2.dilate(mask.view(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+    m = mask.view(np.uint8)
+    grown = cv2.dilate(m, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
     n, big = cv2.connectedComponents(grown, connectivity=connectivity, ltype=cv2.CV_32S)
     labels = np.where(mask, big, 0).astype(np.int32)
-    ys, xs = np.nonzero(mask)
-    lab = labels[ys, xs]
-    area = np.bincount(lab, minlength=n)
-    stats = np.zeros((n, 5), np.int64)
-    cents = np.zeros((n, 2))
-    if lab.size:
-        x0 = np.full(n, np.iinfo(np.int64).max)
-        y0 = x0.copy()
-        x1 = np.full(n, -1)
-        y1 = x1.copy()
-        np.minimum.at(x0, lab, xs)
-        np.minimum.at(y0, lab, ys)
-        np.maximum.at(x1, lab, xs)
-        np.maximum.at(y1, lab, ys)
-        ok = area > 0
-        stats[ok, 0], stats[ok, 1] = x0[ok], y0[ok]
-        stats[ok, 2], stats[ok, 3] = x1[ok] - x0[ok] + 1, y1[ok] - y0[ok] + 1
-        cents[ok, 0] = np.bincount(lab, xs, n)[ok] / area[ok]
-        cents[ok, 1] = np.bincount(lab, ys, n)[ok] / area[ok]
-    stats[:, 4] = area
-    return n, labels, stats, cents
+    return _sparse_stats(m, np.flatnonzero(mask), connectivity, (n, labels))
 
 
 def label_blobs(
