@@ -5,8 +5,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firesight.color.spaces import (
+    _THESIS_MIX,
+    lab_thesis_buffers,
+    lab_thesis_planes,
     rgb_to_hsi,
     rgb_to_hsv,
     rgb_to_lab_cie,
@@ -126,3 +131,38 @@ def test_ycbcr_of_grey_is_neutral():
 def test_bad_input_is_a_typed_error(fn, bad, match):
     with pytest.raises(InputError, match=match):
         fn(bad)
+
+
+def _lab_thesis_reference(image):
+    """Eq. (3) the straightforward way (astype, scale, transform, split, cube roots)."""
+    rgb = image.astype(np.float64)
+    rgb *= 1.0 / 255.0
+    mixed = cv2.transform(rgb, _THESIS_MIX)
+    y3, x3, z3 = (np.cbrt(p) for p in cv2.split(mixed))
+    return 116.0 * y3 - 16.0, 500.0 * (1.006 * x3 - y3), 200.0 * (y3 - 0.846 * z3)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.integers(0, 2**32 - 1))
+def test_lab_thesis_planes_bit_identical_to_the_straightforward_form(h, w, seed):
+    """The fast path (strided cube roots, optional reused buffers) changes no bit."""
+    img = np.random.default_rng(seed).integers(0, 256, (h, w, 3), dtype=np.uint8)
+    ref = _lab_thesis_reference(img)
+    buf = lab_thesis_buffers((h, w))
+    for planes in (lab_thesis_planes(img), lab_thesis_planes(img, out=buf)):
+        for p, q in zip(planes, ref, strict=True):
+            assert p.dtype == np.float64 and p.flags.c_contiguous
+            assert np.array_equal(p, q)
+
+
+def test_lab_thesis_planes_every_colour_bit_identical():
+    """All 2^24 colours (as one 4096×4096 image, in blocks of rows) give the same bits."""
+    v = np.arange(2**24, dtype=np.uint32)
+    img = np.stack([(v >> 16) & 255, (v >> 8) & 255, v & 255], axis=-1).astype(np.uint8)
+    img = img.reshape(4096, 4096, 3)
+    buf = lab_thesis_buffers((512, 4096))  # also crosses 32-row blocks
+    for r in range(0, 4096, 512):
+        block = np.ascontiguousarray(img[r:r + 512])
+        for p, q in zip(lab_thesis_planes(block, out=buf), _lab_thesis_reference(block),
+                        strict=True):
+            assert np.array_equal(p, q)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -167,3 +168,16 @@ def test_group_blobs_is_transitive():
              Blob(3, 4, (10, 0, 2, 2), (11, 1)), Blob(4, 4, (50, 0, 2, 2), (51, 1))]
     assert group_blobs(blobs, 3) == [[0, 1, 2], [3]]
     assert group_blobs(blobs, 2) == [[0], [1], [2], [3]]
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (5, 7), (58, 75)])
+def test_blob_labels_empty_mask_same_as_opencv(shape):
+    """The empty-mask shortcut returns exactly what connectedComponentsWithStats does."""
+    from firesight.pipeline.blobs import blob_labels
+
+    m = np.zeros(shape, bool)
+    got = blob_labels(m)
+    ref = cv2.connectedComponentsWithStats(m.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    assert got[0] == ref[0]
+    for a, b in zip(got[1:], ref[1:], strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)

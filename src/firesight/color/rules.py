@@ -16,6 +16,7 @@ References
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from typing import Literal
 
@@ -24,7 +25,7 @@ import numpy as np
 
 from ..errors import MethodError
 from ..validate import check_rgb
-from .spaces import lab_cie_planes, lab_thesis_planes, rgb_to_ycbcr
+from .spaces import lab_cie_planes, lab_thesis_buffers, lab_thesis_planes, rgb_to_ycbcr
 
 __all__ = [
     "RULES",
@@ -56,9 +57,25 @@ def lab_mean_rule(lab: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]) -
     return mask
 
 
+_LAB_BUFFERS = threading.local()
+"""Work arrays of :func:`lab_thesis_rule` per thread and frame size (the planes never leave the
+rule, so they are reused from frame to frame instead of allocated: the conversion was the
+largest cost of the simulator's loop). Up to 4 sizes are kept per thread."""
+
+
 def lab_thesis_rule(image: np.ndarray) -> np.ndarray:
     """``lab-thesis``: the mean rule (11)–(12) on the thesis's Lab approximation (3), in float64."""
-    return lab_mean_rule(lab_thesis_planes(image))
+    img = check_rgb(image)
+    key = (img.shape[0], img.shape[1])
+    cache = getattr(_LAB_BUFFERS, "by_size", None)
+    if cache is None:
+        cache = _LAB_BUFFERS.by_size = {}
+    buf = cache.get(key)
+    if buf is None:
+        if len(cache) >= 4:
+            cache.clear()
+        buf = cache[key] = lab_thesis_buffers(key)
+    return lab_mean_rule(lab_thesis_planes(img, out=buf))
 
 
 def lab_cie_rule(image: np.ndarray) -> np.ndarray:

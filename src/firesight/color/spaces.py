@@ -18,6 +18,7 @@ __all__ = [
     "rgb_to_lab_cie",
     "rgb_to_ycbcr",
     "lab_thesis_planes",
+    "lab_thesis_buffers",
     "lab_cie_planes",
     "D65_WHITE",
 ]
@@ -87,16 +88,55 @@ _THESIS_MIX = np.array(
 """Rows: the three linear combinations of R, G, B whose cube roots eq. (3) takes."""
 
 
-def lab_thesis_planes(image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (3) as three contiguous float64 H×W planes ``(L, a, b)`` (fast path of the rules)."""
-    rgb = check_rgb(image).astype(np.float64)
-    rgb *= 1.0 / 255.0
-    mixed = cv2.transform(rgb, _THESIS_MIX)  # H×W×3: Y', X', Z' of eq. (3)
-    y3, x3, z3 = (np.cbrt(p) for p in cv2.split(mixed))
-    big_l = 116.0 * y3 - 16.0
-    a = 500.0 * (1.006 * x3 - y3)
-    b = 200.0 * (y3 - 0.846 * z3)
+_LAB_BLOCK_ROWS = 32
+"""Rows per block of :func:`lab_thesis_planes`: the float64 work arrays of 32 rows stay in the
+cache (≈ 4.5 ms instead of ≈ 7.4 ms at 752×582 on one core, and ≈ 11 ms for the unblocked
+original)."""
+
+
+def lab_thesis_planes(image: np.ndarray, out: tuple[np.ndarray, ...] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (3) as three contiguous float64 H×W planes ``(L, a, b)`` (fast path of the rules).
+
+    Computed in blocks of :data:`_LAB_BLOCK_ROWS` rows: R, G, B in [0, 1], the three mixes of
+    eq. (3) (``cv2.transform``), their cube roots in place, then the planes from strided views
+    (no channel split). Every step is elementwise, so the result is bit-identical to the
+    straightforward whole-image form (tests/color/test_spaces.py checks all 2²⁴ colours).
+    ``out``: the arrays of :func:`lab_thesis_buffers` to reuse (the returned planes are then
+    ``out[2:]``, overwritten by the next call with the same ``out``).
+    """
+    img = check_rgb(image)
+    h, w = img.shape[:2]
+    if out is None:
+        out = lab_thesis_buffers((h, w))
+    rgb, mixed, big_l, a, b = out
+    rows = rgb.shape[0]
+    for r0 in range(0, h, rows):
+        r1 = min(h, r0 + rows)
+        rb, mb = rgb[: r1 - r0], mixed[: r1 - r0]
+        np.multiply(img[r0:r1], 1.0 / 255.0, out=rb)  # the products of astype then *= 1/255
+        cv2.transform(rb, _THESIS_MIX, dst=mb)  # Y', X', Z' of eq. (3)
+        np.cbrt(mb, out=mb)
+        y3, x3, z3 = mb[..., 0], mb[..., 1], mb[..., 2]
+        lb, ab, bb = big_l[r0:r1], a[r0:r1], b[r0:r1]
+        np.multiply(116.0, y3, out=lb)
+        lb -= 16.0
+        np.multiply(1.006, x3, out=ab)
+        ab -= y3
+        ab *= 500.0
+        np.multiply(0.846, z3, out=bb)
+        np.subtract(y3, bb, out=bb)
+        bb *= 200.0
     return big_l, a, b
+
+
+def lab_thesis_buffers(shape: tuple[int, int]) -> tuple[np.ndarray, ...]:
+    """Work arrays of :func:`lab_thesis_planes` for H×W images: two float64 blocks
+    (rows × W × 3) and the three float64 H×W planes."""
+    h, w = shape
+    rows = min(h, _LAB_BLOCK_ROWS)
+    return (np.empty((rows, w, 3)), np.empty((rows, w, 3)), np.empty((h, w)), np.empty((h, w)),
+            np.empty((h, w)))
 
 
 def rgb_to_lab_thesis(image: np.ndarray) -> np.ndarray:

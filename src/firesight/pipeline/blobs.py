@@ -19,9 +19,12 @@ def blob_labels(
     check_mask(mask)
     if connectivity not in (4, 8):
         raise InputError("connectivity", f"must be 4 or 8, got {connectivity}")
-    return cv2.connectedComponentsWithStats(
-        mask.view(np.uint8), connectivity=connectivity, ltype=cv2.CV_32S
-    )
+    m = mask.view(np.uint8)
+    if not m.any():  # what OpenCV returns for an empty mask, without the labelling pass
+        h, w = m.shape
+        return (1, np.zeros((h, w), np.int32), np.array([[0, 0, w, h, w * h]], np.int32),
+                np.array([[(w - 1) / 2.0, (h - 1) / 2.0]]))
+    return cv2.connectedComponentsWithStats(m, connectivity=connectivity, ltype=cv2.CV_32S)
 
 
 def label_blobs(

@@ -46,11 +46,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 
 from ..errors import ConfigError
 from ..types import Alarm, Detection
 from .control import Reference
+from .front import FrontObservation, SpreadEstimate, estimate_spread
 from .geo import GeoEstimate, fuse
 from .legs import Hold, PathLeg, Trapezoid, arc_points, bearing, plan_brake, route_around
 from .planner import Path
@@ -123,6 +125,11 @@ class MissionParams:
     safety_margin: float = 0.0
     return_home: bool = True
     uav_id: str = "uav-1"
+    estimate_spread: bool = False
+    front_radius: float = -1.0
+    spread_axis: float = -1.0
+    spread_min_frames: int = 10
+    spread_min_span: float = 20.0
 
     def __post_init__(self) -> None:
         for name in ("altitude", "speed", "spacing", "takeoff_speed", "transit_speed", "accel",
@@ -152,6 +159,16 @@ class MissionParams:
             raise ConfigError("mission.revisits", "must be an integer ≥ 0")
         if self.min_area_m2 > self.max_area_m2:
             raise ConfigError("mission.min_area_m2", "must be ≤ max_area_m2")
+        if not (self.front_radius == -1.0 or self.front_radius > 0):
+            raise ConfigError("mission.front_radius", f"must be > 0 (or -1: 3 × gate), got "
+                              f"{self.front_radius}")
+        if not (self.spread_axis == -1.0 or 0 <= self.spread_axis < 360):
+            raise ConfigError("mission.spread_axis", f"must be in [0, 360) deg (or -1: "
+                              f"estimated), got {self.spread_axis}")
+        if not (isinstance(self.spread_min_frames, int) and self.spread_min_frames >= 3):
+            raise ConfigError("mission.spread_min_frames", "must be an integer ≥ 3")
+        if not self.spread_min_span > 0:
+            raise ConfigError("mission.spread_min_span", "must be > 0 [s]")
 
     @property
     def confirm_z(self) -> float:
@@ -165,6 +182,11 @@ class MissionParams:
     def circle(self) -> float:
         """The radius the confirmation flies: ``view_radius`` + ``safety_margin``."""
         return self.view_radius + self.safety_margin
+
+    @property
+    def front_r(self) -> float:
+        """Radius [m] around the fire within which sightings make its front observation."""
+        return 3.0 * self.gate if self.front_radius < 0 else self.front_radius
 
     @property
     def revisit_after(self) -> float:
@@ -181,6 +203,9 @@ class Sighting:
     area_m2: float
     clipped: bool = False
     """True when the blob touches the image border (its area is then not the object's)."""
+    hull: np.ndarray | None = None
+    """Ground convex hull (N×2) of the blob's mask pixels (front estimation; None when not
+    computed)."""
 
 
 class Leg:
@@ -307,6 +332,10 @@ class Mission:
         self.candidate_t: float | None = None
         self.confirmed_t: float | None = None
         self.candidates: list[dict[str, Any]] = []
+        self._front_obs: list[FrontObservation] = []
+        self.fronts: list[list[FrontObservation]] = []
+        """Front observations of each confirmed fire (aligned with :attr:`confirmed`): its
+        confirmation hovers, then its observation hold."""
         self.time_in: dict[str, float] = {s.value: 0.0 for s in State}
         self._handlers: dict[State, Callable[[float], None]] = {
             State.TAKEOFF: self._on_takeoff, State.SEARCH: self._on_search,
@@ -557,6 +586,7 @@ class Mission:
     def _start_confirm(self, t: float, cand: GeoEstimate) -> None:
         p = self.p
         self.candidate = cand
+        self._front_obs = []
         self.resume_s = self.s
         self.candidate_t = self.candidate_t if self.candidate_t is not None else t
         self.candidates.append({"t": t, "x": cand.x, "y": cand.y})
@@ -670,6 +700,8 @@ class Mission:
         spread = np.array([[m.x, m.y] for m in means])
         sigma = math.hypot(est.sigma, float(np.sqrt(np.mean(np.var(spread, axis=0)))))
         self.confirmed.append((est.x, est.y))
+        self.fronts.append(self._front_obs)
+        self._front_obs = []
         self.confirmed_t = self.confirmed_t if self.confirmed_t is not None else t
         dets = tuple(v.detections[-1] for v in views if v.detections)
         evidence = tuple(v.evidence for v in views if v.evidence is not None)
@@ -698,7 +730,20 @@ class Mission:
         self._still_since = None
         self._go(State.OBSERVE, position=[round(est.x, 4), round(est.y, 4)])
 
+    def spread_estimate(self, k: int = -1) -> SpreadEstimate | None:
+        """Rate of spread of confirmed fire ``k`` from its front observations (None when
+        too few: :func:`firesight.uav.front.estimate_spread`)."""
+        if not self.fronts:
+            return None
+        p = self.p
+        return estimate_spread(self.fronts[k], None if p.spread_axis < 0 else p.spread_axis,
+                               p.spread_min_frames, p.spread_min_span)
+
     def _after_observe(self, t: float) -> None:
+        if self.p.estimate_spread and self.fronts:
+            est = self.spread_estimate()
+            self._log("spread", fire=len(self.confirmed) - 1,
+                      **(est.to_json() if est is not None else {"ros_m_s": None}))
         if self.p.resume_after_observe:
             self._resume(t)
         else:
@@ -722,6 +767,8 @@ class Mission:
                  and p.min_area_m2 <= s.area_m2 <= p.max_area_m2]
         if fires and self.first_detection_t is None:
             self.first_detection_t = t
+        if p.estimate_spread and self.phase in (State.HOVER, State.OBSERVE):
+            self._front(t, sightings)
         if self.phase is State.SEARCH:
             self._cluster(t, fires)
         elif self.phase is State.HOVER:
@@ -750,6 +797,26 @@ class Mission:
                               position=[round(s.geo.x, 4), round(s.geo.y, 4)],
                               area_m2=round(s.area_m2, 5))
                     break
+
+    def _front(self, t: float, sightings: Sequence[Sighting]) -> None:
+        """One front observation: the union hull of the fire sightings within ``front_r`` of
+        the candidate (hover) or the last confirmed fire (observation); skipped when one of
+        them is clipped by the image border (its extent is then not the fire's)."""
+        if self.phase is State.HOVER:
+            if self.candidate is None:
+                return
+            cx, cy, store = self.candidate.x, self.candidate.y, self._front_obs
+        else:
+            if not self.confirmed:
+                return
+            (cx, cy), store = self.confirmed[-1], self.fronts[-1]
+        r = self.p.front_r
+        near = [s for s in sightings if s.detection.kind == "fire" and s.hull is not None
+                and math.hypot(s.geo.x - cx, s.geo.y - cy) <= r]
+        if not near or any(s.clipped for s in near):
+            return
+        pts = np.vstack([s.hull for s in near]).astype(np.float32)
+        store.append(FrontObservation(t, cv2.convexHull(pts)[:, 0, :].astype(float)))
 
     def _cluster(self, t: float, fires: Sequence[Sighting]) -> None:
         """Ground clustering of the search's sightings; a cluster seen in ``candidate_frames``

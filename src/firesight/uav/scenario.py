@@ -21,6 +21,9 @@ Example (every section and key optional except ``[field]``; see ``scenarios/*.to
     size = 0.3                # diameter [m]
     growth = 0.0              # [m/s]
     smoke = false
+    # a spreading fire (firesight.uav.spread): ros = head rate of spread [m/s], or
+    # fuel = "C2" (FBP fuel type, needs firesight[spread]) with ffmc, bui, slope, aspect;
+    # back_ros, lb, spread_direction, residence optional
 
     [[distractors]]
     kind = "roof"             # "roof" | "autumn_tree" | "tarp"
@@ -66,9 +69,10 @@ from .params import (
     VehicleParams,
 )
 from .scene import DISTRACTOR_KINDS, GROUNDS, Distractor, Field, Fire
+from .spread import DEFAULT_BACK_RATIO, Spread, fbp_spread, length_to_breadth
 
 __all__ = ["Scenario", "SimParams", "Wind", "load_scenario", "parse_scenario",
-           "builtin_scenarios"]
+           "builtin_scenarios", "resolve_spread"]
 
 
 @dataclass(frozen=True)
@@ -265,7 +269,7 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
     if not isinstance(raw_fires, list):
         raise ConfigError("fires", "expected an array of tables ([[fires]])")
     for i, t in enumerate(raw_fires):
-        f: Fire = _build(Fire, t, f"fires[{i}]")
+        f: Fire = _build(Fire, t, f"fires[{i}]", skip=("spread",))
         if not fld.x <= f.x <= fld.x + fld.width:
             raise ConfigError(f"fires[{i}].x", f"{f.x} is outside the field "
                               f"[{fld.x}, {fld.x + fld.width}]")
@@ -307,6 +311,8 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
             kw[key] = _build(cls, data[key], key)
     if kw.get("wind") is not None and (kw["wind"].speed < 0 or kw["wind"].gust < 0):
         raise ConfigError("wind.speed" if kw["wind"].speed < 0 else "wind.gust", "must be ≥ 0")
+    wind = kw.get("wind") or Wind()
+    kw["fires"] = tuple(resolve_spread(f, wind, f"fires[{i}]") for i, f in enumerate(fires))
     for key, hint in (("name", str), ("description", str), ("duration", float), ("seed", int)):
         if key in data:
             kw[key] = _check_value(key, data[key], hint)
@@ -322,6 +328,59 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
     sc = Scenario(**kw)
     check_feasible(sc)
     return sc
+
+
+def resolve_spread(f: Fire, wind: Wind, key: str = "fires[0]") -> Fire:
+    """Check a fire's spread keys and resolve its :class:`~firesight.uav.spread.Spread`
+    (``ros`` given, or the FBP System for ``fuel``); a non-spreading fire is returned as is."""
+    if not f.ros >= 0:
+        raise ConfigError(f"{key}.ros", f"must be ≥ 0 [m/s], got {f.ros}")
+    if f.ros > 0 and f.fuel:
+        raise ConfigError(f"{key}.ros", "give either ros or fuel, not both")
+    if f.ros == 0 and not f.fuel:
+        for name, default in (("back_ros", -1.0), ("lb", -1.0), ("spread_direction", -1.0)):
+            if getattr(f, name) != default:
+                raise ConfigError(f"{key}.{name}", "needs a spreading fire (ros > 0 or fuel)")
+        return f
+    if f.growth != 0:
+        raise ConfigError(f"{key}.growth", "a spreading fire grows by its rate of spread; "
+                          "leave growth at 0")
+    if not f.residence > 0:
+        raise ConfigError(f"{key}.residence", f"must be > 0 [s], got {f.residence}")
+    if not (f.lb == -1.0 or 1.0 <= f.lb <= 20.0):
+        raise ConfigError(f"{key}.lb", f"must be in [1, 20] (or -1: from the wind), got {f.lb}")
+    if not (f.spread_direction == -1.0 or 0.0 <= f.spread_direction < 360.0):
+        raise ConfigError(f"{key}.spread_direction", "must be in [0, 360) deg (or -1: the "
+                          f"wind's), got {f.spread_direction}")
+    grass = f.fuel.startswith("O1")
+    if f.fuel:
+        if not 0 <= f.ffmc <= 101:
+            raise ConfigError(f"{key}.ffmc", f"must be in [0, 101], got {f.ffmc}")
+        if not f.bui >= 0:
+            raise ConfigError(f"{key}.bui", f"must be ≥ 0, got {f.bui}")
+        if not 0 <= f.slope <= 200:
+            raise ConfigError(f"{key}.slope", f"must be in [0, 200] %, got {f.slope}")
+        if f.back_ros != -1.0:
+            raise ConfigError(f"{key}.back_ros", "comes from the FBP System with fuel")
+        r = fbp_spread(f.fuel, wind.speed, wind.direction, f.ffmc, f.bui, f.slope, f.aspect,
+                       key=f"{key}.fuel")
+        head, back, wsv, source = r["head"], r["back"], r["wsv"], f"fbp:{f.fuel}"
+        direction = r["direction"]
+        if not head > 0:
+            raise ConfigError(f"{key}.fuel", f"FBP gives no spread for {f.fuel} here "
+                              f"(head rate {head} m/s): raise ffmc/bui or the wind")
+    else:
+        head = f.ros
+        back = DEFAULT_BACK_RATIO * head if f.back_ros == -1.0 else f.back_ros
+        if not 0 <= back <= head:
+            raise ConfigError(f"{key}.back_ros", f"must be in [0, ros] (or -1), got {back}")
+        wsv, source, direction = 3.6 * wind.speed, "given", wind.direction % 360.0
+    if f.spread_direction != -1.0:
+        direction = f.spread_direction
+    lb = length_to_breadth(wsv, grass) if f.lb == -1.0 else f.lb
+    s0 = f.size * math.sqrt(lb) / (head + back)
+    sp = Spread(head, back, lb, direction, f.residence, s0, source)
+    return dataclasses.replace(f, spread=sp)
 
 
 MAX_TILT = 0.6

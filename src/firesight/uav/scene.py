@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from .camera import Camera, Pose, raster_affine
+from .spread import DEFAULT_RESIDENCE, Spread, arrival_scale
 
 __all__ = ["Field", "Fire", "Distractor", "Scene", "DISTRACTOR_KINDS", "GROUNDS"]
 
@@ -46,8 +47,16 @@ class Field:
 
 @dataclass(frozen=True)
 class Fire:
-    """A fire at ``(x, y)`` [m] from ``start`` [s]; ``size`` = diameter [m] growing by ``growth``
-    [m/s]; ``smoke`` adds a drifting plume."""
+    """A fire ignited at ``(x, y)`` [m] at ``start`` [s]; ``size`` = diameter [m] at the start.
+
+    Not spreading (``ros = 0`` and no ``fuel``): a flickering disc whose diameter grows by
+    ``growth`` [m/s]. Spreading (:mod:`firesight.uav.spread`): an elliptical front with head
+    rate of spread ``ros`` [m/s] (or from the FBP System for the FBP ``fuel`` type with ``ffmc``,
+    ``bui``, ``slope`` [%], ``aspect`` [deg]), ``back_ros`` [m/s] (−1: 0.2·ros), length-to-
+    breadth ratio ``lb`` (−1: from the wind, FBP eq. 79/80), ``spread_direction`` [deg CCW from
+    east] (−1: the wind's, or FBP's), flaming ``residence`` [s]; ``spread`` is the resolved
+    :class:`~firesight.uav.spread.Spread` (set by the scenario loader, not a file key).
+    ``smoke`` adds a drifting plume."""
 
     x: float
     y: float
@@ -55,10 +64,34 @@ class Fire:
     size: float = 0.3
     growth: float = 0.0
     smoke: bool = False
+    ros: float = 0.0
+    back_ros: float = -1.0
+    lb: float = -1.0
+    spread_direction: float = -1.0
+    residence: float = DEFAULT_RESIDENCE
+    fuel: str = ""
+    ffmc: float = 90.0
+    bui: float = 60.0
+    slope: float = 0.0
+    aspect: float = 0.0
+    spread: Spread | None = None
 
     def diameter(self, t: float) -> float:
-        """Diameter [m] at time ``t`` (0 before it starts)."""
-        return 0.0 if t < self.start else self.size + self.growth * (t - self.start)
+        """Diameter [m] at time ``t`` (0 before it starts); a spreading fire's is the
+        equal-area diameter of its burned + burning ellipse."""
+        if t < self.start:
+            return 0.0
+        if self.spread is not None:
+            return 2.0 * math.sqrt(self.spread.area(t - self.start) / math.pi)
+        return self.size + self.growth * (t - self.start)
+
+    def center(self, t: float) -> tuple[float, float]:
+        """Centre of the fire [m] at ``t`` (a spreading fire's ellipse moves downwind)."""
+        if self.spread is None or t < self.start:
+            return (self.x, self.y)
+        c, _, _ = self.spread.ellipse(t - self.start)
+        ux, uy = self.spread.axis
+        return (self.x + c * ux, self.y + c * uy)
 
 
 @dataclass(frozen=True)
@@ -247,13 +280,15 @@ class Scene:
         cx = f.x + wander * math.sin(0.9 * t + ph[2]) + 0.02 * d * rng.standard_normal()
         cy = f.y + wander * math.sin(1.3 * t + ph[3]) + 0.02 * d * rng.standard_normal()
         half = 1.6 * 0.5 * d
-        g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
-        gx, gy = np.meshgrid(g, -g)
-        rho = np.hypot(gx, gy) * half / max(r, 1e-6)
-        ang = np.arctan2(gy, gx)
-        edge = np.ones_like(ang)
-        for m, amp in ((2, 0.10), (3, 0.08), (5, 0.06), (7, 0.04)):
-            edge += amp * np.sin(m * ang + ph[4 + m % 8] + (1.5 + 0.7 * m) * t)
+        rho0, harm = self._disc_grid(n)
+        rho = rho0 * np.float32(half / max(r, 1e-6))
+        edge = np.ones_like(rho0)
+        for (m, amp), (sin_m, cos_m) in zip(((2, 0.10), (3, 0.08), (5, 0.06), (7, 0.04)), harm,
+                                            strict=True):
+            # sin(mθ + φ) = sin(mθ)·cos φ + cos(mθ)·sin φ, the angular terms cached per n
+            phi = ph[4 + m % 8] + (1.5 + 0.7 * m) * t
+            edge += sin_m * np.float32(amp * math.cos(phi)) + cos_m * np.float32(
+                amp * math.sin(phi))
         q = rho / edge
         alpha = np.clip((1.0 - q) * 5.0, 0.0, 1.0)
         core = np.clip(1.0 - q / 0.55, 0.0, 1.0)[..., None]
@@ -263,6 +298,87 @@ class Scene:
             + rim * np.array([235, 90, 20], np.float32)
         patch = np.concatenate([rgb, alpha[..., None] * 255.0], axis=-1)
         return patch, cx, cy, half
+
+    def _disc_grid(self, n: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+        """The disc patch's unit grid for ``n``: radius and ``(sin mθ, cos mθ)`` for m = 2, 3,
+        5, 7 (float32), computed once per patch size."""
+        cache = self.__dict__.setdefault("_disc_grids", {})
+        if n not in cache:
+            g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
+            gx, gy = np.meshgrid(g, -g)
+            ang = np.arctan2(gy, gx)
+            cache[n] = (np.hypot(gx, gy), [(np.sin(m * ang), np.cos(m * ang))
+                                           for m in (2, 3, 5, 7)])
+        return cache[n]
+
+    def _spread_patch(self, k: int, t: float, n: int = 128
+                      ) -> tuple[np.ndarray, np.ndarray, float, float, float]:
+        """RGBA patch (n×n float32) of spreading fire ``k`` at ``t`` — char where the front
+        passed more than ``residence`` s ago, flames in the band it crossed since — its IR
+        alpha (flames only), the patch centre and half-size [m].
+
+        The front is the arrival scale (S1) of :mod:`firesight.uav.spread` compared with the
+        fire's scale ``s(t)``; its outline is perturbed by four angular harmonics with drifting
+        phases (≤ 0.12 m RMS) and the flames carry a travelling flicker texture, so the front
+        moves from frame to frame as a flame front does (the motion layer needs it) while its
+        mean position follows the model exactly."""
+        f = self.fires[k]
+        sp = f.spread
+        assert sp is not None
+        ph = self._fire_phase[k]
+        rng = self._rng_fire[k]
+        st = sp.scale(t - f.start)
+        c, a, b = sp.ellipse(t - f.start)
+        ux, uy = sp.axis
+        cx, cy = f.x + c * ux, f.y + c * uy
+        half = 1.12 * a + 0.3
+        g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
+        gx, gy = g[None, :] * half, -g[:, None] * half  # ground offsets from (cx, cy), y up
+        # along / across the spread axis, from the ignition point
+        u = (gx * ux + gy * uy) + np.float32(c)
+        v = gy * ux - gx * uy
+        arr = arrival_scale(u, v, sp.head, sp.back, sp.lb).astype(np.float32)
+        # outline harmonics of the elliptic angle around the centre (e^{imθ} by powers)
+        z = (u - np.float32(c)) + 1j * (v * np.float32(sp.lb))
+        z = z / np.maximum(np.abs(z), 1e-6)
+        amp = min(0.03, 0.12 / max(a, 1e-6))  # RMS outline displacement ≤ 0.12 m
+        z2 = z * z
+        z3 = z2 * z
+        z5 = z3 * z2
+        powers = ((2, 1.0, z2), (3, 0.8, z3), (5, 0.6, z5), (7, 0.4, z5 * z2))
+        edge = np.ones((n, n), np.float32)
+        for m, w, zm in powers:  # sin(mθ + φ) = Im(e^{imθ}·e^{iφ})
+            phi = ph[4 + m % 8] + (1.5 + 0.7 * m) * t
+            edge += np.float32(amp * w) * (zm * complex(math.cos(phi), math.sin(phi))).imag
+        s_now = st * (1.0 + 0.01 * rng.standard_normal())
+        # the flames behind the front flare up and die down: the band's depth flickers (two
+        # incommensurate sines + jitter, as the disc fire's radius), the front does not
+        flare = (1.0 + 0.22 * math.sin(2 * math.pi * 1.7 * t + ph[0])
+                 + 0.14 * math.sin(2 * math.pi * 4.3 * t + ph[1])
+                 + 0.08 * rng.standard_normal())
+        band = min(sp.residence, st) * max(0.3, flare)
+        zeta = (s_now - arr / edge) / band  # 0 at the front, 1 where the flames die
+        front = np.clip(zeta * 12.0, 0.0, 1.0)  # soft outer edge
+        alive = (zeta <= 1.0) | (st <= sp.residence)
+        # flicker: a travelling separable texture along the spread axis
+        k1, k2 = 2 * math.pi / 0.9, 2 * math.pi / 0.6
+        tx = np.sin(k1 * (g * half) + ph[0] + 7.0 * t).astype(np.float32)
+        ty = np.sin(k2 * (g * half) - ph[1] - 5.3 * t).astype(np.float32)
+        flick = 0.78 + 0.22 * (tx[None, :] * ty[:, None])
+        fade = np.clip((1.0 - zeta) * 4.0, 0.0, 1.0) if st > sp.residence else 1.0
+        flame_a = front * fade * flick * alive
+        core = np.clip(1.0 - np.abs(zeta - 0.3) / 0.3, 0.0, 1.0)[..., None]
+        rim = np.clip(1.0 - zeta / 0.12, 0.0, 1.0)[..., None]
+        rgb = (core * np.array([255, 245, 190], np.float32)
+               + (1 - core) * np.array([255, 170, 35], np.float32)) * (1 - rim) \
+            + rim * np.array([235, 90, 20], np.float32)
+        char = ((zeta > 1.0) & (st > sp.residence))[..., None]
+        char_rgb = np.array([48, 42, 38], np.float32)
+        rgb = np.where(char, char_rgb, rgb)
+        alpha = np.where(char[..., 0], 1.0, flame_a)
+        patch = np.concatenate([rgb, (alpha * 255.0)[..., None]], axis=-1).astype(np.float32)
+        hot = (front * fade * alive).astype(np.float32)  # hot gases: no flicker
+        return patch, hot, cx, cy, half
 
     def _smoke_patch(self, k: int, t: float, n: int = 96) -> tuple[np.ndarray, float, float,
                                                                        float] | None:
@@ -278,8 +394,9 @@ class Scene:
             return None
         births = t - ages
         jit = np.sin(births[:, None] * np.array([[1.7, 2.3]]) + k)
-        px = f.x + wx * ages + 0.3 * d * jit[:, 0] * ages / life
-        py = f.y + wy * ages + 0.3 * d * jit[:, 1] * ages / life
+        fx, fy = f.center(t)
+        px = fx + wx * ages + 0.3 * d * jit[:, 0] * ages / life
+        py = fy + wy * ages + 0.3 * d * jit[:, 1] * ages / life
         rad = 0.5 * d * (1.0 + 0.5 * ages)
         op = 0.35 * np.exp(-ages / 3.0)
         cx, cy = float(px.mean()), float(py.mean())
@@ -295,7 +412,11 @@ class Scene:
         return np.concatenate([rgb, a[..., None] * 255.0], axis=-1), cx, cy, half
 
     def _blend(self, camera: Camera, pose: Pose, img: np.ndarray, ir: np.ndarray | None,
-               patch: np.ndarray, cx: float, cy: float, half: float, hot: bool) -> None:
+               patch: np.ndarray, cx: float, cy: float, half: float,
+               hot: bool | np.ndarray) -> None:
+        """Warp an RGBA ``patch`` (ground square of half-size ``half`` around ``(cx, cy)``)
+        into the view and alpha-blend it; ``hot``: the IR view saturates under the patch's
+        alpha (True) or under a separate n×n alpha in [0, 1] (an array: flames, not char)."""
         n = patch.shape[0]
         aff = raster_affine(cx - half, cy + half, n / (2 * half))
         hmat = camera.ground_homography(pose) @ aff
@@ -316,6 +437,11 @@ class Scene:
         a = warped[..., 3:4] * (1.0 / 255.0)
         roi = img[y0:y1, x0:x1].astype(np.float32)
         img[y0:y1, x0:x1] = (roi * (1 - a) + warped[..., :3] * a).astype(np.uint8)
+        if ir is not None and isinstance(hot, np.ndarray):
+            a = cv2.warpPerspective(hot, shift @ hmat, (x1 - x0, y1 - y0),
+                                    flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                                    borderValue=0)[..., None]
+            hot = True
         if ir is not None and hot:
             r = ir[y0:y1, x0:x1].astype(np.float32)
             ir[y0:y1, x0:x1] = (r * (1 - a[..., 0]) + 255.0 * a[..., 0]).astype(np.uint8)
@@ -332,8 +458,15 @@ class Scene:
         irimg = camera.render(self.ir, self.affine, pose, border=0) if ir else None
         for k in self.active_fires(t):
             f = self.fires[k]
-            # patch resolution ≈ its size in the image (1.6 × diameter), within [24, 160] px
             depth = max(0.1, camera.center(pose)[2])
+            if f.spread is not None:
+                # patch resolution ≈ its size in the image, within [32, 256] px
+                _, a, _ = f.spread.ellipse(t - f.start)
+                n = int(np.clip(2.3 * a * camera.K[0, 0] / depth, 32, 256))
+                patch, hot, cx, cy, half = self._spread_patch(k, t, n)
+                self._blend(camera, pose, img, irimg, patch, cx, cy, half, hot=hot)
+                continue
+            # patch resolution ≈ its size in the image (1.6 × diameter), within [24, 160] px
             n = int(np.clip(1.6 * f.diameter(t) * camera.K[0, 0] / depth, 24, 160))
             self._blend(camera, pose, img, irimg, *self._fire_patch(k, t, n), hot=True)
         for k in self.active_fires(t):
@@ -341,14 +474,24 @@ class Scene:
             if sp is not None:
                 self._blend(camera, pose, img, None, *sp, hot=False)
         if self.noise > 0:
-            pos, neg = self._sensor_noise(img.shape)
-            img = cv2.subtract(cv2.add(img, pos), neg)
+            self._add_noise(img)
         return img, irimg
 
-    def _sensor_noise(self, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    def _add_noise(self, img: np.ndarray) -> None:
+        """Add the cycled sensor noise in place: the bank pair shifted by a random column
+        offset, added as two column slices (the same pixels as ``np.roll`` then
+        ``cv2.add``/``cv2.subtract``, without the two frame-sized copies)."""
+        pos, neg, sh = self._sensor_noise(img.shape)
+        w = img.shape[1]
+        for dst, src in ((img[:, sh:], slice(0, w - sh)), (img[:, :sh], slice(w - sh, w))):
+            if dst.shape[1]:
+                cv2.add(dst, pos[:, src], dst=dst)
+                cv2.subtract(dst, neg[:, src], dst=dst)
+
+    def _sensor_noise(self, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, int]:
         """Gaussian luminance noise (σ = ``noise``, the same on R, G and B) as saturating +/−
-        uint8 pairs, drawn once into a bank of 6 and cycled with a random shift (drawing the
-        normals for every frame would cost more than the rendering)."""
+        uint8 pairs, drawn once into a bank of 6 and cycled with a random column shift (drawing
+        the normals for every frame would cost more than the rendering): ``(pos, neg, shift)``."""
         if not self._noise_bank or self._noise_bank[0][0].shape != shape:
             self._noise_bank = []
             for _ in range(6):
@@ -359,4 +502,4 @@ class Scene:
         self._noise_k += 1
         pos, neg = self._noise_bank[self._noise_k % len(self._noise_bank)]
         sh = int(self._frame_rng.integers(0, shape[1]))
-        return np.roll(pos, sh, axis=1), np.roll(neg, sh, axis=1)
+        return pos, neg, sh

@@ -30,6 +30,7 @@ from .camera import Camera, Pose
 from .control import Controller
 from .dynamics import rk4_step
 from .estimation import Navigation
+from .front import ground_hull
 from .geo import geolocate, with_extent
 from .mission import AlarmSink, Mission, Sighting, State
 from .oracle import Oracle
@@ -144,6 +145,10 @@ class Simulator:
         px_area = (depth / cam.params.fx) * (depth / cam.params.fy) / max(
             1e-3, math.cos(math.radians(cam.params.tilt_deg))) ** 2
         dets = []
+        h_inv = None
+        if (sp.perception == "detector" and self.sc.mission.estimate_spread
+                and self.mission.phase in (State.HOVER, State.OBSERVE) and result.detections):
+            h_inv = np.linalg.inv(cam.ground_homography(pose))
         for det in result.detections:
             try:
                 geo = geolocate(cam, pose, det.centroid[0], det.centroid[1],
@@ -160,7 +165,8 @@ class Simulator:
             area = det.area * px_area
             if sp.extent_sigma > 0:
                 geo = with_extent(geo, sp.extent_sigma * 2.0 * math.sqrt(area / math.pi))
-            out.append(Sighting(det, geo, area, clipped))
+            hull = ground_hull(result.mask, det.bbox, h_inv) if h_inv is not None else None
+            out.append(Sighting(det, geo, area, clipped, hull))
         return dataclasses.replace(result, detections=tuple(dets)), out
 
     # ------------------------------------------------------------------ loop
@@ -199,6 +205,7 @@ class Simulator:
         first_fire_t: float | None = None
         hover_err: list[float] = []
         wall0 = time.perf_counter()
+        cpu0 = time.process_time()
         t = 0.0
         state_code = {s: i for i, s in enumerate(STATES)}
         done_at: float | None = None
@@ -280,6 +287,7 @@ class Simulator:
                 if t - done_at > 1.0:
                     break
         wall = time.perf_counter() - wall0
+        self._cpu = time.process_time() - cpu0
         log = np.array(rows, float)
         self._near_min = near_min
         self._battery = (used_j / 3600.0, (1 - used_j / energy_j) if energy_j > 0 else None,
@@ -315,13 +323,17 @@ class Simulator:
         result = self.detector.process(frame)
         ms = (time.perf_counter() - t0) * 1e3
         result, sightings = self._sightings(result, pose)
-        annotated = self._overlay(result, sightings)
+        # the annotated view is drawn only when something keeps it: a frame sink (the video)
+        # or a confirmation hover (evidence images)
+        annotated = (self._overlay(result, sightings)
+                     if self.frame_sinks or self.mission.phase is State.HOVER else None)
         self.mission.on_frame(t, sightings, annotated)
         fire_seen = False
         gate = self.sc.mission.gate
         for s in sightings:
             for f in self.sc.fires:
-                if f.diameter(t) > 0 and math.hypot(s.geo.x - f.x, s.geo.y - f.y) <= gate:
+                fx, fy = f.center(t)
+                if f.diameter(t) > 0 and math.hypot(s.geo.x - fx, s.geo.y - fy) <= gate:
                     fire_seen = True
         if result.detections:
             records.append({"t": round(t, 4), "type": "detection", "frame": idx,
@@ -346,7 +358,8 @@ class Simulator:
         result, sightings = self._sightings(result, pose)
         self.mission.on_frame(t, sightings, None)
         gate = self.sc.mission.gate
-        seen = any(f.diameter(t) > 0 and math.hypot(s.geo.x - f.x, s.geo.y - f.y) <= gate
+        seen = any(f.diameter(t) > 0 and math.hypot(s.geo.x - f.center(t)[0],
+                                                     s.geo.y - f.center(t)[1]) <= gate
                    for s in sightings for f in self.sc.fires)
         return 0.0, seen
 
@@ -378,7 +391,8 @@ class Simulator:
         match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
         fire_alarm_t: dict[int, float] = {}
         for a in m.alarms:
-            d = [math.hypot(a.position[0] - f.x, a.position[1] - f.y) for f in sc.fires]
+            d = [math.hypot(a.position[0] - f.center(a.t)[0], a.position[1] - f.center(a.t)[1])
+                 for f in sc.fires]
             if d and min(d) <= match:
                 geo_err.append(min(d))
                 i = int(np.argmin(d))
@@ -441,4 +455,41 @@ class Simulator:
             "battery_left": r(self._battery[1], 3) if sc.battery.enabled else None,
             "return_home_battery_s": r(self._battery[2], 2),
             "estimator": sc.sim.estimator,
+            "cpu_time_s": r(self._cpu, 2),
+            "realtime_factor_cpu": r(t_end / self._cpu if self._cpu > 0 else None, 2),
+            **self._spread_summary(),
         }
+
+    def _spread_summary(self) -> dict[str, Any]:
+        """Rate of spread of each confirmed fire (its front observations) against the
+        simulated truth of the nearest true fire (:meth:`Spread.truth`; 0 for a fire that does
+        not spread)."""
+        m, sc = self.mission, self.sc
+        if not sc.mission.estimate_spread:
+            return {}
+        rows = []
+        for k, (cx, cy) in enumerate(m.confirmed):
+            est = m.spread_estimate(k)
+            t_c = m.alarms[k].t if k < len(m.alarms) else 0.0
+            d = [math.hypot(cx - f.center(t_c)[0], cy - f.center(t_c)[1]) for f in sc.fires]
+            row: dict[str, Any] = {"confirmed": k, "front_frames": len(m.fronts[k]),
+                                   "estimate": est.to_json() if est is not None else None}
+            if d:
+                i = int(np.argmin(d))
+                f = sc.fires[i]
+                truth = f.spread.truth() if f.spread is not None else {
+                    "ros_m_s": 0.0, "radius_rate_m_s": f.growth / 2.0}
+                row["fire"] = i
+                row["truth"] = {k2: round(v, 5) for k2, v in truth.items()}
+                if est is not None and truth["ros_m_s"] > 0:
+                    row["ros_error_pct"] = round(100.0 * (est.ros / truth["ros_m_s"] - 1), 2)
+                    row["radius_rate_error_pct"] = round(
+                        100.0 * (est.radius_rate / truth["radius_rate_m_s"] - 1), 2)
+                    if not est.direction_given and "direction_deg" in truth:
+                        row["direction_error_deg"] = round(
+                            (est.direction - truth["direction_deg"] + 180.0) % 360.0 - 180.0, 2)
+            rows.append(row)
+        errs = [row["ros_error_pct"] for row in rows if "ros_error_pct" in row]
+        return {"rate_of_spread": rows, "ros_error_pct": errs[0] if errs else None,
+                "ros_sigma_note": "σ: least-squares standard error, frames taken as "
+                                  "independent (a lower bound)"}
