@@ -236,3 +236,54 @@ def test_spreading_preset_loads_without_the_extra():
     c, a, _ = f.spread.ellipse(sc.duration)
     assert a < 0.5 * min(sc.field.width, sc.field.height)
     assert dataclasses.replace(f, spread=None).diameter(10.0) == f.size
+
+
+def test_segment_offsets_are_absorbed():
+    """Four hovers whose fronts are shifted by a constant navigation offset each (up to 3 m,
+    drifting between hovers): with the segments the rate is recovered within 5 %; fitted as
+    one series the offsets corrupt it."""
+    rng = np.random.default_rng(3)
+    times = np.arange(0.0, 160.0, 1.0)
+    sp, obs = _synthetic_fronts(0.03, 0.006, 2.0, 30.0, times, 0.05, rng)
+    seg = np.minimum((times // 40).astype(int), 3)
+    offsets = np.array([[0.0, 0.0], [-3.0, -2.0], [-5.0, -4.5], [-8.0, -6.0]])
+    shifted = [FrontObservation(o.t, o.hull + offsets[k], int(k))
+               for o, k in zip(obs, seg, strict=True)]
+    est = estimate_spread(shifted)
+    assert est is not None
+    assert est.ros == pytest.approx(0.03, rel=0.05)
+    assert abs((est.direction - 30.0 + 180) % 360 - 180) < 8.0
+    merged = estimate_spread([FrontObservation(o.t, o.hull, 0) for o in shifted])
+    assert merged is not None and abs(merged.ros / 0.03 - 1) > 0.35
+
+
+def _small_spreading_scenario():
+    """The `spreading` preset shrunk for the suite: 40 m × 40 m, half-resolution camera at
+    6.25 fps (the same footprint), a faster fire, a 60-s hold."""
+    from firesight.uav.scenario import load_scenario
+
+    base = load_scenario("spreading")
+    cam = dataclasses.replace(base.camera, width=376, height=291, fps=6.25)
+    fire = resolve_spread(Fire(22.0, 21.0, size=3.0, ros=0.06), base.wind, "fires[0]")
+    mission = dataclasses.replace(base.mission, observe_time=60.0, view_radius=12.0)
+    return dataclasses.replace(base, name="spreading-small", duration=260.0,
+                               field=Field(0.0, 0.0, 40.0, 40.0), fires=(fire,),
+                               distractors=(), camera=cam, mission=mission)
+
+
+@pytest.mark.slow
+def test_end_to_end_spreading_fire_rate_of_spread_within_35_percent(tmp_path):
+    """Detector in the loop, GNSS/IMU + Kalman filter, Dryden wind: the fire is confirmed and
+    the summary's rate of spread (front hulls through the registered estimated pose) is within
+    ±35 % of the simulated truth, and its direction within 30°."""
+    from firesight.uav.sim import Simulator
+
+    res = Simulator(_small_spreading_scenario()).run()
+    s = res.summary
+    assert s["fires_confirmed"] == 1 and s["false_alarms"] == 0
+    (row,) = s["rate_of_spread"]
+    assert row["estimate"] is not None and row["front_frames"] >= 50
+    assert row["truth"]["ros_m_s"] == 0.06
+    assert abs(row["ros_error_pct"]) <= 35.0, row
+    assert abs(row["direction_error_deg"]) <= 30.0, row
+    assert s["ros_error_pct"] == row["ros_error_pct"]

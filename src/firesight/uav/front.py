@@ -9,9 +9,11 @@ of the pixels to the hull of their ground points). From a series of them:
   for the FBP ellipse of :mod:`firesight.uav.spread` (homothetic about the ignition point) it
   grows linearly, at ``u_θ·c + √(a² cos²(θ − θ_w) + b² sin²(θ − θ_w))`` per second, which is
   largest — the head rate of spread ``R_H`` — in the spread direction ``θ_w``;
-- **head rate of spread**: the least-squares slope of ``h(θ, t)`` against ``t`` (one pass
-  dropping residuals beyond 3 × 1.4826·MAD), for ``θ`` every 5° (the direction with the largest
-  slope, refined by a parabola through its neighbours) or along a given ``axis``;
+- **head rate of spread**: the least-squares slope of ``h(θ, t)`` against ``t`` — one slope,
+  one intercept per *segment* (the hulls of one hover are registered to its first frame, so the
+  navigation error is one constant per segment) — with one refit dropping residuals beyond
+  3 × 1.4826·MAD, for ``θ`` every 5° (the direction with the largest slope, refined by a
+  parabola through its neighbours) or along a given ``axis``;
 - **equal-area radius rate**: the slope of ``√(A/π)`` with ``A`` the hull's area (the burned +
   burning area inside the outer front), truth ``(R_H + R_B)/(2√LB)``.
 
@@ -33,10 +35,13 @@ __all__ = ["FrontObservation", "SpreadEstimate", "estimate_spread", "ground_hull
 
 @dataclass(frozen=True, eq=False)
 class FrontObservation:
-    """One frame's front: time [s] and the ground hull (N×2 earth ``x, y`` [m])."""
+    """One frame's front: time [s], the ground hull (N×2 earth ``x, y`` [m]) and its
+    *segment* — frames of one segment (one hover, registered to its first frame) share a ground
+    frame; between segments the navigation error may differ by an unknown offset."""
 
     t: float
     hull: np.ndarray
+    segment: int = 0
 
     @property
     def area(self) -> float:
@@ -88,20 +93,31 @@ def ground_hull(mask: np.ndarray, bbox: tuple[int, int, int, int],
     return (g[:2] / g[2]).T
 
 
-def fit_slope(t: np.ndarray, y: np.ndarray, reject: bool = True
-              ) -> tuple[float, float, np.ndarray]:
-    """Least-squares slope of ``y(t)`` and its standard error; with ``reject`` one refit after
+def fit_slope(t: np.ndarray, y: np.ndarray, reject: bool = True,
+              groups: np.ndarray | None = None) -> tuple[float, float, np.ndarray]:
+    """Least-squares slope of ``y(t)`` and its standard error — one slope, one intercept per
+    group (``groups``: an id per sample; None = one group) — with ``reject`` one refit after
     dropping residuals beyond 3 robust σ (1.4826·MAD). Returns ``(slope, σ, kept mask)``."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    g = np.zeros(len(t), int) if groups is None else np.unique(groups, return_inverse=True)[1]
+
     def lsq(keep: np.ndarray) -> tuple[float, float, np.ndarray]:
-        tk, yk = t[keep], y[keep]
-        tm = float(tk.mean())
-        sxx = float(np.sum((tk - tm) ** 2))
-        if len(tk) < 3 or sxx <= 0:
+        n_g = int(g.max()) + 1 if len(g) else 0
+        cnt = np.bincount(g[keep], minlength=n_g).astype(float)
+        ok = cnt > 0
+        tm = np.zeros(n_g)
+        ym = np.zeros(n_g)
+        tm[ok] = np.bincount(g[keep], t[keep], n_g)[ok] / cnt[ok]
+        ym[ok] = np.bincount(g[keep], y[keep], n_g)[ok] / cnt[ok]
+        dt, dy = t - tm[g], y - ym[g]
+        sxx = float(np.sum(dt[keep] ** 2))
+        dof = int(keep.sum()) - int(ok.sum()) - 1
+        if dof < 1 or sxx <= 0:
             return float("nan"), float("nan"), np.zeros(len(t))
-        slope = float(np.sum((tk - tm) * (yk - yk.mean())) / sxx)
-        res = y - (float(yk.mean()) + slope * (t - tm))
-        r = res[keep]
-        return slope, math.sqrt(float(np.sum(r ** 2)) / max(len(r) - 2, 1) / sxx), res
+        slope = float(np.sum(dt[keep] * dy[keep]) / sxx)
+        res = dy - slope * dt
+        return slope, math.sqrt(float(np.sum(res[keep] ** 2)) / dof / sxx), res
 
     keep = np.ones(len(t), bool)
     slope, sigma, res = lsq(keep)
@@ -130,8 +146,9 @@ def estimate_spread(obs: Sequence[FrontObservation], axis_deg: float | None = No
     else:
         thetas = np.array([math.radians(axis_deg)])
     u = np.column_stack([np.cos(thetas), np.sin(thetas)])  # K×2
+    seg = np.array([o.segment for o in obs])
     support = np.array([np.max(o.hull @ u.T, axis=0) for o in obs])  # N×K
-    fits = [fit_slope(t, support[:, k]) for k in range(len(thetas))]
+    fits = [fit_slope(t, support[:, k], groups=seg) for k in range(len(thetas))]
     slopes = np.array([f[0] for f in fits])
     if not np.isfinite(slopes).any():
         return None
@@ -145,6 +162,6 @@ def estimate_spread(obs: Sequence[FrontObservation], axis_deg: float | None = No
             off = float(np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5))
             direction += off * step_deg
     radius = np.sqrt(np.array([o.area for o in obs]) / math.pi)
-    rr, rr_sig, _ = fit_slope(t, radius)
+    rr, rr_sig, _ = fit_slope(t, radius, groups=seg)
     return SpreadEstimate(ros, sig, direction % 360.0, axis_deg is not None, rr, rr_sig,
                           len(obs), float(t.max() - t.min()), int((~keep).sum()))

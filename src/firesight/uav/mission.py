@@ -333,6 +333,9 @@ class Mission:
         self.confirmed_t: float | None = None
         self.candidates: list[dict[str, Any]] = []
         self._front_obs: list[FrontObservation] = []
+        self.front_segment = 0
+        """Set by the perception (the simulator) to the registration segment of the frame's
+        front hulls: hulls of one segment share a ground frame."""
         self.fronts: list[list[FrontObservation]] = []
         """Front observations of each confirmed fire (aligned with :attr:`confirmed`): its
         confirmation hovers, then its observation hold."""
@@ -816,7 +819,8 @@ class Mission:
         if not near or any(s.clipped for s in near):
             return
         pts = np.vstack([s.hull for s in near]).astype(np.float32)
-        store.append(FrontObservation(t, cv2.convexHull(pts)[:, 0, :].astype(float)))
+        store.append(FrontObservation(t, cv2.convexHull(pts)[:, 0, :].astype(float),
+                                      self.front_segment))
 
     def _cluster(self, t: float, fires: Sequence[Sighting]) -> None:
         """Ground clustering of the search's sightings; a cluster seen in ``candidate_frames``

@@ -210,4 +210,18 @@ def summary_lines(s: dict[str, Any], full: bool = False) -> list[str]:
             f"while confirming/observing {f(s['min_fire_distance_confirm_m'], ' m')} (safe "
             f"radius {s['safe_radius_m']} m); timeouts {s['timeouts']}"
             + (f"; FAILURE {s['failure']}" if s.get("failure") else ""))
+    if full and s.get("realtime_factor_cpu") is not None:
+        lines[0] += f"; {s['realtime_factor_cpu']}× real time by CPU time"
+    for row in s.get("rate_of_spread", []) if full else []:
+        est, truth = row.get("estimate"), row.get("truth", {})
+        if est is None:
+            lines.append(f"rate of spread (confirmed fire {row['confirmed']}): too few front "
+                         f"frames ({row['front_frames']})")
+            continue
+        err = row.get("ros_error_pct")
+        lines.append(
+            f"rate of spread (confirmed fire {row['confirmed']}): {est['ros_m_s']} m/s "
+            f"(σ {est['ros_sigma_m_s']}) towards {est['direction_deg']}°, truth "
+            f"{truth.get('ros_m_s')} m/s" + (f" → error {err:+.1f} %" if err is not None else "")
+            + f"; {est['frames']} front frames over {est['span_s']} s")
     return lines

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from ..config import Config
+from ..flow.camera_motion import fit_homography_features
 from ..io.draw import annotate
 from ..methods.registry import make_detector
 from ..pipeline.detector import Detector
@@ -114,6 +115,8 @@ class Simulator:
         self.detector = detector or (make_detector(self.method, config) if render else None)
         self._rng = np.random.default_rng(scenario.seed + 5)
         self.nav: Navigation | None = None
+        self._front_ref: tuple[Any, np.ndarray, np.ndarray] | None = None
+        self._front_seg = 0
 
     # ------------------------------------------------------------------ perception
     def _measured_pose(self, s: Sequence[float]) -> Pose:
@@ -148,7 +151,7 @@ class Simulator:
         h_inv = None
         if (sp.perception == "detector" and self.sc.mission.estimate_spread
                 and self.mission.phase in (State.HOVER, State.OBSERVE) and result.detections):
-            h_inv = np.linalg.inv(cam.ground_homography(pose))
+            h_inv = self._front_projection(result, pose)
         for det in result.detections:
             try:
                 geo = geolocate(cam, pose, det.centroid[0], det.centroid[1],
@@ -168,6 +171,30 @@ class Simulator:
             hull = ground_hull(result.mask, det.bbox, h_inv) if h_inv is not None else None
             out.append(Sighting(det, geo, area, clipped, hull))
         return dataclasses.replace(result, detections=tuple(dets)), out
+
+    def _front_projection(self, result: FrameResult, pose: Pose) -> np.ndarray | None:
+        """Image → ground homography for the front's masks: through the pose of the first frame
+        of this hover (the *segment*'s reference) composed with this frame's registration to
+        it (corners tracked on the static ground, :func:`firesight.flow.camera_motion.
+        fit_homography_features`). The navigation error drifts (GNSS bias, time-correlated
+        noise) and would move the front with it; registered, it is frozen at the reference's,
+        a constant offset per hover that the rate fit absorbs (:func:`~firesight.uav.front.
+        estimate_spread`). None when the registration fails (the frame is skipped)."""
+        m = self.mission
+        key = (m.phase, m.view_index, len(m.confirmed), m.candidate_t)
+        gray = cv2.cvtColor(result.frame.image, cv2.COLOR_RGB2GRAY)
+        ref = self._front_ref
+        if ref is None or ref[0] != key:
+            h_inv = np.linalg.inv(self.camera.ground_homography(pose))
+            self._front_seg += 1
+            self._front_ref = (key, gray, h_inv)
+            m.front_segment = self._front_seg
+            return h_inv
+        fit = fit_homography_features(ref[1], gray)
+        if fit.map is None:
+            return None
+        m.front_segment = self._front_seg
+        return ref[2] @ fit.map
 
     # ------------------------------------------------------------------ loop
     def run(self, progress: Callable[[float], None] | None = None) -> SimResult:
