@@ -376,6 +376,11 @@ class Mission:
         return self.path.segment(self.s)
 
     @property
+    def phase_started(self) -> float:
+        """When the current :attr:`phase` was entered [s]."""
+        return self._phase_t
+
+    @property
     def view_index(self) -> int:
         return self._view_k
 

@@ -181,7 +181,7 @@ class Simulator:
         a constant offset per hover that the rate fit absorbs (:func:`~firesight.uav.front.
         estimate_spread`). None when the registration fails (the frame is skipped)."""
         m = self.mission
-        key = (m.phase, m.view_index, len(m.confirmed), m.candidate_t)
+        key = (m.phase, m.phase_started)  # one segment per hover / observation hold
         gray = cv2.cvtColor(result.frame.image, cv2.COLOR_RGB2GRAY)
         ref = self._front_ref
         if ref is None or ref[0] != key:
