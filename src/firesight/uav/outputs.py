@@ -210,8 +210,8 @@ def summary_lines(s: dict[str, Any], full: bool = False) -> list[str]:
             f"while confirming/observing {f(s['min_fire_distance_confirm_m'], ' m')} (safe "
             f"radius {s['safe_radius_m']} m); timeouts {s['timeouts']}"
             + (f"; FAILURE {s['failure']}" if s.get("failure") else ""))
-    if full and s.get("realtime_factor_cpu") is not None:
-        lines[0] += f"; {s['realtime_factor_cpu']}× real time by CPU time"
+    if full and "fires_confirmed" in s and s.get("realtime_factor_cpu") is not None:
+        lines[-1] += f"; {s['realtime_factor_cpu']}× real time by CPU time"
     for row in s.get("rate_of_spread", []) if full else []:
         est, truth = row.get("estimate"), row.get("truth", {})
         if est is None:

@@ -92,7 +92,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     pairs = []  # the true alarms (within the summary's match radius of a fire)
     match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
     for a in res.alarms:
-        d = [math.hypot(a.position[0] - f.x, a.position[1] - f.y) for f in sc.fires]
+        d = [math.hypot(a.position[0] - f.center(a.t)[0], a.position[1] - f.center(a.t)[1])
+             for f in sc.fires]  # a spreading fire's centre moves downwind
         if d and min(d) <= match:
             pairs.append({"error_m": min(d), "sigma_m": a.position_sigma})
     s.update(label=spec.label, index=spec.index, alarm_errors=pairs,
