@@ -21,7 +21,11 @@ def blob_labels(
         raise InputError("connectivity", f"must be 4 or 8, got {connectivity}")
     m = mask.view(np.uint8)
     idx = np.flatnonzero(mask)
-    if not 0 < len(idx) <= m.size // SPARSE:
+    if not len(idx):  # what OpenCV returns for an empty mask, without the labelling pass
+        h, w = m.shape
+        return (1, np.zeros((h, w), np.int32), np.array([[0, 0, w, h, w * h]], np.int32),
+                np.array([[(w - 1) / 2.0, (h - 1) / 2.0]]))
+    if len(idx) > m.size // SPARSE:
         return cv2.connectedComponentsWithStats(m, connectivity=connectivity, ltype=cv2.CV_32S)
     return _sparse_stats(m, idx, connectivity)
 
