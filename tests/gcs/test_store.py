@@ -169,3 +169,16 @@ def test_migration_from_v1(tmp_path: Path) -> None:
     assert new.get_alarm("old-1")["evidence_urls"] == []  # type: ignore[index]
     assert new.migrate() == []  # idempotent
     new.close()
+
+
+def test_small_jpeg_is_its_own_thumbnail(store: Store) -> None:
+    small = jpeg(7, 48, 64)  # a UAV's evidence crop: no second file, no re-encode
+    sha, _, created = store.put_image(small)
+    assert created and not store.thumb_path(sha).exists()
+    assert store.thumbnail(sha) == store.image_path(sha)
+    assert store.thumbnail(sha).read_bytes() == small
+    wide = jpeg(8, 120, 400)  # wider than 160 px: a cached 160-px thumbnail
+    sha2, _, _ = store.put_image(wide)
+    assert store.thumbnail(sha2) == store.thumb_path(sha2) and store.thumb_path(sha2).is_file()
+    with pytest.raises(NotFound):
+        store.thumbnail("0" * 64)

@@ -18,8 +18,8 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["ImageInfo", "check_image", "check_image_thumb", "image_header", "decoded_bytes",
-           "encode_jpeg", "thumbnail", "MAX_PIXELS", "MAX_DECODED_BYTES", "THUMB_WIDTH",
-           "ByteBudget"]
+           "encode_jpeg", "thumbnail", "own_thumbnail", "MAX_PIXELS", "MAX_DECODED_BYTES",
+           "THUMB_WIDTH", "ByteBudget"]
 
 MAX_PIXELS = 40_000_000
 """Largest accepted image in pixels (e.g. 8000 × 5000)."""
@@ -108,11 +108,18 @@ def _checked_header(data: bytes, max_pixels: int, max_decoded: int) -> ImageInfo
     return info
 
 
+def own_thumbnail(info: ImageInfo, width: int = THUMB_WIDTH) -> bool:
+    """True when an image is its own thumbnail: a JPEG no wider than ``width`` (a UAV's evidence
+    crop usually is; re-encoding it would cost a JPEG encode and a file per alarm and only
+    lose quality)."""
+    return info.mime == "image/jpeg" and info.width <= width
+
+
 def check_image_thumb(data: bytes, max_pixels: int = MAX_PIXELS,
-                      max_decoded: int = MAX_DECODED_BYTES) -> tuple[ImageInfo, bytes]:
+                      max_decoded: int = MAX_DECODED_BYTES) -> tuple[ImageInfo, bytes | None]:
     """Verify ``data`` is a decodable PNG or JPEG within ``max_pixels`` and ``max_decoded``
     bytes (checked from the header, before decoding) and return its JPEG thumbnail, made from
-    the same single decode.
+    the same single decode (``None`` when the image is its :func:`own_thumbnail`).
 
     Raises :class:`~firesight.errors.InputError` naming the problem otherwise.
     """
@@ -120,7 +127,7 @@ def check_image_thumb(data: bytes, max_pixels: int = MAX_PIXELS,
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if img is None or img.shape[1] != info.width or img.shape[0] != info.height:
         raise InputError("image", "does not decode")
-    thumb = _thumb_of(img, THUMB_WIDTH)
+    thumb = None if own_thumbnail(info) else _thumb_of(img, THUMB_WIDTH)
     del img
     return info, thumb
 

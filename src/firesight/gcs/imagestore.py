@@ -14,7 +14,14 @@ from typing import Any
 from sqlalchemy import text
 
 from ..errors import InputError
-from .images import ImageInfo, check_image_thumb, decoded_bytes, image_header, thumbnail
+from .images import (
+    ImageInfo,
+    check_image_thumb,
+    decoded_bytes,
+    image_header,
+    own_thumbnail,
+    thumbnail,
+)
 from .store_base import NotFound, StoreError, StoreFull, valid_sha256
 
 __all__ = ["ImageStore"]
@@ -68,6 +75,7 @@ class ImageStore:
         created = not path.exists()
         if created:
             self._write_file(path, data)
+        if created and thumb is not None:
             try:  # best effort: a thumbnail lost here is made on its first request
                 self._write_file(self.thumb_path(sha), thumb, sync=False)
             except StoreError as exc:
@@ -104,10 +112,15 @@ class ImageStore:
 
     def thumbnail(self, sha256: str) -> Path:
         """The cached 160-pixel JPEG thumbnail of a stored image, made once (on upload, or on
-        first request for images stored before thumbnails were cached; one at a time)."""
+        first request for images stored before thumbnails were cached; one at a time); a JPEG
+        at most 160 pixels wide is its own thumbnail (the image's path)."""
         tp = self.thumb_path(sha256)
         if _nonempty(tp):
             return tp
+        info = self._file_info(sha256)  # a header read, no decode
+        if info is not None and own_thumbnail(ImageInfo(info["mime"], info["width"],
+                                                        info["height"])):
+            return self.image_path(sha256)
         with self._thumb_lock:
             if _nonempty(tp):  # made by another request meanwhile
                 return tp

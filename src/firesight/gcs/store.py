@@ -35,6 +35,7 @@ from sqlalchemy.exc import SQLAlchemyError
 
 from ..errors import InputError
 from . import incidents as _incidents
+from .groupcommit import GroupWriter
 from .images import MAX_DECODED_BYTES, MAX_PIXELS, ByteBudget
 from .imagestore import ImageStore
 from .merge import MergeRules
@@ -118,20 +119,34 @@ class Store(TokenStore, ImageStore):
         Upload limits of one image.
     migrate:
         Apply pending migrations on open (default); ``upto`` stops at a version (tests).
+    group_commit:
+        Commit concurrent alarm uploads together, in batches of at most ``max_batch``, by one
+        writer thread (:mod:`.groupcommit`): one fsync per batch, each upload answered after its
+        batch is committed. Default: on for SQLite (one writer, an fsync per commit), off for
+        PostgreSQL (concurrent transactions; the server groups WAL flushes itself).
     """
 
     def __init__(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None = None,
                  max_image_bytes: int = MAX_IMAGE_BYTES, max_pixels: int = MAX_PIXELS,
                  migrate: bool = True, upto: int | None = None, synchronous: str = "FULL",
                  max_decoded_bytes: int = MAX_DECODED_BYTES,
-                 merge_rules: MergeRules | None = None):
+                 merge_rules: MergeRules | None = None, group_commit: bool | None = None,
+                 max_batch: int = 64):
         self.merge_rules = merge_rules or MergeRules()
+        self._writer: GroupWriter | None = None
         try:
             self._open(db, image_dir, max_image_bytes, max_pixels, migrate, upto, synchronous,
                        max_decoded_bytes)
         except (OSError, SQLAlchemyError) as exc:
             raise StoreError(f"cannot open the ground-station store {db}: "
                              f"{one_line(exc)}") from exc
+        if group_commit is None:
+            group_commit = self.dialect == "sqlite"
+        if group_commit:
+            self._writer = GroupWriter(
+                self.engine, lock=self._write_lock, before_batch=self._check_db_file,
+                begin_sql="BEGIN IMMEDIATE" if self.dialect == "sqlite" else None,
+                max_batch=max_batch)
 
     def _open(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None,
               max_image_bytes: int, max_pixels: int, migrate: bool, upto: int | None,
@@ -182,7 +197,9 @@ class Store(TokenStore, ImageStore):
     # --- plumbing --------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Release all database connections."""
+        """Commit queued writes, stop the group-commit writer, release all connections."""
+        if self._writer is not None:
+            self._writer.close()
         self.engine.dispose()
 
     def _write(self) -> _WriteTx:
@@ -280,98 +297,14 @@ class Store(TokenStore, ImageStore):
         detections from the newest ``t``; new images appended; position appended to the track
         history). Another UAV's id raises :class:`Conflict`; unknown images :class:`NotFound`.
         """
-        now = time.time()
-        pos = a.position
-        with self._write() as c:
-            if a.images:
-                shas = sorted(set(a.images))
-                known = {r[0] for r in c.execute(text(
-                    "SELECT sha256 FROM images WHERE sha256 IN :shas").bindparams(
-                    _expanding("shas")), {"shas": shas})}
-                for sha in shas:
-                    if sha in known:
-                        continue
-                    info = self._file_info(sha)
-                    if info is None:
-                        raise NotFound("an evidence image of this alarm was not uploaded first")
-                    c.execute(text("INSERT INTO images VALUES (:s, :m, :w, :h, :n, :t) "
-                                   "ON CONFLICT (sha256) DO NOTHING"),
-                              {"s": sha, "m": info["mime"], "w": info["width"],
-                               "h": info["height"], "n": info["size"], "t": now})
-            params = {
-                "id": a.alarm_id, "u": a.uav_id, "t": a.t, "k": a.kind, "s": a.uav_state,
-                "tr": a.track_id, "x": pos[0] if pos else None, "y": pos[1] if pos else None,
-                "sg": a.position_sigma, "g": int(a.geo), "m": a.message,
-                "d": json.dumps(a.detections, separators=(",", ":")),
-                "eu": json.dumps(a.evidence_urls), "now": now,
-            }
-            res = c.execute(text(
-                "INSERT INTO alarms (alarm_id, uav_id, t, kind, uav_state, track_id, x, y, sigma, "
-                "geo, message, detections, evidence_urls, received_at, updated_at) VALUES "
-                "(:id, :u, :t, :k, :s, :tr, :x, :y, :sg, :g, :m, :d, :eu, :now, :now) "
-                "ON CONFLICT (alarm_id) DO NOTHING"), params)
-            created = res.rowcount == 1
-            changed = created
-            if not created:
-                lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
-                row = c.execute(text(
-                    "SELECT uav_id, t, uav_state, x, y, sigma, message, detections, evidence_urls, "
-                    f"geo FROM alarms WHERE alarm_id = :id{lock}"), {"id": a.alarm_id}).first()
-                if row is None:  # pragma: no cover - the insert just conflicted
-                    raise StoreError("alarm vanished during update")
-                if row[0] != a.uav_id:
-                    raise Conflict(f"alarm id {a.alarm_id!r} belongs to another UAV")
-                state = "confirmed" if "confirmed" in (row[2], a.uav_state) else "candidate"
-                newer = a.t >= row[1]
-                take = pos is not None and (newer or row[3] is None)  # position from upload
-                upd = {
-                    "t": max(a.t, row[1]), "s": state,
-                    "x": params["x"] if take else row[3],
-                    "y": params["y"] if take else row[4],
-                    "sg": a.position_sigma if take else row[5],
-                    "g": int(a.geo) if take else row[9],
-                    "m": a.message if newer and a.message else row[6],
-                    "d": params["d"] if newer and a.detections else row[7],
-                    "eu": json.dumps(sorted(set(json.loads(row[8])) | set(a.evidence_urls))),
-                }
-                old = {"t": row[1], "s": row[2], "x": row[3], "y": row[4], "sg": row[5],
-                       "g": row[9], "m": row[6], "d": row[7],
-                       "eu": json.dumps(sorted(json.loads(row[8])))}
-                if upd != old:
-                    changed = True
-                    c.execute(text(
-                        "UPDATE alarms SET t = :t, uav_state = :s, x = :x, y = :y, sigma = :sg, "
-                        "geo = :g, message = :m, detections = :d, evidence_urls = :eu, "
-                        "updated_at = :now WHERE alarm_id = :id"),
-                        {**upd, "now": now, "id": a.alarm_id})
-            if pos is not None:
-                r = c.execute(text("INSERT INTO alarm_positions VALUES (:id, :t, :x, :y, :sg) "
-                                   "ON CONFLICT (alarm_id, t) DO NOTHING"),
-                              {"id": a.alarm_id, "t": a.t, "x": pos[0], "y": pos[1],
-                               "sg": a.position_sigma})
-                changed = changed or r.rowcount == 1
-            if a.images:
-                base = int(c.execute(text("SELECT COUNT(*) FROM alarm_images WHERE alarm_id = :id"),
-                                     {"id": a.alarm_id}).scalar() or 0)
-                for k, sha in enumerate(dict.fromkeys(a.images)):
-                    r = c.execute(text("INSERT INTO alarm_images VALUES (:id, :s, :i) "
-                                       "ON CONFLICT (alarm_id, sha256) DO NOTHING"),
-                                  {"id": a.alarm_id, "s": sha, "i": base + k})
-                    changed = changed or r.rowcount == 1
-            if a.uav_position is not None:
-                self._insert_uav_position(c, a.uav_id, a.t, *a.uav_position, a.geo)
-            if changed and not created:
-                c.execute(text("UPDATE alarms SET updated_at = :now WHERE alarm_id = :id"),
-                          {"now": now, "id": a.alarm_id})
-            inc_event = None
-            if changed:
-                r = (a.t, params["x"], params["y"], a.position_sigma, a.geo) if created else \
-                    c.execute(text("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
-                              {"id": a.alarm_id}).first()
-                inc_event = _incidents.assign(
-                    c, self.dialect, self.merge_rules, a.alarm_id, a.uav_id, a.kind, r[0],
-                    None if r[1] is None else (r[1], r[2]), r[3], bool(r[4]), now,
-                    created=created)
+        # image metadata read here, outside the (serialised) write transaction
+        files = {sha: self._file_info(sha) for sha in dict.fromkeys(a.images)}
+        if self._writer is not None:  # committed with the other uploads of its batch
+            created, changed, inc_event = self._writer.submit(
+                lambda c: self._upsert_tx(c, a, files))
+        else:
+            with self._write() as c:
+                created, changed, inc_event = self._upsert_tx(c, a, files)
         if changed:
             self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created,
                         "incident_id": inc_event[0] if inc_event else None})
@@ -379,6 +312,104 @@ class Store(TokenStore, ImageStore):
             self._emit({"type": "incident", "incident_id": inc_event[0], "state": inc_event[1],
                         "alarm_id": a.alarm_id})
         return created, changed
+
+    def _upsert_tx(self, c: Connection, a: AlarmUpload,
+                   files: dict[str, dict[str, Any] | None]) -> tuple[bool, bool, Any]:
+        """The writes of :meth:`upsert_alarm` in the open transaction ``c``; ``files``: the
+        header metadata of the alarm's image files (``None``: not uploaded). Returns
+        ``(created, changed, (incident_id, event) or None)``."""
+        now = time.time()
+        pos = a.position
+        if a.images:
+            shas = sorted(set(a.images))
+            missing = [sha for sha in shas if files[sha] is None]  # no file: known rows only
+            known = {r[0] for r in c.execute(text(
+                "SELECT sha256 FROM images WHERE sha256 IN :shas").bindparams(
+                _expanding("shas")), {"shas": missing})} if missing else set()
+            if set(missing) - known:
+                raise NotFound("an evidence image of this alarm was not uploaded first")
+            for sha in shas:
+                info = files[sha]
+                if info is not None:  # a row from the file's header unless one exists
+                    c.execute(_INSERT_IMAGE,
+                              {"s": sha, "m": info["mime"], "w": info["width"],
+                               "h": info["height"], "n": info["size"], "t": now})
+        params = {
+            "id": a.alarm_id, "u": a.uav_id, "t": a.t, "k": a.kind, "s": a.uav_state,
+            "tr": a.track_id, "x": pos[0] if pos else None, "y": pos[1] if pos else None,
+            "sg": a.position_sigma, "g": int(a.geo), "m": a.message,
+            "d": json.dumps(a.detections, separators=(",", ":")),
+            "eu": json.dumps(a.evidence_urls), "now": now,
+        }
+        res = c.execute(text(
+            "INSERT INTO alarms (alarm_id, uav_id, t, kind, uav_state, track_id, x, y, sigma, "
+            "geo, message, detections, evidence_urls, received_at, updated_at) VALUES "
+            "(:id, :u, :t, :k, :s, :tr, :x, :y, :sg, :g, :m, :d, :eu, :now, :now) "
+            "ON CONFLICT (alarm_id) DO NOTHING"), params)
+        created = res.rowcount == 1
+        changed = created
+        if not created:
+            lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
+            row = c.execute(text(
+                "SELECT uav_id, t, uav_state, x, y, sigma, message, detections, evidence_urls, "
+                f"geo FROM alarms WHERE alarm_id = :id{lock}"), {"id": a.alarm_id}).first()
+            if row is None:  # pragma: no cover - the insert just conflicted
+                raise StoreError("alarm vanished during update")
+            if row[0] != a.uav_id:
+                raise Conflict(f"alarm id {a.alarm_id!r} belongs to another UAV")
+            state = "confirmed" if "confirmed" in (row[2], a.uav_state) else "candidate"
+            newer = a.t >= row[1]
+            take = pos is not None and (newer or row[3] is None)  # position from upload
+            upd = {
+                "t": max(a.t, row[1]), "s": state,
+                "x": params["x"] if take else row[3],
+                "y": params["y"] if take else row[4],
+                "sg": a.position_sigma if take else row[5],
+                "g": int(a.geo) if take else row[9],
+                "m": a.message if newer and a.message else row[6],
+                "d": params["d"] if newer and a.detections else row[7],
+                "eu": json.dumps(sorted(set(json.loads(row[8])) | set(a.evidence_urls))),
+            }
+            old = {"t": row[1], "s": row[2], "x": row[3], "y": row[4], "sg": row[5],
+                   "g": row[9], "m": row[6], "d": row[7],
+                   "eu": json.dumps(sorted(json.loads(row[8])))}
+            if upd != old:
+                changed = True
+                c.execute(text(
+                    "UPDATE alarms SET t = :t, uav_state = :s, x = :x, y = :y, sigma = :sg, "
+                    "geo = :g, message = :m, detections = :d, evidence_urls = :eu, "
+                    "updated_at = :now WHERE alarm_id = :id"),
+                    {**upd, "now": now, "id": a.alarm_id})
+        if pos is not None:
+            r = c.execute(text("INSERT INTO alarm_positions VALUES (:id, :t, :x, :y, :sg) "
+                               "ON CONFLICT (alarm_id, t) DO NOTHING"),
+                          {"id": a.alarm_id, "t": a.t, "x": pos[0], "y": pos[1],
+                           "sg": a.position_sigma})
+            changed = changed or r.rowcount == 1
+        if a.images:  # a new alarm has no images yet
+            base = 0 if created else int(c.execute(text(
+                "SELECT COUNT(*) FROM alarm_images WHERE alarm_id = :id"),
+                {"id": a.alarm_id}).scalar() or 0)
+            for k, sha in enumerate(dict.fromkeys(a.images)):
+                r = c.execute(text("INSERT INTO alarm_images VALUES (:id, :s, :i) "
+                                   "ON CONFLICT (alarm_id, sha256) DO NOTHING"),
+                              {"id": a.alarm_id, "s": sha, "i": base + k})
+                changed = changed or r.rowcount == 1
+        if a.uav_position is not None:
+            self._insert_uav_position(c, a.uav_id, a.t, *a.uav_position, a.geo)
+        if changed and not created:
+            c.execute(text("UPDATE alarms SET updated_at = :now WHERE alarm_id = :id"),
+                      {"now": now, "id": a.alarm_id})
+        inc_event = None
+        if changed:
+            r = (a.t, params["x"], params["y"], a.position_sigma, a.geo) if created else \
+                c.execute(text("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
+                          {"id": a.alarm_id}).first()
+            inc_event = _incidents.assign(
+                c, self.dialect, self.merge_rules, a.alarm_id, a.uav_id, a.kind, r[0],
+                None if r[1] is None else (r[1], r[2]), r[3], bool(r[4]), now,
+                created=created)
+        return created, changed, inc_event
 
     # --- incidents -------------------------------------------------------------------------
 
@@ -548,6 +579,10 @@ class Store(TokenStore, ImageStore):
                                  {"u": u, "n": int(per_uav)}).all()
                 out[u] = [[r[0], r[1], r[2], r[3], float(r[4])] for r in reversed(rows)]
         return out
+
+
+_INSERT_IMAGE = text("INSERT INTO images VALUES (:s, :m, :w, :h, :n, :t) "
+                     "ON CONFLICT (sha256) DO NOTHING")
 
 
 def _expanding(name: str) -> Any:
