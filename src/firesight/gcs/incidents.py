@@ -18,6 +18,7 @@ from sqlalchemy import text
 from sqlalchemy.engine import Connection
 
 from .merge import AlarmFacts, IncidentFacts, MergeRules, assign_incident, source_of
+from .store_base import sql
 
 __all__ = ["INCIDENT_STATUSES", "migration", "assign", "set_status", "get", "listing", "count",
            "incident_id_for"]
@@ -66,18 +67,18 @@ def assign(c: Connection, dialect: str, rules: MergeRules, alarm_id: str, uav_id
     """Put the alarm into an incident (joining or opening one); returns ``(incident_id, event)``
     with event ``opened``, ``joined`` or ``updated`` (already in it)."""
     row = None if created else c.execute(
-        text("SELECT incident_id FROM alarms WHERE alarm_id = :a"), {"a": alarm_id}).first()
+        sql("SELECT incident_id FROM alarms WHERE alarm_id = :a"), {"a": alarm_id}).first()
     if row is not None and row[0] is not None:
         _refresh(c, row[0], t, position, sigma, geo, now, uav_id, source_of(alarm_id, uav_id),
                  joined=False)
         return row[0], "updated"
     if dialect == "postgresql":  # one assignment at a time across stations
-        c.execute(text("SELECT pg_advisory_xact_lock(1504)"))
+        c.execute(sql("SELECT pg_advisory_xact_lock(1504)"))
     src = source_of(alarm_id, uav_id)
     cands = [
         IncidentFacts(r[0], r[1], r[2], frozenset(json.loads(r[3])),
                       None if r[4] is None else (r[4], r[5]), r[6], bool(r[7]))
-        for r in c.execute(text(
+        for r in c.execute(sql(
             "SELECT incident_id, kind, last_t, sources, x, y, sigma, geo FROM incidents "
             "WHERE status <> 'closed' AND kind = :k AND last_t >= :t0 AND first_t <= :t1"),
             {"k": kind, "t0": t - rules.window_s, "t1": t + rules.window_s})]
@@ -85,7 +86,7 @@ def assign(c: Connection, dialect: str, rules: MergeRules, alarm_id: str, uav_id
     inc = assign_incident(facts, cands, rules)
     if inc is None:
         inc = incident_id_for(alarm_id)
-        c.execute(text(
+        c.execute(sql(
             "INSERT INTO incidents (incident_id, kind, status, opened_at, updated_at, first_t, "
             "last_t, x, y, sigma, geo, n_alarms, sources, uav_ids) VALUES (:i, :k, 'open', :now, "
             ":now, :t, :t, :x, :y, :s, :g, 1, :src, :u)"),
@@ -96,19 +97,17 @@ def assign(c: Connection, dialect: str, rules: MergeRules, alarm_id: str, uav_id
         _history(c, inc, "opened", uav_id, now, f"by alarm {alarm_id}")
         event = "opened"
     else:
-        _refresh(c, inc, t, position, sigma, geo, now, uav_id, src, joined=True)
+        st = _refresh(c, inc, t, position, sigma, geo, now, uav_id, src, joined=True)
         event = "joined"
-    c.execute(text("UPDATE alarms SET incident_id = :i WHERE alarm_id = :a"),
+    c.execute(sql("UPDATE alarms SET incident_id = :i WHERE alarm_id = :a"),
               {"i": inc, "a": alarm_id})
     if event == "joined":  # a decided incident decides its new alarms too (no re-alerting)
-        st = c.execute(text("SELECT status, status_by FROM incidents WHERE incident_id = :i"),
-                       {"i": inc}).first()
         if st is not None and st[0] in ("confirmed", "dismissed"):
-            c.execute(text("UPDATE alarms SET status = :s, status_by = :b, status_at = :t "
-                           "WHERE alarm_id = :a"),
+            c.execute(sql("UPDATE alarms SET status = :s, status_by = :b, status_at = :t "
+                          "WHERE alarm_id = :a"),
                       {"s": st[0], "b": st[1] or "incident", "t": now, "a": alarm_id})
-            c.execute(text("INSERT INTO state_changes (alarm_id, status, changed_by, changed_at, "
-                           "note) VALUES (:a, :s, :b, :t, :n)"),
+            c.execute(sql("INSERT INTO state_changes (alarm_id, status, changed_by, changed_at, "
+                          "note) VALUES (:a, :s, :b, :t, :n)"),
                       {"a": alarm_id, "s": st[0], "b": st[1] or "incident", "t": now,
                        "n": f"joined {st[0]} incident {inc}"})
     return inc, event
@@ -116,29 +115,32 @@ def assign(c: Connection, dialect: str, rules: MergeRules, alarm_id: str, uav_id
 
 def _refresh(c: Connection, inc: str, t: float, position: tuple[float, float] | None,
              sigma: float | None, geo: bool, now: float, uav_id: str, src: str,
-             joined: bool) -> None:
-    r = c.execute(text("SELECT first_t, last_t, x, sigma, sources, uav_ids, n_alarms FROM "
-                       "incidents WHERE incident_id = :i"), {"i": inc}).first()
+             joined: bool) -> tuple[str, str | None] | None:
+    """Update the incident's summary with one of its alarms; returns the incident's
+    ``(status, status_by)`` (from the UPDATE itself: RETURNING, no second query)."""
+    r = c.execute(sql("SELECT first_t, last_t, x, sigma, sources, uav_ids, n_alarms FROM "
+                      "incidents WHERE incident_id = :i"), {"i": inc}).first()
     if r is None:  # pragma: no cover - the id came from this transaction
-        return
+        return None
     upd: dict[str, Any] = {
         "i": inc, "now": now, "f": min(r[0], t), "l": max(r[1], t),
         "src": json.dumps(sorted(set(json.loads(r[4])) | {src})),
         "u": json.dumps(sorted(set(json.loads(r[5])) | {uav_id})),
         "n": r[6] + (1 if joined else 0)}
     take = position is not None and (r[2] is None or _better(sigma, r[3]))
-    sql = ("UPDATE incidents SET first_t = :f, last_t = :l, sources = :src, uav_ids = :u, "
-           "n_alarms = :n, updated_at = :now")
+    q = ("UPDATE incidents SET first_t = :f, last_t = :l, sources = :src, uav_ids = :u, "
+         "n_alarms = :n, updated_at = :now")
     if take:
         assert position is not None
-        sql += ", x = :x, y = :y, sigma = :s, geo = :g"
+        q += ", x = :x, y = :y, sigma = :s, geo = :g"
         upd.update(x=position[0], y=position[1], s=sigma, g=int(geo))
-    c.execute(text(sql + " WHERE incident_id = :i"), upd)
+    st = c.execute(sql(q + " WHERE incident_id = :i RETURNING status, status_by"), upd).first()
+    return None if st is None else (st[0], st[1])
 
 
 def _history(c: Connection, inc: str, event: str, by: str, at: float, note: str) -> None:
-    c.execute(text("INSERT INTO incident_history (incident_id, event, by_whom, at, note) "
-                   "VALUES (:i, :e, :b, :t, :n)"),
+    c.execute(sql("INSERT INTO incident_history (incident_id, event, by_whom, at, note) "
+                  "VALUES (:i, :e, :b, :t, :n)"),
               {"i": inc, "e": event, "b": by, "t": at, "n": note})
 
 

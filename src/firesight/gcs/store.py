@@ -49,6 +49,7 @@ from .store_base import (
     StoreError,
     StoreFull,
     one_line,
+    sql,
     valid_evidence_url,
     valid_id,
     valid_sha256,
@@ -280,8 +281,8 @@ class Store(TokenStore, ImageStore):
             for version, desc, statements in MIGRATIONS:
                 if version in done or (upto is not None and version > upto):
                     continue
-                for sql in statements(self.dialect):
-                    c.execute(text(sql))
+                for stmt in statements(self.dialect):
+                    c.execute(text(stmt))
                 c.execute(text("INSERT INTO schema_migrations VALUES (:v, :d, :t)"),
                           {"v": version, "d": desc, "t": time.time()})
                 applied.append(version)
@@ -323,7 +324,7 @@ class Store(TokenStore, ImageStore):
         if a.images:
             shas = sorted(set(a.images))
             missing = [sha for sha in shas if files[sha] is None]  # no file: known rows only
-            known = {r[0] for r in c.execute(text(
+            known = {r[0] for r in c.execute(sql(
                 "SELECT sha256 FROM images WHERE sha256 IN :shas").bindparams(
                 _expanding("shas")), {"shas": missing})} if missing else set()
             if set(missing) - known:
@@ -341,7 +342,7 @@ class Store(TokenStore, ImageStore):
             "d": json.dumps(a.detections, separators=(",", ":")),
             "eu": json.dumps(a.evidence_urls), "now": now,
         }
-        res = c.execute(text(
+        res = c.execute(sql(
             "INSERT INTO alarms (alarm_id, uav_id, t, kind, uav_state, track_id, x, y, sigma, "
             "geo, message, detections, evidence_urls, received_at, updated_at) VALUES "
             "(:id, :u, :t, :k, :s, :tr, :x, :y, :sg, :g, :m, :d, :eu, :now, :now) "
@@ -350,7 +351,7 @@ class Store(TokenStore, ImageStore):
         changed = created
         if not created:
             lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
-            row = c.execute(text(
+            row = c.execute(sql(
                 "SELECT uav_id, t, uav_state, x, y, sigma, message, detections, evidence_urls, "
                 f"geo FROM alarms WHERE alarm_id = :id{lock}"), {"id": a.alarm_id}).first()
             if row is None:  # pragma: no cover - the insert just conflicted
@@ -375,35 +376,35 @@ class Store(TokenStore, ImageStore):
                    "eu": json.dumps(sorted(json.loads(row[8])))}
             if upd != old:
                 changed = True
-                c.execute(text(
+                c.execute(sql(
                     "UPDATE alarms SET t = :t, uav_state = :s, x = :x, y = :y, sigma = :sg, "
                     "geo = :g, message = :m, detections = :d, evidence_urls = :eu, "
                     "updated_at = :now WHERE alarm_id = :id"),
                     {**upd, "now": now, "id": a.alarm_id})
         if pos is not None:
-            r = c.execute(text("INSERT INTO alarm_positions VALUES (:id, :t, :x, :y, :sg) "
-                               "ON CONFLICT (alarm_id, t) DO NOTHING"),
+            r = c.execute(sql("INSERT INTO alarm_positions VALUES (:id, :t, :x, :y, :sg) "
+                              "ON CONFLICT (alarm_id, t) DO NOTHING"),
                           {"id": a.alarm_id, "t": a.t, "x": pos[0], "y": pos[1],
                            "sg": a.position_sigma})
             changed = changed or r.rowcount == 1
         if a.images:  # a new alarm has no images yet
-            base = 0 if created else int(c.execute(text(
+            base = 0 if created else int(c.execute(sql(
                 "SELECT COUNT(*) FROM alarm_images WHERE alarm_id = :id"),
                 {"id": a.alarm_id}).scalar() or 0)
             for k, sha in enumerate(dict.fromkeys(a.images)):
-                r = c.execute(text("INSERT INTO alarm_images VALUES (:id, :s, :i) "
-                                   "ON CONFLICT (alarm_id, sha256) DO NOTHING"),
+                r = c.execute(sql("INSERT INTO alarm_images VALUES (:id, :s, :i) "
+                                  "ON CONFLICT (alarm_id, sha256) DO NOTHING"),
                               {"id": a.alarm_id, "s": sha, "i": base + k})
                 changed = changed or r.rowcount == 1
         if a.uav_position is not None:
             self._insert_uav_position(c, a.uav_id, a.t, *a.uav_position, a.geo)
         if changed and not created:
-            c.execute(text("UPDATE alarms SET updated_at = :now WHERE alarm_id = :id"),
+            c.execute(sql("UPDATE alarms SET updated_at = :now WHERE alarm_id = :id"),
                       {"now": now, "id": a.alarm_id})
         inc_event = None
         if changed:
             r = (a.t, params["x"], params["y"], a.position_sigma, a.geo) if created else \
-                c.execute(text("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
+                c.execute(sql("SELECT t, x, y, sigma, geo FROM alarms WHERE alarm_id = :id"),
                           {"id": a.alarm_id}).first()
             inc_event = _incidents.assign(
                 c, self.dialect, self.merge_rules, a.alarm_id, a.uav_id, a.kind, r[0],
@@ -551,8 +552,8 @@ class Store(TokenStore, ImageStore):
 
     def _insert_uav_position(self, c: Connection, uav_id: str, t: float, x: float, y: float,
                              alt: float | None, geo: bool) -> None:
-        c.execute(text("INSERT INTO uav_positions VALUES (:u, :t, :x, :y, :a, :g) "
-                       "ON CONFLICT (uav_id, t) DO NOTHING"),
+        c.execute(sql("INSERT INTO uav_positions VALUES (:u, :t, :x, :y, :a, :g) "
+                      "ON CONFLICT (uav_id, t) DO NOTHING"),
                   {"u": uav_id, "t": t, "x": x, "y": y, "a": alt, "g": int(geo)})
 
     def record_uav_positions(self, uav_id: str,

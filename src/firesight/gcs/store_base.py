@@ -4,11 +4,14 @@
 from __future__ import annotations
 
 import re
+from functools import lru_cache
+
+from sqlalchemy import TextClause, text
 
 from ..errors import FiresightError, InputError
 
 __all__ = ["StoreError", "StoreFull", "NotFound", "Conflict", "valid_id", "valid_sha256",
-           "valid_evidence_url", "ROLES", "STATUSES", "MAX_IMAGE_BYTES", "one_line"]
+           "valid_evidence_url", "ROLES", "STATUSES", "MAX_IMAGE_BYTES", "one_line", "sql"]
 
 MAX_IMAGE_BYTES = 8 * 1024 * 1024
 """Default size limit of one evidence image."""
@@ -74,6 +77,13 @@ def valid_sha256(value: str) -> str:
     if not isinstance(value, str) or not _SHA.match(value):
         raise InputError("image id", "must be 64 lower-case hex digits (SHA-256)")
     return value
+
+
+@lru_cache(maxsize=256)
+def sql(statement: str) -> TextClause:
+    """``text(statement)``, made once per statement: the upload path runs a dozen statements per
+    alarm in the one writer, and parsing each ``text()`` anew costs ≈ 30 µs of it."""
+    return text(statement)
 
 
 def one_line(exc: BaseException) -> str:
