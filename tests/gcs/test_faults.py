@@ -32,6 +32,15 @@ def _db_ids(db: Path) -> list[str]:
     return ids
 
 
+def _wait_for_retry(client: GcsClient, timeout: float = 30.0) -> None:
+    """Wait until the client has retried once. Not a fixed sleep: under load (the full suite
+    beside a training job) the first attempt, or the server's 401, can take longer than the half
+    second these tests used to sleep, and they then failed with ``retries == 0``."""
+    end = time.monotonic() + timeout
+    while client.stats.retries == 0 and time.monotonic() < end:
+        time.sleep(0.01)
+
+
 def test_server_killed_mid_run_every_alarm_once(tmp_path: Path) -> None:
     srv = live_server(tmp_path)
     rng = np.random.default_rng(0)
@@ -47,7 +56,7 @@ def test_server_killed_mid_run_every_alarm_once(tmp_path: Path) -> None:
         srv.kill()  # SIGKILL while uploads are in flight
         for k in range(n // 2, n):  # the UAV keeps raising alarms while the link is down
             client.send(_alarm(k, rng))
-        time.sleep(0.5)
+        _wait_for_retry(client)  # the link is down: the client retries
         assert client.pending() > 0 and client.stats.retries > 0
         srv.start()
         assert client.flush(60), f"{client.pending()} alarms still queued"
@@ -89,7 +98,7 @@ def test_wrong_token_is_retried_until_fixed_refusal_is_set_aside(server: LiveSer
     box = tmp_path / "uav.outbox"
     bad = GcsClient(server.url, "fs_wrong", box, backoff_min=0.05)
     bad.send(_alarm(1, rng))
-    time.sleep(0.5)
+    _wait_for_retry(bad)
     assert bad.pending() == 1 and bad.stats.retries >= 1  # 401 keeps it queued
     bad.close()
     good = GcsClient(server.url, server.uav, box, backoff_min=0.05)
