@@ -12,20 +12,22 @@ Durability and isolation are those of one transaction per request:
 
 - :meth:`GroupWriter.submit` returns (or raises) only after the batch holding the job has been
   committed, so nothing is acknowledged that is not committed.
-- Each job runs in its own SAVEPOINT: a job that raises (409 ``Conflict``, 404 ``NotFound``, a
-  database error of its own) is rolled back to its savepoint and gets its own error; the other
-  jobs of the batch are unaffected — as when each had its own transaction. Jobs see the
-  uncommitted work of the jobs before them in the batch, as serialised transactions would.
-- When the batch cannot be committed (the commit or a savepoint rollback fails, the database
-  file is gone, the transaction was rolled back under us), it is rolled back as a whole and
-  *every* job gets :class:`~.store_base.StoreError` (503, retry) — also those whose own result
-  was an error, since it may have been computed from the batch's uncommitted work.
+- A job that raises (409 ``Conflict``, 404 ``NotFound``, a database error of its own) gets its
+  own error and stores nothing; the other jobs of the batch are unaffected — as when each had
+  its own transaction. Errors are rare, so instead of a SAVEPOINT per job (two more statements
+  per alarm in the one writer) the batch is rolled back and run again without that job. Jobs
+  are functions of the database state and their input, so the re-run gives each remaining job
+  the result it would have had alone. Jobs see the uncommitted work of the jobs before them in
+  the batch, as serialised transactions would.
+- When the batch cannot be committed (the commit fails, the database file is gone, the
+  transaction was rolled back under us), it is rolled back as a whole and *every* job gets
+  :class:`~.store_base.StoreError` (503, retry) — also those whose own result was an error,
+  since it may have been computed from the batch's uncommitted work.
 
-On SQLite the batch starts with ``BEGIN IMMEDIATE``: Python's ``sqlite3`` module otherwise opens
-its transaction lazily at the first write, and a SAVEPOINT outside a transaction would be a
-transaction of its own (committed by its RELEASE). ``IMMEDIATE`` also takes SQLite's write lock
-up front, waiting on the busy timeout, instead of failing with ``SQLITE_BUSY`` on a later
-upgrade from read to write when another process writes the same file.
+On SQLite the batch starts with ``BEGIN IMMEDIATE``: it takes SQLite's write lock up front,
+waiting on the busy timeout, instead of failing with ``SQLITE_BUSY`` on a later upgrade from read
+to write when another process writes the same file (Python's ``sqlite3`` module would otherwise
+open the transaction lazily, at the first write).
 """
 
 from __future__ import annotations
@@ -67,6 +69,10 @@ class WriterStats:
 
 
 _STOP = object()
+
+
+class _JobFailed(Exception):
+    """One job of the attempt raised: roll the attempt back (internal)."""
 
 
 class GroupWriter:
@@ -186,20 +192,37 @@ class GroupWriter:
     def _transaction(self, batch: list[_Job[Any]]) -> None:
         if self.before_batch is not None:
             self.before_batch()
+        todo = list(batch)
+        while todo:
+            failed = self._attempt(todo)
+            if failed is None:
+                return
+            todo.remove(failed)  # it has its error; the others run again without it
+
+    def _attempt(self, todo: list[_Job[Any]]) -> _Job[Any] | None:
+        """Run ``todo`` in one transaction and commit it; or, at the first job that raises, roll
+        everything back and return that job (with its error set)."""
+        failed: _Job[Any] | None = None
         with self.engine.connect() as conn:
-            with conn.begin():  # commits on leaving the block, rolls back on an error
-                if self.begin_sql is not None:
-                    conn.exec_driver_sql(self.begin_sql)
-                for job in batch:
-                    sp = conn.begin_nested()
-                    try:
-                        job.result = job.fn(conn)
-                    except Exception as exc:
-                        sp.rollback()  # a failed rollback fails the whole batch
-                        job.error = exc
-                    else:
-                        sp.commit()  # RELEASE: still inside the batch transaction
-                self._check_open(conn)
+            try:
+                with conn.begin():  # commits on leaving the block, rolls back on an error
+                    if self.begin_sql is not None:
+                        conn.exec_driver_sql(self.begin_sql)
+                    for job in todo:
+                        try:
+                            job.result = job.fn(conn)
+                        except Exception as exc:
+                            job.result, job.error, failed = None, exc, job
+                            raise _JobFailed from exc
+                    self._check_open(conn)
+            except _JobFailed:
+                return failed
+            except BaseException:
+                # the commit (or the transaction) failed: never hand this connection, which may
+                # still hold the batch's uncommitted writes, back to the pool
+                conn.invalidate()
+                raise
+        return None
 
     def _check_open(self, conn: Connection) -> None:
         """Refuse to "commit" a transaction the database already rolled back (SQLite rolls back
