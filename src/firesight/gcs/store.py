@@ -8,6 +8,8 @@ validators (:mod:`.store_base`); :class:`Store` puts them together and keeps the
 - Every query is parametrised (SQLAlchemy ``text()`` with bound values); ids are validated by
   :func:`valid_id` before they reach SQL or the file system.
 - Schema migrations: :data:`MIGRATIONS`, applied in order and recorded in ``schema_migrations``.
+- On SQLite, alarm uploads are group-committed (:mod:`.groupcommit`): one writer thread commits
+  the concurrent uploads together, one fsync per batch, and each is answered only after that.
 - Alarms are idempotent by the UAV-assigned ``alarm_id``: a retried upload changes nothing, a
   later upload of the same alarm (e.g. candidate → confirmed) updates it and appends to its
   track history.
