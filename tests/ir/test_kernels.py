@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from scipy import ndimage
 
 from firesight.ir.spots import grow_spots, local_background, region_at_level
@@ -226,3 +227,11 @@ def test_shipped_model_evaluation_equals_walk_on_real_like_rows():
     x[rng.integers(700, size=500), f[pick]] = t[pick]
     np.testing.assert_array_equal(trees.exit_leaves(x), trees._walk(x))
     np.testing.assert_array_equal(trees.decision(x), trees.decision_walk(x))
+
+
+@given(arrays(np.uint8, (5, 7, 3)))
+def test_palette_cells_are_the_quantised_rgb_cube_index(rgb) -> None:
+    from firesight.ir.thermal import _cells
+
+    q = rgb.astype(np.int64) >> 3
+    assert np.array_equal(_cells(rgb), (q[..., 0] << 10) | (q[..., 1] << 5) | q[..., 2])

@@ -117,8 +117,14 @@ def palette_lut(name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cells(rgb: np.ndarray) -> np.ndarray:
+    """Cell ``r>>3 <<10 | g>>3 <<5 | b>>3`` of every pixel (uint16, built in place)."""
     q = rgb >> 3
-    return (q[..., 0].astype(np.int32) << 10) | (q[..., 1].astype(np.int32) << 5) | q[..., 2]
+    c = q[..., 0].astype(np.uint16)
+    c <<= 5
+    c |= q[..., 1]
+    c <<= 5
+    c |= q[..., 2]
+    return c
 
 
 def palette_to_intensity(rgb: np.ndarray, palette: str = "auto") -> tuple[np.ndarray, str]:
