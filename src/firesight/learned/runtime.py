@@ -84,17 +84,21 @@ class SegmentationModel:
         return out[:, : -(-h // s), : -(-w // s)]
 
     def probabilities(self, image: np.ndarray, classes: tuple[str, ...] | None = None,
-                      scale: int = 1) -> Probabilities:
+                      scale: int = 1, upscale_below: int = 0) -> Probabilities:
         """Calibrated probability maps at the frame size for ``classes`` (default all).
 
         ``scale`` > 1 runs the network on the frame enlarged by that factor (bilinear): a small
         frame's small fire then covers more cells of the 1/2-resolution output.
+        ``upscale_below`` > 0: ``scale = 2`` for frames whose long side is shorter than it
+        (``[learned] upscale_below``).
         """
         import time
 
         t0 = time.perf_counter()
         rgb = as_rgb(image)
         h, w = rgb.shape[:2]
+        if max(h, w) < upscale_below:
+            scale = max(scale, 2)
         if scale > 1:
             rgb = cv2.resize(rgb, (w * scale, h * scale), interpolation=cv2.INTER_LINEAR)
         lg = self.logits(rgb)

@@ -41,6 +41,24 @@ def _model(path: Path | None, threads: int) -> SegmentationModel:
     return _MODELS[key]
 
 
+def configured_model(config: Config, kinds: tuple[str, ...],
+                     model_path: str | Path | None = None, threads: int | None = None
+                     ) -> tuple[SegmentationModel, dict[str, float]]:
+    """The model of ``[learned]`` (or ``model_path``) and the threshold of each of ``kinds``
+    (``[learned] fire_threshold`` / ``smoke_threshold`` when set, else the model file's)."""
+    lc = config.learned
+    path = model_path or lc.model or None
+    model = _model(Path(path) if path else None, threads or lc.threads)
+    missing = [k for k in kinds if k not in model.classes]
+    if missing:
+        from ..errors import MethodError
+
+        raise MethodError(f"model {model.info.path} has no output for {missing}")
+    own = {"fire": lc.fire_threshold, "smoke": lc.smoke_threshold}
+    return model, {k: (own[k] if own.get(k, -1.0) > 0 else model.info.thresholds[k])
+                   for k in kinds}
+
+
 class LearnedDetector(Detector):
     """The learned network for ``kinds`` (``("fire",)``, ``("smoke",)`` or both)."""
 
@@ -51,21 +69,11 @@ class LearnedDetector(Detector):
                  name: str = "learned", model_path: str | Path | None = None,
                  threads: int | None = None):
         self.config = config or Config()
-        lc = self.config.learned
         self.name = name
         self.kinds = kinds
         self.kind = kinds[0]
-        model_path = model_path or lc.model or None
-        self.model = _model(Path(model_path) if model_path else None, threads or lc.threads)
-        self.upscale_below = lc.upscale_below
-        missing = [k for k in kinds if k not in self.model.classes]
-        if missing:
-            from ..errors import MethodError
-
-            raise MethodError(f"model {self.model.info.path} has no output for {missing}")
-        own = {"fire": lc.fire_threshold, "smoke": lc.smoke_threshold}
-        self.thresholds = {k: (own[k] if own.get(k, -1.0) > 0 else self.model.info.thresholds[k])
-                           for k in kinds}
+        self.model, self.thresholds = configured_model(self.config, kinds, model_path, threads)
+        self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: MaskTracker(self.config, k) for k in kinds}  # type: ignore[arg-type]
         self.tail = self.tails[self.kind]
 
@@ -75,8 +83,8 @@ class LearnedDetector(Detector):
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
-        scale = 2 if max(frame.image.shape[:2]) < self.upscale_below else 1
-        probs = self.model.probabilities(frame.image, self.kinds, scale=scale)
+        probs = self.model.probabilities(frame.image, self.kinds,
+                                         upscale_below=self.upscale_below)
         sw.lap("network")
         sw.timings.pop("network")  # split into the runtime's own stages (same total)
         sw.timings["network"] = probs.timings["network"]

@@ -12,12 +12,10 @@ candidates. Like every motion method it needs a previous frame: the first frame 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..config import Config
-from .learned import _model
+from .learned import configured_model
 from .visible import VisibleDetector, plus_config
 
 __all__ = ["LearnedRule", "learned_motion"]
@@ -28,16 +26,14 @@ class LearnedRule:
     (model, threads, threshold and upscaling from ``[learned]``, as for ``learned``)."""
 
     def __init__(self, config: Config | None = None):
-        lc = (config or Config()).learned
-        self.model = _model(Path(lc.model) if lc.model else None, lc.threads)
-        self.threshold = (lc.fire_threshold if lc.fire_threshold > 0
-                          else self.model.info.thresholds["fire"])
-        self.upscale_below = lc.upscale_below
+        config = config or Config()
+        self.model, thresholds = configured_model(config, ("fire",))
+        self.threshold = thresholds["fire"]
+        self.upscale_below = config.learned.upscale_below
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
-        scale = 2 if max(image.shape[:2]) < self.upscale_below else 1
-        return self.model.probabilities(image, ("fire",), scale=scale).maps["fire"] \
-            >= self.threshold
+        return self.model.probabilities(image, ("fire",), upscale_below=self.upscale_below
+                                        ).maps["fire"] >= self.threshold
 
 
 def learned_motion(config: Config | None = None) -> VisibleDetector:

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..segment.components import box_stats
 from ..types import Blob
 from ..validate import check_mask
 
@@ -48,30 +49,24 @@ def _sparse_stats(m: np.ndarray, idx: np.ndarray, connectivity: int,
                                                       ltype=cv2.CV_32S)
     ys, xs = np.divmod(idx, w)
     ids = labels.ravel()[idx]
-    x0 = np.full(n, w, np.int64)
-    np.minimum.at(x0, ids, xs)
-    x1 = np.full(n, -1, np.int64)
-    np.maximum.at(x1, ids, xs)
-    y0 = np.full(n, h, np.int64)
-    np.minimum.at(y0, ids, ys)
-    y1 = np.full(n, -1, np.int64)
-    np.maximum.at(y1, ids, ys)
-    area = np.bincount(ids, minlength=n)
+    stats = box_stats(ids, ys, xs, n, (h, w))  # labels ≥ 1; row 0 below
+    area = stats[:, 4].copy()
     sx = np.bincount(ids, xs.astype(np.float64), minlength=n)
     sy = np.bincount(ids, ys.astype(np.float64), minlength=n)
     # the background (label 0): the rows / columns not entirely foreground, the rest's sums
     bg_rows = np.flatnonzero(np.bincount(ys, minlength=h) < w)
     bg_cols = np.flatnonzero(np.bincount(xs, minlength=w) < h)
     if bg_rows.size and bg_cols.size:
-        x0[0], x1[0], y0[0], y1[0] = bg_cols[0], bg_cols[-1], bg_rows[0], bg_rows[-1]
+        stats[0, :4] = (bg_cols[0], bg_rows[0], bg_cols[-1] - bg_cols[0] + 1,
+                        bg_rows[-1] - bg_rows[0] + 1)
     else:  # no background at all (only on the merged path: a full mask)
-        x0[0] = x1[0] = y0[0] = y1[0] = 0
-    area[0] = m.size - len(idx)
+        stats[0, :4] = (0, 0, 1, 1)
+    area[0] = stats[0, 4] = m.size - len(idx)
     sx[0] = float(h * (w * (w - 1) // 2) - int(xs.sum()))
     sy[0] = float(w * (h * (h - 1) // 2) - int(ys.sum()))
-    stats = np.stack([x0, y0, x1 - x0 + 1, y1 - y0 + 1, area], axis=1).astype(np.int32)
     af = area.astype(np.float64)
     cents = np.stack([sx / af, sy / af], axis=1)
+    stats = stats.astype(np.int32)
     return n, labels, stats, cents
 
 
@@ -88,8 +83,8 @@ def _merged_labels(mask: np.ndarray, gap: int, connectivity: int
     m = mask.view(np.uint8)
     grown = cv2.dilate(m, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
     n, big = cv2.connectedComponents(grown, connectivity=connectivity, ltype=cv2.CV_32S)
-    labels = np.where(mask, big, 0).astype(np.int32)
-    return _sparse_stats(m, np.flatnonzero(mask), connectivity, (n, labels))
+    big[~mask] = 0  # each original pixel keeps its grown component's label
+    return _sparse_stats(m, np.flatnonzero(mask), connectivity, (n, big))
 
 
 def label_blobs(
