@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firesight.uav.control import Controller, Reference, double_integrator, lqr_gain, switch
 from firesight.uav.dynamics import hover_state, rk4_step
-from firesight.uav.params import ControlParams, VehicleParams
+from firesight.uav.params import CONTROL_PRESETS, VEHICLE_PRESETS, ControlParams, VehicleParams
 
 P = VehicleParams()
 
@@ -116,3 +119,35 @@ def test_hover_under_disturbance_stays_within_10_cm_rms():
     err = np.hypot(traj[:, 0] - 1, traj[:, 1] - 1)
     assert np.sqrt(np.mean(err ** 2)) < 0.1
     assert np.abs(traj[:, 2] - 1.5).max() < 0.05
+
+
+_x = st.floats(-5.0, 5.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_x, min_size=12, max_size=12), st.lists(_x, min_size=10, max_size=10),
+       st.sampled_from(["qball-x4", "survey-4kg"]), st.floats(0.05, 1.0))
+def test_inlined_controller_is_bit_identical_to_the_reference_form(s12, r10, preset, tilt):
+    # the physics-rate controller inlines switch(), unmix() and the saturation: the same
+    # operations in the same order as reference_call (clipped tilts, saturated commands and the
+    # LQI integrator included), so the same bits, for several steps in a row
+    veh = VEHICLE_PRESETS[preset]
+    cp = dataclasses.replace(CONTROL_PRESETS[preset], max_tilt=tilt)
+    fast, ref_ctl = Controller(veh, cp, dt=0.005), Controller(veh, cp, dt=0.005)
+    s = (*s12, 1.0, 2.0, 3.0, 4.0)
+    ref = Reference(tuple(r10[:3]), tuple(r10[3:6]), tuple(r10[6:9]), r10[9])
+    for _ in range(3):
+        a, b = fast(s, ref), ref_ctl.reference_call(s, ref)
+        assert np.array(dataclasses.astuple(a)[0] + dataclasses.astuple(a)[1:]).tobytes() == \
+            np.array(dataclasses.astuple(b)[0] + dataclasses.astuple(b)[1:]).tobytes()
+        assert fast.integral == ref_ctl.integral
+        s = (s[0] + 0.1, *s[1:])
+
+
+def test_sgn_switching_takes_the_reference_form():
+    cp = ControlParams(switching="sgn")
+    ctl = Controller(P, cp)
+    s = hover_state(P, 0.0, 0.0, 1.0)
+    ref = Reference((0.2, -0.1, 1.3))
+    assert ctl(s, ref) == ctl.reference_call(s, ref)
+    assert ctl(s, ref).u_z != Controller(P, ControlParams())(s, ref).u_z

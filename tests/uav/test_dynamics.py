@@ -14,10 +14,11 @@ from firesight.uav.dynamics import (
     mix,
     mixer_matrix,
     rk4_step,
+    rk4_step_generic,
     thrusts_to_commands,
     unmix,
 )
-from firesight.uav.params import VehicleParams
+from firesight.uav.params import VEHICLE_PRESETS, VehicleParams
 
 P = VehicleParams()
 
@@ -102,3 +103,25 @@ def test_mixer_inversion(u):
     assert np.allclose(demands, mixer_matrix(P) @ np.array(u))
     assert np.allclose(unmix(P, *demands), u, atol=1e-9)
     assert np.allclose(np.linalg.inv(mixer_matrix(P)) @ np.array(demands), unmix(P, *demands))
+
+
+_f = st.floats(-3.0, 3.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_f, min_size=12, max_size=12), st.lists(st.floats(0.0, 60.0), min_size=4,
+                                                         max_size=4),
+       st.lists(st.floats(-0.5, 1.5), min_size=4, max_size=4), st.lists(_f, min_size=3,
+                                                                       max_size=3),
+       st.lists(_f, min_size=3, max_size=3), st.sampled_from([0.005, 0.0025, 0.01]),
+       st.sampled_from(sorted(VEHICLE_PRESETS)))
+def test_unrolled_rk4_is_bit_identical_to_the_textbook_form(s12, thrusts, uc, wind, force, dt,
+                                                             preset):
+    # the simulator's unrolled step performs the same floating-point operations as four calls
+    # of derivative(): equal to the last bit, for any state, saturated commands, wind and force
+    s = (*s12, *thrusts)
+    p = VEHICLE_PRESETS[preset]
+    got = rk4_step(s, uc, dt, p, tuple(wind), tuple(force))
+    want = rk4_step_generic(s, uc, dt, p, tuple(wind), tuple(force))
+    assert np.array(got).tobytes() == np.array(want).tobytes()  # bits, also of ±0.0
+    assert all(type(v) is float for v in got)

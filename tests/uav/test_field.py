@@ -92,6 +92,16 @@ def test_dryden_known_values_and_variance():
     assert np.std(u[:, 2]) == pytest.approx(s_w, rel=0.15)
 
 
+def test_fast_turbulence_step_is_bit_identical_to_the_reference_step():
+    rng = np.random.default_rng(1)
+    fast = DrydenTurbulence(60.0, 6.0, 0.005, np.random.default_rng(77))
+    ref = DrydenTurbulence(60.0, 6.0, 0.005, np.random.default_rng(77))
+    for _ in range(5000):
+        alt, air = float(rng.uniform(-1.0, 400.0)), float(rng.uniform(0.0, 20.0))
+        a, b = fast.step(alt, air), ref.reference_step(alt, air)
+        assert np.array(a).tobytes() == np.array(b).tobytes()
+
+
 def test_gimbal_camera_ignores_roll_and_pitch():
     fixed, gim = Camera(CameraParams()), Camera(CameraParams(gimbal=True))
     p0, p1 = Pose(0, 0, 10, 0, 0, 0.3), Pose(0, 0, 10, 0.2, -0.15, 0.3)
@@ -114,6 +124,25 @@ def test_kalman_filter_estimates_the_bias_and_its_sigma_covers_the_error():
     # the GNSS Gauss–Markov error is not observable: σ stays near gnss_corr, and covers it
     assert all(s == pytest.approx(sp.gnss_corr, rel=0.3) for s in sig)
     assert sum(abs(e) <= 2 * s for e, s in zip(errs, sig, strict=True)) >= 5
+
+
+@pytest.mark.parametrize("params", [SensorParams(), SensorParams(gnss_hz=5.0, gnss_latency=0.0),
+                                    SensorParams(gnss_latency=0.33, gnss_vertical_factor=2.5)])
+def test_fast_filter_step_is_bit_identical_to_the_reference_step(params):
+    # the physics-rate filter step (block normals, Python floats, constants from __init__)
+    # against its plain first form, over a manoeuvring flight with delayed GNSS updates
+    dt = 0.005
+    rng = np.random.default_rng(7)
+    state = (1.0, -2.0, 10.0) + (0.0,) * 13
+    fast, ref = Navigation(params, dt, 3, state), Navigation(params, dt, 3, state)
+    for k in range(3000):
+        s = tuple(float(v) for v in np.asarray(state) + 0.01 * k * rng.standard_normal(16))
+        acc = tuple(float(v) for v in rng.standard_normal(3))
+        a, b = fast.step(s, acc, k * dt), ref.reference_step(s, acc, k * dt)
+        assert np.array(a.state).tobytes() == np.array(b.state).tobytes(), k
+        assert a.pos_var == b.pos_var and a.pos_var_corr == b.pos_var_corr
+        assert a.att_sigma == b.att_sigma
+    assert fast._k == ref._k and fast.x == ref.x
 
 
 def test_battery_triggers_return_home(tmp_path):

@@ -114,6 +114,87 @@ class Controller:
             self._ki = (float(k6[0, 0]), float(k6[0, 3]), float(k6[1, 0]), float(k6[1, 3]))
 
     def __call__(self, s: tuple[float, ...], ref: Reference) -> ControlOutput:
+        """Commands for state ``s`` (the 16-vector) and ``ref``.
+
+        Written on local scalars with the switching function, the inverse mixer (27) and the
+        saturation inlined (the controller runs at the physics rate): the same floating-point
+        operations in the same order as :meth:`reference_call`, so the same bits
+        (tests/uav/test_control.py)."""
+        p, c = self.vehicle, self.params
+        if c.switching != "sat":
+            return self.reference_call(s, ref)
+        g = p.g
+        # outer loop: LQR on the position error, plus the reference acceleration feed-forward
+        rp, rv, ra = ref.pos, ref.vel, ref.acc
+        ex, evx = s[0] - rp[0], s[6] - rv[0]
+        ey, evy = s[1] - rp[1], s[7] - rv[1]
+        k0, k1, k2, k3, k4, k5, k6, k7 = self._k
+        th0 = -(k0 * ex + k1 * evx + k2 * ey + k3 * evy) + ra[0] / g
+        ph0 = -(k4 * ex + k5 * evx + k6 * ey + k7 * evy) - ra[1] / g
+        ki = self._ki
+        if ki is not None:
+            ix, iy = self.integral
+            th0 -= ki[0] * ix + ki[1] * iy
+            ph0 -= ki[2] * ix + ki[3] * iy
+        axd, ayd = g * th0, -g * ph0
+        psi = s[5]
+        cps, sps = math.cos(psi), math.sin(psi)
+        tmax = c.max_tilt
+        th_u = (cps * axd + sps * ayd) / g
+        ph_u = (sps * axd - cps * ayd) / g
+        v = th_u if th_u < tmax else tmax  # max(-tmax, min(tmax, ·)), argument order kept
+        theta_r = v if v > -tmax else -tmax
+        v = ph_u if ph_u < tmax else tmax
+        phi_r = v if v > -tmax else -tmax
+        if ki is not None and self.dt is not None and theta_r == th_u and phi_r == ph_u:
+            self.integral[0] += ex * self.dt
+            self.integral[1] += ey * self.dt
+        # altitude (32) + (34), sat(s/ε) inlined as in switch()
+        phi, th = s[3], s[4]
+        cc = math.cos(th) * math.cos(phi)
+        cc = cc if cc > 0.5 else 0.5
+        ez = rp[2] - s[2]
+        dez = rv[2] - s[8]
+        sz = dez + c.lam_z * ez
+        v = sz / c.eps_z
+        v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+        u_z = (p.mass * (g + ra[2] + c.lam_z * dez + c.k_z * v) + p.K3 * s[8]) / cc
+        # yaw (33) + (34)
+        epsi = _wrap(ref.yaw - psi)
+        depsi = -s[11]
+        spsi = depsi + c.lam_psi * epsi
+        v = spsi / c.eps_psi
+        v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+        u_psi = p.Iz * (c.lam_psi * depsi + c.k_psi * v) + p.K6 * s[11]
+        # roll (42) and pitch (43) + (34)
+        la, ka, ea = c.lam_att, c.k_att, c.eps_att
+        eph, deph = phi_r - phi, -s[9]
+        v = (deph + la * eph) / ea
+        v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+        u_phi = p.Ix * (la * deph + ka * v) + p.K4 * s[9]
+        eth, deth = theta_r - th, -s[10]
+        v = (deth + la * eth) / ea
+        v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+        u_theta = p.Iy * (la * deth + ka * v) + p.K5 * s[10]
+        # inverse mixer (27) and min(1, max(0, u/K_m)) as in unmix / thrusts_to_commands
+        a = 0.25 * u_z
+        b = 0.25 * u_psi / p.Cm
+        dth = 0.5 * u_theta / p.arm
+        dph = 0.5 * u_phi / p.arm
+        kinv = 1.0 / p.Km
+        t1, t2, t3, t4 = (a + b + dth) * kinv, (a + b - dth) * kinv, (a - b + dph) * kinv, \
+            (a - b - dph) * kinv
+        t1 = t1 if t1 > 0.0 else 0.0
+        t2 = t2 if t2 > 0.0 else 0.0
+        t3 = t3 if t3 > 0.0 else 0.0
+        t4 = t4 if t4 > 0.0 else 0.0
+        cmds = (t1 if t1 < 1.0 else 1.0, t2 if t2 < 1.0 else 1.0, t3 if t3 < 1.0 else 1.0,
+                t4 if t4 < 1.0 else 1.0)
+        return ControlOutput(cmds, theta_r, phi_r, u_z, u_theta, u_phi, u_psi)
+
+    def reference_call(self, s: tuple[float, ...], ref: Reference) -> ControlOutput:
+        """:meth:`__call__` written with :func:`switch`, :func:`unmix` and
+        :func:`thrusts_to_commands` (the reference form; also the ``sgn`` switching path)."""
         p, c = self.vehicle, self.params
         g = p.g
         # outer loop: LQR on the position error, plus the reference acceleration feed-forward

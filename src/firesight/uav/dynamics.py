@@ -27,6 +27,7 @@ __all__ = [
     "thrusts_to_commands",
     "derivative",
     "rk4_step",
+    "rk4_step_generic",
     "hover_state",
 ]
 
@@ -123,6 +124,26 @@ def derivative(
 _CACHE: dict[int, tuple[VehicleParams, tuple[float, ...]]] = {}
 
 
+def rk4_step_generic(
+    s: Sequence[float],
+    uc: Sequence[float],
+    dt: float,
+    p: VehicleParams,
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    force: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> tuple[float, ...]:
+    """:func:`rk4_step` written as the textbook four calls of :func:`derivative` — the
+    reference the unrolled step is tested against (bit-identical)."""
+    k1 = derivative(s, uc, p, wind, force)
+    h = 0.5 * dt
+    k2 = derivative([a + h * b for a, b in zip(s, k1)], uc, p, wind, force)  # noqa: B905
+    k3 = derivative([a + h * b for a, b in zip(s, k2)], uc, p, wind, force)  # noqa: B905
+    k4 = derivative([a + dt * b for a, b in zip(s, k3)], uc, p, wind, force)  # noqa: B905
+    d6 = dt / 6.0
+    return tuple(a + d6 * (b1 + b2 + b2 + b3 + b3 + b4)
+                 for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))  # noqa: B905
+
+
 def rk4_step(
     s: Sequence[float],
     uc: Sequence[float],
@@ -131,21 +152,69 @@ def rk4_step(
     wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
     force: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> tuple[float, ...]:
-    """One classical fourth-order Runge–Kutta step of :func:`derivative` (commands held)."""
+    """One classical fourth-order Runge–Kutta step of :func:`derivative` (commands held).
+
+    Unrolled on scalars (the simulator's hottest function): the four stages of (26)–(28) in
+    one loop, positions left out of the intermediate stages (no derivative depends on them),
+    the weighted sum ``k1 + 2·k2 + 2·k3 + k4`` accumulated in the order of
+    :func:`rk4_step_generic` — the same floating-point operations, so the same bits
+    (tests/uav/test_dynamics.py)."""
     hit = _CACHE.get(id(p))
     if hit is None or hit[0] is not p:
         hit = (p, _consts(p))
         _CACHE[id(p)] = hit
-    k = hit[1]
-    c = _clip01(uc)
-    k1 = _f(s, c, k, wind, force)
+    im, kx, ky, kz, g, kp, kq, kr, iix, iiy, iiz, wm, km, L, cm = hit[1]
+    c1, c2, c3, c4 = _clip01(uc)
+    kc1, kc2, kc3, kc4 = km * c1, km * c2, km * c3, km * c4
+    w0, w1, w2 = wind
+    f0, f1, f2 = force
+    (x0, y0, z0, phi0, th0, psi0, vx0, vy0, vz0, p0, q0, r0,
+     u10, u20, u30, u40) = s
+    phi, th, psi, vx, vy, vz, pr, qr, rr = phi0, th0, psi0, vx0, vy0, vz0, p0, q0, r0
+    u1, u2, u3, u4 = u10, u20, u30, u40
+    sin, cos = math.sin, math.cos
     h = 0.5 * dt
-    k2 = _f([a + h * b for a, b in zip(s, k1)], c, k, wind, force)  # noqa: B905
-    k3 = _f([a + h * b for a, b in zip(s, k2)], c, k, wind, force)  # noqa: B905
-    k4 = _f([a + dt * b for a, b in zip(s, k3)], c, k, wind, force)  # noqa: B905
+    ax = ay = az = aphi = ath = apsi = avx = avy = avz = ap = aq = ar = 0.0
+    au1 = au2 = au3 = au4 = 0.0
+    for j in range(4):
+        uz = u1 + u2 + u3 + u4
+        sf, cf = sin(phi), cos(phi)
+        st, ct = sin(th), cos(th)
+        sp, cp = sin(psi), cos(psi)
+        dvx = ((sp * sf + cp * st * cf) * uz - kx * (vx - w0) + f0) * im
+        dvy = ((sp * st * cf - cp * sf) * uz - ky * (vy - w1) + f1) * im
+        dvz = (ct * cf * uz - kz * (vz - w2) + f2) * im - g
+        dp = (L * (u3 - u4) - kp * pr) * iix
+        dq = (L * (u1 - u2) - kq * qr) * iiy
+        dr = (cm * (u1 + u2 - u3 - u4) - kr * rr) * iiz
+        du1, du2, du3, du4 = wm * (kc1 - u1), wm * (kc2 - u2), wm * (kc3 - u3), wm * (kc4 - u4)
+        if j == 0:  # k1
+            ax, ay, az, aphi, ath, apsi = vx, vy, vz, pr, qr, rr
+            avx, avy, avz, ap, aq, ar = dvx, dvy, dvz, dp, dq, dr
+            au1, au2, au3, au4 = du1, du2, du3, du4
+        elif j == 3:  # + k4
+            ax, ay, az = ax + vx, ay + vy, az + vz
+            aphi, ath, apsi = aphi + pr, ath + qr, apsi + rr
+            avx, avy, avz = avx + dvx, avy + dvy, avz + dvz
+            ap, aq, ar = ap + dp, aq + dq, ar + dr
+            au1, au2, au3, au4 = au1 + du1, au2 + du2, au3 + du3, au4 + du4
+            break
+        else:  # + k2 + k2, + k3 + k3
+            ax, ay, az = ax + vx + vx, ay + vy + vy, az + vz + vz
+            aphi, ath, apsi = aphi + pr + pr, ath + qr + qr, apsi + rr + rr
+            avx, avy, avz = avx + dvx + dvx, avy + dvy + dvy, avz + dvz + dvz
+            ap, aq, ar = ap + dp + dp, aq + dq + dq, ar + dr + dr
+            au1, au2, au3, au4 = au1 + du1 + du1, au2 + du2 + du2, au3 + du3 + du3, au4 + du4 + du4
+        m = dt if j == 2 else h  # the next stage's state s + m·k
+        phi, th, psi = phi0 + m * pr, th0 + m * qr, psi0 + m * rr
+        vx, vy, vz = vx0 + m * dvx, vy0 + m * dvy, vz0 + m * dvz
+        pr, qr, rr = p0 + m * dp, q0 + m * dq, r0 + m * dr
+        u1, u2, u3, u4 = u10 + m * du1, u20 + m * du2, u30 + m * du3, u40 + m * du4
     d6 = dt / 6.0
-    return tuple(a + d6 * (b1 + b2 + b2 + b3 + b3 + b4)
-                 for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))  # noqa: B905
+    return (x0 + d6 * ax, y0 + d6 * ay, z0 + d6 * az, phi0 + d6 * aphi, th0 + d6 * ath,
+            psi0 + d6 * apsi, vx0 + d6 * avx, vy0 + d6 * avy, vz0 + d6 * avz, p0 + d6 * ap,
+            q0 + d6 * aq, r0 + d6 * ar, u10 + d6 * au1, u20 + d6 * au2, u30 + d6 * au3,
+            u40 + d6 * au4)
 
 
 def hover_state(p: VehicleParams, x: float = 0.0, y: float = 0.0, z: float = 0.0,

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from .normals import NormalStream
 
 __all__ = ["SensorParams", "FIELD_SENSORS", "Navigation", "NavEstimate"]
 
@@ -129,8 +130,16 @@ class Navigation:
         self._hist: deque[tuple[float, ...]] = deque(maxlen=self._lat_steps + 2)
         self._queue: deque[tuple[int, tuple[float, float, float]]] = deque()
         self._k = 0
-        self.estimate = NavEstimate(tuple(initial), self._pos_var(), sp.att_sigma,
-                                    self._pos_var_corr())
+        # per-step constants of step() (the same products it formed each step, so the same bits)
+        self._normals = NormalStream(self.rng)
+        self._a_gm = math.exp(-dt / sp.gnss_tau)
+        self._a_att = math.exp(-dt / sp.att_tau)
+        self._bias_drive = sp.accel_bias_walk * math.sqrt(dt)
+        self._gm_drive = [sp.gnss_corr * f * math.sqrt(1 - self._a_gm * self._a_gm) for f in vf]
+        self._att_drive = sp.att_sigma * math.sqrt(1 - self._a_att * self._a_att)
+        self._white = [sp.gnss_white * f for f in vf]
+        self._pv = self._pos_var()
+        self.estimate = NavEstimate(tuple(initial), self._pv, sp.att_sigma, self._pv)
 
     def _process_noise(self, f: float, T: float) -> np.ndarray:
         """Discrete process noise of ``(p, v, b, e)`` over ``T`` (accelerometer white noise as a
@@ -158,6 +167,75 @@ class Navigation:
 
     def step(self, true_state: tuple[float, ...], true_acc: tuple[float, float, float],
              t: float) -> NavEstimate:
+        """One physics step: the sensor error processes, the accelerometer prediction and, when
+        a delayed GNSS fix arrives, the update. Scalar ``math`` on Python floats (normals from a
+        :class:`~firesight.uav.normals.NormalStream`, constants from ``__init__``): the
+        operations of :meth:`reference_step`, in its order, so the same bits
+        (tests/uav/test_field.py)."""
+        sp, dt = self.p, self.dt
+        n = self._normals.take(15)
+        # sensor error processes
+        a_gm, a_att, bd, ad = self._a_gm, self._a_att, self._bias_drive, self._att_drive
+        bias, gm, att, gd = self.bias, self.gm, self.att_err, self._gm_drive
+        for i in (0, 1, 2):
+            bias[i] += bd * n[i]
+            gm[i] = a_gm * gm[i] + gd[i] * n[3 + i]
+            att[i] = a_att * att[i] + ad * n[6 + i]
+        # prediction with the accelerometer
+        an = sp.accel_noise
+        x = self.x
+        for i in (0, 1, 2):
+            am = true_acc[i] + bias[i] + an * n[9 + i]
+            p, v, b, e = x[i]
+            a = am - b
+            x[i] = [p + v * dt + 0.5 * a * dt * dt, v + a * dt, b, e * a_gm]
+        self._hist.append((x[0][0], x[1][0], x[2][0]))
+        # GNSS sampling (true position at sampling time) and delayed arrival
+        if self._k % self._n_per == 0:
+            w = self._normals.take(3)
+            wh = self._white
+            z = (true_state[0] + gm[0] + wh[0] * w[0], true_state[1] + gm[1] + wh[1] * w[1],
+                 true_state[2] + gm[2] + wh[2] * w[2])
+            self._queue.append((self._k + self._lat_steps, z))
+            self.P = [self._phi @ P @ self._phi.T + q for P, q in zip(self.P, self._q,
+                                                                     strict=True)]
+            self._pv = self._pos_var()
+        queue = self._queue
+        while queue and queue[0][0] <= self._k:
+            self._gnss_update(queue.popleft()[1])
+        self._k += 1
+        s = true_state
+        g = sp.gyro_noise
+        est = (x[0][0], x[1][0], x[2][0], s[3] + att[0], s[4] + att[1], s[5] + att[2],
+               x[0][1], x[1][1], x[2][1], s[9] + n[12] * g, s[10] + n[13] * g,
+               s[11] + n[14] * g, s[12], s[13], s[14], s[15])
+        pv = self._pv
+        self.estimate = NavEstimate(est, pv, sp.att_sigma, pv)
+        return self.estimate
+
+    def _gnss_update(self, z: tuple[float, float, float]) -> None:
+        """The Kalman update with the delayed fix ``z`` against the estimate buffered at its
+        sampling time."""
+        sp = self.p
+        past = self._hist[0] if len(self._hist) > self._lat_steps else self._hist[-1]
+        Hm = np.array([1.0, 0.0, 0.0, 1.0])
+        for j, P in enumerate(self.P):
+            f = 1.0 if j == 0 else sp.gnss_vertical_factor
+            r = (sp.gnss_white * f) ** 2 + 1e-6
+            S = float(Hm @ P @ Hm) + r
+            K = (P @ Hm) / S
+            axes = (0, 1) if j == 0 else (2,)
+            for i in axes:
+                y = z[i] - (past[i] + self.x[i][3])
+                self.x[i] = [xi + float(ki) * y for xi, ki in zip(self.x[i], K, strict=True)]
+            self.P[j] = (np.eye(4) - np.outer(K, Hm)) @ P
+        self._pv = self._pos_var()
+
+    def reference_step(self, true_state: tuple[float, ...], true_acc: tuple[float, float, float],
+                       t: float) -> NavEstimate:
+        """:meth:`step` in its first, plain form (a NumPy draw and NumPy scalars per step, the
+        constants recomputed): the reference the fast step is tested against. It draws from
+        ``self.rng`` directly, so one :class:`Navigation` must use one form only."""
         sp, dt, rng = self.p, self.dt, self.rng
         n = rng.standard_normal(15)
         # sensor error processes

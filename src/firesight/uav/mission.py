@@ -411,14 +411,42 @@ class Mission:
              velocity: Sequence[float] | None = None) -> None:
         """Advance the state machine to time ``t`` from the vehicle's position and velocity
         (the estimator's, or the truth). ``velocity`` defaults to the current reference's."""
+        phase = self.phase
         if self._t_step is not None:
-            self.time_in[self.phase.value] += max(0.0, t - self._t_step)
+            self.time_in[phase._value_] += max(0.0, t - self._t_step)
         self._t = t
-        self._pos = np.asarray(position, float)
-        self._vel = (np.asarray(velocity, float) if velocity is not None
-                     else np.asarray(self.reference(t).vel, float))
-        self._handlers[self.phase](t)
+        # the arrays are made when a handler reads them (the search handler does not)
+        self._pos_in, self._pos_arr = position, None
+        if velocity is not None:
+            self._vel_in, self._vel_arr = velocity, None
+        else:
+            self._vel_in, self._vel_arr = None, np.asarray(self.reference(t).vel, float)
+        self._handlers[phase](t)
         self._t_step = t
+
+    @property
+    def _pos(self) -> np.ndarray:
+        """The position given to the last :meth:`step` (float array)."""
+        a = self._pos_arr
+        if a is None:
+            a = self._pos_arr = np.asarray(self._pos_in, float)
+        return a
+
+    @_pos.setter
+    def _pos(self, value: Sequence[float]) -> None:
+        self._pos_in, self._pos_arr = value, None
+
+    @property
+    def _vel(self) -> np.ndarray:
+        """The velocity given to the last :meth:`step` (float array)."""
+        a = self._vel_arr
+        if a is None:
+            a = self._vel_arr = np.asarray(self._vel_in, float)
+        return a
+
+    @_vel.setter
+    def _vel(self, value: Sequence[float]) -> None:
+        self._vel_in, self._vel_arr = value, None
 
     def reference(self, t: float) -> Reference:
         """The controller's reference at ``t`` (pure: evaluates the current leg)."""

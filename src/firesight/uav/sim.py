@@ -219,6 +219,7 @@ class Simulator:
         energy_j = bat.capacity_wh * 3600.0
         used_j = 0.0
         u_hover = veh.mass * veh.g / 4.0
+        bat_on, bat_avionics, bat_hover = bat.enabled, bat.avionics_power_w, bat.hover_power_w
         rth_t: float | None = None
         nav = self.nav = (Navigation(sc.sensors, dt, sc.seed, state)
                           if sc.sim.estimator == "kf" else None)
@@ -239,6 +240,7 @@ class Simulator:
         fires_xy = [(f.x, f.y) for f in sc.fires]
         match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
         near_min: float | None = None
+        hover_phase = State.HOVER
         for k in range(n_steps):
             t = k * dt
             mission.step(t, est[:3], est[6:9])
@@ -258,9 +260,12 @@ class Simulator:
                 cmd_queue.append(cmds)
                 cmds = cmd_queue.popleft() if len(cmd_queue) > n_delay else (0.0,) * 4
             state = rk4_step(state, cmds, dt, veh, (wx + gx + tx, wy + gy + ty, tz))
-            if bat.enabled:
-                used_j += dt * (bat.avionics_power_w + bat.hover_power_w * 0.25 * sum(
-                    (max(u, 0.0) / u_hover) ** 1.5 for u in state[12:16]))
+            if bat_on:
+                # Σ_i (max(u_i, 0)/u_hover)^1.5, summed left to right as sum() did
+                u1, u2, u3, u4 = state[12:16]
+                used_j += dt * (bat_avionics + bat_hover * 0.25 * (
+                    (max(u1, 0.0) / u_hover) ** 1.5 + (max(u2, 0.0) / u_hover) ** 1.5
+                    + (max(u3, 0.0) / u_hover) ** 1.5 + (max(u4, 0.0) / u_hover) ** 1.5))
                 if rth_t is None and k % 200 == 0 and mission.state not in ("return", "done") \
                         and mission.state != "takeoff":
                     home_d = math.hypot(est[0] - self.home[0], est[1] - self.home[1])
@@ -280,8 +285,9 @@ class Simulator:
                 est = nav.step(state, acc, t + dt).state
             else:
                 est = state
-            hovering = mission.phase is State.HOVER
-            if mission.phase in _NEAR_FIRE and fires_xy and (
+            phase = mission.phase
+            hovering = phase is hover_phase
+            if phase in _NEAR_FIRE and fires_xy and (
                     mission.on_circle or mission.phase is State.OBSERVE):
                 # the true fire(s) the vehicle knows of: the one it is confirming, or observing
                 known = ([(mission.candidate.x, mission.candidate.y)]

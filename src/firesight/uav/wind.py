@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from .normals import NormalStream
+
 __all__ = ["DrydenTurbulence", "dryden_parameters"]
 
 FT = 0.3048
@@ -35,17 +37,44 @@ def dryden_parameters(h_m: float, w20: float) -> tuple[float, float, float, floa
 
 
 class DrydenTurbulence:
-    """Turbulence velocities (earth frame) stepped at ``dt`` along with the simulation."""
+    """Turbulence velocities (earth frame) stepped at ``dt`` along with the simulation.
+
+    ``rng`` is owned by the turbulence (its normals are drawn in blocks,
+    :class:`~firesight.uav.normals.NormalStream`)."""
 
     def __init__(self, direction_deg: float, w20: float, dt: float, rng: np.random.Generator):
         self.dt = dt
         self.w20 = w20
         self.rng = rng
+        self._normals = NormalStream(rng)
         a = math.radians(direction_deg)
         self.c, self.s = math.cos(a), math.sin(a)
         self.u = self.v = self.w = 0.0
 
     def step(self, altitude: float, airspeed: float) -> tuple[float, float, float]:
+        """One step at ``altitude`` [m] and ``airspeed`` [m/s]: the earth-frame turbulence
+        velocity. :func:`dryden_parameters` inlined and the u/v factor (equal inputs) formed
+        once — the operations of :meth:`reference_step`, so the same bits."""
+        h = min(max(altitude / FT, 10.0), 1000.0)
+        s_w = 0.1 * self.w20
+        d = 0.177 + 0.000823 * h
+        s_uv = s_w / d ** 0.4
+        l_uv, l_w = h / d ** 1.2 * FT, h * FT
+        V = max(airspeed, 1.0)
+        n0, n1, n2 = self._normals.take(3)
+        exp, sqrt = math.exp, math.sqrt
+        phi = exp(-self.dt * V / l_uv)
+        g = s_uv * sqrt(1 - phi * phi)
+        u = phi * self.u + g * n0
+        v = phi * self.v + g * n1
+        phi = exp(-self.dt * V / l_w)
+        w = phi * self.w + s_w * sqrt(1 - phi * phi) * n2
+        self.u, self.v, self.w = u, v, w
+        return (self.c * u - self.s * v, self.s * u + self.c * v, w)
+
+    def reference_step(self, altitude: float, airspeed: float) -> tuple[float, float, float]:
+        """:meth:`step` in its plain form (one NumPy draw per step): the test reference. It
+        draws from ``self.rng`` directly, so one turbulence must use one form only."""
         s_uv, s_w, l_uv, l_w = dryden_parameters(altitude, self.w20)
         V = max(airspeed, 1.0)
         n = self.rng.standard_normal(3)
