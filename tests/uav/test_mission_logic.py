@@ -178,3 +178,30 @@ def test_path_leg_is_rest_to_rest_along_an_arc():
     ts = np.linspace(0, leg.t_end, 200)
     r = [math.hypot(*leg.reference(t).pos[:2]) for t in ts]
     assert min(r) >= 2.0 * math.cos(math.radians(1.5)) - 1e-9
+
+
+def test_leg_references_hold_python_floats_equal_to_the_numpy_arithmetic():
+    # NumPy scalars in a reference would make every controller and RK4 step compute on NumPy
+    # scalars (≈ 2× slower runs); the values must be those of the array arithmetic
+    from firesight.uav.legs import BrakeLeg, Hold
+    from firesight.uav.mission import Leg
+
+    legs = [Leg((0.0, 0.0, 0.0), (3.0, 4.0, 1.5), 1.0, 0.0, 0.5),
+            Hold(np.array([1.0, 2.0, 3.0]), 0.0),
+            PathLeg(arc_points((0.0, 0.0), 0.0, 1.5, 2.0, 2.0, 1.5, 1.5), 0.5, 0.0, 0.5),
+            BrakeLeg((0.0, 0.0, 2.0), (1.0, 0.5), 0.8, 0.3, 1, 0.0)]
+    for leg in legs:
+        for t in (0.0, 0.7, 1.9, 3.3, 50.0):
+            r = leg.reference(t)
+            for v in (*r.pos, *r.vel, *r.acc):
+                assert type(v) is float
+    # the same bits as the array form
+    leg = legs[0]
+    s, v, acc = leg.profile.at(0.7)
+    r = leg.reference(0.7)
+    assert np.array(r.pos).tobytes() == (leg.a + leg.u * s).tobytes()
+    assert np.array(r.vel).tobytes() == (leg.u * v).tobytes()
+    mission = Mission(lawnmower(Field(0, 0, 4, 4), 1.0, 1.5, 0.3), MissionParams())
+    for k in range(400):
+        mission.step(k * 0.005, (0.0, 0.0, min(1.5, k * 0.005)), (0.0, 0.0, 0.3))
+        assert all(type(x) is float for x in mission.reference(k * 0.005).pos)

@@ -12,6 +12,8 @@
   arc, tangent).
 
 Every generator is a pure function of time once built: ``reference(t)`` never changes a state.
+References hold Python floats (``tolist``: the same values as the NumPy arithmetic that made
+them), so the physics-rate controller never computes on NumPy scalars.
 """
 
 from __future__ import annotations
@@ -87,7 +89,7 @@ class Hold:
         self.t_end = t0
 
     def reference(self, t: float) -> Reference:
-        return Reference(tuple(self.b))  # type: ignore[arg-type]
+        return Reference(tuple(self.b.tolist()))  # type: ignore[arg-type]
 
 
 class PathLeg:
@@ -133,10 +135,11 @@ class PathLeg:
     def reference(self, t: float) -> Reference:
         tau = t - self.t0
         if tau >= self.t_end - self.t0 or self.length <= 0:
-            return Reference(tuple(self.b))  # type: ignore[arg-type]
+            return Reference(tuple(self.b.tolist()))  # type: ignore[arg-type]
         s, v, acc = self.profile.at(tau)
         p, u, dus = self._at(s)
-        return Reference(tuple(p), tuple(u * v), tuple(u * acc + dus * v * v))  # type: ignore
+        return Reference(tuple(p.tolist()), tuple((u * v).tolist()),
+                         tuple((u * acc + dus * v * v).tolist()))  # type: ignore[arg-type]
 
 
 class BrakeLeg:
@@ -178,7 +181,8 @@ class BrakeLeg:
 
     def reference(self, t: float) -> Reference:
         p, v, a = self._state(t - self.t0)
-        return Reference(tuple(p), tuple(v), tuple(a))  # type: ignore[arg-type]
+        return Reference(tuple(p.tolist()), tuple(v.tolist()),
+                         tuple(a.tolist()))  # type: ignore[arg-type]
 
     def min_distance(self, c: Sequence[float], n: int = 40) -> float:
         """Least horizontal distance of the reference to ``c`` over the leg."""

@@ -228,10 +228,12 @@ class Leg:
     def reference(self, t: float) -> Reference:
         tau = t - self.t0
         if tau >= self.t_end - self.t0:
-            return Reference(tuple(self.b))  # type: ignore[arg-type]
+            return Reference(tuple(self.b.tolist()))  # type: ignore[arg-type]
         s, v, acc = self.profile.at(tau)
         u = self.u
-        return Reference(tuple(self.a + u * s), tuple(u * v), tuple(u * acc))  # type: ignore
+        # Python floats (the same values): NumPy scalars would slow every controller step
+        return Reference(tuple((self.a + u * s).tolist()), tuple((u * v).tolist()),
+                         tuple((u * acc).tolist()))  # type: ignore[arg-type]
 
 
 
@@ -312,7 +314,7 @@ class Mission:
         self._clusters: list[_Cluster] = []
         self._leg: Any = Leg(self.home, (self.home[0], self.home[1], path.waypoints[0][2]),
                              self.p.takeoff_speed, 0.0, self.p.accel)
-        self._search_ref = Reference(tuple(path.waypoints[0]))  # type: ignore[arg-type]
+        self._search_ref = Reference(tuple(path.waypoints[0].tolist()))  # type: ignore
         self._t = 0.0
         self._t_step: float | None = None
         self._pos = np.asarray(home, float)
