@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -68,6 +69,22 @@ def test_short_fire_mission_detects_confirms_and_geolocates(tmp_path):
     assert kinds.index("candidate") < kinds.index("alarm")
     dets = [r for r in res.records if r["type"] == "detection"]
     assert dets and all("position" in d for r in dets for d in r["detections"])
+
+
+def test_evidence_is_drawn_only_for_the_kept_frames_and_equals_the_eager_drawing(tmp_path):
+    # without a frame sink the hover frames' annotated views are deferred: drawn only for the
+    # frames an alarm keeps, with the status line of their own frame (not of the alarm's)
+    sc = load_scenario(scenario_file(tmp_path, FIRE))
+    lazy, eager = Simulator(sc), Simulator(sc, frame_sinks=[lambda *a: None])
+    calls = []
+    draw = lazy._overlay
+    lazy._overlay = lambda *a: calls.append(1) or draw(*a)  # type: ignore[method-assign]
+    a, b = lazy.run(), eager.run()
+    assert len(a.alarms) == len(b.alarms) == 1
+    ev_a, ev_b = a.alarms[0].evidence, b.alarms[0].evidence
+    assert len(ev_a) == len(ev_b) == 3 and len(calls) == 3
+    for x, y in zip(ev_a, ev_b, strict=True):
+        assert isinstance(x, np.ndarray) and np.array_equal(x, y)
 
 
 def test_static_distractor_is_rejected_and_raises_no_alarm(tmp_path):
@@ -155,6 +172,28 @@ def test_rendered_fire_lands_where_the_camera_model_projects_it():
                    px_per_m=150)
     img2, _ = scene2.render(cam, pose, 1.0)
     assert not ((img2[..., 0] > 200) & (img2[..., 2] < 150)).any()
+
+
+def test_grey_ground_is_warped_on_one_channel_with_the_same_pixels():
+    # the lab floor is grey: its view is the 1-channel warp replicated, pixel for pixel the
+    # 3-channel warp (poses with roll, pitch, yaw and the field's edge in view)
+    f = Field(0, 0, 4, 4)
+    scene = Scene(f, (Fire(2.0, 2.0, size=0.3),), ground="lab", seed=3, px_per_m=150)
+    three = Scene(f, (Fire(2.0, 2.0, size=0.3),), ground="lab", seed=3, px_per_m=150)
+    three._grey = None  # the same scene on the 3-channel path
+    assert scene._grey is not None
+    cam = Camera()
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        pose = Pose(*rng.uniform(-0.5, 4.5, 2), rng.uniform(0.5, 3.0), *rng.uniform(-0.2, 0.2, 2),
+                    rng.uniform(-3, 3))
+        want = cam.render(scene.rgb, scene.affine, pose, border=(0, 0, 0))
+        got = cv2.cvtColor(cam.render(scene._grey, scene.affine, pose, border=0),
+                           cv2.COLOR_GRAY2RGB)
+        assert np.array_equal(got, want)
+        assert np.array_equal(scene.render(cam, pose, 1.0)[0], three.render(cam, pose, 1.0)[0])
+    # a forest (or any coloured) raster keeps the 3-channel path
+    assert Scene(Field(0, 0, 20, 20), ground="forest", px_per_m=10)._grey is None
 
 
 def test_scene_is_deterministic_and_distractors_are_warm_in_ir():

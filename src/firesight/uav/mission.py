@@ -247,7 +247,7 @@ class _View:
     areas_clipped: list[float] = field(default_factory=list)
     geos: list[GeoEstimate] = field(default_factory=list)
     detections: list[Detection] = field(default_factory=list)
-    evidence: np.ndarray | None = None
+    evidence: np.ndarray | Callable[[], np.ndarray] | None = None
     positive: bool = False
     flags: list[str] = field(default_factory=list)
 
@@ -742,7 +742,9 @@ class Mission:
         self._front_obs = []
         self.confirmed_t = self.confirmed_t if self.confirmed_t is not None else t
         dets = tuple(v.detections[-1] for v in views if v.detections)
-        evidence = tuple(v.evidence for v in views if v.evidence is not None)
+        # evidence may be deferred (a callable drawing the annotated frame when it is kept)
+        evidence = tuple(v.evidence() if callable(v.evidence) else v.evidence for v in views
+                         if v.evidence is not None)
         alarm = Alarm(alarm_id=str(uuid.uuid4()), uav_id=self.p.uav_id, t=t, kind="fire",
                       state="confirmed", track_id=dets[-1].track_id if dets else None,
                       position=(est.x, est.y), position_sigma=sigma, detections=dets,
@@ -798,8 +800,9 @@ class Mission:
         return None
 
     def on_frame(self, t: float, sightings: Sequence[Sighting],
-                 image: np.ndarray | None = None) -> None:
-        """Feed one camera frame's geolocated fire detections (and the frame, for evidence)."""
+                 image: np.ndarray | Callable[[], np.ndarray] | None = None) -> None:
+        """Feed one camera frame's geolocated fire detections (and the frame, for evidence:
+        an image, or a callable returning it — called only for the frames an alarm keeps)."""
         p = self.p
         fires = [s for s in sightings if s.detection.kind == "fire"
                  and p.min_area_m2 <= s.area_m2 <= p.max_area_m2]

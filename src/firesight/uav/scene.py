@@ -160,6 +160,7 @@ class Scene:
         else:
             self.rgb, self.ir = self._forest(rng, h, w)
         self._draw_distractors()
+        self._grey = self._grey_raster()
         self._rng_fire = [np.random.default_rng(seed * 1000 + 17 + k) for k in range(len(fires))]
         self._fire_phase = [r.uniform(0, 2 * math.pi, 12) for r in self._rng_fire]
         self._frame_rng = np.random.default_rng(seed + 99)
@@ -264,6 +265,18 @@ class Scene:
                 box = cv2.boxPoints((c, (d.size * s, 0.7 * d.size * s), -d.angle))
                 cv2.fillConvexPoly(self.rgb, box.astype(np.int32), (255, 175, 40), cv2.LINE_AA)
                 cv2.fillConvexPoly(self.ir, box.astype(np.int32), 120, cv2.LINE_AA)
+
+    def _grey_raster(self) -> np.ndarray | None:
+        """The ground raster's single channel when R = G = B everywhere (the lab floor), else
+        None. The view of a grey raster is warped on this one channel and replicated — the
+        same pixels as warping the three equal channels (bilinear interpolation is per
+        channel), a third of the memory traffic. The rasters are built once (``__init__``):
+        draw on :attr:`rgb` afterwards and the view will not show it."""
+        rgb = self.rgb
+        g = rgb[..., 0]
+        if np.array_equal(g, rgb[..., 1]) and np.array_equal(g, rgb[..., 2]):
+            return np.ascontiguousarray(g)
+        return None
 
     # ----------------------------------------------------------------- animation
     def _fire_patch(self, k: int, t: float, n: int = 128) -> tuple[np.ndarray, float, float,
@@ -454,7 +467,11 @@ class Scene:
                ir: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
         """The onboard RGB view (uint8 H×W×3) at ``pose`` and time ``t``, and the IR view
         (uint8 H×W) when ``ir``."""
-        img = camera.render(self.rgb, self.affine, pose, border=(0, 0, 0))
+        if self._grey is not None:
+            img = cv2.cvtColor(camera.render(self._grey, self.affine, pose, border=0),
+                               cv2.COLOR_GRAY2RGB)
+        else:
+            img = camera.render(self.rgb, self.affine, pose, border=(0, 0, 0))
         irimg = camera.render(self.ir, self.affine, pose, border=0) if ir else None
         for k in self.active_fires(t):
             f = self.fires[k]

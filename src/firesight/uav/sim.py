@@ -357,10 +357,18 @@ class Simulator:
         ms = (time.perf_counter() - t0) * 1e3
         result, sightings = self._sightings(result, pose)
         # the annotated view is drawn only when something keeps it: a frame sink (the video)
-        # or a confirmation hover (evidence images)
-        annotated = (self._overlay(result, sightings)
-                     if self.frame_sinks or self.mission.phase is State.HOVER else None)
-        self.mission.on_frame(t, sightings, annotated)
+        # draws every frame; a confirmation hover's evidence only for the frames an alarm keeps
+        # (a deferred drawing, its text taken now)
+        annotated: np.ndarray | None = None
+        if self.frame_sinks:
+            annotated = self._overlay(result, sightings)
+            self.mission.on_frame(t, sightings, annotated)
+        elif self.mission.phase is State.HOVER:
+            text = self._overlay_text(result)
+            self.mission.on_frame(t, sightings,
+                                  lambda: self._overlay(result, sightings, text))
+        else:
+            self.mission.on_frame(t, sightings, None)
         fire_seen = False
         gate = self.sc.mission.gate
         for s in sightings:
@@ -396,20 +404,29 @@ class Simulator:
                    for s in sightings for f in self.sc.fires)
         return 0.0, seen
 
-    def _overlay(self, result: FrameResult, sightings: list[Sighting]) -> np.ndarray:
-        img = annotate(result)
+    def _overlay_text(self, result: FrameResult) -> str:
+        """The status line of the annotated view (the mission's state at this frame)."""
         m = self.mission
-        for s in sightings:
-            x, y, w, h = s.detection.bbox
-            cv2.putText(img, f"({s.geo.x:.2f}, {s.geo.y:.2f}) m", (x, min(img.shape[0] - 4,
-                        y + h + 14)), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 0), 1,
-                        cv2.LINE_AA)
         p = result.frame.pose
         text = f"t={result.frame.t:6.2f}s  {m.state.upper()}"
         if m.state == "confirm":
             text += f" view {m.view_index + 1}/{m.p.n_views} {m.phase.value}"
         if p is not None:
             text += f"  pos ({p.x:.2f}, {p.y:.2f}, {p.z:.2f})"
+        return text
+
+    def _overlay(self, result: FrameResult, sightings: list[Sighting],
+                 text: str | None = None) -> np.ndarray:
+        """The annotated view: boxes, ground positions and the status line (``text``, taken
+        when the frame was processed; default: the mission's state now)."""
+        img = annotate(result)
+        for s in sightings:
+            x, y, w, h = s.detection.bbox
+            cv2.putText(img, f"({s.geo.x:.2f}, {s.geo.y:.2f}) m", (x, min(img.shape[0] - 4,
+                        y + h + 14)), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 0), 1,
+                        cv2.LINE_AA)
+        if text is None:
+            text = self._overlay_text(result)
         cv2.putText(img, text, (6, img.shape[0] - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                     (255, 255, 255), 1, cv2.LINE_AA)
         return img
