@@ -196,6 +196,32 @@ def test_grey_ground_is_warped_on_one_channel_with_the_same_pixels():
     assert Scene(Field(0, 0, 20, 20), ground="forest", px_per_m=10)._grey is None
 
 
+def test_culling_unseen_patches_changes_no_frame():
+    # the view flies over and away from a smoking disc fire and a spreading fire: with the
+    # unseen patches skipped (their random draws made all the same) every RGB and IR frame is
+    # the one rendered with every patch computed
+    from firesight.uav.spread import Spread
+
+    fires = (Fire(8.0, 8.0, size=1.0, smoke=True),
+             Fire(30.0, 30.0, spread=Spread(0.05, 0.01, 2.0, 30.0, s0=20.0)))
+    f = Field(0, 0, 40, 40)
+    culled = Scene(f, fires, ground="forest", seed=2, px_per_m=8, wind=(1.0, 0.5))
+    full = Scene(f, fires, ground="forest", seed=2, px_per_m=8, wind=(1.0, 0.5))
+    full.cull = False
+    cam = Camera()
+    skipped = 0
+    for k in range(40):
+        x = 40.0 * k / 39
+        pose = Pose(x, x, 10.0, 0.0, 0.0, 0.3)
+        (a, ia), (b, ib) = culled.render(cam, pose, 2.0 + 0.5 * k, ir=True), \
+            full.render(cam, pose, 2.0 + 0.5 * k, ir=True)
+        assert np.array_equal(a, b) and np.array_equal(ia, ib), k
+        fp = cam.project(pose, np.array([[8.0, 8.0, 0.0], [30.0, 30.0, 0.0]]))[0]
+        skipped += int(not ((0 <= fp[:, 0]) & (fp[:, 0] < 752) & (0 <= fp[:, 1])
+                            & (fp[:, 1] < 582)).all())
+    assert skipped > 10  # frames with a fire out of view were rendered (and compared)
+
+
 def test_scene_is_deterministic_and_distractors_are_warm_in_ir():
     f = Field(0, 0, 60, 60)
     d = (Distractor("roof", 30, 30, 10, 15),)

@@ -88,6 +88,10 @@ _THESIS_MIX = np.array(
 """Rows: the three linear combinations of R, G, B whose cube roots eq. (3) takes."""
 
 
+_SCALE_LUT = np.arange(256, dtype=np.float64) * (1.0 / 255.0)
+"""``v · (1/255)`` in float64 for every 8-bit value: the products ``astype(float64) *= 1/255``
+forms, looked up (``cv2.LUT``) instead of converted and multiplied per pixel."""
+
 _LAB_BLOCK_ROWS = 32
 """Rows per block of :func:`lab_thesis_planes`: the float64 work arrays of 32 rows stay in the
 cache (≈ 4.5 ms instead of ≈ 7.4 ms at 752×582 on one core, and ≈ 11 ms for the unblocked
@@ -114,7 +118,7 @@ def lab_thesis_planes(image: np.ndarray, out: tuple[np.ndarray, ...] | None = No
     for r0 in range(0, h, rows):
         r1 = min(h, r0 + rows)
         rb, mb = rgb[: r1 - r0], mixed[: r1 - r0]
-        np.multiply(img[r0:r1], 1.0 / 255.0, out=rb)  # the products of astype then *= 1/255
+        cv2.LUT(img[r0:r1], _SCALE_LUT, dst=rb)  # v·(1/255) per 8-bit value: astype, *= 1/255
         cv2.transform(rb, _THESIS_MIX, dst=mb)  # Y', X', Z' of eq. (3)
         np.cbrt(mb, out=mb)
         y3, x3, z3 = mb[..., 0], mb[..., 1], mb[..., 2]

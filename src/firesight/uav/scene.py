@@ -18,6 +18,7 @@ All randomness comes from ``seed``: the same scene and times render the same fra
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -29,6 +30,9 @@ from .spread import DEFAULT_RESIDENCE, Spread, arrival_scale
 __all__ = ["Field", "Fire", "Distractor", "Scene", "DISTRACTOR_KINDS", "GROUNDS"]
 
 DISTRACTOR_KINDS = ("roof", "autumn_tree", "tarp")
+_CORE_RGB = np.array([255, 245, 190], np.float32)
+_MID_RGB = np.array([255, 185, 40], np.float32)
+_RIM_RGB = np.array([235, 90, 20], np.float32)
 GROUNDS = ("forest", "lab")
 
 
@@ -106,6 +110,31 @@ class Distractor:
     angle: float = 0.0
 
 
+_Seen = Callable[[float, float, float, int], bool]
+"""``seen(cx, cy, half, n)``: does the view show the n×n patch of the ground square of half-size
+``half`` around ``(cx, cy)``?"""
+
+
+def _view_box(camera: Camera, pose: Pose, shape: tuple[int, ...], cx: float, cy: float,
+              half: float, n: int) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+    """Where an n×n patch of the ground square of half-size ``half`` around ``(cx, cy)`` lands
+    in an image of ``shape``: the patch → image homography and the clipped pixel box ``(x0,
+    y0, x1, y1)``; None when no part of it is in front of the camera and inside the image."""
+    aff = raster_affine(cx - half, cy + half, n / (2 * half))
+    hmat = camera.ground_homography(pose) @ aff
+    corners = np.array([[0, 0, 1], [n, 0, 1], [n, n, 1], [0, n, 1]], float).T
+    pc = hmat @ corners
+    if np.any(pc[2] <= 0):
+        return None
+    uv = pc[:2] / pc[2]
+    hgt, wid = shape[:2]
+    x0, y0 = max(0, int(np.floor(uv[0].min()))), max(0, int(np.floor(uv[1].min())))
+    x1, y1 = min(wid, int(np.ceil(uv[0].max())) + 1), min(hgt, int(np.ceil(uv[1].max())) + 1)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return hmat, (x0, y0, x1, y1)
+
+
 def _smooth_noise(rng: np.random.Generator, h: int, w: int, cells: float) -> np.ndarray:
     """Smooth noise in [0, 1] with about ``cells`` pixels per feature."""
     n = rng.standard_normal((max(2, int(h / cells)), max(2, int(w / cells)))).astype(np.float32)
@@ -161,6 +190,9 @@ class Scene:
             self.rgb, self.ir = self._forest(rng, h, w)
         self._draw_distractors()
         self._grey = self._grey_raster()
+        self.cull = True
+        """Skip the fire and smoke patches the view does not show (their random draws are
+        made all the same: the frames do not change; tests/uav/test_sim.py)."""
         self._rng_fire = [np.random.default_rng(seed * 1000 + 17 + k) for k in range(len(fires))]
         self._fire_phase = [r.uniform(0, 2 * math.pi, 12) for r in self._rng_fire]
         self._frame_rng = np.random.default_rng(seed + 99)
@@ -279,9 +311,11 @@ class Scene:
         return None
 
     # ----------------------------------------------------------------- animation
-    def _fire_patch(self, k: int, t: float, n: int = 128) -> tuple[np.ndarray, float, float,
-                                                                      float]:
-        """RGBA patch (n×n, float32) of fire ``k`` at ``t``, with its centre and half-size."""
+    def _fire_patch(self, k: int, t: float, n: int = 128, seen: _Seen | None = None
+                    ) -> tuple[np.ndarray, float, float, float] | None:
+        """RGBA patch (n×n, float32) of fire ``k`` at ``t``, with its centre and half-size;
+        None when ``seen(cx, cy, half, n)`` says the view does not show it (the patch's random
+        draws are made all the same, so the frames after it do not change)."""
         f = self.fires[k]
         d = f.diameter(t)
         ph = self._fire_phase[k]
@@ -293,6 +327,8 @@ class Scene:
         cx = f.x + wander * math.sin(0.9 * t + ph[2]) + 0.02 * d * rng.standard_normal()
         cy = f.y + wander * math.sin(1.3 * t + ph[3]) + 0.02 * d * rng.standard_normal()
         half = 1.6 * 0.5 * d
+        if seen is not None and not seen(cx, cy, half, n):
+            return None
         rho0, harm = self._disc_grid(n)
         rho = rho0 * np.float32(half / max(r, 1e-6))
         edge = np.ones_like(rho0)
@@ -303,14 +339,17 @@ class Scene:
             edge += sin_m * np.float32(amp * math.cos(phi)) + cos_m * np.float32(
                 amp * math.sin(phi))
         q = rho / edge
+        # in-place operations in the order of rgb = (core·C + (1 − core)·mid)·(1 − rim) +
+        # rim·R and alpha·255 (the same values as the expression), merged into RGBA
         alpha = np.clip((1.0 - q) * 5.0, 0.0, 1.0)
         core = np.clip(1.0 - q / 0.55, 0.0, 1.0)[..., None]
         rim = np.clip((q - 0.55) / 0.45, 0.0, 1.0)[..., None]
-        mid_c = np.array([255, 185, 40], np.float32)
-        rgb = (core * np.array([255, 245, 190], np.float32) + (1 - core) * mid_c) * (1 - rim) \
-            + rim * np.array([235, 90, 20], np.float32)
-        patch = np.concatenate([rgb, alpha[..., None] * 255.0], axis=-1)
-        return patch, cx, cy, half
+        rgb = core * _CORE_RGB
+        rgb += (1 - core) * _MID_RGB
+        rgb *= 1 - rim
+        rgb += rim * _RIM_RGB
+        alpha *= 255.0
+        return cv2.merge((rgb, alpha)), cx, cy, half
 
     def _disc_grid(self, n: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
         """The disc patch's unit grid for ``n``: radius and ``(sin mθ, cos mθ)`` for m = 2, 3,
@@ -324,8 +363,8 @@ class Scene:
                                            for m in (2, 3, 5, 7)])
         return cache[n]
 
-    def _spread_patch(self, k: int, t: float, n: int = 128
-                      ) -> tuple[np.ndarray, np.ndarray, float, float, float]:
+    def _spread_patch(self, k: int, t: float, n: int = 128, seen: _Seen | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, float, float, float] | None:
         """RGBA patch (n×n float32) of spreading fire ``k`` at ``t`` — char where the front
         passed more than ``residence`` s ago, flames in the band it crossed since — its IR
         alpha (flames only), the patch centre and half-size [m].
@@ -345,6 +384,10 @@ class Scene:
         ux, uy = sp.axis
         cx, cy = f.x + c * ux, f.y + c * uy
         half = 1.12 * a + 0.3
+        if seen is not None and not seen(cx, cy, half, n):
+            rng.standard_normal()  # the two draws below (s_now, flare), for the next frames
+            rng.standard_normal()
+            return None
         g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
         gx, gy = g[None, :] * half, -g[:, None] * half  # ground offsets from (cx, cy), y up
         # along / across the spread axis, from the ignition point
@@ -393,9 +436,10 @@ class Scene:
         hot = (front * fade * alive).astype(np.float32)  # hot gases: no flicker
         return patch, hot, cx, cy, half
 
-    def _smoke_patch(self, k: int, t: float, n: int = 96) -> tuple[np.ndarray, float, float,
-                                                                       float] | None:
-        """Grey RGBA patch of fire ``k``'s plume: puffs every 0.5 s, drifting, growing, fading."""
+    def _smoke_patch(self, k: int, t: float, n: int = 96, seen: _Seen | None = None
+                     ) -> tuple[np.ndarray, float, float, float] | None:
+        """Grey RGBA patch of fire ``k``'s plume: puffs every 0.5 s, drifting, growing, fading
+        (None before the fire, without smoke, or when ``seen`` says the view misses it)."""
         f = self.fires[k]
         if not f.smoke or t < f.start:
             return None
@@ -414,6 +458,8 @@ class Scene:
         op = 0.35 * np.exp(-ages / 3.0)
         cx, cy = float(px.mean()), float(py.mean())
         half = float(np.max(np.hypot(px - cx, py - cy) + 2 * rad))
+        if seen is not None and not seen(cx, cy, half, n):
+            return None
         g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
         gx, gy = np.meshgrid(g * half + cx, -g * half + cy)
         a = np.zeros((n, n), np.float32)
@@ -431,18 +477,10 @@ class Scene:
         into the view and alpha-blend it; ``hot``: the IR view saturates under the patch's
         alpha (True) or under a separate n×n alpha in [0, 1] (an array: flames, not char)."""
         n = patch.shape[0]
-        aff = raster_affine(cx - half, cy + half, n / (2 * half))
-        hmat = camera.ground_homography(pose) @ aff
-        corners = np.array([[0, 0, 1], [n, 0, 1], [n, n, 1], [0, n, 1]], float).T
-        pc = hmat @ corners
-        if np.any(pc[2] <= 0):
+        box = _view_box(camera, pose, img.shape, cx, cy, half, n)
+        if box is None:
             return
-        uv = pc[:2] / pc[2]
-        hgt, wid = img.shape[:2]
-        x0, y0 = max(0, int(np.floor(uv[0].min()))), max(0, int(np.floor(uv[1].min())))
-        x1, y1 = min(wid, int(np.ceil(uv[0].max())) + 1), min(hgt, int(np.ceil(uv[1].max())) + 1)
-        if x1 <= x0 or y1 <= y0:
-            return
+        hmat, (x0, y0, x1, y1) = box
         shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
         warped = cv2.warpPerspective(patch, shift @ hmat, (x1 - x0, y1 - y0),
                                      flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
@@ -473,6 +511,10 @@ class Scene:
         else:
             img = camera.render(self.rgb, self.affine, pose, border=(0, 0, 0))
         irimg = camera.render(self.ir, self.affine, pose, border=0) if ir else None
+        seen: _Seen | None = None
+        if self.cull:
+            def seen(cx: float, cy: float, half: float, n: int) -> bool:
+                return _view_box(camera, pose, img.shape, cx, cy, half, n) is not None
         for k in self.active_fires(t):
             f = self.fires[k]
             depth = max(0.1, camera.center(pose)[2])
@@ -480,14 +522,18 @@ class Scene:
                 # patch resolution ≈ its size in the image, within [32, 256] px
                 _, a, _ = f.spread.ellipse(t - f.start)
                 n = int(np.clip(2.3 * a * camera.K[0, 0] / depth, 32, 256))
-                patch, hot, cx, cy, half = self._spread_patch(k, t, n)
-                self._blend(camera, pose, img, irimg, patch, cx, cy, half, hot=hot)
+                sp_patch = self._spread_patch(k, t, n, seen)
+                if sp_patch is not None:
+                    patch, hot, cx, cy, half = sp_patch
+                    self._blend(camera, pose, img, irimg, patch, cx, cy, half, hot=hot)
                 continue
             # patch resolution ≈ its size in the image (1.6 × diameter), within [24, 160] px
             n = int(np.clip(1.6 * f.diameter(t) * camera.K[0, 0] / depth, 24, 160))
-            self._blend(camera, pose, img, irimg, *self._fire_patch(k, t, n), hot=True)
+            fp = self._fire_patch(k, t, n, seen)
+            if fp is not None:
+                self._blend(camera, pose, img, irimg, *fp, hot=True)
         for k in self.active_fires(t):
-            sp = self._smoke_patch(k, t)
+            sp = self._smoke_patch(k, t, seen=seen)
             if sp is not None:
                 self._blend(camera, pose, img, None, *sp, hot=False)
         if self.noise > 0:
