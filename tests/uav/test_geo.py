@@ -115,3 +115,45 @@ def test_ray_above_the_horizon_is_an_error():
     cam = Camera(CameraParams(tilt_deg=80.0))
     with pytest.raises(InputError, match="horizon"):
         ground_point(cam, Pose(0, 0, 2.0, pitch=-0.3), cam.K[0, 2], 0.0)
+
+
+def _ground_point_reference(camera, pose, u, v):
+    """ground_point in its first form: Camera.center and Camera.ray for every call."""
+    c = camera.center(pose)
+    d = camera.ray(pose, u, v)
+    p = c + d * (0.0 - c[2]) / d[2]
+    return float(p[0]), float(p[1])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0, 751), st.floats(0, 581), st.floats(0.5, 40.0),
+       st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3), st.booleans(),
+       st.booleans())
+def test_geolocate_sharing_the_pose_for_pixel_steps_changes_no_bit(u, v, z, att, gimbal, noisy):
+    # the pixel steps of the covariance reuse the base pose's centre and rotation: the same
+    # values as evaluating the pose again for every step
+    cam = Camera(CameraParams(gimbal=gimbal, mount_offset=0.05))
+    pose = Pose(3.0, -2.0, z, *att)
+    cam.point(Pose(3.0, -2.0, z, 0.01, -0.02, att[2]), (4.0, -1.0, 0.0) if gimbal else None)
+    ps = 0.3 if noisy else 0.0
+    x0 = np.array([u, v, pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw], float)
+    try:
+        g = geolocate(cam, pose, u, v, pixel_sigma=2.0, position_sigma=ps,
+                      attitude_sigma=ps / 30)
+    except InputError:  # a ray above the horizon: the first form says so too
+        assert cam.ray(Pose(*x0[2:]), u, v)[2] >= -1e-9 or any(
+            cam.ray(Pose(*x0[2:]), u + du, v + dv)[2] >= -1e-9 for du, dv in ((0.5, 0), (0, 0.5)))
+        return
+    p0 = np.array(_ground_point_reference(cam, Pose(*x0[2:]), x0[0], x0[1]))
+    assert (g.x, g.y) == (p0[0], p0[1])
+    sig = [2.0, 2.0] + [ps] * 3 + [ps / 30] * 3
+    steps = [0.5, 0.5, 1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5]
+    cov = np.zeros((2, 2))
+    for i, s in enumerate(sig):
+        if s <= 0:
+            continue
+        q = x0.copy()
+        q[i] += steps[i]
+        col = (np.array(_ground_point_reference(cam, Pose(*q[2:]), q[0], q[1])) - p0) / steps[i]
+        cov += np.outer(col, col) * s * s
+    assert np.array(g.cov).tobytes() == cov.tobytes()

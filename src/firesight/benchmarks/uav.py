@@ -74,8 +74,9 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
                         float(np.median(times_r) + np.median(times_d)) * 1e3))
     seconds = 20.0
     wall, cpu, n = _loop("lab", seconds, render=True)
-    fps = load_scenario("lab").camera.fps
-    rows.append(Row("mission loop lab (colour)", cam_size, wall / max(n, 1) * 1e3,
+    lab = load_scenario("lab")
+    fps = lab.camera.fps
+    rows.append(Row(f"mission loop lab ({lab.sim.method})", cam_size, wall / max(n, 1) * 1e3,
                     f"{seconds:.0f} s at {fps} fps: {seconds / wall:.2f}× real time "
                     f"({seconds / cpu:.2f}× by CPU time)"))
     return rows

@@ -66,8 +66,18 @@ class GeoEstimate:
 def ground_point(camera: Camera, pose: Pose, u: float, v: float, ground_z: float = 0.0,
                  heightmap: HeightMap | None = None, iterations: int = 20) -> tuple[float, float]:
     """Where the ray through pixel ``(u, v)`` meets the ground; raises if it points upwards."""
-    c = camera.center(pose)
-    d = camera.ray(pose, u, v)
+    return _ground_point(camera, camera.center(pose), camera.rotation(pose), u, v, ground_z,
+                         heightmap, iterations)
+
+
+def _ground_point(camera: Camera, c: np.ndarray, rot: np.ndarray, u: float, v: float,
+                  ground_z: float, heightmap: HeightMap | None,
+                  iterations: int) -> tuple[float, float]:
+    """:func:`ground_point` from the optical centre ``c`` and ``R_ec`` = ``rot`` of the pose
+    (the ray as :meth:`Camera.ray` forms it), so pixels of one pose share them."""
+    K = camera.K
+    d = rot @ np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
+    d = d / np.linalg.norm(d)
     if d[2] >= -1e-9:
         raise InputError("geolocation", f"pixel ({u:.1f}, {v:.1f}) looks above the horizon")
     zg = ground_z if heightmap is None else heightmap(c[0], c[1])
@@ -99,10 +109,15 @@ def geolocate(camera: Camera, pose: Pose, u: float, v: float, *, pixel_sigma: fl
         [position_sigma] * 3 + [attitude_sigma] * 3
     sig = np.array([pixel_sigma] * 2 + ps, float)
 
-    def f(q: np.ndarray) -> np.ndarray:
+    base = Pose(*x0[2:])
+    c0, r0 = camera.center(base), camera.rotation(base)
+
+    def f(q: np.ndarray, same_pose: bool = False) -> np.ndarray:
+        if same_pose:  # a pixel step: the pose's centre and rotation are x0's
+            return np.array(_ground_point(camera, c0, r0, q[0], q[1], ground_z, heightmap, 20))
         return np.array(ground_point(camera, Pose(*q[2:]), q[0], q[1], ground_z, heightmap))
 
-    p0 = f(x0)
+    p0 = f(x0, True)
     cov = np.zeros((2, 2))
     corr = np.zeros((2, 2))
     steps = [0.5, 0.5, 1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5]
@@ -111,7 +126,7 @@ def geolocate(camera: Camera, pose: Pose, u: float, v: float, *, pixel_sigma: fl
             continue
         q = x0.copy()
         q[i] += steps[i]
-        col = (f(q) - p0) / steps[i]
+        col = (f(q, i < 2) - p0) / steps[i]
         cov += np.outer(col, col) * s * s
         if pose_correlated and i >= 2:
             corr += np.outer(col, col) * s * s
