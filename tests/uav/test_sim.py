@@ -222,6 +222,55 @@ def test_culling_unseen_patches_changes_no_frame():
     assert skipped > 10  # frames with a fire out of view were rendered (and compared)
 
 
+def _blend_reference(camera, pose, img, ir, patch, cx, cy, half, hot):
+    """Scene._blend in its first form (the broadcast expression)."""
+    from firesight.uav.scene import _view_box
+
+    box = _view_box(camera, pose, img.shape, cx, cy, half, patch.shape[0])
+    if box is None:
+        return
+    hmat, (x0, y0, x1, y1) = box
+    shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
+    warped = cv2.warpPerspective(patch, shift @ hmat, (x1 - x0, y1 - y0),
+                                 flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                                 borderValue=(0, 0, 0, 0))
+    a = warped[..., 3:4] * (1.0 / 255.0)
+    roi = img[y0:y1, x0:x1].astype(np.float32)
+    img[y0:y1, x0:x1] = (roi * (1 - a) + warped[..., :3] * a).astype(np.uint8)
+    if ir is not None and isinstance(hot, np.ndarray):
+        a = cv2.warpPerspective(hot, shift @ hmat, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)[..., None]
+        hot = True
+    if ir is not None and hot:
+        r = ir[y0:y1, x0:x1].astype(np.float32)
+        ir[y0:y1, x0:x1] = (r * (1 - a[..., 0]) + 255.0 * a[..., 0]).astype(np.uint8)
+
+
+def test_blend_equals_the_broadcast_expression():
+    # fire, smoke and spreading-fire patches blended into views that hold them whole or cut
+    from firesight.uav.spread import Spread
+
+    fires = (Fire(8.0, 8.0, size=1.5, smoke=True),
+             Fire(30.0, 30.0, spread=Spread(0.05, 0.01, 2.0, 30.0, s0=40.0)))
+    scene = Scene(Field(0, 0, 40, 40), fires, ground="forest", seed=2, px_per_m=8,
+                  wind=(1.0, 0.5))
+    cam = Camera()
+    rng = np.random.default_rng(5)
+    for x, y, z in ((8.0, 8.0, 12.0), (11.0, 9.0, 8.0), (30.0, 31.0, 15.0), (27.0, 30.0, 6.0)):
+        pose = Pose(x, y, z, 0.05, -0.03, 0.4)
+        base = rng.integers(0, 256, (582, 752, 3), dtype=np.uint8)
+        ir0 = rng.integers(0, 256, (582, 752), dtype=np.uint8)
+        patches = [(*scene._fire_patch(0, 5.0, 140), True),
+                   (*scene._smoke_patch(0, 5.0), False)]
+        sp = scene._spread_patch(1, 60.0, 128)
+        patches.append((sp[0], sp[2], sp[3], sp[4], sp[1]))
+        for patch, cx, cy, half, hot in patches:
+            a, ia, b, ib = base.copy(), ir0.copy(), base.copy(), ir0.copy()
+            scene._blend(cam, pose, a, ia, patch, cx, cy, half, hot=hot)
+            _blend_reference(cam, pose, b, ib, patch, cx, cy, half, hot)
+            assert np.array_equal(a, b) and np.array_equal(ia, ib)
+
+
 def test_scene_is_deterministic_and_distractors_are_warm_in_ir():
     f = Field(0, 0, 60, 60)
     d = (Distractor("roof", 30, 30, 10, 15),)
