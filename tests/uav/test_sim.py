@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -68,6 +69,22 @@ def test_short_fire_mission_detects_confirms_and_geolocates(tmp_path):
     assert kinds.index("candidate") < kinds.index("alarm")
     dets = [r for r in res.records if r["type"] == "detection"]
     assert dets and all("position" in d for r in dets for d in r["detections"])
+
+
+def test_evidence_is_drawn_only_for_the_kept_frames_and_equals_the_eager_drawing(tmp_path):
+    # without a frame sink the hover frames' annotated views are deferred: drawn only for the
+    # frames an alarm keeps, with the status line of their own frame (not of the alarm's)
+    sc = load_scenario(scenario_file(tmp_path, FIRE))
+    lazy, eager = Simulator(sc), Simulator(sc, frame_sinks=[lambda *a: None])
+    calls = []
+    draw = lazy._overlay
+    lazy._overlay = lambda *a: calls.append(1) or draw(*a)  # type: ignore[method-assign]
+    a, b = lazy.run(), eager.run()
+    assert len(a.alarms) == len(b.alarms) == 1
+    ev_a, ev_b = a.alarms[0].evidence, b.alarms[0].evidence
+    assert len(ev_a) == len(ev_b) == 3 and len(calls) == 3
+    for x, y in zip(ev_a, ev_b, strict=True):
+        assert isinstance(x, np.ndarray) and np.array_equal(x, y)
 
 
 def test_static_distractor_is_rejected_and_raises_no_alarm(tmp_path):
@@ -155,6 +172,103 @@ def test_rendered_fire_lands_where_the_camera_model_projects_it():
                    px_per_m=150)
     img2, _ = scene2.render(cam, pose, 1.0)
     assert not ((img2[..., 0] > 200) & (img2[..., 2] < 150)).any()
+
+
+def test_grey_ground_is_warped_on_one_channel_with_the_same_pixels():
+    # the lab floor is grey: its view is the 1-channel warp replicated, pixel for pixel the
+    # 3-channel warp (poses with roll, pitch, yaw and the field's edge in view)
+    f = Field(0, 0, 4, 4)
+    scene = Scene(f, (Fire(2.0, 2.0, size=0.3),), ground="lab", seed=3, px_per_m=150)
+    three = Scene(f, (Fire(2.0, 2.0, size=0.3),), ground="lab", seed=3, px_per_m=150)
+    three._grey = None  # the same scene on the 3-channel path
+    assert scene._grey is not None
+    cam = Camera()
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        pose = Pose(*rng.uniform(-0.5, 4.5, 2), rng.uniform(0.5, 3.0), *rng.uniform(-0.2, 0.2, 2),
+                    rng.uniform(-3, 3))
+        want = cam.render(scene.rgb, scene.affine, pose, border=(0, 0, 0))
+        got = cv2.cvtColor(cam.render(scene._grey, scene.affine, pose, border=0),
+                           cv2.COLOR_GRAY2RGB)
+        assert np.array_equal(got, want)
+        assert np.array_equal(scene.render(cam, pose, 1.0)[0], three.render(cam, pose, 1.0)[0])
+    # a forest (or any coloured) raster keeps the 3-channel path
+    assert Scene(Field(0, 0, 20, 20), ground="forest", px_per_m=10)._grey is None
+
+
+def test_culling_unseen_patches_changes_no_frame():
+    # the view flies over and away from a smoking disc fire and a spreading fire: with the
+    # unseen patches skipped (their random draws made all the same) every RGB and IR frame is
+    # the one rendered with every patch computed
+    from firesight.uav.spread import Spread
+
+    fires = (Fire(8.0, 8.0, size=1.0, smoke=True),
+             Fire(30.0, 30.0, spread=Spread(0.05, 0.01, 2.0, 30.0, s0=20.0)))
+    f = Field(0, 0, 40, 40)
+    culled = Scene(f, fires, ground="forest", seed=2, px_per_m=8, wind=(1.0, 0.5))
+    full = Scene(f, fires, ground="forest", seed=2, px_per_m=8, wind=(1.0, 0.5))
+    full.cull = False
+    cam = Camera()
+    skipped = 0
+    for k in range(40):
+        x = 40.0 * k / 39
+        pose = Pose(x, x, 10.0, 0.0, 0.0, 0.3)
+        (a, ia), (b, ib) = culled.render(cam, pose, 2.0 + 0.5 * k, ir=True), \
+            full.render(cam, pose, 2.0 + 0.5 * k, ir=True)
+        assert np.array_equal(a, b) and np.array_equal(ia, ib), k
+        fp = cam.project(pose, np.array([[8.0, 8.0, 0.0], [30.0, 30.0, 0.0]]))[0]
+        skipped += int(not ((0 <= fp[:, 0]) & (fp[:, 0] < 752) & (0 <= fp[:, 1])
+                            & (fp[:, 1] < 582)).all())
+    assert skipped > 10  # frames with a fire out of view were rendered (and compared)
+
+
+def _blend_reference(camera, pose, img, ir, patch, cx, cy, half, hot):
+    """Scene._blend in its first form (the broadcast expression)."""
+    from firesight.uav.scene import _view_box
+
+    box = _view_box(camera, pose, img.shape, cx, cy, half, patch.shape[0])
+    if box is None:
+        return
+    hmat, (x0, y0, x1, y1) = box
+    shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
+    warped = cv2.warpPerspective(patch, shift @ hmat, (x1 - x0, y1 - y0),
+                                 flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                                 borderValue=(0, 0, 0, 0))
+    a = warped[..., 3:4] * (1.0 / 255.0)
+    roi = img[y0:y1, x0:x1].astype(np.float32)
+    img[y0:y1, x0:x1] = (roi * (1 - a) + warped[..., :3] * a).astype(np.uint8)
+    if ir is not None and isinstance(hot, np.ndarray):
+        a = cv2.warpPerspective(hot, shift @ hmat, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)[..., None]
+        hot = True
+    if ir is not None and hot:
+        r = ir[y0:y1, x0:x1].astype(np.float32)
+        ir[y0:y1, x0:x1] = (r * (1 - a[..., 0]) + 255.0 * a[..., 0]).astype(np.uint8)
+
+
+def test_blend_equals_the_broadcast_expression():
+    # fire, smoke and spreading-fire patches blended into views that hold them whole or cut
+    from firesight.uav.spread import Spread
+
+    fires = (Fire(8.0, 8.0, size=1.5, smoke=True),
+             Fire(30.0, 30.0, spread=Spread(0.05, 0.01, 2.0, 30.0, s0=40.0)))
+    scene = Scene(Field(0, 0, 40, 40), fires, ground="forest", seed=2, px_per_m=8,
+                  wind=(1.0, 0.5))
+    cam = Camera()
+    rng = np.random.default_rng(5)
+    for x, y, z in ((8.0, 8.0, 12.0), (11.0, 9.0, 8.0), (30.0, 31.0, 15.0), (27.0, 30.0, 6.0)):
+        pose = Pose(x, y, z, 0.05, -0.03, 0.4)
+        base = rng.integers(0, 256, (582, 752, 3), dtype=np.uint8)
+        ir0 = rng.integers(0, 256, (582, 752), dtype=np.uint8)
+        patches = [(*scene._fire_patch(0, 5.0, 140), True),
+                   (*scene._smoke_patch(0, 5.0), False)]
+        sp = scene._spread_patch(1, 60.0, 128)
+        patches.append((sp[0], sp[2], sp[3], sp[4], sp[1]))
+        for patch, cx, cy, half, hot in patches:
+            a, ia, b, ib = base.copy(), ir0.copy(), base.copy(), ir0.copy()
+            scene._blend(cam, pose, a, ia, patch, cx, cy, half, hot=hot)
+            _blend_reference(cam, pose, b, ib, patch, cx, cy, half, hot)
+            assert np.array_equal(a, b) and np.array_equal(ia, ib)
 
 
 def test_scene_is_deterministic_and_distractors_are_warm_in_ir():

@@ -228,10 +228,12 @@ class Leg:
     def reference(self, t: float) -> Reference:
         tau = t - self.t0
         if tau >= self.t_end - self.t0:
-            return Reference(tuple(self.b))  # type: ignore[arg-type]
+            return Reference(tuple(self.b.tolist()))  # type: ignore[arg-type]
         s, v, acc = self.profile.at(tau)
         u = self.u
-        return Reference(tuple(self.a + u * s), tuple(u * v), tuple(u * acc))  # type: ignore
+        # Python floats (the same values): NumPy scalars would slow every controller step
+        return Reference(tuple((self.a + u * s).tolist()), tuple((u * v).tolist()),
+                         tuple((u * acc).tolist()))  # type: ignore[arg-type]
 
 
 
@@ -245,7 +247,7 @@ class _View:
     areas_clipped: list[float] = field(default_factory=list)
     geos: list[GeoEstimate] = field(default_factory=list)
     detections: list[Detection] = field(default_factory=list)
-    evidence: np.ndarray | None = None
+    evidence: np.ndarray | Callable[[], np.ndarray] | None = None
     positive: bool = False
     flags: list[str] = field(default_factory=list)
 
@@ -312,7 +314,7 @@ class Mission:
         self._clusters: list[_Cluster] = []
         self._leg: Any = Leg(self.home, (self.home[0], self.home[1], path.waypoints[0][2]),
                              self.p.takeoff_speed, 0.0, self.p.accel)
-        self._search_ref = Reference(tuple(path.waypoints[0]))  # type: ignore[arg-type]
+        self._search_ref = Reference(tuple(path.waypoints[0].tolist()))  # type: ignore
         self._t = 0.0
         self._t_step: float | None = None
         self._pos = np.asarray(home, float)
@@ -411,14 +413,42 @@ class Mission:
              velocity: Sequence[float] | None = None) -> None:
         """Advance the state machine to time ``t`` from the vehicle's position and velocity
         (the estimator's, or the truth). ``velocity`` defaults to the current reference's."""
+        phase = self.phase
         if self._t_step is not None:
-            self.time_in[self.phase.value] += max(0.0, t - self._t_step)
+            self.time_in[phase._value_] += max(0.0, t - self._t_step)
         self._t = t
-        self._pos = np.asarray(position, float)
-        self._vel = (np.asarray(velocity, float) if velocity is not None
-                     else np.asarray(self.reference(t).vel, float))
-        self._handlers[self.phase](t)
+        # the arrays are made when a handler reads them (the search handler does not)
+        self._pos_in, self._pos_arr = position, None
+        if velocity is not None:
+            self._vel_in, self._vel_arr = velocity, None
+        else:
+            self._vel_in, self._vel_arr = None, np.asarray(self.reference(t).vel, float)
+        self._handlers[phase](t)
         self._t_step = t
+
+    @property
+    def _pos(self) -> np.ndarray:
+        """The position given to the last :meth:`step` (float array)."""
+        a = self._pos_arr
+        if a is None:
+            a = self._pos_arr = np.asarray(self._pos_in, float)
+        return a
+
+    @_pos.setter
+    def _pos(self, value: Sequence[float]) -> None:
+        self._pos_in, self._pos_arr = value, None
+
+    @property
+    def _vel(self) -> np.ndarray:
+        """The velocity given to the last :meth:`step` (float array)."""
+        a = self._vel_arr
+        if a is None:
+            a = self._vel_arr = np.asarray(self._vel_in, float)
+        return a
+
+    @_vel.setter
+    def _vel(self, value: Sequence[float]) -> None:
+        self._vel_in, self._vel_arr = value, None
 
     def reference(self, t: float) -> Reference:
         """The controller's reference at ``t`` (pure: evaluates the current leg)."""
@@ -712,7 +742,9 @@ class Mission:
         self._front_obs = []
         self.confirmed_t = self.confirmed_t if self.confirmed_t is not None else t
         dets = tuple(v.detections[-1] for v in views if v.detections)
-        evidence = tuple(v.evidence for v in views if v.evidence is not None)
+        # evidence may be deferred (a callable drawing the annotated frame when it is kept)
+        evidence = tuple(v.evidence() if callable(v.evidence) else v.evidence for v in views
+                         if v.evidence is not None)
         alarm = Alarm(alarm_id=str(uuid.uuid4()), uav_id=self.p.uav_id, t=t, kind="fire",
                       state="confirmed", track_id=dets[-1].track_id if dets else None,
                       position=(est.x, est.y), position_sigma=sigma, detections=dets,
@@ -768,8 +800,9 @@ class Mission:
         return None
 
     def on_frame(self, t: float, sightings: Sequence[Sighting],
-                 image: np.ndarray | None = None) -> None:
-        """Feed one camera frame's geolocated fire detections (and the frame, for evidence)."""
+                 image: np.ndarray | Callable[[], np.ndarray] | None = None) -> None:
+        """Feed one camera frame's geolocated fire detections (and the frame, for evidence:
+        an image, or a callable returning it — called only for the frames an alarm keeps)."""
         p = self.p
         fires = [s for s in sightings if s.detection.kind == "fire"
                  and p.min_area_m2 <= s.area_m2 <= p.max_area_m2]

@@ -219,6 +219,7 @@ class Simulator:
         energy_j = bat.capacity_wh * 3600.0
         used_j = 0.0
         u_hover = veh.mass * veh.g / 4.0
+        bat_on, bat_avionics, bat_hover = bat.enabled, bat.avionics_power_w, bat.hover_power_w
         rth_t: float | None = None
         nav = self.nav = (Navigation(sc.sensors, dt, sc.seed, state)
                           if sc.sim.estimator == "kf" else None)
@@ -239,6 +240,7 @@ class Simulator:
         fires_xy = [(f.x, f.y) for f in sc.fires]
         match = max(sc.mission.reject_radius, 2 * sc.mission.gate)
         near_min: float | None = None
+        hover_phase = State.HOVER
         for k in range(n_steps):
             t = k * dt
             mission.step(t, est[:3], est[6:9])
@@ -258,9 +260,12 @@ class Simulator:
                 cmd_queue.append(cmds)
                 cmds = cmd_queue.popleft() if len(cmd_queue) > n_delay else (0.0,) * 4
             state = rk4_step(state, cmds, dt, veh, (wx + gx + tx, wy + gy + ty, tz))
-            if bat.enabled:
-                used_j += dt * (bat.avionics_power_w + bat.hover_power_w * 0.25 * sum(
-                    (max(u, 0.0) / u_hover) ** 1.5 for u in state[12:16]))
+            if bat_on:
+                # Σ_i (max(u_i, 0)/u_hover)^1.5, summed left to right as sum() did
+                u1, u2, u3, u4 = state[12:16]
+                used_j += dt * (bat_avionics + bat_hover * 0.25 * (
+                    (max(u1, 0.0) / u_hover) ** 1.5 + (max(u2, 0.0) / u_hover) ** 1.5
+                    + (max(u3, 0.0) / u_hover) ** 1.5 + (max(u4, 0.0) / u_hover) ** 1.5))
                 if rth_t is None and k % 200 == 0 and mission.state not in ("return", "done") \
                         and mission.state != "takeoff":
                     home_d = math.hypot(est[0] - self.home[0], est[1] - self.home[1])
@@ -280,8 +285,9 @@ class Simulator:
                 est = nav.step(state, acc, t + dt).state
             else:
                 est = state
-            hovering = mission.phase is State.HOVER
-            if mission.phase in _NEAR_FIRE and fires_xy and (
+            phase = mission.phase
+            hovering = phase is hover_phase
+            if phase in _NEAR_FIRE and fires_xy and (
                     mission.on_circle or mission.phase is State.OBSERVE):
                 # the true fire(s) the vehicle knows of: the one it is confirming, or observing
                 known = ([(mission.candidate.x, mission.candidate.y)]
@@ -351,10 +357,18 @@ class Simulator:
         ms = (time.perf_counter() - t0) * 1e3
         result, sightings = self._sightings(result, pose)
         # the annotated view is drawn only when something keeps it: a frame sink (the video)
-        # or a confirmation hover (evidence images)
-        annotated = (self._overlay(result, sightings)
-                     if self.frame_sinks or self.mission.phase is State.HOVER else None)
-        self.mission.on_frame(t, sightings, annotated)
+        # draws every frame; a confirmation hover's evidence only for the frames an alarm keeps
+        # (a deferred drawing, its text taken now)
+        annotated: np.ndarray | None = None
+        if self.frame_sinks:
+            annotated = self._overlay(result, sightings)
+            self.mission.on_frame(t, sightings, annotated)
+        elif self.mission.phase is State.HOVER:
+            text = self._overlay_text(result)
+            self.mission.on_frame(t, sightings,
+                                  lambda: self._overlay(result, sightings, text))
+        else:
+            self.mission.on_frame(t, sightings, None)
         fire_seen = False
         gate = self.sc.mission.gate
         for s in sightings:
@@ -390,20 +404,29 @@ class Simulator:
                    for s in sightings for f in self.sc.fires)
         return 0.0, seen
 
-    def _overlay(self, result: FrameResult, sightings: list[Sighting]) -> np.ndarray:
-        img = annotate(result)
+    def _overlay_text(self, result: FrameResult) -> str:
+        """The status line of the annotated view (the mission's state at this frame)."""
         m = self.mission
-        for s in sightings:
-            x, y, w, h = s.detection.bbox
-            cv2.putText(img, f"({s.geo.x:.2f}, {s.geo.y:.2f}) m", (x, min(img.shape[0] - 4,
-                        y + h + 14)), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 0), 1,
-                        cv2.LINE_AA)
         p = result.frame.pose
         text = f"t={result.frame.t:6.2f}s  {m.state.upper()}"
         if m.state == "confirm":
             text += f" view {m.view_index + 1}/{m.p.n_views} {m.phase.value}"
         if p is not None:
             text += f"  pos ({p.x:.2f}, {p.y:.2f}, {p.z:.2f})"
+        return text
+
+    def _overlay(self, result: FrameResult, sightings: list[Sighting],
+                 text: str | None = None) -> np.ndarray:
+        """The annotated view: boxes, ground positions and the status line (``text``, taken
+        when the frame was processed; default: the mission's state now)."""
+        img = annotate(result)
+        for s in sightings:
+            x, y, w, h = s.detection.bbox
+            cv2.putText(img, f"({s.geo.x:.2f}, {s.geo.y:.2f}) m", (x, min(img.shape[0] - 4,
+                        y + h + 14)), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 0), 1,
+                        cv2.LINE_AA)
+        if text is None:
+            text = self._overlay_text(result)
         cv2.putText(img, text, (6, img.shape[0] - 24), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
                     (255, 255, 255), 1, cv2.LINE_AA)
         return img
