@@ -58,6 +58,7 @@ from ..eval.datasets.yolo_yaml import read_class_names
 from ..io.sources import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, read_image
 
 __all__ = ["TrainItem", "SourceData", "load_sources", "find_sources", "read_class_names",
+           "event_of", "split_by_event",
            "NEG", "POS", "WEAK", "IGNORE"]
 
 NEG, POS, WEAK, IGNORE = 0, 1, 2, 255
@@ -356,48 +357,93 @@ def _is_thermal(folder: Path, layout: str) -> bool:
     return not names or not (set(names.values()) & set(CLASS_INDEX))
 
 
+def event_of(stem: str) -> str:
+    """The recording event of an image named like the HPWREN/FigLib stills,
+    ``<date>_<fire>_<camera>__<timestamp>_<offset>`` → ``<date>_<fire>`` (one fire seen by one
+    or more cameras); a name without that form is its own event."""
+    head, sep, _ = stem.partition("__")
+    if not sep or "_" not in head:
+        return stem
+    return head.rsplit("_", 1)[0]
+
+
+def split_by_event(src: SourceData) -> list[SourceData]:
+    """Split one source into two parts by recording event (:func:`event_of`): the events in
+    name order go alternately to ``<name>:events-1`` and ``<name>:events-2``, so one fire (and
+    the camera views of it) is never on both sides. The source's issues go with part 1."""
+    events = sorted({event_of(it.name) for it in src.items})
+    part = {e: 1 + k % 2 for k, e in enumerate(events)}
+    out = []
+    for j in (1, 2):
+        s = SourceData(f"{src.name}:events-{j}", src.layout, src.root,
+                       [it for it in src.items if part[event_of(it.name)] == j],
+                       list(src.issues) if j == 1 else [], src.synthetic)
+        out.append(s)
+    return out
+
+
+def _selected(name: str, include: list[str] | None, exclude: list[str] | None) -> bool:
+    if include and not any(fnmatch.fnmatch(name, p) for p in include):
+        return False
+    return not (exclude and any(fnmatch.fnmatch(name, p) for p in exclude))
+
+
 def load_sources(root: Path, include: list[str] | None = None, exclude: list[str] | None = None,
                  max_side: int = 384, frame_step: int = 2,
-                 synthetic: list[str] | None = None) -> Iterator[SourceData]:
+                 synthetic: list[str] | None = None,
+                 split_events: list[str] | None = None) -> Iterator[SourceData]:
     """Read the sources below ``root`` (names = paths relative to it, ``/``-separated).
 
     ``include``/``exclude`` are fnmatch patterns on the names; ``synthetic`` patterns mark
-    pre-training-only sources. Thermal YOLO folders and thermal triplets are not read.
+    pre-training-only sources. Thermal YOLO folders and thermal triplets are not read. A source
+    matching a ``split_events`` pattern is yielded as its two event parts
+    (:func:`split_by_event`, named ``<name>:events-1`` / ``-2``), and ``include``/``exclude``
+    then select among the parts.
     """
     root = Path(root)
     for folder, layout in find_sources(root):
         name = folder.relative_to(root).as_posix() if folder != root else folder.name
-        if include and not any(fnmatch.fnmatch(name, p) for p in include):
-            continue
-        if exclude and any(fnmatch.fnmatch(name, p) for p in exclude):
+        split = any(fnmatch.fnmatch(name, p) for p in split_events or [])
+        names = [f"{name}:events-{j}" for j in (1, 2)] if split else [name]
+        if not any(_selected(n, include, exclude) for n in names):
             continue
         if _is_thermal(folder, layout):
             continue
-        parts = [*root.resolve().parts[-1:], *name.split("/")]
-        src = SourceData(name, layout, folder,
-                         synthetic=any(fnmatch.fnmatch(name, p) for p in synthetic or []))
-        r = _Reader(src, max_side)
-        if layout == "class-masks":
-            try:
-                classes = {str(k).lower(): int(v) for k, v in
-                           json.loads((folder / "classes.json").read_text()).items()}
-            except (OSError, ValueError, TypeError) as exc:
-                r.issue(folder / "classes.json", f"unreadable class map ({exc}); source skipped")
-                yield src
-                continue
-            _read_masks(r, "images", 1, classes, parts)
-        elif layout == "frame-masks":
-            _read_masks(r, "frames", frame_step, None, parts)
-        elif layout == "image-masks":
-            _read_masks(r, "images", 1, None, parts)
-        elif layout in ("yolo-boxes", "yolo-yaml"):
-            _read_yolo(r, read_class_names(folder))
-        elif layout == "furg-xml":
-            _read_furg(r, frame_step * 3)
-        elif layout == "via-polygons":
-            _read_via(r, parts)
-        elif layout == "class-folders":
-            _read_class_folders(r)
-        else:
+        src = _read_source(root, folder, layout, name, max_side, frame_step, synthetic)
+        if src is None:
             continue
-        yield src
+        for part in (split_by_event(src) if split else [src]):
+            if _selected(part.name, include, exclude):
+                yield part
+
+
+def _read_source(root: Path, folder: Path, layout: str, name: str, max_side: int,
+                 frame_step: int, synthetic: list[str] | None) -> SourceData | None:
+    """Every item of one source folder (``None`` for a layout that carries no visible labels)."""
+    parts = [*root.resolve().parts[-1:], *name.split("/")]
+    src = SourceData(name, layout, folder,
+                     synthetic=any(fnmatch.fnmatch(name, p) for p in synthetic or []))
+    r = _Reader(src, max_side)
+    if layout == "class-masks":
+        try:
+            classes = {str(k).lower(): int(v) for k, v in
+                       json.loads((folder / "classes.json").read_text()).items()}
+        except (OSError, ValueError, TypeError) as exc:
+            r.issue(folder / "classes.json", f"unreadable class map ({exc}); source skipped")
+            return src
+        _read_masks(r, "images", 1, classes, parts)
+    elif layout == "frame-masks":
+        _read_masks(r, "frames", frame_step, None, parts)
+    elif layout == "image-masks":
+        _read_masks(r, "images", 1, None, parts)
+    elif layout in ("yolo-boxes", "yolo-yaml"):
+        _read_yolo(r, read_class_names(folder))
+    elif layout == "furg-xml":
+        _read_furg(r, frame_step * 3)
+    elif layout == "via-polygons":
+        _read_via(r, parts)
+    elif layout == "class-folders":
+        _read_class_folders(r)
+    else:
+        return None
+    return src

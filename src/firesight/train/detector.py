@@ -89,9 +89,12 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
     syn_pat = _patterns(args.synthetic)
     excl = _patterns(args.exclude)
     refit = bool(getattr(args, "refit", False)) and bool(val_pat)
-    common = {"max_side": args.max_side, "frame_step": args.frame_step, "synthetic": syn_pat}
+    split = _patterns(getattr(args, "split_events", ""))
+    common = {"max_side": args.max_side, "frame_step": args.frame_step, "synthetic": syn_pat,
+              "split_events": split}
     val_sources = list(load_sources(args.data, include=val_pat, exclude=excl + syn_pat,
-                                    max_side=640, frame_step=args.frame_step)) if val_pat else []
+                                    max_side=640, frame_step=args.frame_step,
+                                    split_events=split)) if val_pat else []
     log(f"validation sources: {len(val_sources)} "
         f"({sum(len(s.items) for s in val_sources)} items)")
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr,
@@ -180,7 +183,11 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
                           f"whose image-level FPR on validation negatives is ≤ {args.max_fpr} "
                           f"(else among all)",
         "protocol": "whole sources held out for validation (a clip, a dataset folder is never "
-                    "split): " + ", ".join(s.name for s in val_sources) + "; synthetic sources "
+                    "split"
+                    + (f"; {', '.join(split)} split in two by recording event — one fire and "
+                       "its camera views never on both sides —, named :events-1 / :events-2"
+                       if split else "")
+                    + "): " + ", ".join(s.name for s in val_sources) + "; synthetic sources "
                     "used for pre-training only (the first "
                     f"{cfg.pretrain_fraction:.0%} of the steps) and never scored"
                     + ("; the shipped network is a refit of the same recipe and seed on all "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_arguments", "DEFAULT_VALIDATION", "DEFAULT_SYNTHETIC"]
+__all__ = ["add_arguments", "DEFAULT_VALIDATION", "DEFAULT_SYNTHETIC", "DEFAULT_SPLIT_EVENTS"]
 
 DEFAULT_VALIDATION = [
     "visible-fire-video/visifire-04-forest1",
@@ -15,7 +15,14 @@ DEFAULT_VALIDATION = [
     "image-labels/cair",
     "smoke-masks/smokeseg-fosp",
 ]
-"""Whole sources held out for validation (threshold choice, calibration, per-source scores)."""
+"""Whole sources held out for validation (threshold choice, calibration, per-source scores).
+
+With ``--split-events smoke-masks/smokeseg-fosp`` and ``smoke-masks/smokeseg-fosp:events-1``
+here instead of the whole set, half of the real smoke-mask set's fires train and the other half
+validate (tried, not the default: docs/learned.md)."""
+DEFAULT_SPLIT_EVENTS: list[str] = []
+"""Sources split into two parts by recording event (a fire and its camera views stay on one
+side): ``<name>:events-1`` and ``<name>:events-2`` (none by default)."""
 DEFAULT_SYNTHETIC = ["*synthetic*"]
 """Sources used for pre-training only (first part of the steps; never scored)."""
 
@@ -40,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--val", default=",".join(DEFAULT_VALIDATION),
                    help="comma-separated fnmatch patterns of whole sources held out for "
                    "validation (default: the protocol of docs/learned.md); '' = none")
+    p.add_argument("--split-events", default=",".join(DEFAULT_SPLIT_EVENTS),
+                   help="patterns of sources split in two by recording event, named "
+                   "<source>:events-1 / :events-2 for --val (default none)")
     p.add_argument("--synthetic", default=",".join(DEFAULT_SYNTHETIC),
                    help="patterns of pre-training-only sources (default '*synthetic*')")
     p.add_argument("--exclude", default="", help="patterns of sources not to use at all")
