@@ -64,7 +64,7 @@ def _sparse_stats(m: np.ndarray, idx: np.ndarray, connectivity: int,
     area[0] = stats[0, 4] = m.size - len(idx)
     sx[0] = float(h * (w * (w - 1) // 2) - int(xs.sum()))
     sy[0] = float(w * (h * (h - 1) // 2) - int(ys.sum()))
-    af = area.astype(np.float64)
+    af = np.maximum(area, 1).astype(np.float64)  # a full mask leaves the background empty
     cents = np.stack([sx / af, sy / af], axis=1)
     stats = stats.astype(np.int32)
     return n, labels, stats, cents
