@@ -36,7 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=12, help="crops per step (default 12)")
     p.add_argument("--crop", type=int, default=192, help="training crop size, px (default 192)")
     p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
-    p.add_argument("--width", type=float, default=1.0, help="channel width multiplier")
+    p.add_argument("--width", type=float, default=1.5,
+                   help="channel width multiplier (default 1.5: 0.26 M parameters; 1.0 = the "
+                   "previous 0.12 M network, twice as fast — docs/learned.md)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--threads", type=int, default=1,
                    help="PyTorch threads (default 1; the result depends on it)")
