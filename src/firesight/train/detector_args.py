@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_arguments", "DEFAULT_VALIDATION", "DEFAULT_SYNTHETIC"]
+__all__ = ["add_arguments", "DEFAULT_VALIDATION", "DEFAULT_SYNTHETIC", "DEFAULT_SPLIT_EVENTS"]
 
 DEFAULT_VALIDATION = [
     "visible-fire-video/visifire-04-forest1",
@@ -15,7 +15,14 @@ DEFAULT_VALIDATION = [
     "image-labels/cair",
     "smoke-masks/smokeseg-fosp",
 ]
-"""Whole sources held out for validation (threshold choice, calibration, per-source scores)."""
+"""Whole sources held out for validation (threshold choice, calibration, per-source scores).
+
+With ``--split-events smoke-masks/smokeseg-fosp`` and ``smoke-masks/smokeseg-fosp:events-1``
+here instead of the whole set, half of the real smoke-mask set's fires train and the other half
+validate (tried, not the default: docs/learned.md)."""
+DEFAULT_SPLIT_EVENTS: list[str] = []
+"""Sources split into two parts by recording event (a fire and its camera views stay on one
+side): ``<name>:events-1`` and ``<name>:events-2`` (none by default)."""
 DEFAULT_SYNTHETIC = ["*synthetic*"]
 """Sources used for pre-training only (first part of the steps; never scored)."""
 
@@ -29,7 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=12, help="crops per step (default 12)")
     p.add_argument("--crop", type=int, default=192, help="training crop size, px (default 192)")
     p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
-    p.add_argument("--width", type=float, default=1.0, help="channel width multiplier")
+    p.add_argument("--width", type=float, default=1.5,
+                   help="channel width multiplier (default 1.5: 0.26 M parameters; 1.0 = the "
+                   "previous 0.12 M network, twice as fast — docs/learned.md)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--threads", type=int, default=1,
                    help="PyTorch threads (default 1; the result depends on it)")
@@ -40,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--val", default=",".join(DEFAULT_VALIDATION),
                    help="comma-separated fnmatch patterns of whole sources held out for "
                    "validation (default: the protocol of docs/learned.md); '' = none")
+    p.add_argument("--split-events", default=",".join(DEFAULT_SPLIT_EVENTS),
+                   help="patterns of sources split in two by recording event, named "
+                   "<source>:events-1 / :events-2 for --val (default none)")
     p.add_argument("--synthetic", default=",".join(DEFAULT_SYNTHETIC),
                    help="patterns of pre-training-only sources (default '*synthetic*')")
     p.add_argument("--exclude", default="", help="patterns of sources not to use at all")
