@@ -1,0 +1,355 @@
+"""Chessboard corners from the lattice of one square colour (visible and heated-board thermal).
+
+A heated chessboard does not look like a chessboard in a small LWIR image: the warm squares
+show as blurred blobs, the others merge with the paper, so corner detectors
+(``cv2.findChessboardCorners``/``…SB``) miss it; in a dark fisheye visible view a reflective
+board's light squares mirror the scene, while its dark squares stay dark. Both bands still show
+*one colour's squares as blobs*. Those square centres form a lattice whose nearest-neighbour
+steps are the board's diagonals; fitting it gives each blob its board square, and the board's
+inner corners follow. Method (our own construction from standard parts):
+
+1. **Blob centres** (:func:`blob_peaks`): difference of Gaussians ``G_σ − G_3σ`` of the grey
+   image (sign +1 for bright blobs, −1 for dark ones), local maxima over a 5×5 window above
+   the median + ``k``·MAD of the response (Lindeberg's scale-space blob detector in its DoG
+   form, Lowe IJCV 60 (2004) 91–110 §3), each refined to sub-pixel by a parabola through the
+   response and its two neighbours along x and along y. Several σ are tried (the square size is
+   unknown); the σ whose lattice explains the most blobs wins.
+2. **Lattice growth** (:func:`fit_square_lattice`): from each blob as a seed, basis steps
+   ``e1`` = the nearest neighbour, ``e2`` = the nearest neighbour at 55°–125° from ``e1``;
+   breadth-first, the neighbour of lattice node (i, j) at (i ± 1, j) / (i, j ± 1) is predicted
+   by the last step taken along that axis (so the basis follows perspective and lens
+   distortion) and accepted if a blob lies within ``tol``·‖step‖ of it. The seed with the most
+   nodes wins.
+3. **Board squares**: the blob colour's squares of a chessboard satisfy ``(c + r) mod 2 =
+   const`` and their nearest neighbours are diagonal, so ``(c, r) = g·((i + j), (i − j)) + o``
+   for one of the eight symmetries g of the square grid. A fit is a board when, for some g,
+   the blobs span exactly the board (``cols`` squares by ``rows``, long side along c); of the
+   two orientations that keep the image's handedness (board seen from the front), the one with
+   a blob square in the corner square (0, 0) is returned — the other is the same board turned
+   180° (the two colours swap, so this is a convention, resolved between the two cameras by
+   :func:`fit_homography_board`).
+4. **Corners**: a board → image homography is fitted to the blob centres by least squares
+   *locally* (blobs within ``local_radius`` squares of each inner corner, so a distorted lens
+   is followed) and maps each inner corner (integer board point). In the visible band the
+   estimate is refined with ``cv2.cornerSubPix`` (the saddle point of the image, window a
+   quarter square), kept only when it moves less than a quarter square.
+
+:func:`fit_homography_board` finds the board in both images and fits H (visible → thermal) by
+DLT to the 54 (for 9×6) corner pairs. The two bands may label the board 180° apart (step 3);
+both labellings are fitted and the one whose H turns the image by less (co-mounted cameras of
+one head are upright with respect to each other) is kept — not the one with the smaller error,
+which cannot tell them apart (both are exact homographies of a planar grid).
+
+A board that is not found raises :class:`~firesight.errors.InputError` naming the image.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage as ndi
+from scipy.spatial import cKDTree
+
+from ..errors import InputError
+from .homography import HomographyFit, _dlt, apply_homography, transfer_errors
+
+__all__ = [
+    "BoardCorners",
+    "blob_peaks",
+    "fit_square_lattice",
+    "find_board_lattice",
+    "fit_homography_board",
+    "board_rotation_deg",
+]
+
+# the eight symmetries of the square grid, as 2×2 integer matrices
+_D4 = [np.array(m) for m in (
+    [[1, 0], [0, 1]], [[-1, 0], [0, -1]], [[-1, 0], [0, 1]], [[1, 0], [0, -1]],
+    [[0, 1], [1, 0]], [[0, -1], [-1, 0]], [[0, -1], [1, 0]], [[0, 1], [-1, 0]])]
+_DIAG = np.array([[1, 1], [1, -1]])  # lattice (i, j) → board square steps (c, r)
+
+
+@dataclass(frozen=True, eq=False)
+class BoardCorners:
+    """A chessboard found in one image.
+
+    ``corners``: the (cols−1)·(rows−1) inner corners, row by row (r = 1…rows−1, then c =
+    1…cols−1 within a row), image px. ``blobs``/``squares``: the blob centres used and their
+    board squares (c, r). ``refined``: per corner, whether ``cornerSubPix`` was applied.
+    ``sigma``: the DoG scale (px of the detection image) that found it."""
+
+    corners: np.ndarray
+    blobs: np.ndarray
+    squares: np.ndarray
+    refined: np.ndarray
+    sigma: float
+    squares_shape: tuple[int, int]
+
+    @property
+    def found(self) -> int:
+        """Number of blob squares found (of ``cols·rows/2``)."""
+        return len(self.blobs)
+
+
+def _grey_float(image: np.ndarray, name: str) -> np.ndarray:
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        a = cv2.cvtColor(a[..., :3].astype(np.float32), cv2.COLOR_BGR2GRAY)
+    if a.ndim != 2 or min(a.shape) < 16:
+        raise InputError(name, f"expected a grey or colour image, got shape {a.shape}")
+    a = a.astype(np.float32)
+    if not np.isfinite(a).all():
+        raise InputError(name, "contains NaN or infinite values")
+    return a
+
+
+def blob_peaks(grey: np.ndarray, sigma: float, sign: int = 1, k: float = 2.0
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel DoG blob centres (N×2, x y) and their responses, strongest first (step 1)."""
+    g = np.asarray(grey, np.float32)
+    dog = sign * (ndi.gaussian_filter(g, sigma) - ndi.gaussian_filter(g, 3.0 * sigma))
+    med = float(np.median(dog))
+    mad = float(np.median(np.abs(dog - med))) * 1.4826 + 1e-6
+    peak = (dog == ndi.maximum_filter(dog, size=5)) & (dog > med + k * mad)
+    peak[[0, -1], :] = False
+    peak[:, [0, -1]] = False
+    ys, xs = np.nonzero(peak)
+    c = dog[ys, xs]
+    dx = np.zeros(len(xs))
+    dy = np.zeros(len(xs))
+    for d, lo, hi in ((dx, dog[ys, xs - 1], dog[ys, xs + 1]),
+                      (dy, dog[ys - 1, xs], dog[ys + 1, xs])):
+        den = lo - 2 * c + hi
+        ok = den < -1e-9
+        d[ok] = np.clip(0.5 * (lo[ok] - hi[ok]) / den[ok], -0.5, 0.5)
+    order = np.argsort(-c, kind="stable")
+    pts = np.stack([xs + dx, ys + dy], 1)[order]
+    return pts, c[order]
+
+
+def _basis(pts: np.ndarray, tree: cKDTree, s: int) -> tuple[np.ndarray, np.ndarray] | None:
+    k = min(len(pts), 9)
+    dist, idx = tree.query(pts[s], k=k)
+    vecs = [(d, pts[i] - pts[s]) for d, i in zip(dist[1:], idx[1:], strict=True) if d > 1e-6]
+    if len(vecs) < 2:
+        return None
+    d1, e1 = vecs[0]
+    for d2, v in vecs[1:]:
+        cos = abs(float(v @ e1)) / (d1 * d2)
+        if cos < np.cos(np.radians(55)) and 0.6 < d2 / d1 < 1.67:
+            return e1, v
+    return None
+
+
+def _grow(pts: np.ndarray, tree: cKDTree, s: int, e1: np.ndarray, e2: np.ndarray,
+          tol: float) -> dict[tuple[int, int], int]:
+    coords = {(0, 0): s}
+    used = {s}
+    steps = {(0, 0): (e1, e2)}
+    queue = deque([(0, 0)])
+    while queue:
+        ij = queue.popleft()
+        b1, b2 = steps[ij]
+        x = pts[coords[ij]]
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nij = (ij[0] + di, ij[1] + dj)
+            if nij in coords:
+                continue
+            step = di * b1 + dj * b2
+            d, kk = tree.query(x + step)
+            if d < tol * np.linalg.norm(step) and kk not in used:
+                coords[nij] = int(kk)
+                used.add(int(kk))
+                v = pts[kk] - x
+                steps[nij] = (v * di if di else b1, v * dj if dj else b2)
+                queue.append(nij)
+    return coords
+
+
+def _orientation_sign(img_pts: np.ndarray, board_pts: np.ndarray) -> float:
+    """Sign of the board → image Jacobian determinant (least-squares affine fit)."""
+    a = np.column_stack([board_pts, np.ones(len(board_pts))])
+    m, *_ = np.linalg.lstsq(a, img_pts, rcond=None)
+    return float(np.sign(np.linalg.det(m[:2, :2].T)))
+
+
+def _board_window(lat: np.ndarray, img: np.ndarray, resp: np.ndarray,
+                  squares: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Step 3 on one grown lattice: the labelling (symmetry g, offset) that puts the most blobs
+    (then the most response) inside the board; ``(mask of blobs inside, their squares, score)``
+    or None when the best placement is not unique (a lattice that does not pin the board)."""
+    cols, rows = squares
+    cands = []
+    for g in _D4:
+        cr = lat @ (g @ _DIAG).T
+        lo, hi = cr.min(0), cr.max(0)
+        for oc in range(-hi[0], cols - lo[0]):
+            for orow in range(-hi[1], rows - lo[1]):
+                q = cr + (oc, orow)
+                if (q[0, 0] + q[0, 1]) % 2:  # the convention: blob squares have c + r even
+                    continue
+                inside = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
+                n = int(inside.sum())
+                if n < 4:
+                    continue
+                cands.append((n, float(resp[inside].sum()), g is _D4[0], inside, q))
+    if not cands:
+        return None
+    cands.sort(key=lambda c: (c[0], c[1]), reverse=True)
+    keep = []
+    for n, w, _, inside, q in cands:
+        if n < cands[0][0] or w < cands[0][1] - 1e-9:
+            break
+        if _orientation_sign(img[inside], q[inside] + 0.5) > 0:
+            keep.append((inside, q))
+    if len(keep) != 1:
+        return None
+    inside, q = keep[0]
+    return inside, q[inside].astype(int), cands[0][1]
+
+
+def fit_square_lattice(pts: np.ndarray, squares: tuple[int, int] = (10, 7), tol: float = 0.3,
+                       max_seeds: int = 60, responses: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Steps 2–3: ``(blob centres M×2, board squares M×2 int, summed response)`` of the board
+    placement that explains the most blobs, over the lattices grown from the ``max_seeds``
+    strongest blobs; None when none explains at least half of a ``squares = (cols, rows)``
+    chessboard's blob squares. Nodes a lattice grew beyond the board (dark background around a
+    white margin, say) are left out."""
+    pts = np.asarray(pts, np.float64).reshape(-1, 2)
+    resp = np.ones(len(pts)) if responses is None else np.asarray(responses, np.float64)
+    cols, rows = squares
+    need = max(6, (cols * rows) // 4)
+    if len(pts) < need:
+        return None
+    tree = cKDTree(pts)
+    best: tuple[np.ndarray, np.ndarray, float] | None = None
+    tried: set[frozenset[int]] = set()
+    for s in range(min(len(pts), max_seeds)):
+        b = _basis(pts, tree, s)
+        if b is None:
+            continue
+        coords = _grow(pts, tree, s, *b, tol)
+        if len(coords) < need:
+            continue
+        key = frozenset(coords.values())
+        if key in tried:
+            continue
+        tried.add(key)
+        lat = np.array(list(coords.keys()))
+        idx = np.array(list(coords.values()))
+        win = _board_window(lat, pts[idx], resp[idx], squares)
+        if win is None:
+            continue
+        inside, sq, score = win
+        if len(sq) >= need and (best is None or (len(sq), score) > (len(best[1]), best[2])):
+            best = (pts[idx][inside], sq, score)
+    return best
+
+
+def _local_corners(blobs: np.ndarray, squares: np.ndarray, grid: np.ndarray,
+                   radius: float) -> np.ndarray:
+    """Each board point of ``grid`` through a homography fitted to the blobs within ``radius``
+    squares of it (all blobs if fewer than 8 are that close)."""
+    centres = squares + 0.5
+    out = np.empty((len(grid), 2))
+    h_all = _dlt(centres, blobs, check_rank=False)
+    for n, q in enumerate(grid):
+        near = np.linalg.norm(centres - q, axis=1) <= radius
+        h = _dlt(centres[near], blobs[near], check_rank=False) if near.sum() >= 8 else None
+        out[n] = apply_homography(h if h is not None else h_all, q[None])[0]
+    return out
+
+
+def find_board_lattice(image: np.ndarray, pattern: tuple[int, int] = (9, 6), *,
+                       band: str = "thermal", name: str = "image",
+                       sigmas: tuple[float, ...] | None = None,
+                       local_radius: float = 2.6) -> BoardCorners:
+    """Inner corners of a chessboard of ``pattern = (cols, rows)`` inner corners (module
+    docstring). ``band="thermal"``: warm squares as bright blobs, no corner refinement (the
+    other squares show no edge); ``band="visible"``: dark squares as dark blobs, on the image
+    downscaled to ≤ 640 px wide, corners refined by ``cornerSubPix`` at full resolution.
+    Raises InputError naming ``name`` when no σ gives a full board lattice."""
+    if band not in ("thermal", "visible"):
+        raise InputError("band", f"expected 'thermal' or 'visible', got {band!r}")
+    if len(pattern) != 2 or min(pattern) < 2:
+        raise InputError("pattern", f"expected (cols, rows) inner corners ≥ 2, got {pattern}")
+    grey = _grey_float(image, name)
+    squares = (pattern[0] + 1, pattern[1] + 1)
+    scale = 1.0
+    work = grey
+    if band == "visible" and grey.shape[1] > 640:
+        scale = 640.0 / grey.shape[1]
+        work = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    sign = 1 if band == "thermal" else -1
+    if sigmas is None:
+        sigmas = (0.8, 1.0, 1.3, 1.7, 2.2, 3.0, 4.0)
+    best = None
+    for sg in sigmas:
+        pts, resp = blob_peaks(work, sg, sign)
+        fit = fit_square_lattice(pts, squares, responses=resp)
+        if fit is not None and (best is None or fit[2] > best[3]):
+            best = (sg, *fit)
+    if best is None:
+        raise InputError(name, f"chessboard of {pattern[0]}×{pattern[1]} inner corners not "
+                         f"found (no {'warm' if band == 'thermal' else 'dark'}-square lattice "
+                         f"of {squares[0]}×{squares[1]} squares)")
+    sg, blobs, sq, _ = best
+    blobs = (blobs + 0.5) / scale - 0.5
+    cc, rr = np.meshgrid(np.arange(1, squares[0]), np.arange(1, squares[1]))
+    grid = np.stack([cc.ravel(), rr.ravel()], 1).astype(np.float64)
+    corners = _local_corners(blobs, sq, grid, local_radius)
+    refined = np.zeros(len(corners), bool)
+    if band == "visible":
+        corners, refined = _refine_saddles(grey, corners, blobs, sq)
+    return BoardCorners(corners, blobs, sq, refined, float(sg), squares)
+
+
+def _refine_saddles(grey: np.ndarray, corners: np.ndarray, blobs: np.ndarray,
+                    squares: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # square side in px: median nearest-neighbour blob distance / √2 (diagonal neighbours)
+    d, _ = cKDTree(blobs).query(blobs, k=2)
+    side = float(np.median(d[:, 1])) / np.sqrt(2.0)
+    win = max(2, int(round(0.25 * side)))
+    g8 = cv2.normalize(grey, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 40, 0.01)
+    c = corners.astype(np.float32).reshape(-1, 1, 2).copy()
+    r = cv2.cornerSubPix(g8, c, (win, win), (-1, -1), crit).reshape(-1, 2).astype(np.float64)
+    ok = np.linalg.norm(r - corners, axis=1) < 0.25 * side
+    return np.where(ok[:, None], r, corners), ok
+
+
+def board_rotation_deg(h: np.ndarray, at: np.ndarray) -> float:
+    """Rotation (degrees, −180…180) of the local linear part of H at the point ``at``."""
+    p = np.asarray(at, np.float64)
+    e = 1.0
+    q0, qx = apply_homography(h, np.array([p, p + [e, 0]]))
+    v = qx - q0
+    return float(np.degrees(np.arctan2(v[1], v[0])))
+
+
+def fit_homography_board(visible: np.ndarray, thermal: np.ndarray,
+                         pattern: tuple[int, int] = (9, 6)
+                         ) -> tuple[HomographyFit, BoardCorners, BoardCorners]:
+    """H (visible → thermal) from the board found by :func:`find_board_lattice` in both images;
+    of the two labellings of the thermal board (as is, turned 180°) the one whose H rotates the
+    image less is kept (module docstring). Returns the fit and both detections."""
+    bv = find_board_lattice(visible, pattern, band="visible", name="visible pattern image")
+    bt = find_board_lattice(thermal, pattern, band="thermal", name="thermal pattern image")
+    pv = bv.corners
+    best = None
+    for cand in (bt.corners, bt.corners[::-1]):  # row-major grid reversed = board turned 180°
+        h = _dlt(pv, cand)
+        if h is None:
+            continue
+        rot = abs(board_rotation_deg(h, pv.mean(0)))
+        if best is None or rot < best[0]:
+            best = (rot, h, cand)
+    if best is None:
+        raise InputError("pattern images", "board corners are degenerate")
+    _, h, cand = best
+    err = transfer_errors(h, pv, cand)
+    return HomographyFit(h, np.ones(len(pv), bool), err, "board-lattice", pv, cand), bv, bt
