@@ -2,7 +2,10 @@
 
 From a correspondences file (JSON ``{"visible_px": [[x, y], …], "thermal_px": [[x, y], …]}``,
 same order; e.g. ``../shared/data/registration/*/correspondences.json``), from a chessboard
-seen in a visible and a thermal image (``--pattern-visible IMG --pattern-thermal IMG``), or from
+seen in a visible and a thermal image (``--pattern-visible IMG --pattern-thermal IMG``; with
+``--pattern-detector lattice`` the board is found from the lattice of one square colour — the
+warm squares of a heated board in the thermal image, the dark squares in the visible one,
+:mod:`firesight.register.lattice` — instead of OpenCV's chessboard detectors), or from
 the content of ordinary scene pairs of a fixed camera head (``--content FOLDER…``: triplet
 folders with ``rgb.*`` and ``temperature_c.tiff`` or ``thermal.*``, or folders of such;
 edge-image ECC, :mod:`firesight.register.content`). Image
@@ -28,6 +31,7 @@ from ..register.homography import (
     fit_homography_ransac,
     transfer_errors,
 )
+from ..register.lattice import fit_homography_board
 
 __all__ = ["register", "calibrate", "read_correspondences"]
 
@@ -44,6 +48,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pattern-visible", type=Path, help="visible image of the chessboard")
     p.add_argument("--pattern-thermal", type=Path, help="thermal image of the chessboard")
     p.add_argument("--pattern", default="9x6", help="inner corners COLSxROWS (default 9x6)")
+    p.add_argument("--pattern-detector", choices=["opencv", "lattice"], default="opencv",
+                   help="how the board is found: opencv = cv2.findChessboardCorners/…SB "
+                   "(default); lattice = the lattice of warm (thermal) / dark (visible) squares, "
+                   "for heated boards that show as blobs in the thermal image")
     p.add_argument("--content", type=Path, nargs="+", metavar="FOLDER",
                    help="fit H from the image content of these visible+thermal pair folders "
                    "(rgb.* + temperature_c.tiff or thermal.*; a folder of such folders works)")
@@ -105,8 +113,20 @@ def calibrate(args: argparse.Namespace) -> int:
         if vi is None or ti is None:
             bad = args.pattern_visible if vi is None else args.pattern_thermal
             raise SourceError(str(bad), "not a readable image")
-        fit = fit_homography_pattern(vi, ti, (cols, rows))
-        h, method, vis, th = fit.H, "pattern", fit.src, fit.dst
+        if args.pattern_detector == "lattice":
+            fit, bv, bt = fit_homography_board(
+                vi, ti, (cols, rows), names=(str(args.pattern_visible), str(args.pattern_thermal)))
+            half = (cols + 1) * (rows + 1) // 2
+            flipped = not np.array_equal(fit.dst, bt.corners)
+            print(f"board found: visible {bv.found} of {half} dark squares "
+                  f"({int(bv.refined.sum())} of {len(bv.corners)} corners refined), thermal "
+                  f"{bt.found} of {half} warm squares; the warm squares are the visible image's "
+                  f"{'light' if flipped else 'dark'} ones")
+            method = "pattern-lattice"
+        else:
+            fit = fit_homography_pattern(vi, ti, (cols, rows))
+            method = "pattern"
+        h, vis, th = fit.H, fit.src, fit.dst
         vis_img = vis_img or args.pattern_visible
         th_img = th_img or args.pattern_thermal
     elif args.points is not None:

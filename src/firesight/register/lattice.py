@@ -176,6 +176,18 @@ def _orientation_sign(img_pts: np.ndarray, board_pts: np.ndarray) -> float:
     return float(np.sign(np.linalg.det(m[:2, :2].T)))
 
 
+def _box_sums(a: np.ndarray, cols: int, rows: int) -> np.ndarray:
+    """Sums of ``a`` over every cols×rows window that overlaps it: ``out[u, v]`` = the window
+    whose first cell is ``(u − cols + 1, v − rows + 1)``."""
+    p = np.pad(a, ((cols, cols), (rows, rows)))
+    s = p.cumsum(0).cumsum(1)
+    s = np.pad(s, ((1, 0), (1, 0)))
+    n0, n1 = a.shape[0] + cols - 1, a.shape[1] + rows - 1
+    u = np.arange(n0)[:, None] + 1
+    v = np.arange(n1)[None, :] + 1
+    return s[u + cols, v + rows] - s[u, v + rows] - s[u + cols, v] + s[u, v]
+
+
 def _board_window(lat: np.ndarray, img: np.ndarray, resp: np.ndarray,
                   squares: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, float] | None:
     """Step 3 on one grown lattice: the labelling (symmetry g, offset) that puts the most blobs
@@ -185,30 +197,38 @@ def _board_window(lat: np.ndarray, img: np.ndarray, resp: np.ndarray,
     cands = []
     for g in _D4:
         cr = lat @ (g @ _DIAG).T
-        lo, hi = cr.min(0), cr.max(0)
-        for oc in range(-hi[0], cols - lo[0]):
-            for orow in range(-hi[1], rows - lo[1]):
-                q = cr + (oc, orow)
-                if (q[0, 0] + q[0, 1]) % 2:  # the convention: blob squares have c + r even
-                    continue
-                inside = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
-                n = int(inside.sum())
-                if n < 4:
-                    continue
-                cands.append((n, float(resp[inside].sum()), g is _D4[0], inside, q))
+        lo = cr.min(0)
+        q = cr - lo
+        shape = tuple(q.max(0) + 1)
+        cnt = np.zeros(shape)
+        wsum = np.zeros(shape)
+        np.add.at(cnt, (q[:, 0], q[:, 1]), 1.0)
+        np.add.at(wsum, (q[:, 0], q[:, 1]), resp)
+        bc, bw = _box_sums(cnt, cols, rows), _box_sums(wsum, cols, rows)
+        # window start (u − cols + 1, v − rows + 1) in q; the convention: blob squares have
+        # c + r even, i.e. the start has the parity of the blobs' q
+        uu, vv = np.meshgrid(np.arange(bc.shape[0]), np.arange(bc.shape[1]), indexing="ij")
+        par = ((uu - cols + 1) + (vv - rows + 1) - (q[0, 0] + q[0, 1])) % 2 == 0
+        bc = np.where(par, bc, -1)
+        top = bc.max()
+        for u, v in zip(*np.nonzero(bc == top), strict=True):
+            cands.append((int(top), float(bw[u, v]), q - (u - cols + 1, v - rows + 1)))
     if not cands:
         return None
-    cands.sort(key=lambda c: (c[0], c[1]), reverse=True)
+    n0 = max(c[0] for c in cands)
+    w0 = max(c[1] for c in cands if c[0] == n0)
     keep = []
-    for n, w, _, inside, q in cands:
-        if n < cands[0][0] or w < cands[0][1] - 1e-9:
-            break
-        if _orientation_sign(img[inside], q[inside] + 0.5) > 0:
-            keep.append((inside, q))
-    if len(keep) != 1:
+    for n, w, q in cands:
+        if n == n0 and w >= w0 - 1e-9 * max(1.0, abs(w0)):
+            inside = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
+            if _orientation_sign(img[inside], q[inside] + 0.5) > 0:
+                keep.append((inside, q))
+    # several placements of the same blobs = a symmetry of the board itself (a board whose
+    # squares add up to an even number looks the same turned 180°): any of them will do
+    if not keep or any((k[0] != keep[0][0]).any() for k in keep[1:]):
         return None
     inside, q = keep[0]
-    return inside, q[inside].astype(int), cands[0][1]
+    return inside, q[inside].astype(int), w0
 
 
 def fit_square_lattice(pts: np.ndarray, squares: tuple[int, int] = (10, 7), tol: float = 0.3,
@@ -241,6 +261,8 @@ def fit_square_lattice(pts: np.ndarray, squares: tuple[int, int] = (10, 7), tol:
         tried.add(key)
         lat = np.array(list(coords.keys()))
         idx = np.array(list(coords.values()))
+        if best is not None and resp[idx].sum() <= best[2]:
+            continue  # cannot beat the best placement
         win = _board_window(lat, pts[idx], resp[idx], squares)
         if win is None:
             continue
@@ -257,6 +279,8 @@ def _local_corners(blobs: np.ndarray, squares: np.ndarray, grid: np.ndarray,
     centres = squares + 0.5
     out = np.empty((len(grid), 2))
     h_all = _dlt(centres, blobs, check_rank=False)
+    if h_all is None:
+        raise InputError("board blobs", "degenerate: no homography through the blob centres")
     for n, q in enumerate(grid):
         near = np.linalg.norm(centres - q, axis=1) <= radius
         h = _dlt(centres[near], blobs[near], check_rank=False) if near.sum() >= 8 else None
@@ -277,6 +301,9 @@ def find_board_lattice(image: np.ndarray, pattern: tuple[int, int] = (9, 6), *,
         raise InputError("band", f"expected 'thermal' or 'visible', got {band!r}")
     if len(pattern) != 2 or min(pattern) < 2:
         raise InputError("pattern", f"expected (cols, rows) inner corners ≥ 2, got {pattern}")
+    if pattern[0] == pattern[1]:
+        raise InputError("pattern", f"{pattern[0]}×{pattern[1]}: a square board has no "
+                         "orientation; use a board with cols ≠ rows")
     grey = _grey_float(image, name)
     squares = (pattern[0] + 1, pattern[1] + 1)
     scale = 1.0
@@ -332,13 +359,16 @@ def board_rotation_deg(h: np.ndarray, at: np.ndarray) -> float:
 
 
 def fit_homography_board(visible: np.ndarray, thermal: np.ndarray,
-                         pattern: tuple[int, int] = (9, 6)
+                         pattern: tuple[int, int] = (9, 6),
+                         names: tuple[str, str] = ("visible pattern image",
+                                                   "thermal pattern image"),
                          ) -> tuple[HomographyFit, BoardCorners, BoardCorners]:
-    """H (visible → thermal) from the board found by :func:`find_board_lattice` in both images;
-    of the two labellings of the thermal board (as is, turned 180°) the one whose H rotates the
-    image less is kept (module docstring). Returns the fit and both detections."""
-    bv = find_board_lattice(visible, pattern, band="visible", name="visible pattern image")
-    bt = find_board_lattice(thermal, pattern, band="thermal", name="thermal pattern image")
+    """H (visible → thermal) from the board found by :func:`find_board_lattice` in both images
+    (``names`` name them in errors); of the two labellings of the thermal board (as is, turned
+    180°) the one whose H rotates the image less is kept (module docstring). Returns the fit
+    (``dst`` = the thermal corners in the kept labelling) and both detections."""
+    bv = find_board_lattice(visible, pattern, band="visible", name=names[0])
+    bt = find_board_lattice(thermal, pattern, band="thermal", name=names[1])
     pv = bv.corners
     best = None
     for cand in (bt.corners, bt.corners[::-1]):  # row-major grid reversed = board turned 180°

@@ -42,6 +42,7 @@ PROTOCOLS: dict[str, str] = {
     "ir-blobstats": "firesight.eval.protocols.ir_blobstats:PROTOCOL",
     "ir-uav-pixels": "firesight.eval.protocols.ir_uav:PROTOCOL",
     "registration-cv": "firesight.eval.protocols.registration:PROTOCOL",
+    "registration-board": "firesight.eval.protocols.registration_board:PROTOCOL",
     "smoke-split": "firesight.eval.protocols.smoke_split:PROTOCOL",
     "motion-clips": "firesight.eval.protocols.motion:MOTION_CLIPS",
     "motion-warp": "firesight.eval.protocols.motion:MOTION_WARP",
