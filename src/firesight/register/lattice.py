@@ -63,6 +63,7 @@ __all__ = [
     "find_board_lattice",
     "fit_homography_board",
     "board_rotation_deg",
+    "square_contrast",
 ]
 
 # the eight symmetries of the square grid, as 2×2 integer matrices
@@ -272,6 +273,33 @@ def fit_square_lattice(pts: np.ndarray, squares: tuple[int, int] = (10, 7), tol:
     return best
 
 
+def square_contrast(grey: np.ndarray, blobs: np.ndarray, squares: np.ndarray,
+                    board: tuple[int, int], sign: int) -> float:
+    """Check of a lattice fit (step 3): the separation ``(mean_b − mean_o)/pooled σ`` of the
+    image (sign-flipped for dark blobs, smoothed by a tenth of a square) sampled at the centres
+    of the blob squares (b) and of the other squares (o) of the board, both placed by the
+    homography through the blob centres. A true board scores well above 1; a lattice of
+    something else (corners, texture) that happens to span the board scores ≈ 0."""
+    cc, rr = np.meshgrid(np.arange(board[0]), np.arange(board[1]))
+    allsq = np.stack([cc.ravel(), rr.ravel()], 1)
+    h = _dlt(squares + 0.5, blobs, check_rank=False)
+    if h is None:
+        return 0.0
+    side = _side_px(blobs)
+    g = cv2.GaussianBlur(sign * grey.astype(np.float32), (0, 0), max(0.5, 0.1 * side))
+    xy = apply_homography(h, allsq + 0.5)
+    inside = np.isfinite(xy).all(1)
+    inside &= (xy[:, 0] >= 0) & (xy[:, 0] <= g.shape[1] - 1)
+    inside &= (xy[:, 1] >= 0) & (xy[:, 1] <= g.shape[0] - 1)
+    vals = ndi.map_coordinates(g, [xy[inside, 1], xy[inside, 0]], order=1)
+    par = (allsq[inside].sum(1) % 2) == (squares[0].sum() % 2)
+    a, b = vals[par], vals[~par]
+    if len(a) < 2 or len(b) < 2:
+        return 0.0
+    pooled = np.sqrt(0.5 * (a.var() + b.var())) + 1e-6
+    return float((a.mean() - b.mean()) / pooled)
+
+
 def _local_corners(blobs: np.ndarray, squares: np.ndarray, grid: np.ndarray,
                    radius: float) -> np.ndarray:
     """Each board point of ``grid`` through a homography fitted to the blobs within ``radius``
@@ -291,7 +319,7 @@ def _local_corners(blobs: np.ndarray, squares: np.ndarray, grid: np.ndarray,
 def find_board_lattice(image: np.ndarray, pattern: tuple[int, int] = (9, 6), *,
                        band: str = "thermal", name: str = "image",
                        sigmas: tuple[float, ...] | None = None,
-                       local_radius: float = 2.6) -> BoardCorners:
+                       local_radius: float = 2.6, min_contrast: float = 1.2) -> BoardCorners:
     """Inner corners of a chessboard of ``pattern = (cols, rows)`` inner corners (module
     docstring). ``band="thermal"``: warm squares as bright blobs, no corner refinement (the
     other squares show no edge); ``band="visible"``: dark squares as dark blobs, on the image
@@ -313,18 +341,24 @@ def find_board_lattice(image: np.ndarray, pattern: tuple[int, int] = (9, 6), *,
         work = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
     sign = 1 if band == "thermal" else -1
     if sigmas is None:
-        sigmas = (0.8, 1.0, 1.3, 1.7, 2.2, 3.0, 4.0)
+        sigmas = (0.8, 1.0, 1.3, 1.7, 2.2, 2.9, 3.7, 4.8, 6.3, 8.2)
     best = None
     for sg in sigmas:
         pts, resp = blob_peaks(work, sg, sign)
         fit = fit_square_lattice(pts, squares, responses=resp)
-        if fit is not None and (best is None or fit[2] > best[3]):
+        if fit is None or (best is not None and fit[2] <= best[3]):
+            continue
+        if square_contrast(work, fit[0], fit[1], squares, sign) >= min_contrast:
             best = (sg, *fit)
     if best is None:
         raise InputError(name, f"chessboard of {pattern[0]}×{pattern[1]} inner corners not "
                          f"found (no {'warm' if band == 'thermal' else 'dark'}-square lattice "
                          f"of {squares[0]}×{squares[1]} squares)")
     sg, blobs, sq, _ = best
+    if band == "visible":
+        blobs = _mean_shift_centres(work, blobs, sign, iterations=5, radius=0.75)
+    else:  # blurred warm blobs, peaked: a tighter window (diagonal neighbours spill into 0.75)
+        blobs = _mean_shift_centres(work, blobs, sign, iterations=3, radius=0.55)
     blobs = (blobs + 0.5) / scale - 0.5
     cc, rr = np.meshgrid(np.arange(1, squares[0]), np.arange(1, squares[1]))
     grid = np.stack([cc.ravel(), rr.ravel()], 1).astype(np.float64)
@@ -332,14 +366,59 @@ def find_board_lattice(image: np.ndarray, pattern: tuple[int, int] = (9, 6), *,
     refined = np.zeros(len(corners), bool)
     if band == "visible":
         corners, refined = _refine_saddles(grey, corners, blobs, sq)
+        corners, refined = _neighbour_check(corners, refined, grid, _side_px(blobs))
     return BoardCorners(corners, blobs, sq, refined, float(sg), squares)
+
+
+def _side_px(blobs: np.ndarray) -> float:
+    """Square side (px): the median nearest-neighbour blob distance / √2 (the neighbours are
+    diagonal)."""
+    d, _ = cKDTree(blobs).query(blobs, k=2)
+    return float(np.median(d[:, 1])) / np.sqrt(2.0)
+
+
+def _mean_shift_centres(grey: np.ndarray, blobs: np.ndarray, sign: int,
+                        iterations: int = 5, radius: float = 0.75) -> np.ndarray:
+    """Each blob centre moved to the centroid of its square, a few times over (mean shift):
+    weights ``clip((I − T)/(hi − T), 0, 1)`` of the blob-bright image (the negated image for dark
+    blobs) in a disc of radius 0.75 square — the whole square when the estimate is within 0.04
+    square of its centre, so the centroid jumps to the centre — with ``lo``/``hi`` the 5th/95th
+    percentiles of the surrounding 2-square patch and ``T = (lo + hi)/2`` (only the blob colour
+    counts, whatever the shading). The DoG peak of a large flat square is poorly placed (its
+    response is flat inside); the centroid of the square is not."""
+    side = _side_px(blobs)
+    g = sign * grey.astype(np.float64)  # the blobs → large values
+    r = max(2.0, radius * side)
+    k = int(np.ceil(side))
+    oy, ox = np.mgrid[-k:k + 1, -k:k + 1]
+    rr = ox * ox + oy * oy
+    disc = (rr <= r * r)[None]
+    padded = np.pad(g, k + 1, mode="edge")
+    out = blobs.astype(np.float64).copy()
+    for _ in range(iterations):
+        xi = np.clip(np.rint(out[:, 0]).astype(int), 0, grey.shape[1] - 1)
+        yi = np.clip(np.rint(out[:, 1]).astype(int), 0, grey.shape[0] - 1)
+        patch = padded[yi[:, None, None] + oy[None] + k + 1, xi[:, None, None] + ox[None] + k + 1]
+        lo, hi = np.percentile(patch.reshape(len(out), -1), [5, 95], axis=1)
+        t = 0.5 * (lo + hi)
+        w = np.clip((patch - t[:, None, None]) / (hi - t + 1e-9)[:, None, None], 0, 1) * disc
+        tot = w.sum((1, 2))
+        # a window cut by the image border would pull the centre inwards: keep the estimate
+        ok = (tot > 1e-9) & (xi >= r) & (yi >= r)
+        ok &= (xi <= grey.shape[1] - 1 - r) & (yi <= grey.shape[0] - 1 - r)
+        new = out.copy()
+        new[ok, 0] = xi[ok] + (w * ox[None]).sum((1, 2))[ok] / tot[ok]
+        new[ok, 1] = yi[ok] + (w * oy[None]).sum((1, 2))[ok] / tot[ok]
+        done = np.abs(new - out).max() < 0.01
+        out = new
+        if done:
+            break
+    return out
 
 
 def _refine_saddles(grey: np.ndarray, corners: np.ndarray, blobs: np.ndarray,
                     squares: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    # square side in px: median nearest-neighbour blob distance / √2 (diagonal neighbours)
-    d, _ = cKDTree(blobs).query(blobs, k=2)
-    side = float(np.median(d[:, 1])) / np.sqrt(2.0)
+    side = _side_px(blobs)
     win = max(2, int(round(0.25 * side)))
     g8 = cv2.normalize(grey, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
     crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 40, 0.01)
@@ -347,6 +426,41 @@ def _refine_saddles(grey: np.ndarray, corners: np.ndarray, blobs: np.ndarray,
     r = cv2.cornerSubPix(g8, c, (win, win), (-1, -1), crit).reshape(-1, 2).astype(np.float64)
     ok = np.linalg.norm(r - corners, axis=1) < 0.25 * side
     return np.where(ok[:, None], r, corners), ok
+
+
+def _neighbour_check(corners: np.ndarray, refined: np.ndarray, grid: np.ndarray, side: float,
+                     radius: float = 2.3, limit: float = 0.12) -> tuple[np.ndarray, np.ndarray]:
+    """A refined corner that ``cornerSubPix`` pulled onto a neighbouring saddle (low-contrast
+    squares) disagrees with its refined neighbours. Each corner is predicted by a homography
+    fitted to the refined corners within ``radius`` squares of it (itself left out); the one
+    farthest from its prediction, if more than ``limit`` squares, is marked not refined and the
+    check repeats; at the end every corner not refined takes its prediction."""
+    ok = refined.copy()
+
+    def predict(n: int) -> np.ndarray | None:
+        near = (np.linalg.norm(grid - grid[n], axis=1) <= radius) & ok
+        near[n] = False
+        if near.sum() < 6:
+            return None
+        h = _dlt(grid[near], corners[near], check_rank=False)
+        return None if h is None else apply_homography(h, grid[n][None])[0]
+
+    while ok.any():
+        dev = np.zeros(len(grid))
+        for n in np.nonzero(ok)[0]:
+            p = predict(n)
+            if p is not None:
+                dev[n] = np.linalg.norm(p - corners[n])
+        worst = int(np.argmax(dev))
+        if dev[worst] <= limit * side:
+            break
+        ok[worst] = False
+    out = corners.copy()
+    for n in np.nonzero(~ok)[0]:
+        p = predict(n)
+        if p is not None:
+            out[n] = p
+    return out, ok
 
 
 def board_rotation_deg(h: np.ndarray, at: np.ndarray) -> float:
