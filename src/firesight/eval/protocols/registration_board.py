@@ -10,7 +10,10 @@ lattice detector finds both, the H it gives (:func:`~firesight.register.lattice.
 fit_homography_board`) scored on the *clicked* corners: the mean/max transfer error back into
 the visible plane through H⁻¹ (the measure of ``registration-cv``'s ``all_mean_vis_px``, whose
 own all-corner DLT on the clicks is printed beside it as ``clicked_dlt_vis_px``), and the mean
-distance of the detected corners to the clicked ones in each image.
+distance of the detected corners to the clicked ones in each image. ``self_dlt_ir_px`` /
+``clicked_dlt_ir_px``: how well one homography fits each corner set itself (mean thermal-plane
+residual of the DLT on the detected / on the clicked corners; lens distortion and picking noise
+both raise it).
 
 The clicked thermal corners were picked on the 160×120 image shown enlarged ×8
 (``cv2.resize``, bilinear) and stored as ``click·8``; in pixel-centre coordinates the point under
@@ -64,6 +67,7 @@ def evaluate_board_pair(pair: Path, thermal_click_offset: float = 0.4375,
         row["opencv_thermal"] = _found(th_img)
     h_click = fit_homography_dlt(vis, th)
     row["clicked_dlt_vis_px"] = float(transfer_errors(np.linalg.inv(h_click), th, vis).mean())
+    row["clicked_dlt_ir_px"] = float(transfer_errors(h_click, vis, th).mean())
     try:
         fit, bv, bt = fit_homography_board(vis_img, th_img, (9, 6),
                                            names=(str(pair / "visible.png"),
@@ -87,6 +91,7 @@ def evaluate_board_pair(pair: Path, thermal_click_offset: float = 0.4375,
         ir_mean_px_centre=float(transfer_errors(fit.H, vis, th_c).mean()),
         corners_vis_px=corner_dist(bv.corners, vis),
         corners_ir_px_centre=corner_dist(fit.dst, th_c),
+        self_dlt_ir_px=float(fit.errors.mean()),
         warm_squares="light" if not np.array_equal(fit.dst, bt.corners) else "dark",
     )
     return row
