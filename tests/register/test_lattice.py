@@ -98,6 +98,13 @@ def test_known_answer_thermal_blob_lattice():
     assert err.max() < 0.5, err.max()
     # the convention: the blob colour sits in square (0, 0)
     assert ((b.squares.sum(1)) % 2 == 0).all()
+    # radiometric input (°C as float32) and a colour visible image give the same corners
+    celsius = find_board_lattice(20.0 + 0.1 * img.astype(np.float32), (9, 6), band="thermal")
+    np.testing.assert_allclose(celsius.corners, b.corners, atol=1e-3)
+    vis = render(H_VIS, (1280, 720), "visible")
+    grey = find_board_lattice(vis, (9, 6), band="visible")
+    colour = find_board_lattice(cv2.cvtColor(vis, cv2.COLOR_GRAY2BGR), (9, 6), band="visible")
+    np.testing.assert_allclose(colour.corners, grey.corners, atol=0.05)
 
 
 @settings(max_examples=15, deadline=None)

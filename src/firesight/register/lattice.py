@@ -10,29 +10,40 @@ inner corners follow. Method (our own construction from standard parts):
 
 1. **Blob centres** (:func:`blob_peaks`): difference of Gaussians ``G_σ − G_3σ`` of the grey
    image (sign +1 for bright blobs, −1 for dark ones), local maxima over a 5×5 window above
-   the median + ``k``·MAD of the response (Lindeberg's scale-space blob detector in its DoG
-   form, Lowe IJCV 60 (2004) 91–110 §3), each refined to sub-pixel by a parabola through the
-   response and its two neighbours along x and along y. Several σ are tried (the square size is
-   unknown); the σ whose lattice explains the most blobs wins.
-2. **Lattice growth** (:func:`fit_square_lattice`): from each blob as a seed, basis steps
-   ``e1`` = the nearest neighbour, ``e2`` = the nearest neighbour at 55°–125° from ``e1``;
-   breadth-first, the neighbour of lattice node (i, j) at (i ± 1, j) / (i, j ± 1) is predicted
-   by the last step taken along that axis (so the basis follows perspective and lens
-   distortion) and accepted if a blob lies within ``tol``·‖step‖ of it. The seed with the most
-   nodes wins.
-3. **Board squares**: the blob colour's squares of a chessboard satisfy ``(c + r) mod 2 =
-   const`` and their nearest neighbours are diagonal, so ``(c, r) = g·((i + j), (i − j)) + o``
-   for one of the eight symmetries g of the square grid. A fit is a board when, for some g,
-   the blobs span exactly the board (``cols`` squares by ``rows``, long side along c); of the
-   two orientations that keep the image's handedness (board seen from the front), the one with
-   a blob square in the corner square (0, 0) is returned — the other is the same board turned
-   180° (the two colours swap, so this is a convention, resolved between the two cameras by
-   :func:`fit_homography_board`).
+   the median + 2·MAD of the response (the scale-space blob detector in its DoG form, Lowe,
+   IJCV 60 (2004) 91–110, §3), sub-pixel by a parabola through the response and its
+   neighbours. Several σ are tried (the square size is unknown; the visible image is first
+   reduced to ≤ 640 px wide); of the σ whose lattice passes the contrast check (step 3) the one
+   with the largest summed response wins. Its blob centres are then moved to the centroid of
+   their square by a few mean-shift steps (:func:`_mean_shift_centres`; the DoG peak of a large
+   flat square is poorly placed, the centroid is not).
+2. **Lattice growth** (:func:`fit_square_lattice`): from each of the 60 strongest blobs as a
+   seed, basis steps ``e1`` = the nearest neighbour, ``e2`` = the nearest neighbour at 55°–125°
+   from ``e1``; breadth-first, the neighbour of lattice node (i, j) at (i ± 1, j) / (i, j ± 1)
+   is predicted by the last step taken along that axis (so the basis follows perspective and
+   lens distortion) and accepted if a blob lies within 0.3·‖step‖ of it.
+3. **Board placement**: the blob colour's squares of a chessboard satisfy ``(c + r) mod 2 =
+   const`` and their nearest neighbours are diagonal, so ``(c, r) = g·(i + j, i − j) + o`` for
+   one of the eight symmetries g of the square grid and an offset o. Over all g and o (box sums
+   of the lattice's occupancy, :func:`_board_window`) the placement holding the most blobs
+   (then the most response) inside the cols×rows board, keeping the image's handedness (board
+   seen from the front) and with a blob square in the corner square (0, 0), is kept — if it is
+   unique; lattice nodes outside the board (a dark background around a white margin, say) are
+   dropped. The other orientation is the same board turned 180° (the colours swap: a convention,
+   resolved between the two cameras by :func:`fit_homography_board`). A placement must explain
+   at least a quarter of the board's squares (half of one colour) and pass
+   :func:`square_contrast`: blob squares and the other squares, sampled through the homography,
+   differ by ≥ ``min_contrast`` (1.2) pooled standard deviations — a lattice of corners or
+   texture that happens to span the board scores ≈ 0.
 4. **Corners**: a board → image homography is fitted to the blob centres by least squares
-   *locally* (blobs within ``local_radius`` squares of each inner corner, so a distorted lens
-   is followed) and maps each inner corner (integer board point). In the visible band the
+   *locally* (blobs within ``local_radius`` = 2.6 squares of each inner corner, so a distorted
+   lens is followed) and maps each inner corner (integer board point). In the visible band the
    estimate is refined with ``cv2.cornerSubPix`` (the saddle point of the image, window a
-   quarter square), kept only when it moves less than a quarter square.
+   quarter square), kept only when it moves less than a quarter square; then
+   :func:`_neighbour_check` replaces a refined corner that disagrees by more than 0.12 square
+   with the homography of its refined neighbours (a corner pulled onto the wrong saddle by a
+   low-contrast square) by that prediction. In the thermal band the other squares show no edge,
+   so there is no saddle to refine.
 
 :func:`fit_homography_board` finds the board in both images and fits H (visible → thermal) by
 DLT to the 54 (for 9×6) corner pairs. The two bands may label the board 180° apart (step 3);
