@@ -57,6 +57,7 @@ A board that is not found raises :class:`~firesight.errors.InputError` naming th
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -244,13 +245,14 @@ def _board_window(lat: np.ndarray, img: np.ndarray, resp: np.ndarray,
 
 
 def fit_square_lattice(pts: np.ndarray, squares: tuple[int, int] = (10, 7), tol: float = 0.3,
-                       max_seeds: int = 60, responses: np.ndarray | None = None
+                       max_seeds: int = 60, responses: np.ndarray | None = None,
+                       accept: Callable[[np.ndarray, np.ndarray], bool] | None = None,
                        ) -> tuple[np.ndarray, np.ndarray, float] | None:
     """Steps 2–3: ``(blob centres M×2, board squares M×2 int, summed response)`` of the board
     placement that explains the most blobs, over the lattices grown from the ``max_seeds``
-    strongest blobs; None when none explains at least half of a ``squares = (cols, rows)``
-    chessboard's blob squares. Nodes a lattice grew beyond the board (dark background around a
-    white margin, say) are left out."""
+    strongest blobs and passing ``accept(blobs, squares)`` (if given); None when none explains
+    at least half of a ``squares = (cols, rows)`` chessboard's blob squares. Nodes a lattice
+    grew beyond the board (dark background around a white margin, say) are left out."""
     pts = np.asarray(pts, np.float64).reshape(-1, 2)
     resp = np.ones(len(pts)) if responses is None else np.asarray(responses, np.float64)
     cols, rows = squares
@@ -280,7 +282,8 @@ def fit_square_lattice(pts: np.ndarray, squares: tuple[int, int] = (10, 7), tol:
             continue
         inside, sq, score = win
         if len(sq) >= need and (best is None or (len(sq), score) > (len(best[1]), best[2])):
-            best = (pts[idx][inside], sq, score)
+            if accept is None or accept(pts[idx][inside], sq):
+                best = (pts[idx][inside], sq, score)
     return best
 
 
@@ -356,10 +359,10 @@ def find_board_lattice(image: np.ndarray, pattern: tuple[int, int] = (9, 6), *,
     best = None
     for sg in sigmas:
         pts, resp = blob_peaks(work, sg, sign)
-        fit = fit_square_lattice(pts, squares, responses=resp)
-        if fit is None or (best is not None and fit[2] <= best[3]):
-            continue
-        if square_contrast(work, fit[0], fit[1], squares, sign) >= min_contrast:
+        fit = fit_square_lattice(
+            pts, squares, responses=resp,
+            accept=lambda b, q: square_contrast(work, b, q, squares, sign) >= min_contrast)
+        if fit is not None and (best is None or fit[2] > best[3]):
             best = (sg, *fit)
     if best is None:
         raise InputError(name, f"chessboard of {pattern[0]}×{pattern[1]} inner corners not "
