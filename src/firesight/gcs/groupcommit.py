@@ -11,7 +11,10 @@ no added delay.
 Durability and isolation are those of one transaction per request:
 
 - :meth:`GroupWriter.submit` returns (or raises) only after the batch holding the job has been
-  committed, so nothing is acknowledged that is not committed.
+  committed, so nothing is acknowledged that is not committed. :meth:`GroupWriter.submit_async`
+  is the same for an event loop: its future is resolved (through one
+  ``call_soon_threadsafe`` per loop and batch) after the commit, so an ``async`` route waits
+  for its write without holding a worker thread.
 - A job that raises (409 ``Conflict``, 404 ``NotFound``, a database error of its own) gets its
   own error and stores nothing; the other jobs of the batch are unaffected — as when each had
   its own transaction. Errors are rare, so instead of a SAVEPOINT per job (two more statements
@@ -32,6 +35,8 @@ open the transaction lazily, at the first write).
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import logging
 import queue
 import threading
@@ -56,6 +61,20 @@ class _Job(Generic[T]):
     done: threading.Event = field(default_factory=threading.Event)
     result: T | None = None
     error: BaseException | None = None
+    future: asyncio.Future[T] | None = None
+    """Set for :meth:`GroupWriter.submit_async` (resolved on its loop after the batch)."""
+
+
+def _resolve(jobs: list[_Job[Any]]) -> None:
+    """On the jobs' event loop: hand each awaiting route its result or error."""
+    for job in jobs:
+        fut = job.future
+        if fut is None or fut.done():  # the route was cancelled (client gone): nothing to do
+            continue
+        if job.error is not None:
+            fut.set_exception(job.error)
+        else:
+            fut.set_result(job.result)
 
 
 @dataclass
@@ -119,6 +138,21 @@ class GroupWriter:
         """Run ``fn(connection)`` in the next batch; returns its result once the batch is
         committed, or raises its error (or :class:`StoreError` when the batch failed)."""
         job: _Job[T] = _Job(fn)
+        self._enqueue(job)
+        job.done.wait()
+        if job.error is not None:
+            raise job.error
+        return job.result  # type: ignore[return-value]
+
+    async def submit_async(self, fn: Callable[[Connection], T]) -> T:
+        """:meth:`submit` for a coroutine on an event loop: awaits the batch's commit without
+        blocking the loop or a worker thread."""
+        job: _Job[T] = _Job(fn, future=asyncio.get_running_loop().create_future())
+        self._enqueue(job)
+        assert job.future is not None
+        return await job.future  # a cancelled route leaves the write queued (it is idempotent)
+
+    def _enqueue(self, job: _Job[Any]) -> None:
         with self._state:
             if self._closed:
                 raise StoreError("the ground-station store is closed; writes are refused")
@@ -126,10 +160,6 @@ class GroupWriter:
                 self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
                 self._thread.start()
             self._q.put(job)
-        job.done.wait()
-        if job.error is not None:
-            raise job.error
-        return job.result  # type: ignore[return-value]
 
     def close(self, timeout: float = 30.0) -> None:
         """Commit what is queued, then stop the writer thread (later submits are refused)."""
@@ -186,8 +216,14 @@ class GroupWriter:
             self.stats.jobs += len(batch)
             self.stats.largest = max(self.stats.largest, len(batch))
         finally:
+            loops: dict[asyncio.AbstractEventLoop, list[_Job[Any]]] = {}
             for job in batch:
                 job.done.set()
+                if job.future is not None:
+                    loops.setdefault(job.future.get_loop(), []).append(job)
+            for loop, jobs in loops.items():
+                with contextlib.suppress(RuntimeError):  # the loop is closed: nobody waits
+                    loop.call_soon_threadsafe(_resolve, jobs)
 
     def _transaction(self, batch: list[_Job[Any]]) -> None:
         if self.before_batch is not None:

@@ -8,6 +8,8 @@ import hashlib
 import logging
 import os
 import secrets
+import threading
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +40,31 @@ def _nonempty(p: Path) -> bool:
         return False
 
 
+class _FileCache:
+    """Header metadata of image files this process stored or read (bounded, least recently
+    used dropped first): the alarm upload then needs no file read for its images' rows. Image
+    files are immutable (named by their SHA-256) and the station never deletes them."""
+
+    def __init__(self, max_entries: int = 8192):
+        self.max_entries = max_entries
+        self._d: OrderedDict[str, dict[str, Any]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, sha: str) -> dict[str, Any] | None:
+        with self._lock:
+            v = self._d.get(sha)
+            if v is not None:
+                self._d.move_to_end(sha)
+            return v
+
+    def put(self, sha: str, info: dict[str, Any]) -> None:
+        with self._lock:
+            self._d[sha] = info
+            self._d.move_to_end(sha)
+            while len(self._d) > self.max_entries:
+                self._d.popitem(last=False)
+
+
 class ImageStore:
     """Image methods of the store (needs ``engine``, ``image_dir``, the limits and locks)."""
 
@@ -48,6 +75,7 @@ class ImageStore:
     max_decoded_bytes: int
     _thumb_lock: Any
     _decode: Any
+    _files: _FileCache
 
     def image_path(self, sha256: str) -> Path:
         """Where the image with this SHA-256 is (or would be) stored."""
@@ -69,7 +97,9 @@ class ImageStore:
             raise InputError("image", "content does not match its SHA-256 id")
         path = self.image_path(sha)
         if path.is_file():  # the same bytes (same SHA-256) were verified when first stored
-            return sha, image_header(data), False
+            info = image_header(data)
+            self._remember(sha, info, len(data))
+            return sha, info, False
         with self._decode.take(decoded_bytes(image_header(data))):
             info, thumb = check_image_thumb(data, self.max_pixels, self.max_decoded_bytes)
         created = not path.exists()
@@ -82,7 +112,24 @@ class ImageStore:
                 log.warning("thumbnail of %s not cached: %s", sha, exc)
         # The ``images`` row is added by the alarm that references it (one commit per alarm,
         # not two); a file no alarm references is an orphan upload, harmless and reclaimable.
+        self._remember(sha, info, len(data))
         return sha, info, created
+
+    def _remember(self, sha: str, info: ImageInfo, size: int) -> None:
+        self._files.put(sha, {"sha256": sha, "mime": info.mime, "width": info.width,
+                              "height": info.height, "size": size})
+
+    def _known_file(self, sha256: str) -> dict[str, Any] | None:
+        """:meth:`_file_info` of an image this process stored or read before, when its file is
+        still there (one ``stat``, no read); ``None`` when not known (call :meth:`_file_info`)."""
+        info = self._files.get(sha256)
+        if info is None:
+            return None
+        try:
+            os.stat(self.image_path(sha256))
+        except OSError:
+            return None
+        return info
 
     def _write_file(self, path: Path, data: bytes, sync: bool = True) -> None:
         """Write ``path`` atomically (temporary file, rename); ``sync``: fsync it first (the
@@ -147,6 +194,7 @@ class ImageStore:
             info = image_header(head)
         except InputError:
             return None
+        self._remember(sha256, info, size)
         return {"sha256": sha256, "mime": info.mime, "width": info.width,
                 "height": info.height, "size": size}
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from functools import lru_cache
 from typing import Any
 
 from sqlalchemy import text
@@ -56,6 +57,19 @@ def incident_id_for(alarm_id: str) -> str:
     return "inc-" + hashlib.sha256(alarm_id.encode()).hexdigest()[:16]
 
 
+@lru_cache(maxsize=4096)
+def _names(raw: str) -> frozenset[str]:
+    """An incident's ``sources``/``uav_ids`` column (a JSON list) as a set, parsed once per
+    distinct value: every alarm reads all open incidents' sources, which rarely change."""
+    return frozenset(json.loads(raw))
+
+
+def _with(raw: str, name: str) -> str:
+    """The JSON list ``raw`` with ``name`` added (sorted); ``raw`` itself when already in it."""
+    names = _names(raw)
+    return raw if name in names else json.dumps(sorted(names | {name}))
+
+
 def _better(sigma: float | None, than: float | None) -> bool:
     return (sigma if sigma is not None else float("inf")) < \
         (than if than is not None else float("inf"))
@@ -76,7 +90,7 @@ def assign(c: Connection, dialect: str, rules: MergeRules, alarm_id: str, uav_id
         c.execute(sql("SELECT pg_advisory_xact_lock(1504)"))
     src = source_of(alarm_id, uav_id)
     cands = [
-        IncidentFacts(r[0], r[1], r[2], frozenset(json.loads(r[3])),
+        IncidentFacts(r[0], r[1], r[2], _names(r[3]),
                       None if r[4] is None else (r[4], r[5]), r[6], bool(r[7]))
         for r in c.execute(sql(
             "SELECT incident_id, kind, last_t, sources, x, y, sigma, geo FROM incidents "
@@ -124,8 +138,7 @@ def _refresh(c: Connection, inc: str, t: float, position: tuple[float, float] | 
         return None
     upd: dict[str, Any] = {
         "i": inc, "now": now, "f": min(r[0], t), "l": max(r[1], t),
-        "src": json.dumps(sorted(set(json.loads(r[4])) | {src})),
-        "u": json.dumps(sorted(set(json.loads(r[5])) | {uav_id})),
+        "src": _with(r[4], src), "u": _with(r[5], uav_id),
         "n": r[6] + (1 if joined else 0)}
     take = position is not None and (r[2] is None or _better(sigma, r[3]))
     q = ("UPDATE incidents SET first_t = :f, last_t = :l, sources = :src, uav_ids = :u, "

@@ -39,7 +39,7 @@ from ..errors import InputError
 from . import incidents as _incidents
 from .groupcommit import GroupWriter
 from .images import MAX_DECODED_BYTES, MAX_PIXELS, ByteBudget
-from .imagestore import ImageStore
+from .imagestore import ImageStore, _FileCache
 from .merge import MergeRules
 from .migrations import MIGRATIONS
 from .store_base import (
@@ -56,7 +56,7 @@ from .store_base import (
     valid_id,
     valid_sha256,
 )
-from .tokens import TokenInfo, TokenStore
+from .tokens import TOKEN_CACHE_S, TokenCache, TokenInfo, TokenStore
 
 __all__ = [
     "Store", "AlarmUpload", "TokenInfo", "StoreError", "StoreFull", "NotFound", "Conflict",
@@ -127,6 +127,9 @@ class Store(TokenStore, ImageStore):
         writer thread (:mod:`.groupcommit`): one fsync per batch, each upload answered after its
         batch is committed. Default: on for SQLite (one writer, an fsync per commit), off for
         PostgreSQL (concurrent transactions; the server groups WAL flushes itself).
+    token_cache_s:
+        Seconds a checked token is remembered (:class:`~.tokens.TokenCache`): the longest a
+        token revoked by *another* process keeps working here (``0``: query every time).
     """
 
     def __init__(self, db: str | os.PathLike[str], image_dir: str | os.PathLike[str] | None = None,
@@ -134,8 +137,9 @@ class Store(TokenStore, ImageStore):
                  migrate: bool = True, upto: int | None = None, synchronous: str = "FULL",
                  max_decoded_bytes: int = MAX_DECODED_BYTES,
                  merge_rules: MergeRules | None = None, group_commit: bool | None = None,
-                 max_batch: int = 64):
+                 max_batch: int = 64, token_cache_s: float = TOKEN_CACHE_S):
         self.merge_rules = merge_rules or MergeRules()
+        self.token_cache = TokenCache(token_cache_s)
         self._writer: GroupWriter | None = None
         try:
             self._open(db, image_dir, max_image_bytes, max_pixels, migrate, upto, synchronous,
@@ -191,6 +195,7 @@ class Store(TokenStore, ImageStore):
             self._write_lock = None
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
         self._thumb_lock = threading.Lock()
+        self._files = _FileCache()
         # decoded bytes in flight at once: one largest image, or many small ones (memory bound)
         self._decode = ByteBudget(self.max_decoded_bytes)
         if migrate:
@@ -300,14 +305,33 @@ class Store(TokenStore, ImageStore):
         detections from the newest ``t``; new images appended; position appended to the track
         history). Another UAV's id raises :class:`Conflict`; unknown images :class:`NotFound`.
         """
-        # image metadata read here, outside the (serialised) write transaction
+        # image metadata and JSON made here, outside the (serialised) write transaction
         files = {sha: self._file_info(sha) for sha in dict.fromkeys(a.images)}
+        enc = _encoded(a)
         if self._writer is not None:  # committed with the other uploads of its batch
-            created, changed, inc_event = self._writer.submit(
-                lambda c: self._upsert_tx(c, a, files))
+            res = self._writer.submit(lambda c: self._upsert_tx(c, a, files, enc))
         else:
             with self._write() as c:
-                created, changed, inc_event = self._upsert_tx(c, a, files)
+                res = self._upsert_tx(c, a, files, enc)
+        return self._upserted(a, res)
+
+    async def upsert_alarm_async(self, a: AlarmUpload) -> tuple[bool, bool]:
+        """:meth:`upsert_alarm` for an ``async`` route: with group commit and every image known
+        to this process (uploaded to it, still on disk), the write is queued to the group writer
+        from the event loop and awaited there (no worker thread); otherwise it runs in a worker
+        thread. Answers only after the commit, as :meth:`upsert_alarm`."""
+        import asyncio
+
+        files = {sha: self._known_file(sha) for sha in dict.fromkeys(a.images)}
+        if self._writer is None or any(v is None for v in files.values()):
+            return await asyncio.to_thread(self.upsert_alarm, a)
+        enc = _encoded(a)
+        res = await self._writer.submit_async(lambda c: self._upsert_tx(c, a, files, enc))
+        return self._upserted(a, res)
+
+    def _upserted(self, a: AlarmUpload, res: tuple[bool, bool, Any]) -> tuple[bool, bool]:
+        """Events of a committed upsert; returns ``(created, changed)``."""
+        created, changed, inc_event = res
         if changed:
             self._emit({"type": "alarm", "alarm_id": a.alarm_id, "created": created,
                         "incident_id": inc_event[0] if inc_event else None})
@@ -317,10 +341,13 @@ class Store(TokenStore, ImageStore):
         return created, changed
 
     def _upsert_tx(self, c: Connection, a: AlarmUpload,
-                   files: dict[str, dict[str, Any] | None]) -> tuple[bool, bool, Any]:
+                   files: dict[str, dict[str, Any] | None],
+                   enc: dict[str, str] | None = None) -> tuple[bool, bool, Any]:
         """The writes of :meth:`upsert_alarm` in the open transaction ``c``; ``files``: the
-        header metadata of the alarm's image files (``None``: not uploaded). Returns
+        header metadata of the alarm's image files (``None``: not uploaded); ``enc``: the
+        alarm's JSON columns (:func:`_encoded`, made before the transaction). Returns
         ``(created, changed, (incident_id, event) or None)``."""
+        enc = enc or _encoded(a)
         now = time.time()
         pos = a.position
         if a.images:
@@ -341,8 +368,7 @@ class Store(TokenStore, ImageStore):
             "id": a.alarm_id, "u": a.uav_id, "t": a.t, "k": a.kind, "s": a.uav_state,
             "tr": a.track_id, "x": pos[0] if pos else None, "y": pos[1] if pos else None,
             "sg": a.position_sigma, "g": int(a.geo), "m": a.message,
-            "d": json.dumps(a.detections, separators=(",", ":")),
-            "eu": json.dumps(a.evidence_urls), "now": now,
+            "d": enc["d"], "eu": enc["eu"], "now": now,
         }
         res = c.execute(sql(
             "INSERT INTO alarms (alarm_id, uav_id, t, kind, uav_state, track_id, x, y, sigma, "
@@ -582,6 +608,13 @@ class Store(TokenStore, ImageStore):
                                  {"u": u, "n": int(per_uav)}).all()
                 out[u] = [[r[0], r[1], r[2], r[3], float(r[4])] for r in reversed(rows)]
         return out
+
+
+def _encoded(a: AlarmUpload) -> dict[str, str]:
+    """The alarm's JSON columns (detections, evidence links), serialised once per upload and
+    outside the write transaction."""
+    return {"d": json.dumps(a.detections, separators=(",", ":")),
+            "eu": json.dumps(a.evidence_urls)}
 
 
 _INSERT_IMAGE = text("INSERT INTO images VALUES (:s, :m, :w, :h, :n, :t) "

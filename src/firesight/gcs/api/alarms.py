@@ -19,12 +19,15 @@ _ERRS: dict[int | str, dict[str, Any]] = {
 
 @router.post("", tags=["upload"], response_model=AlarmAck, status_code=201,
              responses={**_ERRS, 404: {"model": Problem}, 409: {"model": Problem}})
-def post_alarm(alarm: AlarmIn, request: Request, who: Uav) -> Any:
+async def post_alarm(alarm: AlarmIn, request: Request, who: Uav) -> Any:
     """Upload (or re-upload) an alarm; idempotent by ``alarm_id``. Images go first. A ``uav``
     token posts only as its own ``uav_id`` with ids ``<uav_id>-…`` (403 otherwise). The 2xx is
-    sent only after the alarm is committed; a store that cannot write answers 503."""
+    sent only after the alarm is committed; a store that cannot write answers 503.
+
+    ``async``: the write is handed to the store's group-commit writer and awaited on the event
+    loop (:meth:`~firesight.gcs.store.Store.upsert_alarm_async`), no worker thread per upload."""
     check_uav_binding(who, alarm.uav_id, alarm.alarm_id)
-    created, changed = store_of(request).upsert_alarm(alarm.to_upload())
+    created, changed = await store_of(request).upsert_alarm_async(alarm.to_upload())
     return JSONResponse(AlarmAck(alarm_id=alarm.alarm_id, created=created,
                                  changed=changed).model_dump(),
                         status_code=201 if created else 200)

@@ -1,8 +1,13 @@
 """Dependencies of the API routes: the store/settings of the app, bearer-token auth by role, the
-failed-token rate limit, and the ``uav`` token's binding to one vehicle."""
+failed-token rate limit, and the ``uav`` token's binding to one vehicle.
+
+The auth dependencies are ``async``: a token checked in the last few seconds is answered from
+the store's token cache (:class:`~firesight.gcs.tokens.TokenCache`) on the event loop, with no
+database query and no worker-thread hop; any other token is looked up in a worker thread."""
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 from collections import OrderedDict
@@ -14,8 +19,9 @@ from fastapi import Path as PathParam
 from ..schemas import ID_PATTERN, SHA_PATTERN
 from ..store import Store, TokenInfo
 
-__all__ = ["AuthLimiter", "authorise", "need_uav", "need_operator", "can_read", "Uav",
-           "Operator", "Reader", "AlarmId", "Sha", "store_of", "check_uav_binding"]
+__all__ = ["AuthLimiter", "authorise", "authorise_async", "need_uav", "need_operator",
+           "can_read", "Uav", "Operator", "Reader", "AlarmId", "Sha", "store_of",
+           "check_uav_binding"]
 
 
 class AuthLimiter:
@@ -75,9 +81,8 @@ def _bearer(request: Request) -> str | None:
     return None
 
 
-def authorise(request: Request, role: str, allow_query: bool = False) -> TokenInfo:
-    """The token's owner if it may act as ``role``; 401 (missing/unknown), 403 (weaker role) or
-    429 (too many failed tokens from this address)."""
+def _presented(request: Request, allow_query: bool) -> tuple[str, str | None]:
+    """The client's address (429 when it has too many failed tokens) and its token."""
     limiter: AuthLimiter = request.app.state.auth_limiter
     client = request.client.host if request.client else "?"
     wait = limiter.retry_after(client)
@@ -87,15 +92,37 @@ def authorise(request: Request, role: str, allow_query: bool = False) -> TokenIn
     token = _bearer(request)
     if token is None and allow_query:
         token = request.query_params.get("access_token")
-    info = store_of(request).check_token(token)
+    return client, token
+
+
+def _judge(request: Request, client: str, token: str | None, info: TokenInfo | None,
+           role: str) -> TokenInfo:
     if info is None:
         if token:  # a wrong token, not a missing one, counts as a failure
-            limiter.failed(client)
+            request.app.state.auth_limiter.failed(client)
         raise HTTPException(401, "missing or invalid token", {"WWW-Authenticate": "Bearer"})
     if not info.allows(role):
         raise HTTPException(403, f"token {info.name!r} ({info.role}) may not do this; "
                             f"needs {role}")
     return info
+
+
+def authorise(request: Request, role: str, allow_query: bool = False) -> TokenInfo:
+    """The token's owner if it may act as ``role``; 401 (missing/unknown), 403 (weaker role) or
+    429 (too many failed tokens from this address). Blocking (may query the database)."""
+    client, token = _presented(request, allow_query)
+    return _judge(request, client, token, store_of(request).check_token(token), role)
+
+
+async def authorise_async(request: Request, role: str, allow_query: bool = False) -> TokenInfo:
+    """:func:`authorise` for the event loop: a cached token is answered here, another one is
+    looked up in a worker thread."""
+    client, token = _presented(request, allow_query)
+    store = store_of(request)
+    known, info = store.cached_token(token)
+    if not known:
+        info = await asyncio.to_thread(store.check_token, token)
+    return _judge(request, client, token, info, role)
 
 
 def check_uav_binding(who: TokenInfo, uav_id: str, alarm_id: str | None = None) -> None:
@@ -111,18 +138,18 @@ def check_uav_binding(who: TokenInfo, uav_id: str, alarm_id: str | None = None) 
         raise HTTPException(403, f"alarm ids of UAV {uav_id!r} must start with '{uav_id}-'")
 
 
-def need_uav(request: Request) -> TokenInfo:
-    return authorise(request, "uav")
+async def need_uav(request: Request) -> TokenInfo:
+    return await authorise_async(request, "uav")
 
 
-def need_operator(request: Request) -> TokenInfo:
-    return authorise(request, "operator")
+async def need_operator(request: Request) -> TokenInfo:
+    return await authorise_async(request, "operator")
 
 
-def can_read(request: Request) -> TokenInfo | None:
+async def can_read(request: Request) -> TokenInfo | None:
     if request.app.state.settings.read_access == "public":
         return None
-    return authorise(request, "viewer", allow_query=True)
+    return await authorise_async(request, "viewer", allow_query=True)
 
 
 Uav = Annotated[TokenInfo, Depends(need_uav)]
