@@ -31,10 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import httpx
-
 from ..types import Alarm
 from .images import encode_jpeg
+from .link import Link, LinkError
 
 __all__ = ["Outbox", "GcsClient", "alarm_payload", "ClientStats", "wire_alarm_id",
            "payload_problem"]
@@ -61,6 +60,20 @@ class QueuedItem:
     payload: dict[str, Any]
     created: float
     attempts: int
+    body: bytes | None = None
+    """The payload as stored (strict JSON), sent as it is; ``None``: not strict JSON (an outbox
+    of an older version may hold NaN), encoded again at delivery and refused there."""
+
+
+class _NonStrict:
+    """``json.loads(parse_constant=…)`` hook noting NaN/Infinity (and returning them)."""
+
+    def __init__(self) -> None:
+        self.seen = False
+
+    def __call__(self, name: str) -> float:
+        self.seen = True
+        return float(name)
 
 
 class Outbox:
@@ -78,8 +91,11 @@ class Outbox:
         self._db.execute(f"PRAGMA synchronous={synchronous}")
         self._db.executescript(_SCHEMA)
 
-    def put(self, payload: dict[str, Any], blobs: dict[str, bytes]) -> int:
-        """Queue one alarm with its images; returns its sequence number."""
+    def put(self, payload: dict[str, Any], blobs: dict[str, bytes],
+            text: str | None = None) -> int:
+        """Queue one alarm with its images (``text``: ``payload`` already as JSON); returns its
+        sequence number."""
+        text = json.dumps(payload) if text is None else text
         with self._lock:
             cur = self._db.cursor()
             cur.execute("BEGIN IMMEDIATE")
@@ -87,7 +103,7 @@ class Outbox:
                 now = time.time()
                 cur.execute("INSERT INTO items (alarm_id, payload, created, next_try) "
                             "VALUES (?, ?, ?, ?)",
-                            (payload["alarm_id"], json.dumps(payload), now, now))
+                            (payload["alarm_id"], text, now, now))
                 seq = int(cur.lastrowid or 0)
                 for sha, data in blobs.items():
                     cur.execute("INSERT OR IGNORE INTO blobs VALUES (?, ?)", (sha, data))
@@ -107,13 +123,15 @@ class Outbox:
                 "ORDER BY seq LIMIT ?", (now, limit)).fetchall()
         out = []
         for r in rows:
+            nonstrict = _NonStrict()
             try:
-                payload = json.loads(r[2])
+                payload = json.loads(r[2], parse_constant=nonstrict)
             except ValueError as exc:  # a corrupt row must not block the queue
                 item = QueuedItem(r[0], r[1], {"raw": str(r[2])[:1000]}, r[3], r[4])
                 self.dead(item, f"corrupt outbox entry: {exc}")
                 continue
-            out.append(QueuedItem(r[0], r[1], payload, r[3], r[4]))
+            body = None if nonstrict.seen else str(r[2]).encode("utf-8")
+            out.append(QueuedItem(r[0], r[1], payload, r[3], r[4], body))
         return out
 
     def next_due_time(self) -> float | None:
@@ -254,15 +272,19 @@ def alarm_payload(alarm: Alarm, uav_position: tuple[float, ...] | None = None,
 def payload_problem(payload: Any) -> str | None:
     """Why ``payload`` cannot be sent as an alarm body, or ``None`` when it can: it must be a
     JSON object with an ``alarm_id`` and only finite numbers (strict JSON has no NaN)."""
+    return _strict_json(payload)[1]
+
+
+def _strict_json(payload: Any) -> tuple[str | None, str | None]:
+    """``(the payload as strict JSON, None)``, or ``(None, why it cannot be sent)``."""
     if not isinstance(payload, dict) or not isinstance(payload.get("alarm_id"), str):
-        return "not an alarm object with an alarm_id"
+        return None, "not an alarm object with an alarm_id"
     try:
-        json.dumps(payload, allow_nan=False)
+        return json.dumps(payload, allow_nan=False), None
     except ValueError as exc:
-        return f"not strict JSON: {exc} (a NaN or Infinity, e.g. from a GNSS dropout)"
+        return None, f"not strict JSON: {exc} (a NaN or Infinity, e.g. from a GNSS dropout)"
     except TypeError as exc:
-        return f"not JSON: {exc}"
-    return None
+        return None, f"not JSON: {exc}"
 
 
 @dataclass
@@ -304,7 +326,7 @@ class GcsClient:
         self.backoff_max = backoff_max
         self.stats = ClientStats()
         self.on_delivered = on_delivered
-        self._http = httpx.Client(timeout=timeout, headers={"Authorization": f"Bearer {token}"})
+        self._link = Link(self.url, token, timeout=timeout)
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._idle = threading.Event()
@@ -326,13 +348,13 @@ class GcsClient:
         """Queue an already-encoded alarm (``payload`` as in :func:`alarm_payload`); one that
         cannot be sent (not strict JSON: NaN, Infinity, other objects) goes straight to the dead
         table with the reason, and the queue keeps moving."""
-        problem = payload_problem(payload)
+        text, problem = _strict_json(payload)
         if problem is not None:
             log.error("alarm %s not sendable: %s (kept in the dead table)",
                       payload.get("alarm_id"), problem)
             self.stats.dead += 1
             return self.outbox.put_dead(payload, problem)
-        seq = self.outbox.put(payload, blobs)
+        seq = self.outbox.put(payload, blobs, text)
         self._idle.clear()
         self._wake.set()
         return seq
@@ -367,7 +389,7 @@ class GcsClient:
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout=10)
-        self._http.close()
+        self._link.close()
         self.outbox.close()
 
     def _backoff(self, attempts: int) -> float:
@@ -405,12 +427,12 @@ class GcsClient:
         t0 = time.perf_counter()
         try:
             for sha in dict.fromkeys(item.payload.get("images", [])):
-                r = self._http.put(f"{self.url}/api/v1/images/{sha}",
-                                   content=self.outbox.blob(sha),
-                                   headers={"Content-Type": "image/jpeg"})
-                self._check(r)
-            r = self._http.post(f"{self.url}/api/v1/alarms", json=item.payload)
-            self._check(r)
+                self._check(*self._link.request("PUT", f"/api/v1/images/{sha}",
+                                                self.outbox.blob(sha), "image/jpeg"))
+            body = item.body if item.body is not None else \
+                json.dumps(item.payload, allow_nan=False).encode("utf-8")
+            answer = self._check(*self._link.request("POST", "/api/v1/alarms", body,
+                                                     "application/json"))
             self.stats.request_latency.append(time.perf_counter() - t0)
         except _Permanent as exc:
             log.error("ground station refused alarm %s: %s (kept in the dead table)",
@@ -418,7 +440,7 @@ class GcsClient:
             self.outbox.dead(item, str(exc))
             self.stats.dead += 1
             return True
-        except (httpx.TransportError, _Retry, OSError) as exc:
+        except (LinkError, _Retry, OSError) as exc:
             self._link_failures += 1
             delay = self._backoff(item.attempts)
             if item.attempts == 0 or item.attempts % 10 == 0:
@@ -437,17 +459,19 @@ class GcsClient:
         self.stats.delivered += 1
         self.stats.delivery_latency.append(time.time() - item.created)
         if self.on_delivered is not None:
-            self.on_delivered(item.alarm_id, r.json())
+            self.on_delivered(item.alarm_id, json.loads(answer))
         return True
 
     @staticmethod
-    def _check(r: httpx.Response) -> None:
-        if r.status_code < 300:
-            return
-        detail = r.text[:300]
-        if r.status_code in (409, 413, 422) or (r.status_code == 400):
-            raise _Permanent(f"HTTP {r.status_code}: {detail}")
-        raise _Retry(f"HTTP {r.status_code}: {detail}")
+    def _check(status: int, body: bytes) -> bytes:
+        """``body`` of a 2xx; otherwise :class:`_Permanent` (refused for its content) or
+        :class:`_Retry`."""
+        if status < 300:
+            return body
+        detail = body[:300].decode("utf-8", "replace")
+        if status in (409, 413, 422) or (status == 400):
+            raise _Permanent(f"HTTP {status}: {detail}")
+        raise _Retry(f"HTTP {status}: {detail}")
 
 
 class _Retry(Exception):
