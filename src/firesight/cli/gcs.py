@@ -141,7 +141,8 @@ def _token_revoke(args: argparse.Namespace) -> int:
     store = Store(args.db)
     ok = store.revoke_token(args.name)
     store.close()
-    print("revoked" if ok else f"no token {args.name!r}")
+    print("revoked (a running station stops accepting it within 5 s)" if ok
+          else f"no token {args.name!r}")
     return 0 if ok else 1
 
 
