@@ -323,7 +323,10 @@ class Store(TokenStore, ImageStore):
         import asyncio
 
         files = {sha: self._known_file(sha) for sha in dict.fromkeys(a.images)}
-        if self._writer is None or any(v is None for v in files.values()):
+        # SQLite only: its listeners (the in-memory event hub) are safe to call on the loop;
+        # PostgreSQL's NOTIFY listener queries the database
+        if self._writer is None or self.dialect != "sqlite" or \
+                any(v is None for v in files.values()):
             return await asyncio.to_thread(self.upsert_alarm, a)
         enc = _encoded(a)
         res = await self._writer.submit_async(lambda c: self._upsert_tx(c, a, files, enc))
