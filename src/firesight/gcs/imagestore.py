@@ -26,7 +26,7 @@ from .images import (
 )
 from .store_base import NotFound, StoreError, StoreFull, valid_sha256
 
-__all__ = ["ImageStore"]
+__all__ = ["ImageStore", "FileCache"]
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +40,7 @@ def _nonempty(p: Path) -> bool:
         return False
 
 
-class _FileCache:
+class FileCache:
     """Header metadata of image files this process stored or read (bounded, least recently
     used dropped first): the alarm upload then needs no file read for its images' rows. Image
     files are immutable (named by their SHA-256) and the station never deletes them."""
@@ -75,7 +75,7 @@ class ImageStore:
     max_decoded_bytes: int
     _thumb_lock: Any
     _decode: Any
-    _files: _FileCache
+    _files: FileCache
 
     def image_path(self, sha256: str) -> Path:
         """Where the image with this SHA-256 is (or would be) stored."""

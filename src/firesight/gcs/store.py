@@ -21,6 +21,7 @@ validators (:mod:`.store_base`); :class:`Store` puts them together and keeps the
 
 from __future__ import annotations
 
+import asyncio
 import json
 import os
 import secrets
@@ -39,7 +40,7 @@ from ..errors import InputError
 from . import incidents as _incidents
 from .groupcommit import GroupWriter
 from .images import MAX_DECODED_BYTES, MAX_PIXELS, ByteBudget
-from .imagestore import ImageStore, _FileCache
+from .imagestore import FileCache, ImageStore
 from .merge import MergeRules
 from .migrations import MIGRATIONS
 from .store_base import (
@@ -195,7 +196,7 @@ class Store(TokenStore, ImageStore):
             self._write_lock = None
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
         self._thumb_lock = threading.Lock()
-        self._files = _FileCache()
+        self._files = FileCache()
         # decoded bytes in flight at once: one largest image, or many small ones (memory bound)
         self._decode = ByteBudget(self.max_decoded_bytes)
         if migrate:
@@ -320,8 +321,6 @@ class Store(TokenStore, ImageStore):
         to this process (uploaded to it, still on disk), the write is queued to the group writer
         from the event loop and awaited there (no worker thread); otherwise it runs in a worker
         thread. Answers only after the commit, as :meth:`upsert_alarm`."""
-        import asyncio
-
         files = {sha: self._known_file(sha) for sha in dict.fromkeys(a.images)}
         # SQLite only: its listeners (the in-memory event hub) are safe to call on the loop;
         # PostgreSQL's NOTIFY listener queries the database
