@@ -244,3 +244,84 @@ def test_incident_source_lists() -> None:
     assert incidents._with(raw, "uav-2") is raw  # unchanged: the stored value itself
     assert incidents._with(raw, "uav-0") == '["uav-0", "uav-1", "uav-2"]'
     assert incidents._with("[]", "x") == '["x"]'
+
+
+# --- the writer's direct SQLite statements ---------------------------------------------------
+
+
+_TIMES = {"received_at", "updated_at", "status_at", "opened_at", "at", "changed_at"}
+
+
+def _untimed(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _untimed(x) for k, x in v.items() if k not in _TIMES}
+    if isinstance(v, list):
+        return [_untimed(x) for x in v]
+    return v
+
+
+def _history(store: Store) -> Any:
+    alarms = [store.get_alarm(i) for i in sorted(store.all_alarm_ids())]
+    incs = [store.get_incident(i["incident_id"], with_alarms=False)
+            for i in store.list_incidents(limit=1000)]
+    return _untimed({"alarms": alarms, "incidents": sorted(incs, key=lambda d: d["incident_id"]),
+                     "tracks": store.uav_tracks()})
+
+
+def test_direct_sqlite_statements_store_what_sqlalchemy_stores(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from firesight.gcs import store as store_mod
+
+    def scenario(s: Store) -> list[Any]:
+        shas = [s.put_image(jpeg(k))[0] for k in range(4)]
+        out: list[Any] = []
+        ups = [
+            _up(1, images=[shas[0]], uav_position=(1.0, 2.0, 50.0)),
+            _up(2, images=[shas[1], shas[0]]),
+            AlarmUpload("uav-1-g001", "uav-1", 7.0, uav_state="confirmed", position=(12.0, 1.0),
+                        position_sigma=1.0, images=[shas[2]], message="later",
+                        evidence_urls=["https://example.org/a"]),
+            AlarmUpload("uav-1-g001", "uav-1", 3.0, message="older"),  # older: no rollback
+            _up(1, images=[shas[0]], uav_position=(1.0, 2.0, 50.0)),  # a retry
+            AlarmUpload("uav-1-g001", "uav-2", 9.0),  # another UAV's id
+            AlarmUpload("uav-2-r1-T1", "uav-2", 5.0),  # no position: source family
+            AlarmUpload("uav-2-r1-T2", "uav-2", 6.0, images=[shas[3]]),
+            AlarmUpload("uav-3-x", "uav-3", 8.0, position=(5000.0, 0.0), position_sigma=2.0),
+            AlarmUpload("uav-3-y", "uav-3", 8.0, images=["e" * 64]),  # image never uploaded
+        ]
+        for u in ups:
+            try:
+                out.append(s.upsert_alarm(u))
+            except (Conflict, NotFound) as exc:
+                out.append(type(exc).__name__)
+        s.set_status("uav-1-g002", "confirmed", "alice")
+        out.append(s.upsert_alarm(AlarmUpload("uav-1-g009", "uav-1", 9.0,
+                                              position=(11.0, 0.0), position_sigma=2.0)))
+        return out
+
+    from firesight.gcs.store_base import _FastSqlite, fast_sqlite
+
+    wrapped: list[Any] = []
+
+    def counted(c: Any) -> Any:
+        wrapped.append(fast_sqlite(c))
+        return wrapped[-1]
+
+    fast = Store(tmp_path / "fast.db")
+    slow_db = tmp_path / "slow.db"
+    try:
+        with monkeypatch.context() as m:
+            m.setattr(store_mod, "fast_sqlite", counted)
+            fast_out = scenario(fast)
+        assert wrapped and all(isinstance(w, _FastSqlite) for w in wrapped)
+        with monkeypatch.context() as m:  # the same through SQLAlchemy only
+            m.setattr(store_mod, "fast_sqlite", lambda c: c)
+            slow = Store(slow_db)
+            slow_out = scenario(slow)
+            slow_hist = _history(slow)
+            slow.close()
+        assert fast_out == slow_out
+        assert "Conflict" in fast_out and "NotFound" in fast_out and (False, False) in fast_out
+        assert _history(fast) == slow_hist
+    finally:
+        fast.close()

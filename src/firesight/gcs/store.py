@@ -51,6 +51,7 @@ from .store_base import (
     NotFound,
     StoreError,
     StoreFull,
+    fast_sqlite,
     one_line,
     sql,
     valid_evidence_url,
@@ -350,6 +351,7 @@ class Store(TokenStore, ImageStore):
         alarm's JSON columns (:func:`_encoded`, made before the transaction). Returns
         ``(created, changed, (incident_id, event) or None)``."""
         enc = enc or _encoded(a)
+        c = fast_sqlite(c)
         now = time.time()
         pos = a.position
         if a.images:

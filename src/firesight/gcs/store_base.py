@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import re
 from functools import lru_cache
+from typing import Any
 
 from sqlalchemy import TextClause, text
 
 from ..errors import FiresightError, InputError
 
 __all__ = ["StoreError", "StoreFull", "NotFound", "Conflict", "valid_id", "valid_sha256",
-           "valid_evidence_url", "ROLES", "STATUSES", "MAX_IMAGE_BYTES", "one_line", "sql"]
+           "valid_evidence_url", "ROLES", "STATUSES", "MAX_IMAGE_BYTES", "one_line", "sql",
+           "fast_sqlite"]
 
 MAX_IMAGE_BYTES = 8 * 1024 * 1024
 """Default size limit of one evidence image."""
@@ -90,3 +92,60 @@ def one_line(exc: BaseException) -> str:
     """The first line of an error message (SQLAlchemy appends SQL and a link on more lines)."""
     text_ = str(getattr(exc, "orig", None) or exc).strip().splitlines()
     return text_[0] if text_ else type(exc).__name__
+
+
+class _RawResult:
+    """What the store reads of a result (``rowcount``, ``first``, ``scalar``, ``all``,
+    iteration), from a DBAPI cursor."""
+
+    __slots__ = ("_cur",)
+
+    def __init__(self, cur: Any):
+        self._cur = cur
+
+    @property
+    def rowcount(self) -> int:
+        return int(self._cur.rowcount)
+
+    def first(self) -> Any:
+        rows = self._cur.fetchall()  # all: a RETURNING statement is stepped to its end
+        return rows[0] if rows else None
+
+    def scalar(self) -> Any:
+        row = self.first()
+        return None if row is None else row[0]
+
+    def all(self) -> list[Any]:
+        return list(self._cur.fetchall())
+
+    def __iter__(self) -> Any:
+        return iter(self._cur.fetchall())
+
+
+class _FastSqlite:
+    """An SQLite connection of the store whose :func:`sql` statements run on the DBAPI
+    connection itself — ``:name`` parameters are sqlite3's own — skipping SQLAlchemy's work per
+    statement (≈ 10–18 µs each, a dozen statements per alarm in the one writer). Anything else
+    (expanding ``IN`` lists, other clauses) goes through SQLAlchemy; both share the transaction."""
+
+    __slots__ = ("_conn", "_raw", "dialect")
+
+    def __init__(self, conn: Any):
+        self._conn = conn
+        self._raw = conn.connection.driver_connection
+        self.dialect = conn.dialect
+
+    def execute(self, stmt: Any, params: Any = None) -> Any:
+        if isinstance(stmt, TextClause) and \
+                not any(b.expanding for b in stmt._bindparams.values()):
+            return _RawResult(self._raw.execute(stmt.text, params or {}))
+        return self._conn.execute(stmt, params)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._conn, name)
+
+
+def fast_sqlite(conn: Any) -> Any:
+    """``conn`` for the store's hot write path: on SQLite a :class:`_FastSqlite` over it, on
+    other databases ``conn`` itself."""
+    return _FastSqlite(conn) if conn.dialect.name == "sqlite" else conn
