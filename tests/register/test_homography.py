@@ -16,6 +16,9 @@ from firesight.errors import ConfigError, InputError
 from firesight.register.calibration import Calibration, load_calibration, save_calibration
 from firesight.register.homography import (
     apply_homography,
+    board_rotation_deg,
+    find_pattern,
+    fit_board_labelling,
     fit_homography_dlt,
     fit_homography_pattern,
     fit_homography_ransac,
@@ -145,6 +148,95 @@ def test_pattern_pair_recovers_h():
                                atol=0.5)
     with pytest.raises(InputError, match="not found"):
         fit_homography_pattern(np.full((200, 200), 128, np.uint8), thermal)
+
+
+def _board_pair(shift: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A rendered visible board and its inverted (heated) thermal view through a known H, the
+    thermal board moved by a sub-pixel ``shift``-dependent offset."""
+    board = chessboard()
+    s = np.array([[1.2, 0.05, 80], [-0.03, 1.15, 60], [1e-5, 2e-5, 1.0]])
+    visible = cv2.warpPerspective(board, s, (800, 600), borderValue=255)
+    h_true = np.array([[0.3, 0.01, 5.0 + 0.37 * shift], [-0.005, 0.31, 4.0 + 0.21 * shift],
+                       [0, 0, 1.0]])
+    thermal = 255 - cv2.warpPerspective(visible, h_true, (260, 200), flags=cv2.INTER_AREA,
+                                        borderValue=255)
+    return visible, thermal, h_true
+
+
+@pytest.mark.parametrize("shift", range(6))
+def test_pattern_labelling_is_chosen_upright_not_by_error(shift):
+    """Both corner orderings of the thermal board (as found, turned 180°) are exact homographies
+    of a planar grid: their errors differ only by detection noise (here < 2 %), so the smaller
+    error picks the 180°-turned H about half the time (shifts 1, 4, 5 with OpenCV 4.x before
+    the fix). The upright rule recovers the true H in every case."""
+    visible, thermal, h_true = _board_pair(shift)
+    pv, pt = find_pattern(visible, (9, 6)), find_pattern(thermal, (9, 6))
+    e = [transfer_errors(fit_homography_dlt(pv, c), pv, c).mean() for c in (pt, pt[::-1])]
+    assert abs(e[0] - e[1]) < 0.02 * min(e)  # the error cannot tell the two apart
+    fit = fit_homography_pattern(visible, thermal, (9, 6))
+    pts = np.array([[300.0, 250], [500, 300], [400, 420]])
+    np.testing.assert_allclose(apply_homography(fit.H, pts), apply_homography(h_true, pts),
+                               atol=0.5)
+    assert abs(board_rotation_deg(fit.H, pv.mean(0))) < 5.0
+
+
+def test_pattern_mount_rotation_escape_hatch():
+    """A thermal camera mounted upside down: ``mount_rotation_deg=180`` recovers the true H
+    (turning the image by 180°); the default upright rule then keeps the other labelling."""
+    visible, thermal, h_true = _board_pair(0)
+    w, h = thermal.shape[1], thermal.shape[0]
+    turn = np.array([[-1.0, 0, w - 1], [0, -1, h - 1], [0, 0, 1]])
+    upside_down, h_turned = cv2.rotate(thermal, cv2.ROTATE_180), turn @ h_true
+    pts = np.array([[300.0, 250], [500, 300], [400, 420]])
+    fit = fit_homography_pattern(visible, upside_down, (9, 6), mount_rotation_deg=180.0)
+    np.testing.assert_allclose(apply_homography(fit.H, pts), apply_homography(h_turned, pts),
+                               atol=0.5)
+    assert abs(abs(board_rotation_deg(fit.H, pts.mean(0))) - 180.0) < 5.0
+    upright = fit_homography_pattern(visible, upside_down, (9, 6))  # wrong for this rig
+    assert abs(board_rotation_deg(upright.H, pts.mean(0))) < 5.0
+    assert np.abs(apply_homography(upright.H, pts) - apply_homography(h_turned, pts)).max() > 10
+    with pytest.raises(InputError, match="mount_rotation_deg"):
+        fit_homography_pattern(visible, thermal, (9, 6), mount_rotation_deg=float("nan"))
+
+
+def test_calibrate_cli_pattern_mount_rotation(tmp_path):
+    """End to end: ``firesight calibrate --pattern-visible/--pattern-thermal`` (OpenCV mode)
+    writes the true H for an upright pair, and for an upside-down thermal camera with
+    ``--mount-rotation 180``."""
+    visible, thermal, h_true = _board_pair(1)  # a shift where the smaller error was wrong
+    w, h = thermal.shape[1], thermal.shape[0]
+    turn = np.array([[-1.0, 0, w - 1], [0, -1, h - 1], [0, 0, 1]])
+    pts = np.array([[300.0, 250], [500, 300], [400, 420]])
+    cv2.imwrite(str(tmp_path / "v.png"), visible)
+    for name, img, truth, extra in (("t.png", thermal, h_true, []),
+                                    ("u.png", cv2.rotate(thermal, cv2.ROTATE_180), turn @ h_true,
+                                     ["--mount-rotation", "180"])):
+        cv2.imwrite(str(tmp_path / name), img)
+        out = tmp_path / f"{name}.toml"
+        assert main(["calibrate", "--pattern-visible", str(tmp_path / "v.png"),
+                     "--pattern-thermal", str(tmp_path / name), "--out", str(out), *extra]) == 0
+        np.testing.assert_allclose(apply_homography(load_calibration(out).H, pts),
+                                   apply_homography(truth, pts), atol=0.5)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-80, 80), st.floats(-180, 180), st.floats(0.05, 0.5),
+       st.integers(0, 2**31 - 1), st.booleans())
+def test_board_labelling_keeps_the_rotation_nearest_the_mount(theta, mount, scale, seed, rev):
+    """Property: corners of a planar grid seen through a similarity turned by ``mount + theta``
+    (|theta| < 90°) plus noise, given in either order, are relabelled so that H turns by
+    ``mount + theta`` — the labelling nearest the mount rotation — whatever the errors say."""
+    rng = np.random.default_rng(seed)
+    src = grid() + rng.normal(0, 0.5, (54, 2))
+    a = np.radians(mount + theta)
+    c, s = np.cos(a) * scale, np.sin(a) * scale
+    h = np.array([[c, -s, 80.0], [s, c, 60.0], [0, 0, 1]])
+    dst = apply_homography(h, grid()) + rng.normal(0, 0.1, (54, 2))
+    fit = fit_board_labelling(src, dst[::-1] if rev else dst, "pattern",
+                              mount_rotation_deg=mount)
+    np.testing.assert_allclose(fit.dst, dst)
+    rot = board_rotation_deg(fit.H, src.mean(0))
+    assert abs((rot - mount - theta + 180) % 360 - 180) < 5.0
 
 
 def test_calibrate_cli_and_bad_points(tmp_path, capsys):

@@ -52,6 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="how the board is found: opencv = cv2.findChessboardCorners/…SB "
                    "(default); lattice = the lattice of warm (thermal) / dark (visible) squares, "
                    "for heated boards that show as blobs in the thermal image")
+    p.add_argument("--mount-rotation", type=float, default=0.0, metavar="DEG",
+                   help="roll of the thermal camera relative to the visible one as mounted "
+                   "(default 0: upright to each other; 180: one mounted upside down); picks "
+                   "which of the board's two 180°-apart labellings is right")
     p.add_argument("--content", type=Path, nargs="+", metavar="FOLDER",
                    help="fit H from the image content of these visible+thermal pair folders "
                    "(rgb.* + temperature_c.tiff or thermal.*; a folder of such folders works)")
@@ -115,7 +119,8 @@ def calibrate(args: argparse.Namespace) -> int:
             raise SourceError(str(bad), "not a readable image")
         if args.pattern_detector == "lattice":
             fit, bv, bt = fit_homography_board(
-                vi, ti, (cols, rows), names=(str(args.pattern_visible), str(args.pattern_thermal)))
+                vi, ti, (cols, rows), names=(str(args.pattern_visible), str(args.pattern_thermal)),
+                mount_rotation_deg=args.mount_rotation)
             half = (cols + 1) * (rows + 1) // 2
             flipped = not np.array_equal(fit.dst, bt.corners)
             print(f"board found: visible {bv.found} of {half} dark squares "
@@ -124,7 +129,7 @@ def calibrate(args: argparse.Namespace) -> int:
                   f"{'light' if flipped else 'dark'} ones")
             method = "pattern-lattice"
         else:
-            fit = fit_homography_pattern(vi, ti, (cols, rows))
+            fit = fit_homography_pattern(vi, ti, (cols, rows), args.mount_rotation)
             method = "pattern"
         h, vis, th = fit.H, fit.src, fit.dst
         vis_img = vis_img or args.pattern_visible

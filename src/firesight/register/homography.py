@@ -10,7 +10,8 @@ In homogeneous pixel coordinates ``s·q_IR = H·q_vis``. Three ways to get H:
     singular value, then de-normalised. :func:`fit_homography_ransac` — RANSAC over minimal
     4-point DLT fits for noisy or wrong picks, refit on the inliers.
 (c) :func:`fit_homography_pattern` — a chessboard seen by both cameras
-    (``cv2.findChessboardCorners``), then (b).
+    (``cv2.findChessboardCorners``), then (b); the two images may label the board 180° apart,
+    resolved by the camera mount, not by the error (:func:`fit_board_labelling`).
 
 Degenerate input — fewer than 4 points, non-finite values, all points collinear (or coincident),
 or a rank-deficient DLT system — raises :class:`~firesight.errors.InputError` naming the input.
@@ -31,6 +32,8 @@ __all__ = [
     "fit_homography_dlt",
     "fit_homography_ransac",
     "fit_homography_pattern",
+    "fit_board_labelling",
+    "board_rotation_deg",
     "find_pattern",
     "apply_homography",
     "transfer_errors",
@@ -225,17 +228,62 @@ def find_pattern(image: np.ndarray, pattern: tuple[int, int], name: str = "image
     raise InputError(name, f"chessboard of {pattern[0]}×{pattern[1]} inner corners not found")
 
 
+def board_rotation_deg(h: np.ndarray, at: np.ndarray) -> float:
+    """Rotation (degrees, −180…180) of the local linear part of H at the point ``at``: the
+    direction into which H maps the image x axis there."""
+    p = np.asarray(at, np.float64)
+    e = 1.0
+    q0, qx = apply_homography(h, np.array([p, p + [e, 0]]))
+    v = qx - q0
+    return float(np.degrees(np.arctan2(v[1], v[0])))
+
+
+def fit_board_labelling(src: np.ndarray, dst: np.ndarray, method: str,
+                        mount_rotation_deg: float = 0.0) -> HomographyFit:
+    """H (``dst ≅ H·src``) from the inner corners of one chessboard found in two images, with
+    the target corners in the labelling that matches the camera mount.
+
+    A chessboard's corner grid is symmetric under a 180° turn, so a detector may label the same
+    board from either end in the two images: ``dst`` as found, or reversed (row-major corners
+    reversed = the board turned 180°). *The transfer error cannot decide which is right*: the
+    turned labelling is the true H composed with the board's 180° point reflection (an affine
+    map of the board plane), so both are exact homographies of a planar grid and their errors
+    differ only by detection noise and lens distortion — the smaller one is a coin toss. What
+    does decide it is the rig: the visible and thermal cameras of one head are mounted upright
+    to each other, so the true H turns the image by little and the wrong one by ≈ 180°. Of the
+    two labellings, the one whose H turns the image (:func:`board_rotation_deg` at the centre
+    of ``src``) by the angle nearest ``mount_rotation_deg`` is kept.
+
+    ``mount_rotation_deg``: the thermal image's roll relative to the visible one as mounted —
+    0 (default) for an upright head, 180 if one camera is mounted upside down; it only has to be
+    within 90° of the truth. ``method`` names the fit (``HomographyFit.method``).
+    Raises InputError when ``mount_rotation_deg`` is not finite or both fits are degenerate."""
+    if not np.isfinite(mount_rotation_deg):
+        raise InputError("mount_rotation_deg", f"must be a finite angle, got {mount_rotation_deg}")
+    s = np.asarray(src, np.float64)
+    centre = s.mean(0)
+    best = None
+    for cand in (np.asarray(dst, np.float64), np.asarray(dst, np.float64)[::-1]):
+        h = _dlt(s, cand)
+        if h is None:
+            continue
+        off = abs((board_rotation_deg(h, centre) - mount_rotation_deg + 180.0) % 360.0 - 180.0)
+        if best is None or off < best[0]:
+            best = (off, h, cand)
+    if best is None:
+        raise InputError("pattern images", "board corners are degenerate")
+    _, h, cand = best
+    err = transfer_errors(h, s, cand)
+    return HomographyFit(h, np.ones(len(s), bool), err, method, s, cand)
+
+
 def fit_homography_pattern(visible: np.ndarray, thermal: np.ndarray,
-                           pattern: tuple[int, int] = (9, 6)) -> HomographyFit:
+                           pattern: tuple[int, int] = (9, 6),
+                           mount_rotation_deg: float = 0.0) -> HomographyFit:
     """(c): H from a chessboard seen in both images. OpenCV may order the corners of the two
-    views from opposite ends; both orders are fitted and the one with the smaller error kept."""
+    views from opposite ends; of the two orders, the one whose H turns the image by the angle
+    nearest ``mount_rotation_deg`` (0 = cameras upright to each other) is kept — not the one
+    with the smaller error, which cannot tell them apart (:func:`fit_board_labelling`)."""
     pv = find_pattern(visible, pattern, "visible pattern image")
     pt = find_pattern(thermal, pattern, "thermal pattern image")
-    best = None
-    for cand in (pt, pt[::-1]):
-        h = fit_homography_dlt(pv, cand)
-        err = transfer_errors(h, pv, cand)
-        if best is None or err.mean() < best.errors.mean():
-            best = HomographyFit(h, np.ones(len(pv), bool), err, "pattern", pv, cand)
-    assert best is not None
-    return best
+    return fit_board_labelling(pv, pt, "pattern", mount_rotation_deg)

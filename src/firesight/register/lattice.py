@@ -49,7 +49,8 @@ inner corners follow. Method (our own construction from standard parts):
 DLT to the 54 (for 9×6) corner pairs. The two bands may label the board 180° apart (step 3);
 both labellings are fitted and the one whose H turns the image by less (co-mounted cameras of
 one head are upright with respect to each other) is kept — not the one with the smaller error,
-which cannot tell them apart (both are exact homographies of a planar grid).
+which cannot tell them apart (both are exact homographies of a planar grid). The rule is
+:func:`~firesight.register.homography.fit_board_labelling`, shared with the OpenCV mode.
 
 A board that is not found raises :class:`~firesight.errors.InputError` naming the image.
 """
@@ -66,7 +67,13 @@ from scipy import ndimage as ndi
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
-from .homography import HomographyFit, _dlt, apply_homography, transfer_errors
+from .homography import (
+    HomographyFit,
+    _dlt,
+    apply_homography,
+    board_rotation_deg,
+    fit_board_labelling,
+)
 
 __all__ = [
     "BoardCorners",
@@ -477,37 +484,19 @@ def _neighbour_check(corners: np.ndarray, refined: np.ndarray, grid: np.ndarray,
     return out, ok
 
 
-def board_rotation_deg(h: np.ndarray, at: np.ndarray) -> float:
-    """Rotation (degrees, −180…180) of the local linear part of H at the point ``at``."""
-    p = np.asarray(at, np.float64)
-    e = 1.0
-    q0, qx = apply_homography(h, np.array([p, p + [e, 0]]))
-    v = qx - q0
-    return float(np.degrees(np.arctan2(v[1], v[0])))
-
-
 def fit_homography_board(visible: np.ndarray, thermal: np.ndarray,
                          pattern: tuple[int, int] = (9, 6),
                          names: tuple[str, str] = ("visible pattern image",
                                                    "thermal pattern image"),
+                         mount_rotation_deg: float = 0.0,
                          ) -> tuple[HomographyFit, BoardCorners, BoardCorners]:
     """H (visible → thermal) from the board found by :func:`find_board_lattice` in both images
     (``names`` name them in errors); of the two labellings of the thermal board (as is, turned
-    180°) the one whose H rotates the image less is kept (module docstring). Returns the fit
-    (``dst`` = the thermal corners in the kept labelling) and both detections."""
+    180°) the one whose H turns the image by the angle nearest ``mount_rotation_deg`` (0 =
+    cameras upright to each other) is kept (:func:`~firesight.register.homography.
+    fit_board_labelling`, shared with the OpenCV mode). Returns the fit (``dst`` = the thermal
+    corners in the kept labelling) and both detections."""
     bv = find_board_lattice(visible, pattern, band="visible", name=names[0])
     bt = find_board_lattice(thermal, pattern, band="thermal", name=names[1])
-    pv = bv.corners
-    best = None
-    for cand in (bt.corners, bt.corners[::-1]):  # row-major grid reversed = board turned 180°
-        h = _dlt(pv, cand)
-        if h is None:
-            continue
-        rot = abs(board_rotation_deg(h, pv.mean(0)))
-        if best is None or rot < best[0]:
-            best = (rot, h, cand)
-    if best is None:
-        raise InputError("pattern images", "board corners are degenerate")
-    _, h, cand = best
-    err = transfer_errors(h, pv, cand)
-    return HomographyFit(h, np.ones(len(pv), bool), err, "board-lattice", pv, cand), bv, bt
+    fit = fit_board_labelling(bv.corners, bt.corners, "board-lattice", mount_rotation_deg)
+    return fit, bv, bt
