@@ -5,7 +5,9 @@ same order; e.g. ``../shared/data/registration/*/correspondences.json``), from a
 seen in a visible and a thermal image (``--pattern-visible IMG --pattern-thermal IMG``; with
 ``--pattern-detector lattice`` the board is found from the lattice of one square colour — the
 warm squares of a heated board in the thermal image, the dark squares in the visible one,
-:mod:`firesight.register.lattice` — instead of OpenCV's chessboard detectors), or from
+:mod:`firesight.register.lattice` — instead of OpenCV's chessboard detectors; the board's two
+180°-apart labellings are told apart by the camera mount, upright unless ``--mount-rotation
+DEG``, not by the error: :func:`firesight.register.homography.fit_board_labelling`), or from
 the content of ordinary scene pairs of a fixed camera head (``--content FOLDER…``: triplet
 folders with ``rgb.*`` and ``temperature_c.tiff`` or ``thermal.*``, or folders of such;
 edge-image ECC, :mod:`firesight.register.content`). Image
