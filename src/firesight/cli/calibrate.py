@@ -5,7 +5,9 @@ same order; e.g. ``../shared/data/registration/*/correspondences.json``), from a
 seen in a visible and a thermal image (``--pattern-visible IMG --pattern-thermal IMG``; with
 ``--pattern-detector lattice`` the board is found from the lattice of one square colour — the
 warm squares of a heated board in the thermal image, the dark squares in the visible one,
-:mod:`firesight.register.lattice` — instead of OpenCV's chessboard detectors), or from
+:mod:`firesight.register.lattice` — instead of OpenCV's chessboard detectors; the board's two
+180°-apart labellings are told apart by the camera mount, upright unless ``--mount-rotation
+DEG``, not by the error: :func:`firesight.register.homography.fit_board_labelling`), or from
 the content of ordinary scene pairs of a fixed camera head (``--content FOLDER…``: triplet
 folders with ``rgb.*`` and ``temperature_c.tiff`` or ``thermal.*``, or folders of such;
 edge-image ECC, :mod:`firesight.register.content`). Image
@@ -52,6 +54,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="how the board is found: opencv = cv2.findChessboardCorners/…SB "
                    "(default); lattice = the lattice of warm (thermal) / dark (visible) squares, "
                    "for heated boards that show as blobs in the thermal image")
+    p.add_argument("--mount-rotation", type=float, default=0.0, metavar="DEG",
+                   help="roll of the thermal camera relative to the visible one as mounted "
+                   "(default 0: upright to each other; 180: one mounted upside down); picks "
+                   "which of the board's two 180°-apart labellings is right")
     p.add_argument("--content", type=Path, nargs="+", metavar="FOLDER",
                    help="fit H from the image content of these visible+thermal pair folders "
                    "(rgb.* + temperature_c.tiff or thermal.*; a folder of such folders works)")
@@ -115,7 +121,8 @@ def calibrate(args: argparse.Namespace) -> int:
             raise SourceError(str(bad), "not a readable image")
         if args.pattern_detector == "lattice":
             fit, bv, bt = fit_homography_board(
-                vi, ti, (cols, rows), names=(str(args.pattern_visible), str(args.pattern_thermal)))
+                vi, ti, (cols, rows), names=(str(args.pattern_visible), str(args.pattern_thermal)),
+                mount_rotation_deg=args.mount_rotation)
             half = (cols + 1) * (rows + 1) // 2
             flipped = not np.array_equal(fit.dst, bt.corners)
             print(f"board found: visible {bv.found} of {half} dark squares "
@@ -124,7 +131,7 @@ def calibrate(args: argparse.Namespace) -> int:
                   f"{'light' if flipped else 'dark'} ones")
             method = "pattern-lattice"
         else:
-            fit = fit_homography_pattern(vi, ti, (cols, rows))
+            fit = fit_homography_pattern(vi, ti, (cols, rows), args.mount_rotation)
             method = "pattern"
         h, vis, th = fit.H, fit.src, fit.dst
         vis_img = vis_img or args.pattern_visible
