@@ -230,3 +230,28 @@ def test_registration_slack_removes_the_change_a_misregistration_explains():
     kept = registration_slack(prev, flicker, 0.5)
     np.testing.assert_allclose((flicker - kept)[:, 4:7], 0.3, atol=1e-6)
     assert registration_slack(prev, cur, 0.0) is prev
+
+
+@pytest.mark.parametrize("fitter", [fit_affine_features, fit_homography_features])
+def test_the_working_size_cache_gives_the_same_fits_and_is_used(fitter):
+    """``cache``: along a stream, each frame's working-size image is reused as the next call's
+    previous one — the same fits as without the cache; and the cached image really is what the
+    next call tracks from (a planted wrong one changes the fit)."""
+    frames = [_texture(seed=0)]
+    for k in range(1, 5):
+        frames.append(_move(frames[0], np.array([[1, 0, -3.0 * k], [0, 1, 2.0 * k]])))
+    cache: dict = {}
+    for a, b in zip(frames, frames[1:], strict=False):
+        plain, cached = fitter(a, b), fitter(a, b, cache=cache)
+        assert cache["src"] is b
+        assert plain.tracked == cached.tracked and plain.inliers == cached.inliers
+        for x, y in ((plain.affine, cached.affine), (plain.homography, cached.homography)):
+            assert (x is None) == (y is None) and (x is None or np.array_equal(x, y))
+        assert plain.residual == cached.residual or np.isnan(plain.residual)
+    # the cache is keyed on the array object: plant another view for frames[-1]
+    cache["small"] = cv2.resize(frames[0], cache["size"], interpolation=cv2.INTER_AREA)
+    planted = fitter(frames[-1], frames[-1], cache=cache)
+    assert planted.map is not None
+    assert np.abs(planted.map - np.eye(3)).max() > 1.0  # tracked from frames[0]: a 12 px shift
+    again = fitter(frames[-1], frames[-1].copy(), cache={})  # an equal copy: no reuse, identity
+    assert again.map is not None and np.abs(again.map - np.eye(3)).max() < 0.05

@@ -265,3 +265,20 @@ def test_uav_motion_keys_of_the_motion_section():
     assert (plus.model, plus.compensation, plus.residual_gate) == ("homography", "frame", 0.75)
     thesis = make_detector("visible").config.motion.camera  # the thesis method is unchanged
     assert (thesis.model, thesis.compensation, thesis.residual_gate) == ("hs", "mass", 0.0)
+
+
+def test_region_decision_keeps_whole_components_and_nothing_without_motion():
+    """``support.region_fraction``: a colour component is kept whole iff enough of it moves;
+    with no fire-moving pixel at all the result is empty (the fast path skips the labelling)."""
+    det = make_detector("visible-plus-lab")
+    colour = np.zeros((40, 60), bool)
+    colour[5:15, 5:15] = True  # 100 px
+    colour[20:30, 30:50] = True  # 200 px
+    cand = np.zeros_like(colour)
+    cand[5:10, 5:15] = True  # half of the first component
+    cand[20:22, 30:35] = True  # 5 % of the second
+    out = det._region_decision(colour, cand, 0.3)
+    assert out.dtype == bool and out.shape == colour.shape
+    assert np.array_equal(out[:16], colour[:16]) and not out[16:].any()
+    empty = det._region_decision(colour, np.zeros_like(colour), 0.3)
+    assert empty.dtype == bool and empty.shape == colour.shape and not empty.any()

@@ -66,6 +66,7 @@ def fit_affine_features(
     max_side: int = 400,
     min_points: int = 12,
     ransac_px: float = 1.0,
+    cache: dict | None = None,
 ) -> CameraFit:
     """Affine camera flow between two grey frames (uint8 or float in [0, 1]) from corners.
 
@@ -74,8 +75,13 @@ def fit_affine_features(
     reprojection threshold at that size. Fewer than ``min_points`` tracked corners or RANSAC
     inliers give ``affine = None`` (a textureless or blurred view): the caller falls back to
     another estimate.
+
+    ``cache``: a dict the caller keeps between calls on consecutive frames of one stream (a
+    pure speed-up, the same result): the working-size image of ``current`` is kept in it and
+    reused when the next call's ``previous`` is that same array object (which the caller must
+    not modify in place meanwhile).
     """
-    tracks = _track(previous, current, max_corners, max_side, min_points)
+    tracks = _track(previous, current, max_corners, max_side, min_points, cache)
     if isinstance(tracks, CameraFit):
         return tracks
     a, b, tracked, px = tracks
@@ -89,6 +95,7 @@ def fit_homography_features(
     max_side: int = 400,
     min_points: int = 12,
     ransac_px: float = 1.0,
+    cache: dict | None = None,
 ) -> CameraFit:
     """Homography camera model between two grey frames from the corners of
     :func:`fit_affine_features` (same parameters), by RANSAC (``cv2.findHomography``).
@@ -96,8 +103,9 @@ def fit_homography_features(
     A homography that is implausible as a camera motion — it folds the frame (a corner behind
     the camera or the frame's orientation flipped) — or that has fewer than ``min_points``
     inliers is replaced by the affine fit of the same corners (``homography`` None).
+    ``cache``: as in :func:`fit_affine_features`.
     """
-    tracks = _track(previous, current, max_corners, max_side, min_points)
+    tracks = _track(previous, current, max_corners, max_side, min_points, cache)
     if isinstance(tracks, CameraFit):
         return tracks
     a, b, tracked, px = tracks
@@ -113,18 +121,24 @@ def fit_homography_features(
     return CameraFit(None, tracked, n_in, hom, residual)
 
 
-def _track(previous, current, max_corners, max_side, min_points):
+def _track(previous, current, max_corners, max_side, min_points, cache=None):
     """Corners of ``previous`` tracked into ``current``: ``(previous positions, current
     positions, number tracked, full-resolution px per working px)``, or a model-less
-    :class:`CameraFit` when too few corners were found or tracked."""
+    :class:`CameraFit` when too few corners were found or tracked. ``cache``: see
+    :func:`fit_affine_features`."""
     if previous.shape != current.shape or previous.ndim != 2:
         raise InputError("current", f"expected two grey frames of one size, got "
                          f"{previous.shape} and {current.shape}")
     h, w = current.shape
     scale = max(1.0, max(h, w) / float(max_side))
     size = (max(8, round(w / scale)), max(8, round(h / scale)))
-    p0_img, p1_img = (_as_u8(cv2.resize(x, size, interpolation=cv2.INTER_AREA))
-                      for x in (previous, current))
+    if cache is not None and cache.get("src") is previous and cache.get("size") == size:
+        p0_img = cache["small"]
+    else:
+        p0_img = _as_u8(cv2.resize(previous, size, interpolation=cv2.INTER_AREA))
+    p1_img = _as_u8(cv2.resize(current, size, interpolation=cv2.INTER_AREA))
+    if cache is not None:
+        cache.update(src=current, size=size, small=p1_img)
     sx, sy = w / size[0], h / size[1]
     corners = cv2.goodFeaturesToTrack(p0_img, max_corners, 0.01, 7, blockSize=7)
     if corners is None or len(corners) < min_points:

@@ -119,6 +119,7 @@ class VisibleDetector(Detector):
     def reset(self) -> None:
         self.tail.reset()
         self._state = _MotionState()
+        self._track_cache: dict = {}  # working-size grey of gray_full (fit_*_features)
         self.last_camera_fit: CameraFit | None = None
         #: Diagnostics of the last frame (camera flow, f_α, CG iterations and residual).
         self.last: dict[str, float] = {}
@@ -291,7 +292,7 @@ class VisibleDetector(Detector):
             return None
         if model != "hs" and prev is not None:
             fitter = fit_homography_features if model == "homography" else fit_affine_features
-            fit = fitter(prev, gray)
+            fit = fitter(prev, gray, cache=self._track_cache)
             self.last_camera_fit = fit
             if fit.map is not None:
                 return fit.map
@@ -363,6 +364,10 @@ class VisibleDetector(Detector):
 
     def _region_decision(self, colour: np.ndarray, candidate: np.ndarray, fraction: float):
         """Keep each colour component whole iff ≥ ``fraction`` of it is fire-moving."""
+        if not candidate.any():
+            # no fire-moving pixel: no component is kept (the result of the labelling below,
+            # without labelling the whole colour mask — most frames of a search)
+            return np.zeros_like(colour)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(colour.view(np.uint8),
                                                                connectivity=8)
         if n <= 1:

@@ -119,6 +119,13 @@ class SimParams:
     ``perception``: ``"detector"`` (render every frame and run the detector) or ``"oracle"`` (no
     rendering: sightings from the truth, :mod:`firesight.uav.oracle` — for mission/estimation
     studies over many runs).
+    ``detect``: ``"every"`` (render and detect every camera frame, the default) or ``"mission"``
+    (render and detect only in the states whose frames the mission reads — search, hover and
+    observe — and in settle, which warms the detector up before the hover; the detector is
+    reset when detection resumes. Frames are skipped only without a frame sink: with the
+    onboard video every frame is processed. A speed option: it changes the run's outputs —
+    detections in take-off, transit, approach and return are no longer made or logged, and the
+    scene's per-frame random draws shift).
     """
 
     physics_hz: float = 200.0
@@ -133,6 +140,7 @@ class SimParams:
     estimator: str = "truth"
     extent_sigma: float = 0.1
     perception: str = "detector"
+    detect: str = "every"
 
     def __post_init__(self) -> None:
         if self.estimator not in ("truth", "kf"):
@@ -140,6 +148,8 @@ class SimParams:
         if self.perception not in ("detector", "oracle"):
             raise ConfigError("sim.perception", f"must be 'detector' or 'oracle', got "
                               f"{self.perception!r}")
+        if self.detect not in ("every", "mission"):
+            raise ConfigError("sim.detect", f"must be 'every' or 'mission', got {self.detect!r}")
         if not 0 <= self.extent_sigma <= 1:
             raise ConfigError("sim.extent_sigma", f"must be in [0, 1], got {self.extent_sigma}")
         if not self.physics_hz >= 200:

@@ -53,6 +53,9 @@ _NEAR_FIRE = (State.APPROACH, State.SETTLE, State.HOVER, State.OBSERVE)
 first viewpoint is reached (a candidate found closer than the radius is left first on the
 shortest line; counted apart). Circling a distractor near an unknown fire is not counted, as
 the search passing over a fire is not."""
+_PERCEIVE = (State.SEARCH, State.SETTLE, State.HOVER, State.OBSERVE)
+"""``sim.detect = "mission"``: the states whose frames are rendered and detected (the mission
+reads sightings in search, hover and observe; settle warms the motion detector up)."""
 
 
 @dataclass
@@ -117,6 +120,8 @@ class Simulator:
         self.nav: Navigation | None = None
         self._front_ref: tuple[Any, np.ndarray, np.ndarray] | None = None
         self._front_seg = 0
+        self._idle = False  # sim.detect = "mission": frames are being skipped
+        self._skipped = 0
 
     # ------------------------------------------------------------------ perception
     def _measured_pose(self, s: Sequence[float]) -> Pose:
@@ -304,11 +309,13 @@ class Simulator:
                              *out.commands, state_code[mission.state], float(hovering)))
             if (self.render or self.oracle is not None) and t + dt >= next_frame - 1e-9:
                 next_frame += frame_period
-                ms, fire_seen = (self._frame(t + dt, frame_idx, state, records) if self.render
-                                 else self._oracle_frame(t + dt, frame_idx, state, records))
-                det_ms.append(ms)
-                if fire_seen and first_fire_t is None:
-                    first_fire_t = t + dt
+                if not self._skip_frame():
+                    ms, fire_seen = (self._frame(t + dt, frame_idx, state, records)
+                                     if self.render
+                                     else self._oracle_frame(t + dt, frame_idx, state, records))
+                    det_ms.append(ms)
+                    if fire_seen and first_fire_t is None:
+                        first_fire_t = t + dt
                 frame_idx += 1
             if len(mission.events) > n_events:
                 records.extend(mission.events[n_events:])
@@ -328,6 +335,22 @@ class Simulator:
         summary = self._summary(log, t + dt, wall, frame_idx, det_ms, first_fire_t, hover_err)
         records.append({"t": round(t + dt, 4), "type": "summary", **summary})
         return SimResult(sc, log, records, mission.alarms, summary, self.path.waypoints, det_ms)
+
+    def _skip_frame(self) -> bool:
+        """``sim.detect = "mission"``: skip this camera frame (neither rendered nor detected)
+        outside :data:`_PERCEIVE`; the detector is reset when detection resumes (its previous
+        frame is then seconds old). Never with a frame sink or without rendering."""
+        if self.sc.sim.detect != "mission" or self.frame_sinks or not self.render:
+            return False
+        if self.mission.phase in _PERCEIVE:
+            if self._idle:
+                assert self.detector is not None
+                self.detector.reset()
+                self._idle = False
+            return False
+        self._idle = True
+        self._skipped += 1
+        return True
 
     def _point_gimbal(self, est: Pose) -> None:
         """A gimbal camera looks at the candidate / confirmed fire while confirming/observing,
@@ -508,6 +531,8 @@ class Simulator:
             "cpu_time_s": r(self._cpu, 2),
             "realtime_factor_cpu": r(t_end / self._cpu if self._cpu > 0 else None, 2),
             **self._spread_summary(),
+            **({"detect": "mission", "frames_skipped": self._skipped}
+               if sc.sim.detect == "mission" else {}),
         }
 
     def _spread_summary(self) -> dict[str, Any]:
