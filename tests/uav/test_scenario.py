@@ -75,6 +75,7 @@ def test_a_good_file_loads(tmp_path):
     (GOOD + "[mission]\nwait_timeout = 0.0\n", "mission.wait_timeout"),
     ("home = [50.0, 0.0]\n" + GOOD, "home"),
     (GOOD + "[mission]\nrevisits = -1\n", "mission.revisits"),
+    (GOOD + "[sim]\ndetect = \"sometimes\"\n", "sim.detect"),
 ])
 def test_bad_scenarios_name_the_key(tmp_path, text, key):
     with pytest.raises(ConfigError) as exc:

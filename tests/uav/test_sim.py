@@ -305,3 +305,39 @@ def test_any_registered_method_drives_the_loop(tmp_path):
     assert len(seen) == res.summary["frames"] == 26  # 2 s at 12.5 fps, from the first step
     assert all(isinstance(f.pose, Pose) and f.image.shape == (291, 376, 3) for f in seen)
     assert [f.index for f in seen] == list(range(26))
+
+
+def test_detect_mission_renders_and_detects_only_where_the_mission_reads_frames(tmp_path):
+    """``sim.detect = "mission"``: frames of take-off, transit, approach and return are
+    neither rendered nor detected, the detector is reset when detection resumes, the fire is
+    still confirmed; with a frame sink (the video) every frame is processed."""
+    import dataclasses
+
+    from firesight.uav.mission import State
+    from firesight.uav.sim import _PERCEIVE
+
+    base = load_scenario(scenario_file(tmp_path, FIRE))
+    sc = dataclasses.replace(base, sim=dataclasses.replace(base.sim, detect="mission"))
+    sim = Simulator(sc)
+    phases: list[State] = []
+    resets = []
+    process, reset = sim.detector.process, sim.detector.reset
+    sim.detector.process = lambda f: (phases.append(sim.mission.phase), process(f))[1]
+    sim.detector.reset = lambda: (resets.append(sim.mission.phase), reset())[1]
+    renders = []
+    render = sim.scene.render
+    sim.scene.render = lambda *a, **k: (renders.append(1), render(*a, **k))[1]
+    s = sim.run().summary
+    assert s["alarms"] == 1 and s["false_alarms"] == 0 and s["fires_missed"] == 0, s
+    assert s["detect"] == "mission" and s["frames_skipped"] > 0
+    assert len(phases) == len(renders) == s["frames"] - s["frames_skipped"]
+    assert set(phases) <= set(_PERCEIVE) and State.HOVER in phases
+    assert resets and set(resets) <= set(_PERCEIVE)  # resumed after take-off / the approach
+    every = Simulator(base).run().summary
+    assert s["frames"] == pytest.approx(every["frames"], abs=30)  # camera frames, all counted
+    assert "frames_skipped" not in every
+    # with a frame sink nothing is skipped
+    n: list[int] = []
+    sunk = Simulator(dataclasses.replace(sc, duration=3.0),
+                     frame_sinks=[lambda *a: n.append(1)]).run().summary
+    assert sunk["frames_skipped"] == 0 and len(n) == sunk["frames"] > 0
