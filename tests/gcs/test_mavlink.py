@@ -122,8 +122,10 @@ def test_serve_with_mavlink_flag(tmp_path) -> None:  # type: ignore[no-untyped-d
                       position_sigma=3.0))
 
         def arrived() -> bool:
+            # STATUSTEXT raises the alarm, the next message (CAMERA_TRACKING_GEO_STATUS) adds
+            # its position: wait for both, not only for the row
             r = httpx.get(srv.url + "/api/v1/alarms/mav-5-191-T9")
-            return r.status_code == 200
+            return r.status_code == 200 and r.json().get("position") is not None
 
         assert _wait(arrived)
         a = httpx.get(srv.url + "/api/v1/alarms/mav-5-191-T9").json()
