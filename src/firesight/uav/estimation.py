@@ -265,18 +265,7 @@ class Navigation:
                                                                      strict=True)]
         while self._queue and self._queue[0][0] <= self._k:
             _, z = self._queue.popleft()
-            past = self._hist[0] if len(self._hist) > self._lat_steps else self._hist[-1]
-            Hm = np.array([1.0, 0.0, 0.0, 1.0])
-            for j, P in enumerate(self.P):
-                f = 1.0 if j == 0 else sp.gnss_vertical_factor
-                r = (sp.gnss_white * f) ** 2 + 1e-6
-                S = float(Hm @ P @ Hm) + r
-                K = (P @ Hm) / S
-                axes = (0, 1) if j == 0 else (2,)
-                for i in axes:
-                    y = z[i] - (past[i] + self.x[i][3])
-                    self.x[i] = [xi + float(ki) * y for xi, ki in zip(self.x[i], K, strict=True)]
-                self.P[j] = (np.eye(4) - np.outer(K, Hm)) @ P
+            self._gnss_update(z)  # the update itself is the same in both forms
         self._k += 1
         s = true_state
         nr = n[12:15] * sp.gyro_noise
