@@ -180,3 +180,49 @@ def test_threshold_rule_balances_pixel_f1_and_youden_j_within_the_fpr_limit() ->
     assert max(ok, key=lambda j: _balance(rows, j)) == 2
     tie = [{"pixel_f1": 0.5, "image_tpr": 1.0, "image_fpr": 0.5}] * 2
     assert max(range(2), key=lambda j: _balance(tie, j)) == 0  # ties → the lower threshold
+
+
+def test_positive_centred_crops_contain_a_positive_pixel() -> None:
+    """``positive_crops = 1``: every window of an item with positives contains one of them."""
+    from firesight.train.data import SourceData, TrainItem
+    from firesight.train.loop import Sampler
+
+    rng = np.random.default_rng(3)
+    items = []
+    for k in range(4):
+        img = rng.integers(0, 255, (200, 300, 3), dtype=np.uint8)
+        tgt = np.zeros((2, 200, 300), np.uint8)
+        y, x = int(rng.integers(0, 196)), int(rng.integers(0, 296))
+        tgt[0, y:y + 4, x:x + 4] = POS  # a 4-px "fire" somewhere in a 200×300 image
+        items.append(TrainItem(img, tgt, f"i{k}"))
+    src = SourceData("video/x", "frame-masks", Path("."), items)
+    base = dict(batch=16, crop=48, scale_range=(1.0, 1.0), mine_fraction=0.0)
+    hits = {}
+    for share in (0.0, 1.0):
+        sampler = Sampler([src], TrainConfig(positive_crops=share, **base))
+        _, t = sampler.batch(0)
+        hits[share] = int(sum((ti[0] == POS).any() for ti in t))
+    assert hits[1.0] == 16  # every crop holds the fire
+    assert hits[0.0] < 8  # random 48-px windows of a 200×300 image mostly miss it
+
+
+def test_sqrt_source_draw_weights_sources_by_size() -> None:
+    from firesight.train.data import SourceData, TrainItem
+    from firesight.train.loop import Sampler
+
+    def source(name: str, n: int) -> SourceData:
+        its = [TrainItem(np.zeros((40, 40, 3), np.uint8), np.full((2, 40, 40), NEG, np.uint8),
+                         f"{name}{k}") for k in range(n)]
+        return SourceData(f"smoke-polygons/{name}", "via-polygons", Path("."), its)
+
+    big, one = source("big", 100), source("one", 1)
+    counts = {}
+    for draw in ("uniform", "sqrt"):
+        sampler = Sampler([big, one], TrainConfig(batch=50, crop=32, source_draw=draw,
+                                                  mine_fraction=0.0))
+        sampler.batch(0)  # runs with either draw
+        rng_draws = [sampler._source([big, one], np.random.default_rng(i)).name
+                     for i in range(400)]
+        counts[draw] = rng_draws.count(one.name) / 400
+    assert 0.4 < counts["uniform"] < 0.6
+    assert counts["sqrt"] < 0.16  # √1 / (√100 + √1) ≈ 0.09

@@ -99,7 +99,9 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         f"({sum(len(s.items) for s in val_sources)} items)")
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr,
                       seed=args.seed, threads=args.threads, width=args.width,
-                      mine_fraction=args.mine_fraction)
+                      mine_fraction=args.mine_fraction,
+                      positive_crops=getattr(args, "positive_crops", 0.0),
+                      source_draw=getattr(args, "source_draw", "uniform"))
     jobs = [({"exclude": excl + val_pat, **common}, "validation model")]
     if refit:
         jobs.append(({"exclude": excl, **common}, "shipped model, all sources"))
@@ -162,7 +164,8 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         "seed": cfg.seed,
         "config": {k: getattr(cfg, k) for k in ("steps", "batch", "crop", "lr", "weight_decay",
                                                "threads", "width", "pretrain_fraction",
-                                               "mine_fraction", "scale_range",
+                                               "mine_fraction", "positive_crops",
+                                               "source_draw", "scale_range",
                                                "image_loss_weight", "dice_weight",
                                                "group_weights")},
         "train_seconds": max(f["seconds"] for f in fits),

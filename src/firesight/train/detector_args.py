@@ -58,6 +58,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mine-fraction", type=float, default=0.5,
                    help="share of draws from a source with flame-free items that pick among "
                    "them by hardness (hard-negative mining; default 0.5, 0 = off)")
+    p.add_argument("--positive-crops", type=float, default=0.0,
+                   help="share of crops of items with positives placed so that they contain a "
+                   "positive pixel (default 0 = random windows)")
+    p.add_argument("--source-draw", choices=("uniform", "sqrt"), default="uniform",
+                   help="how a source is drawn within its group: uniformly, or ∝ √(its items) "
+                   "(default uniform)")
     p.add_argument("--refit", action=argparse.BooleanOptionalAction, default=False,
                    help="also train the same recipe on all sources, validation sources "
                    "included, and ship that network with the validation network's thresholds "

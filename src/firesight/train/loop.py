@@ -12,9 +12,19 @@ with such items is drawn, with probability ``mine_fraction`` the item is drawn a
 negatives with probability ∝ hardness instead of uniformly — the sunsets and autumn leaves the
 network still confuses with flames come back more often than the ones it has learned.
 
+**Source draw** (``source_draw``): within a group, a source is drawn uniformly
+(``"uniform"``, the default) or with probability ∝ √(its items) (``"sqrt"``): with uniform draws
+a one-image source (``smoke-polygons/fesb/val``) is drawn as often as a 27-image one.
+
 **Augmentation** (numpy/OpenCV, seeded per step): random scale ``scale_range``, random
 ``crop``×``crop`` window (padding marked unknown), horizontal flip, mild
 brightness/contrast/saturation jitter (no hue change: colour is the evidence).
+
+**Positive-centred crops** (``positive_crops``, 0 = off): for an item with pixel or weak
+positives, with this probability the window is placed so that it contains one positive pixel,
+drawn by first choosing a class present in the item, then one of its positive pixels — a plume
+covering 0.5 % of a mountain-top camera's frame, or a 16-px fire, is otherwise inside a random
+192-px window of a 384-px image only now and then.
 
 **Loss** per class over the output grid (1/2 resolution), with the target values of
 :mod:`firesight.train.data`:
@@ -64,6 +74,8 @@ class TrainConfig:
     pretrain_fraction: float = 0.2
     mine_fraction: float = 0.5
     scale_range: tuple[float, float] = (0.5, 1.5)
+    positive_crops: float = 0.0
+    source_draw: str = "uniform"
     image_loss_weight: float = 0.5
     dice_weight: float = 0.5
     group_weights: dict[str, float] = field(default_factory=lambda: {
@@ -102,8 +114,22 @@ def seed_everything(seed: int, threads: int) -> None:
     torch.use_deterministic_algorithms(True)
 
 
+def _window_start(n: int, crop: int, rng: np.random.Generator, inside: float | None) -> int:
+    """Start of a ``crop`` window along an axis of length ``n``; with ``inside`` (a coordinate
+    on that axis) the window is drawn among those that contain it."""
+    hi = max(0, n - crop)
+    if inside is None:
+        return int(rng.integers(0, hi + 1))
+    c = min(max(int(inside), 0), n - 1)
+    lo, top = max(0, c - crop + 1), min(hi, c)
+    return int(rng.integers(lo, max(lo, top) + 1))
+
+
 def _augment(img: np.ndarray, tgt: np.ndarray, crop: int, rng: np.random.Generator,
-             scale_range: tuple[float, float] = (0.6, 1.4)) -> tuple[np.ndarray, np.ndarray]:
+             scale_range: tuple[float, float] = (0.6, 1.4),
+             centre: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Scaled, cropped, flipped and jittered copy of an item (module doc); ``centre`` = a
+    (row, column) of the item the window must contain."""
     h, w = img.shape[:2]
     s = float(rng.uniform(*scale_range))
     if max(h, w) * s < crop * 0.75:  # small images (250 px folders): keep them near crop size
@@ -113,8 +139,12 @@ def _augment(img: np.ndarray, tgt: np.ndarray, crop: int, rng: np.random.Generat
     t = np.stack([cv2.resize(m, (nw, nh), interpolation=cv2.INTER_NEAREST) for m in tgt])
     out_i = np.zeros((crop, crop, 3), np.uint8)
     out_t = np.full((2, crop, crop), IGNORE, np.uint8)
-    y0 = int(rng.integers(0, max(1, nh - crop + 1)))
-    x0 = int(rng.integers(0, max(1, nw - crop + 1)))
+    if centre is None:
+        y0 = int(rng.integers(0, max(1, nh - crop + 1)))
+        x0 = int(rng.integers(0, max(1, nw - crop + 1)))
+    else:
+        y0 = _window_start(nh, crop, rng, (centre[0] + 0.5) * nh / h)
+        x0 = _window_start(nw, crop, rng, (centre[1] + 0.5) * nw / w)
     ch, cw = min(crop, nh), min(crop, nw)
     oy, ox = (crop - ch) // 2, (crop - cw) // 2
     out_i[oy:oy + ch, ox:ox + cw] = img[y0:y0 + ch, x0:x0 + cw]
@@ -208,6 +238,18 @@ class Sampler:
                 if neg.size:
                     self.negatives[s.name] = neg
                     self.hardness[s.name] = np.ones(neg.size)
+        # positive-centred crops: per item, per class, the flat indices of its positive pixels
+        self.positives: dict[tuple[str, int], list[np.ndarray]] = {}
+        if cfg.positive_crops > 0:
+            for group in self.groups.values():
+                for s in group:
+                    for k, it in enumerate(s.items):
+                        pos = [np.flatnonzero((c == POS) | (c == WEAK)) for c in it.target]
+                        # at most ~4096 per class, evenly spread (memory: a whole-image weak
+                        # label would otherwise store every pixel)
+                        pos = [p[:: -(-p.size // 4096)] for p in pos if p.size]
+                        if pos:
+                            self.positives[(s.name, k)] = pos
         self.last: list[tuple[str, int] | None] = []
 
     def _item(self, src: SourceData, rng: np.random.Generator) -> int:
@@ -216,6 +258,22 @@ class Sampler:
             h = self.hardness[src.name]
             return int(neg[int(rng.choice(neg.size, p=h / h.sum()))])
         return int(rng.integers(len(src.items)))
+
+    def _source(self, group: list[SourceData], rng: np.random.Generator) -> SourceData:
+        if self.cfg.source_draw == "sqrt" and len(group) > 1:
+            w = np.sqrt([len(s.items) for s in group])
+            return group[int(rng.choice(len(group), p=w / w.sum()))]
+        return group[int(rng.integers(len(group)))]
+
+    def _centre(self, src: SourceData, k: int, rng: np.random.Generator
+                ) -> tuple[int, int] | None:
+        pos = self.positives.get((src.name, k))
+        if not pos or rng.random() >= self.cfg.positive_crops:
+            return None
+        flat = pos[int(rng.integers(len(pos)))]
+        i = int(flat[int(rng.integers(flat.size))])
+        w = src.items[k].target.shape[2]
+        return i // w, i % w
 
     def update(self, terms: dict[int, float], decay: float = 0.5) -> None:
         """Feed back the image losses of the last batch's negative crops (mining hardness)."""
@@ -248,11 +306,13 @@ class Sampler:
         self.last = []
         for _ in range(self.cfg.batch):
             g = names[int(rng.choice(len(names), p=p))]
-            src = self.groups[g][int(rng.integers(len(self.groups[g])))]
+            src = self._source(self.groups[g], rng)
             k = self._item(src, rng)
             it = src.items[k]
             self.last.append((src.name, k) if src.name in self.negatives else None)
-            i, t = _augment(it.image, it.target, self.cfg.crop, rng, self.cfg.scale_range)
+            centre = self._centre(src, k, rng)
+            i, t = _augment(it.image, it.target, self.cfg.crop, rng, self.cfg.scale_range,
+                            centre)
             imgs.append(i)
             tgts.append(_half(t))
         x = np.stack(imgs).transpose(0, 3, 1, 2).astype(np.float32) / 255.0
