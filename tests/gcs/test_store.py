@@ -182,3 +182,20 @@ def test_small_jpeg_is_its_own_thumbnail(store: Store) -> None:
     assert store.thumbnail(sha2) == store.thumb_path(sha2) and store.thumb_path(sha2).is_file()
     with pytest.raises(NotFound):
         store.thumbnail("0" * 64)
+
+
+def test_stored_image_folder_is_synced_after_the_rename(store: Store, monkeypatch) -> None:
+    """An acknowledged image must survive a power cut: its shard folder (and the image folder,
+    when the shard is new) is fsynced after the rename; a thumbnail (a cache) is not."""
+    from firesight.gcs import imagestore
+
+    synced: list[Path] = []
+    real = imagestore.fsync_dir
+    monkeypatch.setattr(imagestore, "fsync_dir", lambda d: (synced.append(Path(d)), real(d)))
+    sha, _, created = store.put_image(jpeg(7))
+    assert created
+    shard = store.image_path(sha).parent
+    assert synced == [shard, store.image_dir]  # new shard: both folders
+    synced.clear()
+    store.put_image(jpeg(7))  # already stored: nothing written, nothing synced
+    assert synced == []

@@ -40,6 +40,19 @@ def _nonempty(p: Path) -> bool:
         return False
 
 
+def fsync_dir(folder: Path) -> None:
+    """Make a folder's entries (a rename into it) durable; a no-op where folders cannot be
+    opened (Windows)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except (PermissionError, IsADirectoryError):
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 class FileCache:
     """Header metadata of image files this process stored or read (bounded, least recently
     used dropped first): the alarm upload then needs no file read for its images' rows. Image
@@ -132,12 +145,15 @@ class ImageStore:
         return info
 
     def _write_file(self, path: Path, data: bytes, sync: bool = True) -> None:
-        """Write ``path`` atomically (temporary file, rename); ``sync``: fsync it first (the
-        evidence itself; a thumbnail is a cache, remade when lost, so it skips the fsync)."""
+        """Write ``path`` atomically (temporary file, rename); ``sync``: fsync the file before
+        the rename and its folder after it (and the image folder when the shard folder is new),
+        so an acknowledged image survives a power cut, not only a crash (the evidence itself; a
+        thumbnail is a cache, remade when lost, so it skips both)."""
         tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
         try:
             if not self.image_dir.is_dir():
                 raise FileNotFoundError(errno.ENOENT, "image folder is gone", str(self.image_dir))
+            new_shard = not path.parent.is_dir()
             path.parent.mkdir(exist_ok=True)
             with open(tmp, "wb") as fh:
                 fh.write(data)
@@ -145,6 +161,10 @@ class ImageStore:
                 if sync:
                     os.fsync(fh.fileno())
             os.replace(tmp, path)
+            if sync:
+                fsync_dir(path.parent)
+                if new_shard:
+                    fsync_dir(self.image_dir)
         except OSError as exc:
             tmp.unlink(missing_ok=True)
             if exc.errno in (errno.ENOSPC, errno.EDQUOT):
