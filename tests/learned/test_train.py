@@ -226,3 +226,18 @@ def test_sqrt_source_draw_weights_sources_by_size() -> None:
         counts[draw] = rng_draws.count(one.name) / 400
     assert 0.4 < counts["uniform"] < 0.6
     assert counts["sqrt"] < 0.16  # √1 / (√100 + √1) ≈ 0.09
+
+
+def test_positive_crops_max_share_skips_large_positives() -> None:
+    from firesight.train.data import POS, SourceData, TrainItem
+    from firesight.train.loop import Sampler
+
+    small = np.zeros((2, 100, 100), np.uint8)
+    small[0, 10:14, 10:14] = POS  # 0.16 % of the image
+    large = np.zeros((2, 100, 100), np.uint8)
+    large[0, :50] = POS  # half of it
+    img = np.zeros((100, 100, 3), np.uint8)
+    src = SourceData("video/x", "frame-masks", Path("."),
+                     [TrainItem(img, small, "small"), TrainItem(img, large, "large")])
+    sampler = Sampler([src], TrainConfig(positive_crops=1.0, positive_crops_max_share=0.02))
+    assert set(sampler.positives) == {("video/x", 0)}

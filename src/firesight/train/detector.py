@@ -101,6 +101,7 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
                       seed=args.seed, threads=args.threads, width=args.width,
                       mine_fraction=args.mine_fraction,
                       positive_crops=getattr(args, "positive_crops", 0.0),
+                      positive_crops_max_share=getattr(args, "positive_crops_max_share", 1.0),
                       source_draw=getattr(args, "source_draw", "uniform"))
     jobs = [({"exclude": excl + val_pat, **common}, "validation model")]
     if refit:
@@ -165,6 +166,7 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         "config": {k: getattr(cfg, k) for k in ("steps", "batch", "crop", "lr", "weight_decay",
                                                "threads", "width", "pretrain_fraction",
                                                "mine_fraction", "positive_crops",
+                                               "positive_crops_max_share",
                                                "source_draw", "scale_range",
                                                "image_loss_weight", "dice_weight",
                                                "group_weights")},

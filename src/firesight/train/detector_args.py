@@ -61,6 +61,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--positive-crops", type=float, default=0.0,
                    help="share of crops of items with positives placed so that they contain a "
                    "positive pixel (default 0 = random windows)")
+    p.add_argument("--positive-crops-max-share", type=float, default=1.0,
+                   help="with --positive-crops, only classes whose positives cover at most this "
+                   "share of the item are centred on (default 1: any)")
     p.add_argument("--source-draw", choices=("uniform", "sqrt"), default="uniform",
                    help="how a source is drawn within its group: uniformly, or ∝ √(its items) "
                    "(default uniform)")

@@ -22,7 +22,9 @@ brightness/contrast/saturation jitter (no hue change: colour is the evidence).
 
 **Positive-centred crops** (``positive_crops``, 0 = off): for an item with pixel or weak
 positives, with this probability the window is placed so that it contains one positive pixel,
-drawn by first choosing a class present in the item, then one of its positive pixels — a plume
+drawn by first choosing a class present in the item, then one of its positive pixels (with
+``positive_crops_max_share`` < 1, only classes whose positives cover at most that share of the
+item count: small fires and plumes, not the large flames a random window holds anyway) — a plume
 covering 0.5 % of a mountain-top camera's frame, or a 16-px fire, is otherwise inside a random
 192-px window of a 384-px image only now and then.
 
@@ -75,6 +77,7 @@ class TrainConfig:
     mine_fraction: float = 0.5
     scale_range: tuple[float, float] = (0.5, 1.5)
     positive_crops: float = 0.0
+    positive_crops_max_share: float = 1.0
     source_draw: str = "uniform"
     image_loss_weight: float = 0.5
     dice_weight: float = 0.5
@@ -247,7 +250,8 @@ class Sampler:
                         pos = [np.flatnonzero((c == POS) | (c == WEAK)) for c in it.target]
                         # at most ~4096 per class, evenly spread (memory: a whole-image weak
                         # label would otherwise store every pixel)
-                        pos = [p[:: -(-p.size // 4096)] for p in pos if p.size]
+                        limit = cfg.positive_crops_max_share * it.target[0].size
+                        pos = [p[:: -(-p.size // 4096)] for p in pos if 0 < p.size <= limit]
                         if pos:
                             self.positives[(s.name, k)] = pos
         self.last: list[tuple[str, int] | None] = []
