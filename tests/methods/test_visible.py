@@ -282,3 +282,26 @@ def test_region_decision_keeps_whole_components_and_nothing_without_motion():
     assert np.array_equal(out[:16], colour[:16]) and not out[16:].any()
     empty = det._region_decision(colour, np.zeros_like(colour), 0.3)
     assert empty.dtype == bool and empty.shape == colour.shape and not empty.any()
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_region_decision_equals_the_labelling_with_statistics(seed):
+    """The region decision labels without statistics and counts on the colour pixels only:
+    the same mask as the straightforward ``connectedComponentsWithStats`` form, on random
+    masks of many components (sparse to nearly full, touching the borders) and fractions."""
+    from firesight.methods.visible import _region_decision_reference
+
+    rng = np.random.default_rng(seed)
+    h, w = 120, 160
+    noise = cv2.GaussianBlur(rng.standard_normal((h, w)), (0, 0), 1.0 + seed % 4)
+    colour = noise > np.quantile(noise, [0.97, 0.8, 0.5, 0.02][seed % 4])
+    motion = cv2.GaussianBlur(rng.standard_normal((h, w)), (0, 0), 3.0) > 0.2
+    candidate = colour & motion
+    det = make_detector("visible-plus-lab")
+    for fraction in (0.0, 0.15, 0.5, 1.0):
+        out = det._region_decision(colour, candidate, fraction)
+        ref = _region_decision_reference(colour, candidate, fraction)
+        assert out.dtype == bool and np.array_equal(out, ref)
+    full = np.ones((h, w), bool)
+    assert np.array_equal(det._region_decision(full, candidate, 0.15),
+                          _region_decision_reference(full, candidate, 0.15))
