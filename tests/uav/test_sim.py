@@ -341,3 +341,90 @@ def test_detect_mission_renders_and_detects_only_where_the_mission_reads_frames(
     sunk = Simulator(dataclasses.replace(sc, duration=3.0),
                      frame_sinks=[lambda *a: n.append(1)]).run().summary
     assert sunk["frames_skipped"] == 0 and len(n) == sunk["frames"] > 0
+
+
+def _smoke_reference(scene, k, t, n=96):
+    """Scene._smoke_patch in its first form (the whole-grid meshgrid expression)."""
+    plume = scene._plume(k, t, n, None)
+    if plume is None:
+        return None
+    px, py, rad, op, cx, cy, half = plume
+    g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
+    gx, gy = np.meshgrid(g * half + cx, -g * half + cy)
+    a = np.zeros((n, n), np.float32)
+    for x, y, r, o in zip(px, py, rad, op, strict=True):
+        a = a + o * np.exp(-((gx - x) ** 2 + (gy - y) ** 2) / (2 * r * r))
+    a = 1.0 - np.exp(-a)
+    rgb = np.empty((n, n, 3), np.float32)
+    rgb[...] = (185.0, 185.0, 190.0)
+    return np.concatenate([rgb, a[..., None] * 255.0], axis=-1), cx, cy, half
+
+
+def test_smoke_patch_equals_the_meshgrid_expression():
+    # per-row / per-column squared offsets and in-place steps: the same float64 patch, bit
+    # for bit, from the first puff to the full 8-s plume, with and without wind
+    for wind in ((0.0, 0.0), (3.0, 5.2), (-6.0, 1.0)):
+        scene = Scene(Field(0, 0, 40, 40), (Fire(8.0, 8.0, size=1.5, growth=0.01, smoke=True),),
+                      ground="forest", seed=2, px_per_m=8, wind=wind)
+        for t in (0.0, 0.3, 2.7, 8.0, 31.4):
+            for n in (96, 37):
+                got, ref = scene._smoke_patch(0, t, n), _smoke_reference(scene, 0, t, n)
+                assert got[1:] == ref[1:]
+                assert got[0].dtype == ref[0].dtype == np.float64
+                assert got[0].tobytes() == ref[0].tobytes(), (wind, t, n)
+
+
+def test_fast_smoke_changes_frames_by_at_most_one_grey_level_and_only_under_the_plume():
+    """``sim.smoke = "fast"``: the plume's opacity in float32 over its constant colour
+    (``cv2.blendLinear``, rounded): within one grey level of the exact plume, identical
+    outside the plume's square and without smoke; a bad value is a ConfigError naming
+    ``sim.smoke``."""
+    from firesight.errors import ConfigError
+    from firesight.uav.scene import _view_box
+
+    fires = (Fire(20.0, 20.0, size=2.0, smoke=True),)
+    kw = dict(ground="forest", seed=3, px_per_m=10, wind=(4.0, 2.0))
+    exact = Scene(Field(0, 0, 40, 40), fires, **kw)
+    fast = Scene(Field(0, 0, 40, 40), fires, smoke="fast", **kw)
+    bare = Scene(Field(0, 0, 40, 40), (Fire(20.0, 20.0, size=2.0),), smoke="fast", **kw)
+    bare_exact = Scene(Field(0, 0, 40, 40), (Fire(20.0, 20.0, size=2.0),), **kw)
+    cam = Camera()
+    changed = 0
+    for k, (x, y, z) in enumerate(((20.0, 20.0, 25.0), (28.0, 22.0, 15.0), (12.0, 14.0, 30.0),
+                                   (38.0, 38.0, 8.0))):
+        pose = Pose(x, y, z, 0.03, -0.02, 0.5 * k)
+        t = 3.0 + 2.5 * k
+        a, b = exact.render(cam, pose, t)[0], fast.render(cam, pose, t)[0]
+        d = np.abs(a.astype(int) - b.astype(int))
+        assert d.max() <= 1
+        _, _, _, _, cx, cy, half = exact._plume(0, t, 96, None)
+        box = _view_box(cam, pose, a.shape, cx, cy, half, 96)
+        outside = np.ones(a.shape[:2], bool)
+        if box is not None:
+            x0, y0, x1, y1 = box[1]
+            outside[y0:y1, x0:x1] = False
+            changed += int((d > 0).any())
+        assert not d[outside].any()
+        no_plume = bare_exact.render(cam, pose, t)[0]
+        assert np.array_equal(bare.render(cam, pose, t)[0], no_plume)
+        if box is not None:
+            assert (b != no_plume).any()  # the fast plume is drawn
+    assert changed >= 2
+    with pytest.raises(ConfigError, match="sim.smoke"):
+        Scene(Field(0, 0, 4, 4), smoke="float16")
+
+
+def test_smoke_option_in_scenario_files_and_summary(tmp_path):
+    from firesight.errors import ConfigError
+
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL.format(objects=FIRE).replace("duration = 70.0", "duration = 3.0")
+                 .replace("[sim]\n", "[sim]\nsmoke = \"fast\"\n"))
+    sc = load_scenario(p)
+    assert sc.sim.smoke == "fast"
+    assert Simulator(sc).scene.smoke == "fast"
+    assert Simulator(sc).run().summary["smoke"] == "fast"
+    assert load_scenario(scenario_file(tmp_path, FIRE)).sim.smoke == "exact"  # the default
+    p.write_text(p.read_text().replace('smoke = "fast"', 'smoke = "float32"'))
+    with pytest.raises(ConfigError, match="sim.smoke"):
+        load_scenario(p)

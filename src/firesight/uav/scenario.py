@@ -126,6 +126,10 @@ class SimParams:
     onboard video every frame is processed. A speed option: it changes the run's outputs —
     detections in take-off, transit, approach and return are no longer made or logged, and the
     scene's per-frame random draws shift).
+    ``smoke``: how the smoke plume is drawn — ``"exact"`` (the default: float64, truncated) or
+    ``"fast"`` (a speed option: the plume's opacity in float32 over its constant colour by
+    ``cv2.blendLinear``, rounded; the frames change by about one grey level where the plume
+    is; :class:`~firesight.uav.scene.Scene`).
     """
 
     physics_hz: float = 200.0
@@ -141,6 +145,7 @@ class SimParams:
     extent_sigma: float = 0.1
     perception: str = "detector"
     detect: str = "every"
+    smoke: str = "exact"
 
     def __post_init__(self) -> None:
         if self.estimator not in ("truth", "kf"):
@@ -150,6 +155,8 @@ class SimParams:
                               f"{self.perception!r}")
         if self.detect not in ("every", "mission"):
             raise ConfigError("sim.detect", f"must be 'every' or 'mission', got {self.detect!r}")
+        if self.smoke not in ("exact", "fast"):
+            raise ConfigError("sim.smoke", f"must be 'exact' or 'fast', got {self.smoke!r}")
         if not 0 <= self.extent_sigma <= 1:
             raise ConfigError("sim.extent_sigma", f"must be in [0, 1], got {self.extent_sigma}")
         if not self.physics_hz >= 200:

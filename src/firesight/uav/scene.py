@@ -24,12 +24,15 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..errors import ConfigError
 from .camera import Camera, Pose, raster_affine
 from .spread import DEFAULT_RESIDENCE, Spread, arrival_scale
 
-__all__ = ["Field", "Fire", "Distractor", "Scene", "DISTRACTOR_KINDS", "GROUNDS"]
+__all__ = ["Field", "Fire", "Distractor", "Scene", "DISTRACTOR_KINDS", "GROUNDS", "SMOKE_MODES"]
 
 DISTRACTOR_KINDS = ("roof", "autumn_tree", "tarp")
+SMOKE_MODES = ("exact", "fast")
+_SMOKE_RGB = (185.0, 185.0, 190.0)
 _CORE_RGB = np.array([255, 245, 190], np.float32)
 _MID_RGB = np.array([255, 185, 40], np.float32)
 _RIM_RGB = np.array([235, 90, 20], np.float32)
@@ -159,13 +162,22 @@ class Scene:
         ``(wx, wy)`` [m/s], drives the smoke.
     noise:
         Standard deviation of the per-frame sensor noise [grey levels] (0 disables).
+    smoke:
+        How the smoke plume is drawn (:data:`SMOKE_MODES`): ``"exact"`` (the default: a float64
+        RGBA patch warped and alpha-blended in float64, truncated to 8 bits) or ``"fast"`` (a
+        speed option: the plume's opacity alone in float32, warped on one channel and blended
+        over the plume's constant colour by ``cv2.blendLinear``, rounded; pixels differ by at
+        most about one grey level — docs/uav.md, "Speed, fourth pass").
     """
 
     def __init__(self, field: Field, fires: tuple[Fire, ...] = (),
                  distractors: tuple[Distractor, ...] = (), ground: str = "forest",
                  wind: tuple[float, float] = (0.0, 0.0), seed: int = 0,
                  px_per_m: float | None = None, margin: float | None = None,
-                 noise: float = 2.0):
+                 noise: float = 2.0, smoke: str = "exact"):
+        if smoke not in SMOKE_MODES:
+            raise ConfigError("sim.smoke", f"must be one of {SMOKE_MODES}, got {smoke!r}")
+        self.smoke = smoke
         self.field = field
         self.fires = tuple(fires)
         self.distractors = tuple(distractors)
@@ -436,10 +448,11 @@ class Scene:
         hot = (front * fade * alive).astype(np.float32)  # hot gases: no flicker
         return patch, hot, cx, cy, half
 
-    def _smoke_patch(self, k: int, t: float, n: int = 96, seen: _Seen | None = None
-                     ) -> tuple[np.ndarray, float, float, float] | None:
-        """Grey RGBA patch of fire ``k``'s plume: puffs every 0.5 s, drifting, growing, fading
-        (None before the fire, without smoke, or when ``seen`` says the view misses it)."""
+    def _plume(self, k: int, t: float, n: int, seen: _Seen | None
+               ) -> tuple[np.ndarray, ...] | None:
+        """Fire ``k``'s puffs at ``t`` — emitted every 0.5 s, drifting, growing, fading —:
+        ``(px, py, rad, op, cx, cy, half)``, or None (no smoke, before the fire, or when
+        ``seen`` says the view misses the plume's square)."""
         f = self.fires[k]
         if not f.smoke or t < f.start:
             return None
@@ -460,15 +473,82 @@ class Scene:
         half = float(np.max(np.hypot(px - cx, py - cy) + 2 * rad))
         if seen is not None and not seen(cx, cy, half, n):
             return None
+        return px, py, rad, op, cx, cy, half
+
+    def _smoke_patch(self, k: int, t: float, n: int = 96, seen: _Seen | None = None
+                     ) -> tuple[np.ndarray, float, float, float] | None:
+        """Grey RGBA patch (n×n float64) of fire ``k``'s plume (:meth:`_plume`): opacity
+        ``1 − exp(−Σ o·exp(−d²/2r²))`` over the puffs; None as :meth:`_plume`."""
+        plume = self._plume(k, t, n, seen)
+        if plume is None:
+            return None
+        px, py, rad, op, cx, cy, half = plume
         g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
-        gx, gy = np.meshgrid(g * half + cx, -g * half + cy)
-        a = np.zeros((n, n), np.float32)
+        gx, gy = g * half + cx, -g * half + cy  # the grid's columns / rows (float32)
+        # a = Σ o·exp(−((X − x)² + (Y − y)²) / (2r²)) over the puffs, in float64: the squared
+        # offsets per column and per row (the values a meshgrid would repeat), the rest in
+        # place — the same operations in the same order as the whole-grid expression
+        a = np.zeros((n, n))
+        e = np.empty((n, n))
         for x, y, r, o in zip(px, py, rad, op, strict=True):
-            a = a + o * np.exp(-((gx - x) ** 2 + (gy - y) ** 2) / (2 * r * r))
+            np.add((gx - x) ** 2, ((gy - y) ** 2)[:, None], out=e)
+            e /= -(2 * r * r)  # (−s)/d = s/(−d) exactly (rounding is sign-symmetric)
+            np.exp(e, out=e)
+            e *= o
+            a += e
         a = 1.0 - np.exp(-a)
-        rgb = np.empty((n, n, 3), np.float32)
-        rgb[...] = (185.0, 185.0, 190.0)
-        return np.concatenate([rgb, a[..., None] * 255.0], axis=-1), cx, cy, half
+        grey = np.full((n, n), _SMOKE_RGB[0])
+        # the float64 RGBA (185, 185, 190, 255·a), merged from planes
+        return (cv2.merge((grey, grey, np.full((n, n), _SMOKE_RGB[2]), a * 255.0)),
+                cx, cy, half)
+
+    def _smoke_alpha(self, k: int, t: float, n: int = 96, seen: _Seen | None = None
+                     ) -> tuple[np.ndarray, float, float, float] | None:
+        """``smoke = "fast"``: the plume's opacity alone (n×n float32 in [0, 1]), the formula of
+        :meth:`_smoke_patch` in float32; None as :meth:`_plume`."""
+        plume = self._plume(k, t, n, seen)
+        if plume is None:
+            return None
+        px, py, rad, op, cx, cy, half = plume
+        g = (np.arange(n, dtype=np.float32) + 0.5) / n * 2 - 1
+        gx, gy = g * half + cx, -g * half + cy
+        a = np.zeros((n, n), np.float32)
+        e = np.empty((n, n), np.float32)
+        for x, y, r, o in zip(px.tolist(), py.tolist(), rad.tolist(), op.tolist(),
+                              strict=True):
+            np.add((gx - np.float32(x)) ** 2, ((gy - np.float32(y)) ** 2)[:, None], out=e)
+            e *= np.float32(-1.0 / (2 * r * r))
+            np.exp(e, out=e)
+            e *= np.float32(o)
+            a += e
+        np.negative(a, out=a)
+        np.exp(a, out=a)
+        np.subtract(np.float32(1.0), a, out=a)
+        return a, cx, cy, half
+
+    def _blend_flat(self, camera: Camera, pose: Pose, img: np.ndarray, alpha: np.ndarray,
+                    rgb: tuple[float, float, float], cx: float, cy: float, half: float) -> None:
+        """``smoke = "fast"``: warp an opacity patch (n×n float32 in [0, 1]; ground square of
+        half-size ``half`` around ``(cx, cy)``) into the view and blend the constant colour
+        ``rgb`` under it: ``cv2.blendLinear(view, rgb, 1 − a, a)`` (one pass over the 8-bit
+        view, rounded)."""
+        n = alpha.shape[0]
+        box = _view_box(camera, pose, img.shape, cx, cy, half, n)
+        if box is None:
+            return
+        hmat, (x0, y0, x1, y1) = box
+        shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
+        a = cv2.warpPerspective(alpha, shift @ hmat, (x1 - x0, y1 - y0),
+                                flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                                borderValue=0)
+        key = (img.shape, rgb)
+        flat = self.__dict__.get("_flat")
+        if flat is None or flat[0] != key:
+            fl = np.empty(img.shape, np.uint8)
+            fl[...] = rgb
+            flat = self._flat = (key, fl)
+        dst = img[y0:y1, x0:x1]
+        dst[...] = cv2.blendLinear(dst, flat[1][: y1 - y0, : x1 - x0], 1.0 - a, a)
 
     def _blend(self, camera: Camera, pose: Pose, img: np.ndarray, ir: np.ndarray | None,
                patch: np.ndarray, cx: float, cy: float, half: float,
@@ -548,6 +628,11 @@ class Scene:
             if fp is not None:
                 self._blend(camera, pose, img, irimg, *fp, hot=True)
         for k in self.active_fires(t):
+            if self.smoke == "fast":
+                sa = self._smoke_alpha(k, t, seen=seen)
+                if sa is not None:
+                    self._blend_flat(camera, pose, img, sa[0], _SMOKE_RGB, *sa[1:])
+                continue
             sp = self._smoke_patch(k, t, seen=seen)
             if sp is not None:
                 self._blend(camera, pose, img, None, *sp, hot=False)

@@ -74,7 +74,8 @@ class SimResult:
 def build_scene(sc: Scenario) -> Scene:
     """The :class:`Scene` of a scenario."""
     return Scene(sc.field, sc.fires, sc.distractors, ground=sc.ground, wind=sc.wind.vector,
-                 seed=sc.seed, px_per_m=sc.sim.px_per_m or None, noise=sc.sim.noise)
+                 seed=sc.seed, px_per_m=sc.sim.px_per_m or None, noise=sc.sim.noise,
+                 smoke=sc.sim.smoke)
 
 
 class Simulator:
@@ -533,6 +534,7 @@ class Simulator:
             **self._spread_summary(),
             **({"detect": "mission", "frames_skipped": self._skipped}
                if sc.sim.detect == "mission" else {}),
+            **({"smoke": sc.sim.smoke} if sc.sim.smoke != "exact" else {}),
         }
 
     def _spread_summary(self) -> dict[str, Any]:
