@@ -105,3 +105,13 @@ def test_cli_bad_scenario_exit_status_2(tmp_path, capsys, text, key):
                  str(tmp_path / "o"), "--no-render"])
     assert code == 2
     assert key in capsys.readouterr().err
+
+
+def test_speed_options_are_off_in_the_thesis_lab_and_on_in_the_field_preset():
+    """``sim.detect`` / ``sim.smoke`` change the frames: the thesis scenario ``lab`` keeps every
+    frame and the exact plume; the ``field`` preset takes both speed options (docs/uav.md,
+    "Speed, fourth pass")."""
+    lab = load_scenario("lab")
+    assert (lab.sim.detect, lab.sim.smoke) == ("every", "exact")
+    field = load_scenario("field")
+    assert (field.sim.detect, field.sim.smoke) == ("mission", "fast")
