@@ -428,3 +428,14 @@ def test_smoke_option_in_scenario_files_and_summary(tmp_path):
     p.write_text(p.read_text().replace('smoke = "fast"', 'smoke = "float32"'))
     with pytest.raises(ConfigError, match="sim.smoke"):
         load_scenario(p)
+
+
+def test_simulate_cli_fast_applies_the_speed_options_to_any_scenario(tmp_path):
+    """``--fast`` = sim.detect = mission + sim.smoke = fast on a scenario file without them."""
+    out = tmp_path / "fast"
+    assert main(["simulate", "--scenario", str(scenario_file(tmp_path, FIRE)), "--out",
+                 str(out), "--fast", "--no-video", "--no-plots"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["detect"] == "mission" and s["smoke"] == "fast"
+    assert s["frames_skipped"] > 0  # take-off and transit frames were not rendered
+    assert s["alarms"] == 1 and s["final_state"] == "done"  # the same mission outcome

@@ -57,16 +57,30 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="no rendering and no detector: sightings from the scene's truth "
                         "(sim.perception = oracle; for mission/estimation studies, not a "
                         "detector result)")
+    p.add_argument("--fast", action="store_true",
+                   help="the speed options for any scenario file: sim.detect = mission (render "
+                        "and detect only where the mission reads the frames) and sim.smoke = "
+                        "fast (float32 plume); docs/uav.md, 'Speed, fourth pass'")
     p.add_argument("--check", action="store_true",
                    help="print the closed-loop poles (motor lag included) and stability "
                         "margins of the scenario's vehicle and controller, then exit")
     p.set_defaults(func=simulate)
 
 
+def _overridden(sc: Any, oracle: bool = False, fast: bool = False) -> Any:
+    """The scenario with ``--oracle`` / ``--fast`` applied to its ``[sim]`` section."""
+    sim = sc.sim
+    if oracle:
+        sim = dataclasses.replace(sim, perception="oracle")
+    if fast:
+        sim = dataclasses.replace(sim, detect="mission", smoke="fast")
+    return sc if sim is sc.sim else dataclasses.replace(sc, sim=sim)
+
+
 def run_scenario(scenario: str | Path, out: Path, method: str | None = None,
                  render: bool = True, video: bool = True, plots: bool = True,
                  duration: float | None = None, config_path: Path | None = None,
-                 alarm_sinks: list | None = None, oracle: bool = False
+                 alarm_sinks: list | None = None, oracle: bool = False, fast: bool = False
                  ) -> tuple[Any, dict[str, Path]]:
     """Load, fly and write one scenario; returns the :class:`SimResult` and the output paths."""
     from ..config import Config, load_config
@@ -74,9 +88,7 @@ def run_scenario(scenario: str | Path, out: Path, method: str | None = None,
     from ..uav.scenario import load_scenario
     from ..uav.sim import Simulator
 
-    sc = load_scenario(scenario)
-    if oracle:
-        sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, perception="oracle"))
+    sc = _overridden(load_scenario(scenario), oracle, fast)
     if sc.sim.perception == "oracle":
         render = False  # nothing is rendered: no video
     if duration is not None:
@@ -120,8 +132,7 @@ def simulate_runs(args: argparse.Namespace) -> int:
             if not args.duration > 0:
                 raise ConfigError("--duration", f"must be > 0, got {args.duration}")
             sc = dataclasses.replace(sc, duration=args.duration)
-        if args.oracle:
-            sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, perception="oracle"))
+        sc = _overridden(sc, args.oracle, getattr(args, "fast", False))
         label = sc.name
         specs += [RunSpec(draw_run(sc, k, args.seed), label, k, args.method, not args.no_render)
                   for k in range(args.runs)]
@@ -174,7 +185,8 @@ def simulate(args: argparse.Namespace) -> int:
     try:
         res, paths = run_scenario(args.scenario, args.out, args.method, not args.no_render,
                                   not args.no_video, not args.no_plots, args.duration,
-                                  args.config, alarm_sinks=sinks, oracle=args.oracle)
+                                  args.config, alarm_sinks=sinks, oracle=args.oracle,
+                                  fast=getattr(args, "fast", False))
     finally:
         if client is not None:
             client.close(flush_timeout=args.gcs_wait)
