@@ -118,6 +118,22 @@ _Seen = Callable[[float, float, float, int], bool]
 ``half`` around ``(cx, cy)``?"""
 
 
+def _warp_into_view(camera: Camera, pose: Pose, shape: tuple[int, ...], patch: np.ndarray,
+                    cx: float, cy: float, half: float, border: float | tuple[float, ...]
+                    ) -> tuple[np.ndarray, tuple[int, int, int, int], np.ndarray] | None:
+    """A ground patch (n×n, square of half-size ``half`` around ``(cx, cy)``) warped into the
+    part of the view it covers, with that box ``(x0, y0, x1, y1)`` and the patch → box
+    homography (for warping a companion patch the same way); ``None`` when out of view."""
+    box = _view_box(camera, pose, shape, cx, cy, half, patch.shape[0])
+    if box is None:
+        return None
+    hmat, (x0, y0, x1, y1) = box
+    m = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ hmat
+    warped = cv2.warpPerspective(patch, m, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
+                                 borderMode=cv2.BORDER_CONSTANT, borderValue=border)
+    return warped, (x0, y0, x1, y1), m
+
+
 def _view_box(camera: Camera, pose: Pose, shape: tuple[int, ...], cx: float, cy: float,
               half: float, n: int) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
     """Where an n×n patch of the ground square of half-size ``half`` around ``(cx, cy)`` lands
@@ -532,15 +548,10 @@ class Scene:
         half-size ``half`` around ``(cx, cy)``) into the view and blend the constant colour
         ``rgb`` under it: ``cv2.blendLinear(view, rgb, 1 − a, a)`` (one pass over the 8-bit
         view, rounded)."""
-        n = alpha.shape[0]
-        box = _view_box(camera, pose, img.shape, cx, cy, half, n)
-        if box is None:
+        got = _warp_into_view(camera, pose, img.shape, alpha, cx, cy, half, 0)
+        if got is None:
             return
-        hmat, (x0, y0, x1, y1) = box
-        shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
-        a = cv2.warpPerspective(alpha, shift @ hmat, (x1 - x0, y1 - y0),
-                                flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                                borderValue=0)
+        a, (x0, y0, x1, y1), _ = got
         key = (img.shape, rgb)
         flat = self.__dict__.get("_flat")
         if flat is None or flat[0] != key:
@@ -556,15 +567,10 @@ class Scene:
         """Warp an RGBA ``patch`` (ground square of half-size ``half`` around ``(cx, cy)``)
         into the view and alpha-blend it; ``hot``: the IR view saturates under the patch's
         alpha (True) or under a separate n×n alpha in [0, 1] (an array: flames, not char)."""
-        n = patch.shape[0]
-        box = _view_box(camera, pose, img.shape, cx, cy, half, n)
-        if box is None:
+        got = _warp_into_view(camera, pose, img.shape, patch, cx, cy, half, (0, 0, 0, 0))
+        if got is None:
             return
-        hmat, (x0, y0, x1, y1) = box
-        shift = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
-        warped = cv2.warpPerspective(patch, shift @ hmat, (x1 - x0, y1 - y0),
-                                     flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                                     borderValue=(0, 0, 0, 0))
+        warped, (x0, y0, x1, y1), m = got
         a = warped[..., 3] * (1.0 / 255.0)
         # roi·(1 − a) + rgb·a per channel, in bands of rows that stay in the cache, with a
         # replicated to three channels (cv2.merge) rather than broadcast (NumPy runs 3-element
@@ -584,7 +590,7 @@ class Scene:
             roi += a3
             np.copyto(dst, roi, casting="unsafe")  # = roi.astype(np.uint8)
         if ir is not None and isinstance(hot, np.ndarray):
-            a = cv2.warpPerspective(hot, shift @ hmat, (x1 - x0, y1 - y0),
+            a = cv2.warpPerspective(hot, m, (x1 - x0, y1 - y0),
                                     flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                                     borderValue=0)
             hot = True
