@@ -289,7 +289,6 @@ def test_region_decision_equals_the_labelling_with_statistics(seed):
     """The region decision labels without statistics and counts on the colour pixels only:
     the same mask as the straightforward ``connectedComponentsWithStats`` form, on random
     masks of many components (sparse to nearly full, touching the borders) and fractions."""
-    from firesight.methods.visible import _region_decision_reference
 
     rng = np.random.default_rng(seed)
     h, w = 120, 160
@@ -305,3 +304,24 @@ def test_region_decision_equals_the_labelling_with_statistics(seed):
     full = np.ones((h, w), bool)
     assert np.array_equal(det._region_decision(full, candidate, 0.15),
                           _region_decision_reference(full, candidate, 0.15))
+
+
+def _region_decision_reference(colour: np.ndarray, candidate: np.ndarray,
+                               fraction: float) -> np.ndarray:
+    """:meth:`VisibleDetector._region_decision` by ``cv2.connectedComponentsWithStats`` (the
+    straightforward form, the reference of the test below)."""
+    if not candidate.any():
+        return np.zeros_like(colour)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(colour.view(np.uint8),
+                                                           connectivity=8)
+    if n <= 1:
+        return candidate
+    moving = np.bincount(labels[candidate], minlength=n)
+    keep = (moving >= fraction * stats[:, cv2.CC_STAT_AREA]) & (moving > 0)
+    keep[0] = False
+    out = np.zeros_like(colour)
+    for lab in np.flatnonzero(keep):
+        x, y, w, h = stats[lab, :4]
+        box = (slice(y, y + h), slice(x, x + w))
+        out[box] |= labels[box] == lab
+    return out

@@ -369,8 +369,8 @@ class VisibleDetector(Detector):
         connectedComponentsWithStats`` took ≈ 2 ms on a 752 × 582 frame, the labels alone
         ≈ 0.4 ms); the areas and the kept pixels come from the colour pixels only (the mask is
         sparse). The result depends only on which pixels form a component, not on how they
-        are numbered: the same mask as :func:`_region_decision_reference`
-        (tests/methods/test_visible.py)."""
+        are numbered: the same mask as the ``connectedComponentsWithStats`` form
+        (``_region_decision_reference`` in tests/methods/test_visible.py)."""
         if not candidate.any():
             # no fire-moving pixel: no component is kept (the result of the labelling below,
             # without labelling the whole colour mask — most frames of a search)
@@ -388,27 +388,6 @@ class VisibleDetector(Detector):
         out = np.zeros_like(colour)
         out.ravel()[idx[keep[ids]]] = True
         return out
-
-
-def _region_decision_reference(colour: np.ndarray, candidate: np.ndarray,
-                               fraction: float) -> np.ndarray:
-    """:meth:`VisibleDetector._region_decision` by ``cv2.connectedComponentsWithStats`` (the
-    straightforward form, kept as the reference of the tests)."""
-    if not candidate.any():
-        return np.zeros_like(colour)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(colour.view(np.uint8),
-                                                           connectivity=8)
-    if n <= 1:
-        return candidate
-    moving = np.bincount(labels[candidate], minlength=n)
-    keep = (moving >= fraction * stats[:, cv2.CC_STAT_AREA]) & (moving > 0)
-    keep[0] = False
-    out = np.zeros_like(colour)
-    for lab in np.flatnonzero(keep):
-        x, y, w, h = stats[lab, :4]
-        box = (slice(y, y + h), slice(x, x + w))
-        out[box] |= labels[box] == lab
-    return out
 
 
 def _dilate(mask: np.ndarray, px: int, s: int) -> np.ndarray:

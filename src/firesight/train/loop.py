@@ -142,12 +142,8 @@ def _augment(img: np.ndarray, tgt: np.ndarray, crop: int, rng: np.random.Generat
     t = np.stack([cv2.resize(m, (nw, nh), interpolation=cv2.INTER_NEAREST) for m in tgt])
     out_i = np.zeros((crop, crop, 3), np.uint8)
     out_t = np.full((2, crop, crop), IGNORE, np.uint8)
-    if centre is None:
-        y0 = int(rng.integers(0, max(1, nh - crop + 1)))
-        x0 = int(rng.integers(0, max(1, nw - crop + 1)))
-    else:
-        y0 = _window_start(nh, crop, rng, (centre[0] + 0.5) * nh / h)
-        x0 = _window_start(nw, crop, rng, (centre[1] + 0.5) * nw / w)
+    y0 = _window_start(nh, crop, rng, None if centre is None else (centre[0] + 0.5) * nh / h)
+    x0 = _window_start(nw, crop, rng, None if centre is None else (centre[1] + 0.5) * nw / w)
     ch, cw = min(crop, nh), min(crop, nw)
     oy, ox = (crop - ch) // 2, (crop - cw) // 2
     out_i[oy:oy + ch, ox:ox + cw] = img[y0:y0 + ch, x0:x0 + cw]

@@ -194,6 +194,7 @@ class Scene:
         if smoke not in SMOKE_MODES:
             raise ConfigError("sim.smoke", f"must be one of {SMOKE_MODES}, got {smoke!r}")
         self.smoke = smoke
+        self._flat: tuple[tuple, np.ndarray] | None = None  # smoke = "fast": the colour image
         self.field = field
         self.fires = tuple(fires)
         self.distractors = tuple(distractors)
@@ -553,7 +554,7 @@ class Scene:
             return
         a, (x0, y0, x1, y1), _ = got
         key = (img.shape, rgb)
-        flat = self.__dict__.get("_flat")
+        flat = self._flat
         if flat is None or flat[0] != key:
             fl = np.empty(img.shape, np.uint8)
             fl[...] = rgb
