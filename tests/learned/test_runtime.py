@@ -11,6 +11,7 @@ import pytest
 from firesight.learned.model_file import DEFAULT_MODEL, FORMAT, ModelFileError, open_session
 from firesight.learned.runtime import SegmentationModel, as_rgb, pad_to
 from firesight.methods.registry import make_detector
+from firesight.pipeline.detector import Stopwatch
 from firesight.types import Frame
 
 
@@ -198,3 +199,33 @@ def test_learned_preset_merges_fragments_unless_the_user_says_otherwise() -> Non
     img = np.zeros((40, 60, 3), np.uint8)
     r = det.process(Frame(img, 0, 0.0, "0"))
     assert len(r.detections) == 1
+
+
+def test_learned_preset_groups_smoke_relative_to_the_frame() -> None:
+    """The smoke tail of ``learned-smoke`` / ``learned-fire-smoke`` takes the preset's frame-
+    relative grouping; the fire tail does not; the user's values win."""
+    from firesight.config import config_from_dict
+    from firesight.errors import ConfigError
+
+    det = make_detector("learned-fire-smoke")
+    smoke, fire = det.tails["smoke"], det.tails["fire"]
+    assert (smoke.merge_gap_fraction, smoke.min_area_fraction) == (0.33, 0.002)
+    assert (fire.merge_gap_fraction, fire.min_area_fraction) == (0.0, 0.0)
+    own = make_detector("learned-smoke", config_from_dict(
+        {"learned": {"smoke_merge_gap_fraction": 0.0, "smoke_min_area_fraction": 0.0}}))
+    assert (own.tail.merge_gap_fraction, own.tail.min_area_fraction) == (0.0, 0.0)
+    # two smoke pieces 60 px apart in a 200-px frame: one detection with the preset, two without
+    det = make_detector("learned-smoke")
+    det.thresholds["smoke"] = 0.5
+    img = np.zeros((100, 200, 3), np.uint8)
+    frame = Frame(img, 0, 0.0, "0")
+    p = np.zeros((100, 200), np.float32)
+    p[40:60, 20:40] = p[40:60, 100:120] = 0.9
+    cand = p >= 0.5
+    preset = det.tail(frame, cand, Stopwatch(), score=p)
+    plain = own.tail(frame, cand, Stopwatch(), score=p)
+    assert len(preset.detections) == 1 and len(plain.detections) == 2
+    assert np.array_equal(preset.mask, plain.mask)
+    for bad in ({"smoke_merge_gap_fraction": 1.5}, {"smoke_min_area_fraction": -0.1}):
+        with pytest.raises(ConfigError, match="learned"):
+            config_from_dict({"learned": bad})

@@ -181,3 +181,28 @@ def test_blob_labels_empty_mask_same_as_opencv(shape):
     assert got[0] == ref[0]
     for a, b in zip(got[1:], ref[1:], strict=True):
         assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
+def test_frame_relative_grouping_changes_detections_not_the_mask():
+    """``merge_gap_fraction``: pieces ≤ fraction × long side apart are one detection;
+    ``min_area_fraction``: smaller blobs are no detection; the mask is the same."""
+    h, w = 100, 200
+    m = disc(h, w, 40, 50, 8) | disc(h, w, 100, 50, 8) | disc(h, w, 180, 90, 2)
+    img = np.zeros((h, w, 3), np.uint8)
+    frame = Frame(img, 0, 0.0, "0")
+    plain = MaskTracker(Config())(frame, m, Stopwatch())
+    assert len(plain.detections) == 3  # two discs 44 px apart and a speck of 13 px
+    # 0.25 × 200 = 50 px ≥ the 44-px gap: the two discs are one detection
+    merged = MaskTracker(Config(), merge_gap_fraction=0.25)(frame, m, Stopwatch())
+    assert sorted(d.area for d in merged.detections) == sorted(
+        [int(disc(h, w, 180, 90, 2).sum()),
+         int((disc(h, w, 40, 50, 8) | disc(h, w, 100, 50, 8)).sum())])
+    # 0.2 × 200 = 40 px < 44: still two
+    assert len(MaskTracker(Config(), merge_gap_fraction=0.2)(frame, m, Stopwatch()).detections) == 3
+    # area ≥ 0.001 × 20 000 = 20 px: the speck (13 px) is no detection, the discs are
+    big = MaskTracker(Config(), min_area_fraction=0.001)(frame, m, Stopwatch())
+    assert len(big.detections) == 2 and min(d.area for d in big.detections) > 20
+    for r in (merged, big):
+        assert np.array_equal(r.mask, plain.mask)
+    with pytest.raises(ValueError, match="fraction"):
+        MaskTracker(Config(), merge_gap_fraction=1.5)

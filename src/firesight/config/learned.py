@@ -21,6 +21,11 @@ class LearnedConfig(Section):
     side is shorter than this many pixels run through the network at twice their size (the
     probability map is brought back to the frame size), so a fire of a few pixels in a small
     frame still spans several output cells of the 1/2-resolution head; 0 = never.
+    ``smoke_merge_gap_fraction`` / ``smoke_min_area_fraction``: the smoke tail's blob grouping
+    relative to the frame (:class:`~firesight.pipeline.detector.MaskTracker`): smoke pieces
+    at most this fraction of the frame's long side apart are one detection, and a smoke
+    detection needs at least this fraction of the frame's pixels; the smoke mask is unchanged
+    (0 = only ``[blobs]``; the ``learned`` preset sets both, docs/learned.md "Smoke boxes").
     """
 
     SECTION = "learned"
@@ -30,6 +35,8 @@ class LearnedConfig(Section):
     fire_threshold: float = -1.0
     smoke_threshold: float = -1.0
     upscale_below: int = 0
+    smoke_merge_gap_fraction: float = 0.0
+    smoke_min_area_fraction: float = 0.0
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
@@ -39,3 +46,7 @@ class LearnedConfig(Section):
                           f"must be in (0, 1), or negative for the model's own, got {v}")
         self._require(self.upscale_below >= 0, "upscale_below",
                       f"must be ≥ 0, got {self.upscale_below}")
+        self._require(0.0 <= self.smoke_merge_gap_fraction <= 1.0, "smoke_merge_gap_fraction",
+                      f"must be in [0, 1], got {self.smoke_merge_gap_fraction}")
+        self._require(0.0 <= self.smoke_min_area_fraction < 1.0, "smoke_min_area_fraction",
+                      f"must be in [0, 1), got {self.smoke_min_area_fraction}")

@@ -74,8 +74,17 @@ class LearnedDetector(Detector):
         self.kind = kinds[0]
         self.model, self.thresholds = configured_model(self.config, kinds, model_path, threads)
         self.upscale_below = self.config.learned.upscale_below
-        self.tails = {k: MaskTracker(self.config, k) for k in kinds}  # type: ignore[arg-type]
+        self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
+
+    def _tail(self, kind: str) -> MaskTracker:
+        """The shared tail of ``kind``; smoke's groups its blobs relative to the frame
+        (``[learned] smoke_merge_gap_fraction``, ``smoke_min_area_fraction``)."""
+        if kind != "smoke":
+            return MaskTracker(self.config, kind)  # type: ignore[arg-type]
+        lc = self.config.learned
+        return MaskTracker(self.config, "smoke", merge_gap_fraction=lc.smoke_merge_gap_fraction,
+                           min_area_fraction=lc.smoke_min_area_fraction)
 
     def reset(self) -> None:
         for t in self.tails.values():

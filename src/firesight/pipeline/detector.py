@@ -9,6 +9,7 @@ alarm logic (§4) → :class:`~firesight.types.Detection` records.
 
 from __future__ import annotations
 
+import math
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -69,12 +70,25 @@ class MaskTracker:
         The detection kind written in the records (``"fire"`` or ``"smoke"``).
     apply_opening:
         False for raw rule methods (``rule:<name>``): the mask is kept as the rule gave it.
+    merge_gap_fraction, min_area_fraction:
+        Frame-relative blob grouping (0 = off, the default: only ``[blobs]`` applies). Pieces
+        at most ``max(merge_gap, round(merge_gap_fraction · long side))`` px apart are one
+        blob, and a blob needs ``max(min_area, ⌈min_area_fraction · H · W⌉)`` pixels to become
+        a detection. They change the detections (boxes, tracks, alarms), never the mask: the
+        learned smoke tail (``[learned] smoke_merge_gap_fraction`` …) groups a plume's
+        fragments into one box without losing its faint pixels.
     """
 
-    def __init__(self, config: Config, kind: Kind = "fire", apply_opening: bool = True):
+    def __init__(self, config: Config, kind: Kind = "fire", apply_opening: bool = True,
+                 merge_gap_fraction: float = 0.0, min_area_fraction: float = 0.0):
+        if not (0.0 <= merge_gap_fraction <= 1.0 and 0.0 <= min_area_fraction < 1.0):
+            raise ValueError(f"merge_gap_fraction must be in [0, 1] and min_area_fraction in "
+                             f"[0, 1), got {merge_gap_fraction}, {min_area_fraction}")
         self.config = config
         self.kind: Kind = kind
         self.apply_opening = apply_opening
+        self.merge_gap_fraction = merge_gap_fraction
+        self.min_area_fraction = min_area_fraction
         self.alarm_logic = AlarmLogic(config.alarm.n, config.alarm.m, config.alarm.min_area)
         self.tracker = Tracker(
             iou_min=config.tracker.iou_min,
@@ -110,8 +124,12 @@ class MaskTracker:
             stopwatch.lap("opening")
         else:
             mask = candidate
-        blobs, labels = label_blobs(mask, cfg.blobs.min_area, cfg.blobs.connectivity,
-                                    cfg.blobs.merge_gap)
+        min_area, gap = cfg.blobs.min_area, cfg.blobs.merge_gap
+        if self.merge_gap_fraction or self.min_area_fraction:
+            h, w = mask.shape[:2]
+            gap = max(gap, round(self.merge_gap_fraction * max(h, w)))
+            min_area = max(min_area, math.ceil(self.min_area_fraction * h * w))
+        blobs, labels = label_blobs(mask, min_area, cfg.blobs.connectivity, gap)
         stopwatch.lap("blobs")
         detections = []
         alarm = False
