@@ -64,6 +64,8 @@ def documented_defaults(text: str) -> dict[str, str]:
 
 
 def _matches(written: str, value: object) -> bool:
+    if isinstance(value, bool):
+        return written == str(value).lower()  # as a TOML file spells it
     if isinstance(value, str):
         return written == f'"{value}"'
     if isinstance(value, tuple):

@@ -206,3 +206,21 @@ def test_frame_relative_grouping_changes_detections_not_the_mask():
         assert np.array_equal(r.mask, plain.mask)
     with pytest.raises(ValueError, match="fraction"):
         MaskTracker(Config(), merge_gap_fraction=1.5)
+
+
+def test_detected_mask_keeps_only_the_pixels_of_detections():
+    h, w = 60, 80
+    m = disc(h, w, 20, 30, 6) | disc(h, w, 65, 10, 1.5)  # a disc and a speck of < 10 px
+    frame = Frame(np.zeros((h, w, 3), np.uint8), 0, 0.0, "0")
+    cfg = Config()
+    plain = MaskTracker(cfg)(frame, m, Stopwatch())
+    only = MaskTracker(cfg, detected_mask=True)(frame, m, Stopwatch())
+    assert len(plain.detections) == len(only.detections) == 1
+    assert plain.mask[10, 65] and not only.mask[10, 65]
+    assert np.array_equal(only.mask, plain.mask & disc(h, w, 20, 30, 7))
+    speck = MaskTracker(cfg, detected_mask=True)(frame, disc(h, w, 65, 10, 1.5), Stopwatch())
+    assert not speck.detections and not speck.mask.any()
+    # nothing dropped: the same mask
+    whole = disc(h, w, 20, 30, 6)
+    assert np.array_equal(MaskTracker(cfg, detected_mask=True)(frame, whole, Stopwatch()).mask,
+                          MaskTracker(cfg)(frame, whole, Stopwatch()).mask)

@@ -26,6 +26,9 @@ class LearnedConfig(Section):
     at most this fraction of the frame's long side apart are one detection, and a smoke
     detection needs at least this fraction of the frame's pixels; the smoke mask is unchanged
     (0 = only ``[blobs]``; the ``learned`` preset sets both, docs/learned.md "Smoke boxes").
+    ``fire_detected_mask``: the fire mask holds only the pixels of fire detections (specks
+    below ``[blobs] min_area`` leave the mask too, so a frame is flagged exactly when it has a
+    detection); false = the mask after opening, as in the thesis tail.
     """
 
     SECTION = "learned"
@@ -37,6 +40,7 @@ class LearnedConfig(Section):
     upscale_below: int = 0
     smoke_merge_gap_fraction: float = 0.0
     smoke_min_area_fraction: float = 0.0
+    fire_detected_mask: bool = False
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")

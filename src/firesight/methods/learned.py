@@ -78,11 +78,13 @@ class LearnedDetector(Detector):
         self.tail = self.tails[self.kind]
 
     def _tail(self, kind: str) -> MaskTracker:
-        """The shared tail of ``kind``; smoke's groups its blobs relative to the frame
-        (``[learned] smoke_merge_gap_fraction``, ``smoke_min_area_fraction``)."""
-        if kind != "smoke":
-            return MaskTracker(self.config, kind)  # type: ignore[arg-type]
+        """The shared tail of ``kind``: fire's mask can be limited to its detections
+        (``[learned] fire_detected_mask``); smoke's groups its blobs relative to the frame
+        (``smoke_merge_gap_fraction``, ``smoke_min_area_fraction``)."""
         lc = self.config.learned
+        if kind != "smoke":
+            return MaskTracker(self.config, kind,  # type: ignore[arg-type]
+                               detected_mask=lc.fire_detected_mask)
         return MaskTracker(self.config, "smoke", merge_gap_fraction=lc.smoke_merge_gap_fraction,
                            min_area_fraction=lc.smoke_min_area_fraction)
 

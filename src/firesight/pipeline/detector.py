@@ -77,10 +77,15 @@ class MaskTracker:
         a detection. They change the detections (boxes, tracks, alarms), never the mask: the
         learned smoke tail (``[learned] smoke_merge_gap_fraction`` …) groups a plume's
         fragments into one box without losing its faint pixels.
+    detected_mask:
+        True: the returned mask holds only the pixels of blobs that became detections (pieces
+        below the minimum area are dropped from it too), so a frame's mask is empty exactly when
+        it has no detection. False (the default, every thesis method): the mask after opening.
     """
 
     def __init__(self, config: Config, kind: Kind = "fire", apply_opening: bool = True,
-                 merge_gap_fraction: float = 0.0, min_area_fraction: float = 0.0):
+                 merge_gap_fraction: float = 0.0, min_area_fraction: float = 0.0,
+                 detected_mask: bool = False):
         if not (0.0 <= merge_gap_fraction <= 1.0 and 0.0 <= min_area_fraction < 1.0):
             raise ValueError(f"merge_gap_fraction must be in [0, 1] and min_area_fraction in "
                              f"[0, 1), got {merge_gap_fraction}, {min_area_fraction}")
@@ -89,6 +94,7 @@ class MaskTracker:
         self.apply_opening = apply_opening
         self.merge_gap_fraction = merge_gap_fraction
         self.min_area_fraction = min_area_fraction
+        self.detected_mask = detected_mask
         self.alarm_logic = AlarmLogic(config.alarm.n, config.alarm.m, config.alarm.min_area)
         self.tracker = Tracker(
             iou_min=config.tracker.iou_min,
@@ -130,6 +136,10 @@ class MaskTracker:
             gap = max(gap, round(self.merge_gap_fraction * max(h, w)))
             min_area = max(min_area, math.ceil(self.min_area_fraction * h * w))
         blobs, labels = label_blobs(mask, min_area, cfg.blobs.connectivity, gap)
+        if self.detected_mask and sum(b.area for b in blobs) != np.count_nonzero(mask):
+            keep = np.zeros(int(labels.max()) + 1, bool)
+            keep[[b.label for b in blobs]] = True
+            mask = keep[labels]
         stopwatch.lap("blobs")
         detections = []
         alarm = False
