@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from firesight.pipeline.blobs import count_blobs
+from firesight.pipeline.blobs import BOX_SUM_RADIUS, _grow, count_blobs
 
 
 def test_merge_gap_joins_pieces_within_the_gap_and_keeps_their_own_pixels() -> None:
@@ -42,3 +43,15 @@ def test_merge_gap_never_splits_and_zero_is_plain_labelling(m, gap) -> None:
         assert len(np.unique(labels[plain_labels == b.label])) == 1
     if gap == 0:
         assert [(b.area, b.bbox) for b in merged] == [(b.area, b.bbox) for b in plain]
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(BOX_SUM_RADIUS, 90),
+       st.sampled_from([1.0, 0.999, 0.99, 0.5]))
+def test_large_gaps_grow_by_box_sums_exactly_like_the_dilation(seed, r, density) -> None:
+    """``_grow`` for large radii (box sums) gives the pixels of the square dilation, also at
+    the image border and on an empty mask."""
+    rng = np.random.default_rng(seed)
+    m = (rng.random((rng.integers(40, 200), rng.integers(40, 200))) > density).astype(np.uint8)
+    want = cv2.dilate(m, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+    assert np.array_equal(_grow(m, r), want)

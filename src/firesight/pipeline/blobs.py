@@ -70,6 +70,24 @@ def _sparse_stats(m: np.ndarray, idx: np.ndarray, connectivity: int,
     return n, labels, stats, cents
 
 
+BOX_SUM_RADIUS = 32
+"""From this dilation radius on, :func:`_grow` counts set pixels with running box sums (cost
+independent of the radius) instead of dilating; the same pixels either way (tested)."""
+
+
+def _grow(m: np.ndarray, r: int) -> np.ndarray:
+    """``m`` (uint8 0/1) dilated by a (2r+1)² square: ``cv2.dilate``, or for ``r ≥``
+    :data:`BOX_SUM_RADIUS` the unnormalised box sum over the same square (zero outside the
+    image) > 0 — exact in float32, as a window holds < 2²⁴ pixels. An empty mask stays empty."""
+    if not m.any():
+        return m
+    if r < BOX_SUM_RADIUS:
+        return cv2.dilate(m, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+    k = 2 * r + 1
+    s = cv2.boxFilter(m, cv2.CV_32F, (k, k), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    return (s > 0.5).view(np.uint8)
+
+
 def _merged_labels(mask: np.ndarray, gap: int, connectivity: int
                    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """Components of ``mask`` where pieces ``≤ gap`` px apart (Chebyshev) count as one blob.
@@ -81,7 +99,7 @@ def _merged_labels(mask: np.ndarray, gap: int, connectivity: int
     """
     r = max(0, -(-(gap - 1) // 2))
     m = mask.view(np.uint8)
-    grown = cv2.dilate(m, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+    grown = _grow(m, r)
     n, big = cv2.connectedComponents(grown, connectivity=connectivity, ltype=cv2.CV_32S)
     big[~mask] = 0  # each original pixel keeps its grown component's label
     return _sparse_stats(m, np.flatnonzero(mask), connectivity, (n, big))
