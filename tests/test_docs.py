@@ -130,7 +130,8 @@ def test_every_preset_value_is_in_the_preset_table(name):
             rows[f"{m.group(1)}.{m.group(2)}"] = cells[column].strip("`()")
     for key, value in _leaves(load_preset(name)).items():
         assert key in rows, f"preset {name}: {key} missing in the preset table"
-        assert rows[key] == str(value), f"preset {name}: {key} is {value!r}, table {rows[key]}"
+        want = str(value).lower() if isinstance(value, bool) else str(value)  # TOML spelling
+        assert rows[key] == want, f"preset {name}: {key} is {value!r}, table {rows[key]}"
 
 
 def _markdown_files() -> list[Path]:

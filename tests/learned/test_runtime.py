@@ -211,6 +211,7 @@ def test_learned_preset_groups_smoke_relative_to_the_frame() -> None:
     smoke, fire = det.tails["smoke"], det.tails["fire"]
     assert (smoke.merge_gap_fraction, smoke.min_area_fraction) == (0.33, 0.002)
     assert (fire.merge_gap_fraction, fire.min_area_fraction) == (0.0, 0.0)
+    assert fire.detected_mask and not smoke.detected_mask  # the smoke mask keeps faint pieces
     own = make_detector("learned-smoke", config_from_dict(
         {"learned": {"smoke_merge_gap_fraction": 0.0, "smoke_min_area_fraction": 0.0}}))
     assert (own.tail.merge_gap_fraction, own.tail.min_area_fraction) == (0.0, 0.0)
