@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ import numpy as np
 from firesight.config import Config
 from firesight.config.presets import apply_preset
 from firesight.eval.datasets import open_dataset
+from firesight.eval.datasets.base import Sample
 from firesight.eval.metrics import match_boxes
 from firesight.learned.runtime import SegmentationModel
 from firesight.pipeline.detector import MaskTracker, Stopwatch
@@ -34,6 +36,22 @@ from firesight.types import Frame
 
 def floats(text: str) -> list[float]:
     return [float(v) for v in text.split(",") if v.strip()]
+
+
+def box_samples(folders: list[Path], kind: str, step: int = 1) -> Iterator[tuple[str, Sample]]:
+    """``(dataset, sample)`` of every ``step``-th image with ``kind`` box labels in ``folders``
+    (the images the sweep scores)."""
+    for folder in folders:
+        for clip in open_dataset(folder).clips:
+            if clip.target != kind:
+                continue
+            k = 0
+            for s in clip.samples("visible"):
+                if s.label is None or s.label.boxes is None:
+                    continue
+                k += 1
+                if (k - 1) % step == 0:
+                    yield clip.dataset, s
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,19 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     model = SegmentationModel(args.model)
     config = apply_preset(Config(), "learned")
     maps: dict[str, list[tuple[np.ndarray, np.ndarray, tuple]]] = {}
-    for folder in args.data:
-        for clip in open_dataset(folder).clips:
-            if clip.target != args.kind:
-                continue
-            k = 0
-            for s in clip.samples("visible"):
-                if s.label is None or s.label.boxes is None:
-                    continue
-                k += 1
-                if (k - 1) % args.step:
-                    continue
-                p = model.probabilities(s.image, (args.kind,)).maps[args.kind]
-                maps.setdefault(clip.dataset, []).append((s.image, p, s.label.boxes))
+    for dataset, s in box_samples(args.data, args.kind, args.step):
+        p = model.probabilities(s.image, (args.kind,)).maps[args.kind]
+        maps.setdefault(dataset, []).append((s.image, p, s.label.boxes))
     if not maps:
         print(f"no {args.kind} box labels in {', '.join(map(str, args.data))}", file=sys.stderr)
         return 2
@@ -74,20 +82,19 @@ def main(argv: list[str] | None = None) -> int:
     for t, gap, area in itertools.product(args.thresholds, args.gaps, args.areas):
         thr = model.info.thresholds[args.kind] if t < 0 else t
         tail = MaskTracker(config, args.kind, merge_gap_fraction=gap, min_area_fraction=area)
-        cells, pooled = [], [0, 0, 0, 0]
+        tallies = {}  # source -> (labelled boxes, hit, false boxes, images)
         for source, items in maps.items():
-            labels = hits = false = 0
+            bms = []
             for img, p, boxes in items:
                 tail.reset()
                 r = tail(Frame(img, 0, 0.0, "0"), p >= thr, Stopwatch(), score=p)
-                bm = match_boxes([d.bbox for d in r.detections], boxes)
-                labels, hits, false = labels + bm.labels, hits + bm.hits, false + bm.false_boxes
-            cells.append(f"{source} {hits / max(labels, 1):.3f} ({false / len(items):.2f})")
-            pooled = [pooled[0] + labels, pooled[1] + hits, pooled[2] + false,
-                      pooled[3] + len(items)]
-        print(f"t={thr:.2f} gap={gap:g} area={area:g} | " + " | ".join(cells)
-              + f" | pooled {pooled[1] / max(pooled[0], 1):.3f} ({pooled[2] / pooled[3]:.2f})",
-              flush=True)
+                bms.append(match_boxes([d.bbox for d in r.detections], boxes))
+            tallies[source] = (sum(b.labels for b in bms), sum(b.hits for b in bms),
+                               sum(b.false_boxes for b in bms), len(bms))
+        tallies["pooled"] = tuple(sum(col) for col in zip(*tallies.values(), strict=True))
+        print(f"t={thr:.2f} gap={gap:g} area={area:g} | " + " | ".join(
+            f"{src} {hit / max(lab, 1):.3f} ({false / n:.2f})"
+            for src, (lab, hit, false, n) in tallies.items()), flush=True)
     return 0
 
 

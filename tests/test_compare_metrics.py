@@ -3,24 +3,18 @@
 from __future__ import annotations
 
 import copy
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
 from firesight.cli import main
+from tests.conftest import load_script
 from tests.eval import fixtures as fx
-
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "compare_metrics.py"
 
 
 def _load():  # noqa: ANN202
-    spec = importlib.util.spec_from_file_location("compare_metrics", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("compare_metrics")
 
 
 @pytest.fixture(scope="module")

@@ -3,54 +3,33 @@ its line for a setting equals ``learned-smoke`` run with that setting through ``
 
 from __future__ import annotations
 
-import importlib.util
 import re
-from pathlib import Path
 
 from firesight.config import config_from_dict
-from firesight.eval.datasets import open_dataset
 from firesight.eval.metrics import match_boxes
 from firesight.methods.registry import make_detector
 from firesight.types import Frame
-from tests.conftest import require_data
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "learned_box_sweep.py"
-
-
-def _load():  # noqa: ANN202
-    spec = importlib.util.spec_from_file_location("learned_box_sweep", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from tests.conftest import load_script, require_data
 
 
 def test_sweep_lines_equal_the_method_on_real_smoke_boxes(capsys) -> None:
     folder = require_data("visible-fire-boxes", "roboflow-fire8")
     step = 40
-    assert _load().main([str(folder), "--kind", "smoke", "--step", str(step),
-                         "--gaps", "0,0.33", "--areas", "0,0.002"]) == 0
+    sweep = load_script("learned_box_sweep")
+    assert sweep.main([str(folder), "--kind", "smoke", "--step", str(step),
+                       "--gaps", "0,0.33", "--areas", "0,0.002"]) == 0
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("t=")]
     assert len(lines) == 4
     for gap, area in ((0.0, 0.0), (0.33, 0.002)):
         det = make_detector("learned-smoke", config_from_dict({"learned": {
             "smoke_merge_gap_fraction": gap, "smoke_min_area_fraction": area}}))
         labels = hits = false = n = 0
-        for clip in open_dataset(folder).clips:
-            if clip.target != "smoke":
-                continue
-            k = 0
-            for s in clip.samples("visible"):
-                if s.label is None or s.label.boxes is None:
-                    continue
-                k += 1
-                if (k - 1) % step:
-                    continue
-                det.reset()
-                r = det.process(Frame(s.image, 0, 0.0, s.name))
-                bm = match_boxes([d.bbox for d in r.detections], s.label.boxes)
-                labels, hits, false, n = labels + bm.labels, hits + bm.hits, \
-                    false + bm.false_boxes, n + 1
+        for _, s in sweep.box_samples([folder], "smoke", step):
+            det.reset()
+            r = det.process(Frame(s.image, 0, 0.0, s.name))
+            bm = match_boxes([d.bbox for d in r.detections], s.label.boxes)
+            labels, hits, false, n = labels + bm.labels, hits + bm.hits, \
+                false + bm.false_boxes, n + 1
         want = f"roboflow-fire8 {hits / max(labels, 1):.3f} ({false / n:.2f})"
         line = next(ln for ln in lines if re.search(rf"gap={gap:g} area={area:g} ", ln))
         assert want in line, (want, line)
