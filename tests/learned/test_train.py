@@ -241,3 +241,34 @@ def test_positive_crops_max_share_skips_large_positives() -> None:
                      [TrainItem(img, small, "small"), TrainItem(img, large, "large")])
     sampler = Sampler([src], TrainConfig(positive_crops=1.0, positive_crops_max_share=0.02))
     assert set(sampler.positives) == {("video/x", 0)}
+
+
+def test_group_weights_option_overrides_the_recipe_and_rejects_bad_pairs() -> None:
+    from firesight.errors import InputError
+    from firesight.train.detector import _group_weights
+
+    base = TrainConfig().group_weights
+    w = _group_weights("smoke=0.6, video-masks=0", base)
+    assert w["smoke"] == 0.6 and w["video-masks"] == 0.0
+    assert {k: v for k, v in w.items() if k not in ("smoke", "video-masks")} == {
+        k: v for k, v in base.items() if k not in ("smoke", "video-masks")}
+    assert _group_weights("", base) == base
+    for bad in ("smoke", "plumes=0.3", "smoke=-1", "smoke=x"):
+        with pytest.raises(InputError, match="--group-weights"):
+            _group_weights(bad, base)
+
+
+def test_group_weights_reach_the_sampler_and_the_card(tiny: Path, tmp_path: Path) -> None:
+    out = tmp_path / "gw"
+    rc = main(["train", "detector", str(tiny), "--out", str(out), *TINY, "--val", "",
+               "--group-weights", "boxes=0"])
+    assert rc == 0
+    card = json.loads((out / "model_card.json").read_text())
+    assert card["config"]["group_weights"]["boxes"] == 0.0
+    from firesight.train.loop import Sampler
+
+    srcs = [s for s in load_sources(tiny, max_side=64, frame_step=1) if s.items]
+    cfg = TrainConfig(batch=2, crop=64, group_weights={**TrainConfig().group_weights,
+                                                       "boxes": 0.0})
+    sampler = Sampler(srcs, cfg)
+    assert sampler.weights(10 ** 6).get("boxes", 0.0) == 0.0

@@ -26,6 +26,22 @@ def _patterns(s: str) -> list[str]:
     return [p.strip() for p in s.split(",") if p.strip()]
 
 
+def _group_weights(spec: str, default: dict[str, float]) -> dict[str, float]:
+    """``--group-weights`` ("smoke=0.5,boxes=0.2") over the recipe's defaults."""
+    out = dict(default)
+    for part in _patterns(spec):
+        name, sep, val = part.partition("=")
+        try:
+            w = float(val)
+        except ValueError:
+            w = -1.0
+        if not sep or name.strip() not in default or w < 0:
+            raise InputError("--group-weights", f"{part!r}: expected <group>=<weight ≥ 0> with "
+                             f"group one of {', '.join(default)}")
+        out[name.strip()] = w
+    return out
+
+
 def _describe(data_root: Path, s: SourceData) -> dict:
     return {"name": s.name, "layout": s.layout, "group": group_of(s), "counts": s.counts(),
             **source_licence(data_root, s.name)}
@@ -102,7 +118,9 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
                       mine_fraction=args.mine_fraction,
                       positive_crops=getattr(args, "positive_crops", 0.0),
                       positive_crops_max_share=getattr(args, "positive_crops_max_share", 1.0),
-                      source_draw=getattr(args, "source_draw", "uniform"))
+                      source_draw=getattr(args, "source_draw", "uniform"),
+                      group_weights=_group_weights(getattr(args, "group_weights", ""),
+                                                   TrainConfig().group_weights))
     jobs = [({"exclude": excl + val_pat, **common}, "validation model")]
     if refit:
         jobs.append(({"exclude": excl, **common}, "shipped model, all sources"))

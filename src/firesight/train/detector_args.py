@@ -79,4 +79,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="largest image-level false-positive rate on the validation negatives a "
                    "threshold may have (default 1: no limit; the threshold with the best pixel "
                    "F1 + TPR − FPR is chosen among those within it)")
+    p.add_argument("--group-weights", default="",
+                   help="comma-separated group=weight pairs overriding the sampling weights of "
+                   "the source groups (video-masks, web-masks, boxes, image-level, smoke; "
+                   "default: the recipe's 0.20/0.22/0.18/0.25/0.15)")
     p.add_argument("--name", default="fire_smoke.onnx", help="model file name")
