@@ -272,3 +272,20 @@ def test_group_weights_reach_the_sampler_and_the_card(tiny: Path, tmp_path: Path
                                                        "boxes": 0.0})
     sampler = Sampler(srcs, cfg)
     assert sampler.weights(10 ** 6).get("boxes", 0.0) == 0.0
+
+
+def test_train_plume_writes_its_own_model_and_card(tiny: Path, tmp_path: Path) -> None:
+    """``firesight train plume`` is the detector's trainer with the plume recipe: its own file
+    and card names (so both models' cards can sit in one folder), summary and command."""
+    out = tmp_path / "plume"
+    rc = main(["train", "plume", str(tiny), "--out", str(out), *TINY, "--val", "",
+               "--exclude", ""])
+    assert rc == 0
+    assert sorted(p.name for p in out.iterdir()) == ["plume.onnx", "plume_model_card.json",
+                                                    "plume_model_card.md"]
+    card = json.loads((out / "plume_model_card.json").read_text())
+    assert card["model_file"] == "plume.onnx" and "learned-plume" in card["summary"]
+    assert card["config"]["width"] == 2.0
+    assert card["config"]["group_weights"]["video-masks"] == 0.0
+    assert "plume.onnx" in (out / "plume_model_card.md").read_text()
+    assert SegmentationModel(out / "plume.onnx").classes == ("fire", "smoke")

@@ -3,7 +3,9 @@
 Stages (from :attr:`FrameResult.timings`): ``network`` (colour conversion, padding, ONNX
 Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, then the
 shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs both tails on one
-network pass. Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
+network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
+plume_input_scale``), ``learned-fire-plume`` both networks (its second pass is the
+``network/smoke`` row). Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
 """
 
 from __future__ import annotations
@@ -25,15 +27,16 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
     rows = []
     for h, w in sizes:
         fr = synthetic_frames((h, w), frames + 1)
-        for method in ("learned", "learned-fire-smoke"):
+        for method in ("learned", "learned-fire-smoke", "learned-plume", "learned-fire-plume"):
             det = make_detector(method)
             det.process(fr[0])
-            total, per = [], {s: [] for s in STAGES}
+            total = []
+            per: dict[str, list[float]] = {s: [] for s in STAGES + ("network/smoke",)}
             for f in fr[1:]:
                 t0 = time.perf_counter()
                 r = det.process(f)
                 total.append(time.perf_counter() - t0)
-                for s in STAGES:
+                for s in per:
                     per[s].append(r.timings.get(s, 0.0))
             rows.append(Row(f"{method} (whole pipeline)", f"{w}x{h}",
                             float(np.median(total)) * 1e3,
@@ -42,4 +45,9 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
                 for s in STAGES:
                     rows.append(Row(f"  learned: {s}", f"{w}x{h}", float(np.median(per[s])) * 1e3,
                                     f"fastest {min(per[s]) * 1e3:.2f} ms"))
+            if method == "learned-fire-plume":
+                s = "network/smoke"
+                rows.append(Row(f"  learned-fire-plume: {s}", f"{w}x{h}",
+                                float(np.median(per[s])) * 1e3,
+                                f"the plume network's pass; fastest {min(per[s]) * 1e3:.2f} ms"))
     return rows

@@ -5,6 +5,8 @@ Tasks are sub-commands so further learned models plug in with one entry in :data
 
 - ``detector`` — the visible fire + smoke segmentation network of method ``learned``
   (:mod:`firesight.train.detector`).
+- ``plume`` — the distant-plume smoke network of ``learned-plume`` (the same trainer,
+  another recipe: :mod:`firesight.train.plume_args`).
 - ``ir`` — the gradient-boosted candidate verifier of method ``ir-learned``
   (:mod:`firesight.train.ir_verifier`).
 """
@@ -19,6 +21,9 @@ __all__ = ["register", "TASKS"]
 TASKS: dict[str, tuple[str, str]] = {
     "detector": ("firesight.train.detector",
                  "visible fire + smoke segmentation network (method `learned`)"),
+    "plume": ("firesight.train.plume",
+                  "distant-smoke-plume segmentation network (methods `learned-plume`, "
+                  "`learned-fire-plume`): the detector's trainer with a smoke recipe"),
     "ir": ("firesight.train.ir_verifier",
            "thermal candidate verifier, gradient-boosted trees (method `ir-learned`; "
            "needs scikit-learn: pip install 'firesight[train-ir]')"),

@@ -11,7 +11,8 @@ __all__ = ["LearnedConfig"]
 
 @dataclass(frozen=True)
 class LearnedConfig(Section):
-    """Methods ``learned``, ``learned-smoke``, ``learned-fire-smoke`` and ``learned-motion``.
+    """Methods ``learned``, ``learned-smoke``, ``learned-fire-smoke``, ``learned-plume``,
+    ``learned-fire-plume`` and ``learned-motion``.
 
     ``model``: the ONNX model file (``firesight train detector`` writes one); empty = the model
     shipped inside the package. ``threads``: ONNX Runtime intra-op threads (1 = the one-core
@@ -29,6 +30,10 @@ class LearnedConfig(Section):
     ``fire_detected_mask``: the fire mask holds only the pixels of fire detections (specks
     below ``[blobs] min_area`` leave the mask too, so a frame is flagged exactly when it has a
     detection); false = the mask after opening, as in the thesis tail.
+    ``plume_model``: the distant-plume smoke model of ``learned-plume`` /
+    ``learned-fire-plume`` (``firesight train plume`` writes one); empty = the shipped
+    ``plume.onnx``. ``plume_input_scale``: that model runs on the frame scaled by this factor
+    (< 1: less work; the maps are brought back to the frame size).
     """
 
     SECTION = "learned"
@@ -41,6 +46,8 @@ class LearnedConfig(Section):
     smoke_merge_gap_fraction: float = 0.0
     smoke_min_area_fraction: float = 0.0
     fire_detected_mask: bool = False
+    plume_model: str = ""
+    plume_input_scale: float = 1.0
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
@@ -52,5 +59,7 @@ class LearnedConfig(Section):
                       f"must be ≥ 0, got {self.upscale_below}")
         self._require(0.0 <= self.smoke_merge_gap_fraction <= 1.0, "smoke_merge_gap_fraction",
                       f"must be in [0, 1], got {self.smoke_merge_gap_fraction}")
+        self._require(0.0 < self.plume_input_scale <= 2.0, "plume_input_scale",
+                      f"must be in (0, 2], got {self.plume_input_scale}")
         self._require(0.0 <= self.smoke_min_area_fraction < 1.0, "smoke_min_area_fraction",
                       f"must be in [0, 1), got {self.smoke_min_area_fraction}")

@@ -21,13 +21,15 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["FORMAT", "ModelFileError", "ModelInfo", "open_session", "DEFAULT_MODEL"]
+__all__ = ["FORMAT", "ModelFileError", "ModelInfo", "open_session", "DEFAULT_MODEL", "PLUME_MODEL"]
 
 FORMAT = "firesight-segmentation/1"
 """The metadata contract version this runtime reads."""
 
 DEFAULT_MODEL = Path(__file__).with_name("fire_smoke.onnx")
 """The shipped model (package data)."""
+PLUME_MODEL = Path(__file__).with_name("plume.onnx")
+"""The shipped distant-plume smoke model (package data; ``firesight train plume``)."""
 
 
 class ModelFileError(InputError):

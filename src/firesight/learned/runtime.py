@@ -84,23 +84,29 @@ class SegmentationModel:
         return out[:, : -(-h // s), : -(-w // s)]
 
     def probabilities(self, image: np.ndarray, classes: tuple[str, ...] | None = None,
-                      scale: int = 1, upscale_below: int = 0) -> Probabilities:
+                      scale: float = 1, upscale_below: int = 0) -> Probabilities:
         """Calibrated probability maps at the frame size for ``classes`` (default all).
 
         ``scale`` > 1 runs the network on the frame enlarged by that factor (bilinear): a small
-        frame's small fire then covers more cells of the 1/2-resolution output.
-        ``upscale_below`` > 0: ``scale = 2`` for frames whose long side is shorter than it
-        (``[learned] upscale_below``).
+        frame's small fire then covers more cells of the 1/2-resolution output; ``scale`` < 1
+        runs it on the frame shrunk by that factor (area averaging; at least 8 px a side) —
+        a quarter of the work at ½, for large, slowly changing evidence such as smoke
+        (``[learned] smoke_input_scale``). ``upscale_below`` > 0: ``scale = 2`` for frames whose
+        long side is shorter than it (``[learned] upscale_below``).
         """
         import time
 
+        if not scale > 0:
+            raise InputError("scale", f"must be > 0, got {scale}")
         t0 = time.perf_counter()
         rgb = as_rgb(image)
         h, w = rgb.shape[:2]
         if max(h, w) < upscale_below:
             scale = max(scale, 2)
-        if scale > 1:
-            rgb = cv2.resize(rgb, (w * scale, h * scale), interpolation=cv2.INTER_LINEAR)
+        if scale != 1:
+            size = (max(8, round(w * scale)), max(8, round(h * scale)))
+            rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_LINEAR if scale > 1
+                             else cv2.INTER_AREA)
         lg = self.logits(rgb)
         t1 = time.perf_counter()
         maps = {}

@@ -20,15 +20,18 @@ of the method's kind (the harness's pixel PR curve).
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..config import Config
 from ..config.presets import apply_preset
+from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import SegmentationModel
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..types import Frame, FrameResult
 
-__all__ = ["LearnedDetector", "learned", "learned_smoke", "learned_fire_smoke"]
+__all__ = ["LearnedDetector", "NetworkPass", "learned", "learned_smoke", "learned_fire_smoke",
+           "learned_plume", "learned_fire_plume"]
 
 _MODELS: dict[tuple[str, int], SegmentationModel] = {}
 
@@ -59,20 +62,47 @@ def configured_model(config: Config, kinds: tuple[str, ...],
                    for k in kinds}
 
 
+@dataclass(frozen=True)
+class NetworkPass:
+    """One network run per frame: ``model`` on the frame scaled by ``input_scale`` gives the
+    probability maps of ``kinds``."""
+
+    model: SegmentationModel
+    kinds: tuple[str, ...]
+    input_scale: float = 1.0
+
+
 class LearnedDetector(Detector):
-    """The learned network for ``kinds`` (``("fire",)``, ``("smoke",)`` or both)."""
+    """The learned network for ``kinds`` (``("fire",)``, ``("smoke",)`` or both).
+
+    With ``plume_model`` the smoke maps come from that (dedicated) model, run on the frame
+    scaled by ``[learned] plume_input_scale``; the other kinds from ``model_path`` / ``[learned]
+    model``. Each model runs once per frame for the kinds it gives (:class:`NetworkPass`).
+    """
 
     modality = "visible"
     needs_motion = False
 
     def __init__(self, config: Config | None = None, kinds: tuple[str, ...] = ("fire",),
                  name: str = "learned", model_path: str | Path | None = None,
-                 threads: int | None = None):
+                 threads: int | None = None, plume_model: str | Path | None = None):
         self.config = config or Config()
         self.name = name
         self.kinds = kinds
         self.kind = kinds[0]
-        self.model, self.thresholds = configured_model(self.config, kinds, model_path, threads)
+        own = tuple(k for k in kinds if not (plume_model and k == "smoke"))
+        self.passes: list[NetworkPass] = []
+        self.thresholds: dict[str, float] = {}
+        if own:
+            model, th = configured_model(self.config, own, model_path, threads)
+            self.passes.append(NetworkPass(model, own))
+            self.thresholds.update(th)
+        if plume_model and "smoke" in kinds:
+            model, th = configured_model(self.config, ("smoke",), plume_model, threads)
+            self.passes.append(NetworkPass(model, ("smoke",),
+                                           self.config.learned.plume_input_scale))
+            self.thresholds.update(th)
+        self.model = self.passes[0].model
         self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
@@ -94,15 +124,19 @@ class LearnedDetector(Detector):
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
-        probs = self.model.probabilities(frame.image, self.kinds,
-                                         upscale_below=self.upscale_below)
-        sw.lap("network")
-        sw.timings.pop("network")  # split into the runtime's own stages (same total)
-        sw.timings["network"] = probs.timings["network"]
-        sw.timings["probability"] = probs.timings["probability"]
+        maps: dict = {}
+        for n, ps in enumerate(self.passes):
+            probs = ps.model.probabilities(frame.image, ps.kinds, scale=ps.input_scale,
+                                           upscale_below=self.upscale_below)
+            maps.update(probs.maps)
+            suffix = "" if n == 0 else f"/{ps.kinds[0]}"
+            sw.lap("network" + suffix)
+            sw.timings.pop("network" + suffix)  # split into the runtime's own stages
+            sw.timings["network" + suffix] = probs.timings["network"]
+            sw.timings["probability" + suffix] = probs.timings["probability"]
         results = []
         for k in self.kinds:
-            p = probs.maps[k]
+            p = maps[k]
             cand = p >= self.thresholds[k]
             sw.lap("threshold")
             stages = {f"{k}": cand, "score": p} if k == self.kind else {f"{k}": cand}
@@ -137,3 +171,18 @@ def learned_smoke(config: Config) -> LearnedDetector:
 
 def learned_fire_smoke(config: Config) -> LearnedDetector:
     return LearnedDetector(_preset(config), ("fire", "smoke"), "learned-fire-smoke")
+
+
+def _plume_model(config: Config) -> Path:
+    return Path(config.learned.plume_model) if config.learned.plume_model else PLUME_MODEL
+
+
+def learned_plume(config: Config) -> LearnedDetector:
+    cfg = _preset(config)
+    return LearnedDetector(cfg, ("smoke",), "learned-plume", plume_model=_plume_model(cfg))
+
+
+def learned_fire_plume(config: Config) -> LearnedDetector:
+    cfg = _preset(config)
+    return LearnedDetector(cfg, ("fire", "smoke"), "learned-fire-plume",
+                           plume_model=_plume_model(cfg))

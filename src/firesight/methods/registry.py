@@ -33,6 +33,8 @@ METHODS: dict[str, str] = {
     "learned": "firesight.methods.learned:learned",
     "learned-smoke": "firesight.methods.learned:learned_smoke",
     "learned-fire-smoke": "firesight.methods.learned:learned_fire_smoke",
+    "learned-plume": "firesight.methods.learned:learned_plume",
+    "learned-fire-plume": "firesight.methods.learned:learned_fire_plume",
     "learned-motion": "firesight.methods.learned_motion:learned_motion",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""

@@ -46,10 +46,20 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def card_stem(model_file: str) -> str:
+    """The card's file stem beside ``model_file``: ``model_card`` for the shipped
+    ``fire_smoke.onnx``, else ``<model stem>_model_card`` (``plume_model_card`` for
+    ``plume.onnx``), so two models' cards can live in one folder."""
+    stem = Path(model_file).stem
+    return "model_card" if stem == "fire_smoke" else f"{stem}_model_card"
+
+
 def write_card(out_dir: Path, card: dict[str, Any]) -> tuple[Path, Path]:
-    """Write ``model_card.json`` (everything) and ``model_card.md`` (readable summary)."""
+    """Write ``<stem>.json`` (everything) and ``<stem>.md`` (readable summary), with the stem of
+    :func:`card_stem` for the card's model file."""
     out_dir = Path(out_dir)
-    jp = out_dir / "model_card.json"
+    stem = card_stem(card["model_file"])
+    jp = out_dir / f"{stem}.json"
     jp.write_text(json.dumps(card, indent=1, sort_keys=True) + "\n")
     L = [f"# Model card — {card['model_file']}", ""]
     L += [card.get("summary", ""), ""]
@@ -110,6 +120,6 @@ def write_card(out_dir: Path, card: dict[str, Any]) -> tuple[Path, Path]:
         L.append("")
     if card.get("notes"):
         L += ["## Notes", ""] + [f"- {n}" for n in card["notes"]] + [""]
-    mp = out_dir / "model_card.md"
+    mp = out_dir / f"{stem}.md"
     mp.write_text("\n".join(L))
     return jp, mp

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from .card import source_licence, write_card
+from .card import card_stem, source_licence, write_card
 from .data import SourceData, load_sources
 from .export import OPSET, export_onnx, max_export_error
 from .loop import TrainConfig, group_of, train
@@ -91,7 +91,12 @@ def _run_fits(data: Path, jobs: list[tuple[dict, str]], cfg: TrainConfig, parall
         return [f.result() for f in futs]
 
 
-def train_detector(args: argparse.Namespace, log=print) -> dict:
+SUMMARY = ("Compact fire + smoke segmentation network (depthwise-separable encoder–decoder, "
+           "1/2-resolution output) for firesight method `learned`.")
+
+
+def train_detector(args: argparse.Namespace, log=print, summary: str = SUMMARY,
+                   task: str = "detector") -> dict:
     """Run the whole task; returns the model card dict (also written to ``args.out``).
 
     Without ``--refit`` one network is trained with the validation sources held out, validated
@@ -174,11 +179,10 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
     la = os.getloadavg() if hasattr(os, "getloadavg") else (0, 0, 0)
     card = {
         "model_file": path.name,
-        "summary": "Compact fire + smoke segmentation network (depthwise-separable "
-                   "encoder–decoder, 1/2-resolution output) for firesight method `learned`.",
-        "command": "firesight train detector " + " ".join(shlex.quote(a) for a in sys.argv[3:])
-        if len(sys.argv) > 3 and sys.argv[1:3] == ["train", "detector"] else
-        f"firesight train detector {args.data} --out {args.out} --steps {args.steps} "
+        "summary": summary,
+        "command": f"firesight train {task} " + " ".join(shlex.quote(a) for a in sys.argv[3:])
+        if len(sys.argv) > 3 and sys.argv[1:3] == ["train", task] else
+        f"firesight train {task} {args.data} --out {args.out} --steps {args.steps} "
         f"--seed {args.seed}",
         "seed": cfg.seed,
         "config": {k: getattr(cfg, k) for k in ("steps", "batch", "crop", "lr", "weight_decay",
@@ -228,7 +232,8 @@ def train_detector(args: argparse.Namespace, log=print) -> dict:
         "notes": notes,
     }
     write_card(out, card)
-    log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB), model_card.json, model_card.md "
+    stem = card_stem(path.name)
+    log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB), {stem}.json, {stem}.md "
         f"in {out}; max |ONNX - PyTorch| {err:.2e}; {seconds / 60:.1f} min in all")
     if validation["pooled"]:
         log(json.dumps(validation["pooled"], indent=1))

@@ -31,7 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("data", type=Path, help="labelled data folder (e.g. ../shared/data), read in "
                    "the layouts of docs/evaluation.md")
     p.add_argument("--out", type=Path, required=True,
-                   help="output folder: fire_smoke.onnx, model_card.json, model_card.md")
+                   help="output folder: the model file (--name), model_card.json, model_card.md")
     p.add_argument("--steps", type=int, default=4500, help="optimiser steps (default 4500)")
     p.add_argument("--batch", type=int, default=12, help="crops per step (default 12)")
     p.add_argument("--crop", type=int, default=192, help="training crop size, px (default 192)")
@@ -81,6 +81,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "F1 + TPR − FPR is chosen among those within it)")
     p.add_argument("--group-weights", default="",
                    help="comma-separated group=weight pairs overriding the sampling weights of "
-                   "the source groups (video-masks, web-masks, boxes, image-level, smoke; "
-                   "default: the recipe's 0.20/0.22/0.18/0.25/0.15)")
+                   "the source groups video-masks, web-masks, boxes, image-level, smoke "
+                   "(default: the recipe's 0.20/0.22/0.18/0.25/0.15)")
     p.add_argument("--name", default="fire_smoke.onnx", help="model file name")

@@ -1,0 +1,38 @@
+"""``scripts/split_events.py``: the harness's event halves are exactly training's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from firesight.train.data import load_sources
+
+from ..conftest import load_script
+
+
+def test_halves_equal_the_training_split_on_real_smoke_masks(shared_data: Path,
+                                                             tmp_path: Path) -> None:
+    script = load_script("split_events")
+    src = shared_data / "smoke-masks" / "smokeseg-fosp"
+    halves = script.split(src, tmp_path)
+    parts = {s.name: sorted(it.name for it in s.items) for s in load_sources(
+        shared_data, include=["smoke-masks/smokeseg-fosp:*"], max_side=64,
+        split_events=["smoke-masks/smokeseg-fosp"])}
+    for j in (1, 2):
+        assert halves[j] == parts[f"smoke-masks/smokeseg-fosp:events-{j}"]
+        linked = sorted(p.stem for p in
+                        (tmp_path / f"events-{j}" / "smoke-masks" / "smokeseg-fosp" /
+                         "images").iterdir())
+        assert linked == halves[j]
+    assert not set(halves[1]) & set(halves[2]) and len(halves[1]) + len(halves[2]) == 24
+    assert script.main([str(src), "--out", str(tmp_path)]) == 0  # rerun over existing links
+
+
+def test_a_missing_mask_is_named(tmp_path: Path) -> None:
+    import pytest
+
+    script = load_script("split_events")
+    (tmp_path / "src" / "images").mkdir(parents=True)
+    (tmp_path / "src" / "masks").mkdir()
+    (tmp_path / "src" / "images" / "a_b__1_2.jpg").write_bytes(b"")
+    with pytest.raises(SystemExit, match="no mask for a_b__1_2"):
+        script.split(tmp_path / "src", tmp_path / "out")
