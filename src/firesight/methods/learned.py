@@ -15,6 +15,10 @@ of the method's kind (the harness's pixel PR curve).
 - ``learned-smoke``: smoke (mask = smoke).
 - ``learned-fire-smoke``: both kinds from one network pass; the mask is the union, the alarm
   is raised by either tail; ``kind`` (what the harness scores) is fire.
+- ``learned-plume``: smoke from the distant-plume network (``plume.onnx``, ``firesight train
+  plume``; ``[learned] plume_model``), run on the frame scaled by ``plume_input_scale``.
+- ``learned-fire-plume``: fire from the shared network, smoke from the plume network — one
+  :class:`NetworkPass` per model file, then the two tails as in ``learned-fire-smoke``.
 """
 
 from __future__ import annotations
