@@ -63,3 +63,31 @@ def test_harness_scores_learned_and_learned_smoke_on_class_masks(tmp_path: Path)
         assert out["pixel"]["frames"] == 3 and "box" in out
         assert sum(out["score_hist"]["pos"]) == int(out["pixel"]["counts"]["tp"]
                                                     + out["pixel"]["counts"]["fn"])
+
+
+def test_detect_cli_with_learned_fire_plume(tmp_path: Path) -> None:
+    """Two model files in one run: fire from the shared network, smoke from the plume network
+    at the preset's ¾ input scale; the written mask holds only candidates of either."""
+    from firesight.learned.model_file import PLUME_MODEL
+
+    clip = render_clip(n_frames=4, size=(90, 150), fire_start=1)
+    src = tmp_path / "clip"
+    src.mkdir()
+    for k, img in enumerate(clip.frames):
+        write_png(src / f"{k + 1:04d}.png", img)
+    out = tmp_path / "out"
+    assert main(["detect", str(src), "--out", str(out), "--method", "learned-fire-plume",
+                 "--save-masks", "--no-progress", "--no-video"]) == 0
+    records = [json.loads(x) for x in (out / "detections.jsonl").read_text().splitlines()]
+    assert [r["frame"] for r in records] == list(range(4))
+    for r in records:
+        jsonschema.validate(r, SCHEMA)
+        assert {d["kind"] for d in r["detections"]} <= {"fire", "smoke"}
+    fire, plume = SegmentationModel(), SegmentationModel(PLUME_MODEL)
+    for k in range(4):
+        m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
+        cand = fire.probabilities(clip.frames[k], ("fire",)).maps["fire"] >= \
+            fire.info.thresholds["fire"]
+        cand |= plume.probabilities(clip.frames[k], ("smoke",), scale=0.75).maps["smoke"] >= \
+            plume.info.thresholds["smoke"]
+        assert m.shape == (90, 150) and not (m & ~cand).any()
