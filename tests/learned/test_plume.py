@@ -128,3 +128,27 @@ def test_plume_task_has_its_own_defaults_and_help() -> None:
     assert f"(default {plume_args.RECIPE['width']})" in helps["width"]
     assert "(default 4500)" not in helps["steps"]
     assert a.lr == 3e-3  # what the recipe leaves alone stays the detector's
+
+
+def test_plume_every_reuses_the_last_map_between_its_frames() -> None:
+    """With ``plume_every = 3`` the plume pass runs on frames 0, 3, … of a source (and on a
+    size change); in between the smoke map is the last one; ``reset`` starts a new source."""
+    det = make_detector("learned-fire-plume", _with_model(DEFAULT_MODEL, plume_every=3))
+    seg = SegmentationModel(DEFAULT_MODEL)
+    frames = _frames(5)
+    smoke = [seg.probabilities(f.image, ("smoke",)).maps["smoke"] for f in frames]
+    assert not np.array_equal(smoke[0], smoke[1])  # the frames differ: reuse is visible
+    ran = []
+    for k, f in enumerate(frames):
+        r = det.process(f)
+        ran.append(r.timings["network/smoke"] > 0)
+        assert np.array_equal(det._last[1]["smoke"], smoke[k - k % 3])
+        # the fire pass runs on every frame
+        assert np.array_equal(r.stages["score"], seg.probabilities(f.image, ("fire",)).maps["fire"])
+    assert ran == [True, False, False, True, False]
+    det.reset()
+    assert det.process(frames[1]).timings["network/smoke"] > 0  # a new source: computed
+    other = Frame(np.zeros((64, 96, 3), np.uint8), 1, 0.04, "1")
+    assert det.process(other).timings["network/smoke"] > 0  # another size: computed
+    with pytest.raises(ConfigError, match="plume_every"):
+        config_from_dict({"learned": {"plume_every": 0}})

@@ -33,7 +33,9 @@ class LearnedConfig(Section):
     ``plume_model``: the distant-plume smoke model of ``learned-plume`` /
     ``learned-fire-plume`` (``firesight train plume`` writes one); empty = the shipped
     ``plume.onnx``. ``plume_input_scale``: that model runs on the frame scaled by this factor
-    (< 1: less work; the maps are brought back to the frame size).
+    (< 1: less work; the maps are brought back to the frame size). ``plume_every``: that model
+    runs on every N-th frame of a source and its last map is reused in between (fixed or slowly
+    turning cameras, where a plume changes slowly; 1 = every frame).
     """
 
     SECTION = "learned"
@@ -48,6 +50,7 @@ class LearnedConfig(Section):
     fire_detected_mask: bool = False
     plume_model: str = ""
     plume_input_scale: float = 1.0
+    plume_every: int = 1
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
@@ -59,6 +62,8 @@ class LearnedConfig(Section):
                       f"must be ≥ 0, got {self.upscale_below}")
         self._require(0.0 <= self.smoke_merge_gap_fraction <= 1.0, "smoke_merge_gap_fraction",
                       f"must be in [0, 1], got {self.smoke_merge_gap_fraction}")
+        self._require(self.plume_every >= 1, "plume_every",
+                      f"must be ≥ 1, got {self.plume_every}")
         self._require(0.0 < self.plume_input_scale <= 2.0, "plume_input_scale",
                       f"must be in (0, 2], got {self.plume_input_scale}")
         self._require(0.0 <= self.smoke_min_area_fraction < 1.0, "smoke_min_area_fraction",

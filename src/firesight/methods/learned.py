@@ -74,6 +74,8 @@ class NetworkPass:
     model: SegmentationModel
     kinds: tuple[str, ...]
     input_scale: float = 1.0
+    every: int = 1
+    """Run on every ``every``-th frame of a source; in between its last maps are reused."""
 
 
 class LearnedDetector(Detector):
@@ -104,12 +106,15 @@ class LearnedDetector(Detector):
         if plume_model and "smoke" in kinds:
             model, th = configured_model(self.config, ("smoke",), plume_model, threads)
             self.passes.append(NetworkPass(model, ("smoke",),
-                                           self.config.learned.plume_input_scale))
+                                           self.config.learned.plume_input_scale,
+                                           self.config.learned.plume_every))
             self.thresholds.update(th)
         self.model = self.passes[0].model
         self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
+        self._frames = 0  # frames of the current source (for NetworkPass.every)
+        self._last: dict[int, dict] = {}  # pass index → its last maps
 
     def _tail(self, kind: str) -> MaskTracker:
         """The shared tail of ``kind``: fire's mask can be limited to its detections
@@ -125,19 +130,33 @@ class LearnedDetector(Detector):
     def reset(self) -> None:
         for t in self.tails.values():
             t.reset()
+        self._frames = 0
+        self._last.clear()
+
+    def _maps(self, n: int, ps: NetworkPass, image) -> tuple[dict, dict[str, float]]:
+        """The maps of pass ``n`` for this frame: computed, or — between its every-th frames,
+        when the frame size is unchanged — its last ones again (no network time)."""
+        last = self._last.get(n)
+        if (ps.every > 1 and last is not None and self._frames % ps.every
+                and next(iter(last.values())).shape == image.shape[:2]):
+            return last, {"network": 0.0, "probability": 0.0}
+        probs = ps.model.probabilities(image, ps.kinds, scale=ps.input_scale,
+                                       upscale_below=self.upscale_below)
+        self._last[n] = probs.maps
+        return probs.maps, probs.timings
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
         maps: dict = {}
         for n, ps in enumerate(self.passes):
-            probs = ps.model.probabilities(frame.image, ps.kinds, scale=ps.input_scale,
-                                           upscale_below=self.upscale_below)
-            maps.update(probs.maps)
+            pmaps, times = self._maps(n, ps, frame.image)
+            maps.update(pmaps)
             suffix = "" if n == 0 else f"/{ps.kinds[0]}"
             sw.lap("network" + suffix)
             sw.timings.pop("network" + suffix)  # split into the runtime's own stages
-            sw.timings["network" + suffix] = probs.timings["network"]
-            sw.timings["probability" + suffix] = probs.timings["probability"]
+            sw.timings["network" + suffix] = times["network"]
+            sw.timings["probability" + suffix] = times["probability"]
+        self._frames += 1
         results = []
         for k in self.kinds:
             p = maps[k]
