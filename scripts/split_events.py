@@ -6,7 +6,7 @@ the other half only.
         --out /tmp/smokeseg-split
     firesight eval /tmp/smokeseg-split/events-1 --methods learned-smoke,learned-plume
 
-The halves are exactly those of training (:func:`firesight.train.data.split_by_event`: the
+The halves are exactly those of training (:func:`firesight.train.data.event_parts`: the
 recording events in name order go alternately to ``events-1`` and ``events-2``; one fire and its
 camera views stay on one side). The files are symbolic links into the source folder (nothing is
 copied); each half is ``<out>/events-<j>/<the source's last two path parts>/{images,masks}``,
@@ -20,7 +20,7 @@ import os
 import sys
 from pathlib import Path
 
-from firesight.train.data import event_of
+from firesight.train.data import event_of, event_parts
 
 IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".bmp")
 
@@ -35,12 +35,11 @@ def split(source: Path, out: Path) -> dict[int, list[str]]:
     missing = sorted(set(images) - set(masks))
     if missing:
         raise SystemExit(f"{source}: no mask for {', '.join(missing[:5])}")
-    events = sorted({event_of(s) for s in images})
-    part = {e: 1 + k % 2 for k, e in enumerate(events)}
+    part = event_parts(images)
     halves: dict[int, list[str]] = {1: [], 2: []}
     name = Path(*source.resolve().parts[-2:])
     for stem in sorted(images):
-        j = part[event_of(stem)]
+        j = part[stem]
         halves[j].append(stem)
         for sub, f in (("images", images[stem]), ("masks", masks[stem])):
             d = out / f"events-{j}" / name / sub

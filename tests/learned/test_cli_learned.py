@@ -20,15 +20,20 @@ SCHEMA = json.loads(
     (Path(firesight.__file__).parent / "schemas" / "detections.schema.json").read_text())
 
 
-@pytest.mark.parametrize("method,kinds", [("learned", {"fire"}),
-                                          ("learned-fire-smoke", {"fire", "smoke"})])
-def test_detect_cli_with_learned(tmp_path: Path, method: str, kinds: set[str]) -> None:
-    clip = render_clip(n_frames=6, size=(90, 150), fire_start=1)
+def _write_clip(clip, tmp_path: Path) -> Path:
+    """The clip's frames as a PNG folder ``tmp_path/clip`` (0001.png, …)."""
     src = tmp_path / "clip"
     src.mkdir()
     for k, img in enumerate(clip.frames):
         write_png(src / f"{k + 1:04d}.png", img)
-    out = tmp_path / "out"
+    return src
+
+
+@pytest.mark.parametrize("method,kinds", [("learned", {"fire"}),
+                                          ("learned-fire-smoke", {"fire", "smoke"})])
+def test_detect_cli_with_learned(tmp_path: Path, method: str, kinds: set[str]) -> None:
+    clip = render_clip(n_frames=6, size=(90, 150), fire_start=1)
+    src, out = _write_clip(clip, tmp_path), tmp_path / "out"
     assert main(["detect", str(src), "--out", str(out), "--method", method, "--save-masks",
                  "--no-progress", "--no-video"]) == 0
     records = [json.loads(x) for x in (out / "detections.jsonl").read_text().splitlines()]
@@ -71,11 +76,7 @@ def test_detect_cli_with_learned_fire_plume(tmp_path: Path) -> None:
     from firesight.learned.model_file import PLUME_MODEL
 
     clip = render_clip(n_frames=4, size=(90, 150), fire_start=1)
-    src = tmp_path / "clip"
-    src.mkdir()
-    for k, img in enumerate(clip.frames):
-        write_png(src / f"{k + 1:04d}.png", img)
-    out = tmp_path / "out"
+    src, out = _write_clip(clip, tmp_path), tmp_path / "out"
     assert main(["detect", str(src), "--out", str(out), "--method", "learned-fire-plume",
                  "--save-masks", "--no-progress", "--no-video"]) == 0
     records = [json.loads(x) for x in (out / "detections.jsonl").read_text().splitlines()]

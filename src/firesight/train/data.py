@@ -367,16 +367,24 @@ def event_of(stem: str) -> str:
     return head.rsplit("_", 1)[0]
 
 
-def split_by_event(src: SourceData) -> list[SourceData]:
-    """Split one source into two parts by recording event (:func:`event_of`): the events in
-    name order go alternately to ``<name>:events-1`` and ``<name>:events-2``, so one fire (and
-    the camera views of it) is never on both sides. The source's issues go with part 1."""
-    events = sorted({event_of(it.name) for it in src.items})
+def event_parts(stems: Iterable[str]) -> dict[str, int]:
+    """Part (1 or 2) of each image stem: the recording events (:func:`event_of`) in name order
+    go alternately to part 1 and part 2, so one fire and its camera views share a part."""
+    stems = list(stems)
+    events = sorted({event_of(s) for s in stems})
     part = {e: 1 + k % 2 for k, e in enumerate(events)}
+    return {s: part[event_of(s)] for s in stems}
+
+
+def split_by_event(src: SourceData) -> list[SourceData]:
+    """Split one source into two parts by recording event (:func:`event_parts`), named
+    ``<name>:events-1`` and ``<name>:events-2``, so one fire (and the camera views of it) is
+    never on both sides. The source's issues go with part 1."""
+    part = event_parts(it.name for it in src.items)
     out = []
     for j in (1, 2):
         s = SourceData(f"{src.name}:events-{j}", src.layout, src.root,
-                       [it for it in src.items if part[event_of(it.name)] == j],
+                       [it for it in src.items if part[it.name] == j],
                        list(src.issues) if j == 1 else [], src.synthetic)
         out.append(s)
     return out
