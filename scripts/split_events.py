@@ -1,16 +1,18 @@
-"""Write the two event halves of an image/mask folder as folders ``firesight eval`` reads, so a
-network trained on one half (``firesight train … --split-events``) is scored by the harness on
-the other half only.
+"""Write the two event halves of an image/mask folder or of an image-level class folder as
+folders ``firesight eval`` reads, so a network trained on one half (``firesight train …
+--split-events``) is scored by the harness on the other half only.
 
     .venv/bin/python scripts/split_events.py ../shared/data/smoke-masks/smokeseg-fosp \\
         --out /tmp/smokeseg-split
     firesight eval /tmp/smokeseg-split/events-1 --methods learned-smoke,learned-plume
+    .venv/bin/python scripts/split_events.py ../shared/data/image-labels/cair --out /tmp/cair-split
 
 The halves are exactly those of training (:func:`firesight.train.data.event_parts`: the
 recording events in name order go alternately to ``events-1`` and ``events-2``; one fire and its
 camera views stay on one side). The files are symbolic links into the source folder (nothing is
-copied); each half is ``<out>/events-<j>/<the source's last two path parts>/{images,masks}``,
-so the harness names the dataset as it names the source.
+copied); each half is ``<out>/events-<j>/<the source's last two path parts>/{images,masks}``
+(or ``/<class>/`` for a class folder, whose items are named ``<class>/<stem>`` as in training,
+each its own event), so the harness names the dataset as it names the source.
 """
 
 from __future__ import annotations
@@ -25,9 +27,36 @@ from firesight.train.data import event_of, event_parts
 IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".bmp")
 
 
+def _link(f: Path, d: Path) -> None:
+    d.mkdir(parents=True, exist_ok=True)
+    link = d / f.name
+    if link.is_symlink() or link.exists():
+        link.unlink()
+    os.symlink(f.resolve(), link)
+
+
+def split_classes(source: Path, out: Path) -> dict[int, list[str]]:
+    """Link the halves of a class folder (``<class>/<image>``) under ``out``; returns the item
+    names (``<class>/<stem>``) of each half."""
+    files = {f"{d.name}/{p.stem}": p for d in sorted(source.iterdir()) if d.is_dir()
+             for p in sorted(d.iterdir()) if p.suffix.lower() in IMAGE_EXTS}
+    if not files:
+        raise SystemExit(f"{source}: no images/ folder and no class folders with images")
+    part = event_parts(files)
+    halves: dict[int, list[str]] = {1: [], 2: []}
+    name = Path(*source.resolve().parts[-2:])
+    for item in sorted(files):
+        j = part[item]
+        halves[j].append(item)
+        _link(files[item], out / f"events-{j}" / name / item.split("/")[0])
+    return halves
+
+
 def split(source: Path, out: Path) -> dict[int, list[str]]:
-    """Link the halves of ``source`` (``images/`` + ``masks/``) under ``out``; returns the stems
-    of each half."""
+    """Link the halves of ``source`` (``images/`` + ``masks/``, or class folders) under ``out``;
+    returns the stems (the item names of a class folder) of each half."""
+    if not (source / "images").is_dir():
+        return split_classes(source, out)
     images = {p.stem: p for p in sorted((source / "images").iterdir())
               if p.suffix.lower() in IMAGE_EXTS}
     masks = {p.stem: p for p in sorted((source / "masks").iterdir())
@@ -42,18 +71,14 @@ def split(source: Path, out: Path) -> dict[int, list[str]]:
         j = part[stem]
         halves[j].append(stem)
         for sub, f in (("images", images[stem]), ("masks", masks[stem])):
-            d = out / f"events-{j}" / name / sub
-            d.mkdir(parents=True, exist_ok=True)
-            link = d / f.name
-            if link.is_symlink() or link.exists():
-                link.unlink()
-            os.symlink(f.resolve(), link)
+            _link(f, out / f"events-{j}" / name / sub)
     return halves
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("source", type=Path, help="folder with images/ and masks/")
+    ap.add_argument("source", type=Path,
+                    help="folder with images/ and masks/, or with one folder per class")
     ap.add_argument("--out", type=Path, required=True, help="output folder")
     a = ap.parse_args(argv)
     halves = split(a.source, a.out)

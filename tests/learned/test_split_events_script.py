@@ -36,3 +36,28 @@ def test_a_missing_mask_is_named(tmp_path: Path) -> None:
     (tmp_path / "src" / "images" / "a_b__1_2.jpg").write_bytes(b"")
     with pytest.raises(SystemExit, match="no mask for a_b__1_2"):
         script.split(tmp_path / "src", tmp_path / "out")
+
+
+def test_class_folder_halves_equal_the_training_split(shared_data: Path, tmp_path: Path) -> None:
+    script = load_script("split_events")
+    src = shared_data / "image-labels" / "cair"
+    halves = script.split(src, tmp_path)
+    parts = {s.name: sorted(it.name for it in s.items) for s in load_sources(
+        shared_data, include=["image-labels/cair:*"], max_side=64,
+        split_events=["image-labels/cair"])}
+    for j in (1, 2):
+        assert halves[j] == parts[f"image-labels/cair:events-{j}"]
+        root = tmp_path / f"events-{j}" / "image-labels" / "cair"
+        linked = sorted(f"{d.name}/{p.stem}" for d in root.iterdir() for p in d.iterdir())
+        assert linked == halves[j]
+    assert not set(halves[1]) & set(halves[2])
+    assert len(halves[1]) + len(halves[2]) == 272
+
+
+def test_a_folder_without_images_is_named(tmp_path: Path) -> None:
+    import pytest
+
+    script = load_script("split_events")
+    (tmp_path / "src" / "fire").mkdir(parents=True)
+    with pytest.raises(SystemExit, match="no images/ folder and no class folders"):
+        script.split(tmp_path / "src", tmp_path / "out")
