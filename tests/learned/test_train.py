@@ -289,3 +289,26 @@ def test_train_plume_writes_its_own_model_and_card(tiny: Path, tmp_path: Path) -
     assert card["config"]["group_weights"]["video-masks"] == 0.0
     assert "plume.onnx" in (out / "plume_model_card.md").read_text()
     assert SegmentationModel(out / "plume.onnx").classes == ("fire", "smoke")
+
+
+def test_ensemble_ships_the_mean_of_its_members_logits(tiny: Path, tmp_path: Path) -> None:
+    """--ensemble 2: two networks (seeds 0, 1) in one file whose logits are their mean; each
+    member equals the network that seed trains alone (side by side or not)."""
+    val = ["--val", "visible-fire-video/clip-b,image-labels/*"]
+    assert main(["train", "detector", str(tiny), "--out", str(tmp_path / "ens"), *TINY, *val,
+                 "--ensemble", "2"]) == 0
+    for s in (0, 1):
+        assert main(["train", "detector", str(tiny), "--out", str(tmp_path / f"s{s}"), *TINY,
+                     *val, "--seed", str(s)]) == 0
+    card = json.loads((tmp_path / "ens" / "model_card.json").read_text())
+    assert card["ensemble"]["seeds"] == [0, 1]
+    assert [m["seed"] for m in card["validation"]["members"]] == [0, 1]
+    assert card["export_max_abs_error"] <= 1e-4
+    ens = SegmentationModel(tmp_path / "ens" / "fire_smoke.onnx")
+    assert ens.info.thresholds == card["thresholds"] and ens.info.meta["ensemble_seeds"] == [0, 1]
+    x = np.random.default_rng(0).integers(0, 255, (64, 96, 3), dtype=np.uint8)
+    members = [SegmentationModel(tmp_path / f"s{s}" / "fire_smoke.onnx").logits(x) for s in (0, 1)]
+    assert not np.allclose(members[0], members[1])
+    np.testing.assert_allclose(ens.logits(x), (members[0] + members[1]) / 2, atol=1e-5)
+    assert "an ensemble of 2 networks" in (tmp_path / "ens" / "model_card.md").read_text()
+    assert sorted(p.name for p in (tmp_path / "ens").glob("*.onnx")) == ["fire_smoke.onnx"]

@@ -71,6 +71,10 @@ def write_card(out_dir: Path, card: dict[str, Any]) -> tuple[Path, Path]:
           f"- parameters: {card['parameters']:,}; file size {card['file_bytes'] / 1e6:.2f} MB; "
           f"ONNX opset {card['opset']}; max |ONNX − PyTorch| on random input "
           f"{card['export_max_abs_error']:.2e}", ""]
+    ens = card.get("ensemble")
+    if ens:
+        L[-1:-1] = [f"- an ensemble of {ens['members']} networks (seeds "
+                    f"{', '.join(map(str, ens['seeds']))}): {ens['rule']}, one graph"]
     L += ["## Output and thresholds", "",
           "Two maps at 1/2 resolution, `fire` and `smoke`, calibrated probabilities "
           "p = sigmoid(logit / T); a pixel is detected when p ≥ threshold.", "",
@@ -102,6 +106,18 @@ def write_card(out_dir: Path, card: dict[str, Any]) -> tuple[Path, Path]:
         L.append(f"- {c}: " + ", ".join(f"{k} {_fmt(v)}" for k, v in r.items()))
     L += ["", "These are validation numbers: the thresholds and the temperature were chosen on "
           "these same sources (the network never trained on them).", ""]
+    members = card["validation"].get("members") or []
+    if members:
+        L += ["### Each member alone (at its own thresholds, chosen by the same rule)", "",
+              "| seed | thresholds | pooled |", "|---|---|---|"]
+        for m in members:
+            th = ", ".join(f"{c} {v:.2f}" for c, v in sorted(m["thresholds"].items()))
+            pooled = "; ".join(f"{c}: " + ", ".join(f"{k} {_fmt(v)}" for k, v in r.items()
+                                                    if k in ("pixel_f1", "image_tpr",
+                                                             "image_fpr"))
+                               for c, r in sorted(m["pooled"].items()))
+            L.append(f"| {m['seed']} | {th} | {pooled} |")
+        L.append("")
     sc = card["validation"].get("source_curves") or {}
     if sc:
         show = (0.3, 0.5, 0.7, 0.9)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -63,32 +64,55 @@ def _fit(data: Path, load: dict, cfg: TrainConfig, label: str) -> dict:
 
     res = train(sources, cfg, progress=progress)
     return {"state": {k: v.detach().numpy().copy() for k, v in res.model.state_dict().items()},
-            "losses": res.losses, "seconds": res.seconds,
+            "seed": cfg.seed, "losses": res.losses, "seconds": res.seconds,
             "sources": [_describe(data, s) for s in sources],
             "issues": [i.to_json() for s in sources for i in s.issues]}
 
 
-def _model_from(fit: dict, width: float):
+def _model_from(fits: list[dict], width: float):
+    """The network of one fit, or the mean of the logits of several (an ensemble)."""
     import torch
 
-    from .model import FireSmokeNet
+    from .model import FireSmokeNet, LogitMean
 
-    m = FireSmokeNet(width)
-    m.load_state_dict({k: torch.from_numpy(v) for k, v in fit["state"].items()})
-    m.eval()
-    return m
+    nets = []
+    for fit in fits:
+        m = FireSmokeNet(width)
+        m.load_state_dict({k: torch.from_numpy(v) for k, v in fit["state"].items()})
+        nets.append(m)
+    model = nets[0] if len(nets) == 1 else LogitMean(nets)
+    model.eval()
+    return model
 
 
-def _run_fits(data: Path, jobs: list[tuple[dict, str]], cfg: TrainConfig, parallel: bool
+def _run_fits(data: Path, jobs: list[tuple[dict, TrainConfig, str]], workers: int
               ) -> list[dict]:
-    if not parallel or len(jobs) == 1:
-        return [_fit(data, load, cfg, label) for load, label in jobs]
+    """Train every ``(load, config, label)`` job, ``workers`` at a time in separate processes
+    (the weights do not depend on it: each job seeds its own generators)."""
+    if workers <= 1 or len(jobs) == 1:
+        return [_fit(data, load, cfg, label) for load, cfg, label in jobs]
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(len(jobs), mp_context=mp.get_context("spawn")) as ex:
-        futs = [ex.submit(_fit, data, load, cfg, label) for load, label in jobs]
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+        futs = [ex.submit(_fit, data, load, cfg, label) for load, cfg, label in jobs]
         return [f.result() for f in futs]
+
+
+def _member_scores(fits: list[dict], width: float, base_meta: dict, path: Path,
+                   val_sources: list[SourceData], max_fpr: float) -> list[dict]:
+    """Each ensemble member validated on its own (at its own thresholds), for the card."""
+    out = []
+    for k, fit in enumerate(fits):
+        tmp = path.with_name(f"{path.stem}.member{k}{path.suffix}")
+        export_onnx(_model_from([fit], width), tmp, base_meta)
+        try:
+            v = validate(tmp, val_sources, max_fpr=max_fpr)
+        finally:
+            tmp.unlink()
+        out.append({"seed": fit["seed"], "thresholds": v.thresholds, "pooled": v.pooled,
+                    "per_source": v.per_source})
+    return out
 
 
 SUMMARY = ("Compact fire + smoke segmentation network (depthwise-separable encoder–decoder, "
@@ -104,6 +128,11 @@ def train_detector(args: argparse.Namespace, log=print, summary: str = SUMMARY,
     second network with the same recipe and seed is trained on **all** sources, validation
     sources included, and shipped with the first one's temperatures and thresholds; the card's
     scores stay those of the first (validation) network, which never saw the scored sources.
+
+    With ``--ensemble N`` every network above is N networks of the same recipe with seeds
+    ``seed … seed + N − 1``, and the model file holds the mean of their logits (one graph):
+    calibration, thresholds and scores are those of the mean; each member's own validation
+    scores are listed in the card.
     """
     t_start = time.perf_counter()
     val_pat = _patterns(args.val)
@@ -126,20 +155,33 @@ def train_detector(args: argparse.Namespace, log=print, summary: str = SUMMARY,
                       source_draw=getattr(args, "source_draw", "uniform"),
                       group_weights=_group_weights(getattr(args, "group_weights", ""),
                                                    TrainConfig().group_weights))
-    jobs = [({"exclude": excl + val_pat, **common}, "validation model")]
+    n_members = max(1, int(getattr(args, "ensemble", 1)))
+    seeds = [cfg.seed + k for k in range(n_members)]
+
+    def member(k: int) -> TrainConfig:
+        return dataclasses.replace(cfg, seed=seeds[k])
+
+    def label(what: str, k: int) -> str:
+        return what if n_members == 1 else f"{what}, member {k + 1}/{n_members} (seed {seeds[k]})"
+
+    jobs = [({"exclude": excl + val_pat, **common}, member(k), label("validation model", k))
+            for k in range(n_members)]
     if refit:
-        jobs.append(({"exclude": excl, **common}, "shipped model, all sources"))
-    fits = _run_fits(args.data, jobs, cfg, parallel=getattr(args, "jobs", 1) > 1)
-    fit = fits[0]
+        jobs += [({"exclude": excl, **common}, member(k), label("shipped model, all sources", k))
+                 for k in range(n_members)]
+    fits = _run_fits(args.data, jobs, getattr(args, "jobs", 1))
+    val_fits, refit_fits = fits[:n_members], fits[n_members:]
+    fit = val_fits[0]
     issues = fit["issues"] + [i.to_json() for s in val_sources for i in s.issues]
     for i in issues:
         log(f"data issue: {i['path']}: {i['problem']}")
     train_desc = fit["sources"]
-    res_model = _model_from(fit, cfg.width)
+    res_model = _model_from(val_fits, cfg.width)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / args.name
     base_meta = {"input_size": cfg.crop, "seed": cfg.seed,
+                 **({"ensemble_seeds": seeds} if n_members > 1 else {}),
                  "temperature": {c: 1.0 for c in CLASSES}, "thresholds": {c: 0.5 for c in CLASSES}}
     export_onnx(res_model, path, base_meta)
     err = max_export_error(res_model, path)
@@ -156,6 +198,9 @@ def train_detector(args: argparse.Namespace, log=print, summary: str = SUMMARY,
         meta = {**base_meta, "temperature": v.temperature, "thresholds": v.thresholds}
         validation = {"per_source": v.per_source, "pooled": v.pooled, "curves": v.curves,
                       "source_curves": v.source_curves}
+        if n_members > 1:
+            validation["members"] = _member_scores(val_fits, cfg.width, base_meta, path,
+                                                   val_sources, args.max_fpr)
     else:
         meta = base_meta
         validation = {"per_source": {}, "pooled": {}, "curves": {}}
@@ -166,7 +211,7 @@ def train_detector(args: argparse.Namespace, log=print, summary: str = SUMMARY,
     if refit:
         val_path = path.with_name(path.stem + ".validation" + path.suffix)
         path.replace(val_path)
-        shipped_model = _model_from(fits[1], cfg.width)
+        shipped_model = _model_from(refit_fits, cfg.width)
         export_onnx(shipped_model, path, meta)
         err = max_export_error(shipped_model, path)
         notes.insert(0, f"The shipped file is a refit: the same recipe and seed trained on all "
@@ -194,6 +239,8 @@ def train_detector(args: argparse.Namespace, log=print, summary: str = SUMMARY,
                                                "group_weights")},
         "train_seconds": max(f["seconds"] for f in fits),
         "refit": refit,
+        "ensemble": {"members": n_members, "seeds": seeds,
+                     "rule": "the mean of the members' logits"} if n_members > 1 else None,
         "validation_model_file": (path.stem + ".validation" + path.suffix) if refit else None,
         "total_seconds": seconds,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, load average at the end "
@@ -227,7 +274,7 @@ def train_detector(args: argparse.Namespace, log=print, summary: str = SUMMARY,
         },
         "validation": validation,
         "losses_every_25": fit["losses"][::25],
-        **({"losses_every_25_shipped": fits[1]["losses"][::25]} if refit else {}),
+        **({"losses_every_25_shipped": refit_fits[0]["losses"][::25]} if refit else {}),
         "issues": issues,
         "notes": notes,
     }

@@ -72,9 +72,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "included, and ship that network with the validation network's thresholds "
                    "(default off: measured, the transferred thresholds do not fit the refit "
                    "network — docs/learned.md)")
+    p.add_argument("--ensemble", type=int, default=1,
+                   help="train this many networks of the recipe (seeds --seed, --seed + 1, …) "
+                   "and ship the mean of their logits as one model file, calibrated and "
+                   "thresholded as a whole (default 1 — docs/learned.md, \"Two seeds as one "
+                   "model\")")
     p.add_argument("--jobs", type=int, default=2,
-                   help="with --refit, train the two networks in this many processes side by "
-                   "side (default 2; the weights do not depend on it)")
+                   help="train the networks of --ensemble / --refit in this many processes side "
+                   "by side (default 2; the weights do not depend on it)")
     p.add_argument("--max-fpr", type=float, default=1.0,
                    help="largest image-level false-positive rate on the validation negatives a "
                    "threshold may have (default 1: no limit; the threshold with the best pixel "

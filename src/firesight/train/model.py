@@ -14,7 +14,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F  # noqa: N812
 
-__all__ = ["FireSmokeNet", "STRIDE", "CLASSES", "count_parameters"]
+__all__ = ["FireSmokeNet", "LogitMean", "STRIDE", "CLASSES", "count_parameters"]
 
 STRIDE = 32
 """Input height and width must be multiples of this (the runtime pads)."""
@@ -98,6 +98,18 @@ class FireSmokeNet(nn.Module):
         d2 = self.dec2(self._up(d3)) + self.lat2(s2)
         d1 = self.dec1(self._up(d2)) + self.lat1(s1)
         return self.head(d1)
+
+
+class LogitMean(nn.Module):
+    """An ensemble: the mean of its members' logits (members of one architecture, trained with
+    different seeds). Exported as one graph, so the run time sees a single model file."""
+
+    def __init__(self, members: list[nn.Module]):
+        super().__init__()
+        self.members = nn.ModuleList(members)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.stack([m(x) for m in self.members]).mean(0)
 
 
 def count_parameters(model: nn.Module) -> int:
