@@ -35,21 +35,29 @@ def _link(f: Path, d: Path) -> None:
     os.symlink(f.resolve(), link)
 
 
+def _write_halves(source: Path, out: Path, items: dict[str, list[tuple[str, Path]]]
+                  ) -> dict[int, list[str]]:
+    """Link each item's files (``(subfolder, file)`` pairs) into the half training gives it;
+    returns the item names of each half."""
+    part = event_parts(items)
+    halves: dict[int, list[str]] = {1: [], 2: []}
+    name = Path(*source.resolve().parts[-2:])
+    for item in sorted(items):
+        j = part[item]
+        halves[j].append(item)
+        for sub, f in items[item]:
+            _link(f, out / f"events-{j}" / name / sub)
+    return halves
+
+
 def split_classes(source: Path, out: Path) -> dict[int, list[str]]:
     """Link the halves of a class folder (``<class>/<image>``) under ``out``; returns the item
     names (``<class>/<stem>``) of each half."""
-    files = {f"{d.name}/{p.stem}": p for d in sorted(source.iterdir()) if d.is_dir()
+    items = {f"{d.name}/{p.stem}": [(d.name, p)] for d in sorted(source.iterdir()) if d.is_dir()
              for p in sorted(d.iterdir()) if p.suffix.lower() in IMAGE_EXTS}
-    if not files:
+    if not items:
         raise SystemExit(f"{source}: no images/ folder and no class folders with images")
-    part = event_parts(files)
-    halves: dict[int, list[str]] = {1: [], 2: []}
-    name = Path(*source.resolve().parts[-2:])
-    for item in sorted(files):
-        j = part[item]
-        halves[j].append(item)
-        _link(files[item], out / f"events-{j}" / name / item.split("/")[0])
-    return halves
+    return _write_halves(source, out, items)
 
 
 def split(source: Path, out: Path) -> dict[int, list[str]]:
@@ -64,15 +72,8 @@ def split(source: Path, out: Path) -> dict[int, list[str]]:
     missing = sorted(set(images) - set(masks))
     if missing:
         raise SystemExit(f"{source}: no mask for {', '.join(missing[:5])}")
-    part = event_parts(images)
-    halves: dict[int, list[str]] = {1: [], 2: []}
-    name = Path(*source.resolve().parts[-2:])
-    for stem in sorted(images):
-        j = part[stem]
-        halves[j].append(stem)
-        for sub, f in (("images", images[stem]), ("masks", masks[stem])):
-            _link(f, out / f"events-{j}" / name / sub)
-    return halves
+    return _write_halves(source, out, {s: [("images", images[s]), ("masks", masks[s])]
+                                       for s in images})
 
 
 def main(argv: list[str] | None = None) -> int:

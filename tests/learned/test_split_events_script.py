@@ -9,14 +9,17 @@ from firesight.train.data import load_sources
 from ..conftest import load_script
 
 
+def _training_halves(shared_data: Path, name: str) -> dict[str, list[str]]:
+    return {s.name: sorted(it.name for it in s.items) for s in load_sources(
+        shared_data, include=[f"{name}:*"], max_side=64, split_events=[name])}
+
+
 def test_halves_equal_the_training_split_on_real_smoke_masks(shared_data: Path,
                                                              tmp_path: Path) -> None:
     script = load_script("split_events")
     src = shared_data / "smoke-masks" / "smokeseg-fosp"
     halves = script.split(src, tmp_path)
-    parts = {s.name: sorted(it.name for it in s.items) for s in load_sources(
-        shared_data, include=["smoke-masks/smokeseg-fosp:*"], max_side=64,
-        split_events=["smoke-masks/smokeseg-fosp"])}
+    parts = _training_halves(shared_data, "smoke-masks/smokeseg-fosp")
     for j in (1, 2):
         assert halves[j] == parts[f"smoke-masks/smokeseg-fosp:events-{j}"]
         linked = sorted(p.stem for p in
@@ -42,9 +45,7 @@ def test_class_folder_halves_equal_the_training_split(shared_data: Path, tmp_pat
     script = load_script("split_events")
     src = shared_data / "image-labels" / "cair"
     halves = script.split(src, tmp_path)
-    parts = {s.name: sorted(it.name for it in s.items) for s in load_sources(
-        shared_data, include=["image-labels/cair:*"], max_side=64,
-        split_events=["image-labels/cair"])}
+    parts = _training_halves(shared_data, "image-labels/cair")
     for j in (1, 2):
         assert halves[j] == parts[f"image-labels/cair:events-{j}"]
         root = tmp_path / f"events-{j}" / "image-labels" / "cair"
