@@ -20,7 +20,9 @@ from firesight.train.model import FireSmokeNet  # noqa: E402
 
 from .tiny import tiny_training_set  # noqa: E402
 
-TINY = ["--steps", "4", "--batch", "2", "--crop", "64", "--max-side", "64", "--frame-step", "1"]
+TINY = ["--steps", "4", "--batch", "2", "--crop", "64", "--max-side", "64", "--frame-step", "1",
+        "--ensemble", "1"]
+"""A few steps on tiny crops, one network (the ensemble test asks for two)."""
 
 
 @pytest.fixture(scope="module")
@@ -296,7 +298,7 @@ def test_ensemble_ships_the_mean_of_its_members_logits(tiny: Path, tmp_path: Pat
     member equals the network that seed trains alone (side by side or not)."""
     val = ["--val", "visible-fire-video/clip-b,image-labels/*"]
     assert main(["train", "detector", str(tiny), "--out", str(tmp_path / "ens"), *TINY, *val,
-                 "--ensemble", "2"]) == 0
+                 "--ensemble", "2"]) == 0  # the later --ensemble wins
     for s in (0, 1):
         assert main(["train", "detector", str(tiny), "--out", str(tmp_path / f"s{s}"), *TINY,
                      *val, "--seed", str(s)]) == 0
@@ -312,3 +314,47 @@ def test_ensemble_ships_the_mean_of_its_members_logits(tiny: Path, tmp_path: Pat
     np.testing.assert_allclose(ens.logits(x), (members[0] + members[1]) / 2, atol=1e-5)
     assert "an ensemble of 2 networks" in (tmp_path / "ens" / "model_card.md").read_text()
     assert sorted(p.name for p in (tmp_path / "ens").glob("*.onnx")) == ["fire_smoke.onnx"]
+
+
+def test_a_worker_exits_when_its_training_is_stopped(tmp_path: Path) -> None:
+    """A stopped `firesight train` (parent killed) leaves no training running in its worker
+    processes: each worker watches its parent and exits when it is gone."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import multiprocessing as mp, sys, time\n"
+        "from firesight.train import detector\n"
+        "def work(path):\n"
+        "    detector._exit_with_parent(0.1)\n"
+        "    import os; open(path, 'w').write(str(os.getpid()))\n"
+        "    time.sleep(60)\n"
+        "if __name__ == '__main__':\n"
+        "    p = mp.get_context('spawn').Process(target=work, args=(sys.argv[1],))\n"
+        "    p.start(); time.sleep(60)\n")
+    pid_file = tmp_path / "worker.pid"
+    parent = subprocess.Popen([sys.executable, str(script), str(pid_file)])
+    try:
+        for _ in range(300):
+            if pid_file.exists() and pid_file.read_text():
+                break
+            time.sleep(0.1)
+        worker = int(pid_file.read_text())
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        for _ in range(100):
+            try:
+                os.kill(worker, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            os.kill(worker, signal.SIGKILL)
+            raise AssertionError("the worker outlived its parent by 10 s")
+    finally:
+        if parent.poll() is None:
+            parent.kill()

@@ -48,9 +48,29 @@ def _describe(data_root: Path, s: SourceData) -> dict:
             **source_licence(data_root, s.name)}
 
 
+def _exit_with_parent(poll_seconds: float = 2.0) -> None:
+    """In a worker process: exit as soon as the parent is gone (a stopped ``firesight train``
+    would otherwise leave its trainings running as orphans)."""
+    import multiprocessing as mp
+    import threading
+
+    if mp.parent_process() is None:
+        return
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_seconds)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def _fit(data: Path, load: dict, cfg: TrainConfig, label: str) -> dict:
     """Load the sources ``load`` selects and train one network (runs in a worker process when
-    the two trainings of ``--refit`` run side by side; the result does not depend on that)."""
+    the networks of ``--ensemble`` / ``--refit`` train side by side; the result does not depend
+    on that)."""
+    _exit_with_parent()
     t0 = time.perf_counter()
     sources = [s for s in load_sources(data, **load) if s.items]
     if not sources:

@@ -12,17 +12,21 @@ DEFAULT_VALIDATION = [
     "visible-fire-video/visifire-11-fire1",
     "visible-fire-boxes/furg-house6",
     "image-labels/forest250",
-    "image-labels/cair",
+    "image-labels/cair:events-1",
     "smoke-masks/smokeseg-fosp",
 ]
-"""Whole sources held out for validation (threshold choice, calibration, per-source scores).
+"""Sources held out for validation (threshold choice, calibration, per-source scores): whole
+sources, except ``image-labels/cair`` — independent web photos, each its own "event" — whose
+other half (``:events-2``, every second photo in name order) trains, so the network learns the
+indoor lamps, red rooms and sunsets it otherwise never sees (docs/learned.md, "Look-alikes in
+training").
 
 With ``--split-events smoke-masks/smokeseg-fosp`` and ``smoke-masks/smokeseg-fosp:events-1``
 here instead of the whole set, half of the real smoke-mask set's fires train and the other half
 validate (tried, not the default: docs/learned.md)."""
-DEFAULT_SPLIT_EVENTS: list[str] = []
+DEFAULT_SPLIT_EVENTS: list[str] = ["image-labels/cair"]
 """Sources split into two parts by recording event (a fire and its camera views stay on one
-side): ``<name>:events-1`` and ``<name>:events-2`` (none by default)."""
+side): ``<name>:events-1`` and ``<name>:events-2``."""
 DEFAULT_SYNTHETIC = ["*synthetic*"]
 """Sources used for pre-training only (first part of the steps; never scored)."""
 
@@ -36,9 +40,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=12, help="crops per step (default 12)")
     p.add_argument("--crop", type=int, default=192, help="training crop size, px (default 192)")
     p.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (default 3e-3)")
-    p.add_argument("--width", type=float, default=1.5,
-                   help="channel width multiplier (default 1.5: 0.26 M parameters; 1.0 = the "
-                   "previous 0.12 M network, twice as fast — docs/learned.md)")
+    p.add_argument("--width", type=float, default=1.0,
+                   help="channel width multiplier (default 1.0: 0.12 M parameters a network; "
+                   "1.5 = 0.26 M, the single network shipped before the ensemble — "
+                   "docs/learned.md)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--threads", type=int, default=1,
                    help="PyTorch threads (default 1; the result depends on it)")
@@ -51,7 +56,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "validation (default: the protocol of docs/learned.md); '' = none")
     p.add_argument("--split-events", default=",".join(DEFAULT_SPLIT_EVENTS),
                    help="patterns of sources split in two by recording event, named "
-                   "<source>:events-1 / :events-2 for --val (default none)")
+                   "<source>:events-1 / :events-2 for --val (default image-labels/cair; '' = "
+                   "none)")
     p.add_argument("--synthetic", default=",".join(DEFAULT_SYNTHETIC),
                    help="patterns of pre-training-only sources (default '*synthetic*')")
     p.add_argument("--exclude", default="", help="patterns of sources not to use at all")
@@ -72,11 +78,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "included, and ship that network with the validation network's thresholds "
                    "(default off: measured, the transferred thresholds do not fit the refit "
                    "network — docs/learned.md)")
-    p.add_argument("--ensemble", type=int, default=1,
+    p.add_argument("--ensemble", type=int, default=2,
                    help="train this many networks of the recipe (seeds --seed, --seed + 1, …) "
                    "and ship the mean of their logits as one model file, calibrated and "
-                   "thresholded as a whole (default 1 — docs/learned.md, \"Two seeds as one "
-                   "model\")")
+                   "thresholded as a whole (default 2 — docs/learned.md, \"Two seeds as one "
+                   "model\"; 1 = a single network)")
     p.add_argument("--jobs", type=int, default=2,
                    help="train the networks of --ensemble / --refit in this many processes side "
                    "by side (default 2; the weights do not depend on it)")

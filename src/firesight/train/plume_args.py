@@ -26,6 +26,7 @@ __all__ = ["add_arguments", "run", "RECIPE", "SUMMARY"]
 RECIPE: dict[str, object] = {
     "name": "plume.onnx",
     "width": 2.0,
+    "ensemble": 1,
     "steps": 3000,
     "max_side": 512,
     "positive_crops": 0.5,
