@@ -22,9 +22,8 @@ import os
 import sys
 from pathlib import Path
 
+from firesight.io.sources import IMAGE_EXTENSIONS
 from firesight.train.data import event_of, event_parts
-
-IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".bmp")
 
 
 def _link(f: Path, d: Path) -> None:
@@ -54,7 +53,7 @@ def split_classes(source: Path, out: Path) -> dict[int, list[str]]:
     """Link the halves of a class folder (``<class>/<image>``) under ``out``; returns the item
     names (``<class>/<stem>``) of each half."""
     items = {f"{d.name}/{p.stem}": [(d.name, p)] for d in sorted(source.iterdir()) if d.is_dir()
-             for p in sorted(d.iterdir()) if p.suffix.lower() in IMAGE_EXTS}
+             for p in sorted(d.iterdir()) if p.suffix.lower() in IMAGE_EXTENSIONS}
     if not items:
         raise SystemExit(f"{source}: no images/ folder and no class folders with images")
     return _write_halves(source, out, items)
@@ -66,9 +65,9 @@ def split(source: Path, out: Path) -> dict[int, list[str]]:
     if not (source / "images").is_dir():
         return split_classes(source, out)
     images = {p.stem: p for p in sorted((source / "images").iterdir())
-              if p.suffix.lower() in IMAGE_EXTS}
+              if p.suffix.lower() in IMAGE_EXTENSIONS}
     masks = {p.stem: p for p in sorted((source / "masks").iterdir())
-             if p.suffix.lower() in IMAGE_EXTS}
+             if p.suffix.lower() in IMAGE_EXTENSIONS}
     missing = sorted(set(images) - set(masks))
     if missing:
         raise SystemExit(f"{source}: no mask for {', '.join(missing[:5])}")

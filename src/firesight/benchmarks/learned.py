@@ -4,8 +4,8 @@ Stages (from :attr:`FrameResult.timings`): ``network`` (colour conversion, paddi
 Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, then the
 shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs both tails on one
 network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
-plume_input_scale``), ``learned-fire-plume`` both networks (its second pass is the
-``network/smoke`` row). Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
+plume_input_scale``), ``learned-fire-plume`` both networks (a second pass reports its own
+``network/<kind>`` row). Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
 """
 
 from __future__ import annotations
@@ -30,24 +30,22 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
         for method in ("learned", "learned-fire-smoke", "learned-plume", "learned-fire-plume"):
             det = make_detector(method)
             det.process(fr[0])
-            total = []
-            per: dict[str, list[float]] = {s: [] for s in STAGES + ("network/smoke",)}
+            total, timings = [], []
             for f in fr[1:]:
                 t0 = time.perf_counter()
                 r = det.process(f)
                 total.append(time.perf_counter() - t0)
-                for s in per:
-                    per[s].append(r.timings.get(s, 0.0))
+                timings.append(r.timings)
+            per = {s: [t.get(s, 0.0) for t in timings] for s in {k for t in timings for k in t}}
             rows.append(Row(f"{method} (whole pipeline)", f"{w}x{h}",
                             float(np.median(total)) * 1e3,
                             f"1 ORT thread; fastest frame {min(total) * 1e3:.1f} ms"))
-            if method == "learned":
-                for s in STAGES:
-                    rows.append(Row(f"  learned: {s}", f"{w}x{h}", float(np.median(per[s])) * 1e3,
-                                    f"fastest {min(per[s]) * 1e3:.2f} ms"))
-            if method == "learned-fire-plume":
-                s = "network/smoke"
-                rows.append(Row(f"  learned-fire-plume: {s}", f"{w}x{h}",
-                                float(np.median(per[s])) * 1e3,
-                                f"the plume network's pass; fastest {min(per[s]) * 1e3:.2f} ms"))
+            shown = STAGES if method == "learned" else ()
+            # a further network pass reports as network/<kind> (LearnedDetector)
+            shown += tuple(sorted(s for s in per if s.startswith("network/")))
+            for s in shown:
+                t = per.get(s, [0.0])
+                note = "a second network's pass; " if s.startswith("network/") else ""
+                rows.append(Row(f"  {method}: {s}", f"{w}x{h}", float(np.median(t)) * 1e3,
+                                f"{note}fastest {min(t) * 1e3:.2f} ms"))
     return rows

@@ -22,8 +22,8 @@ TASKS: dict[str, tuple[str, str]] = {
     "detector": ("firesight.train.detector",
                  "visible fire + smoke segmentation network (method `learned`)"),
     "plume": ("firesight.train.plume",
-                  "distant-smoke-plume segmentation network (methods `learned-plume`, "
-                  "`learned-fire-plume`): the detector's trainer with a smoke recipe"),
+              "distant-smoke-plume segmentation network (methods `learned-plume`, "
+              "`learned-fire-plume`): the detector's trainer with a smoke recipe"),
     "ir": ("firesight.train.ir_verifier",
            "thermal candidate verifier, gradient-boosted trees (method `ir-learned`; "
            "needs scikit-learn: pip install 'firesight[train-ir]')"),

@@ -91,7 +91,7 @@ class SegmentationModel:
         frame's small fire then covers more cells of the 1/2-resolution output; ``scale`` < 1
         runs it on the frame shrunk by that factor (area averaging; at least 8 px a side) —
         a quarter of the work at ½, for large, slowly changing evidence such as smoke
-        (``[learned] smoke_input_scale``). ``upscale_below`` > 0: ``scale = 2`` for frames whose
+        (``[learned] plume_input_scale``). ``upscale_below`` > 0: ``scale = 2`` for frames whose
         long side is shorter than it (``[learned] upscale_below``).
         """
         import time
