@@ -32,7 +32,7 @@ d = Path("clip/frames"); d.mkdir(parents=True)
 for k, f in enumerate(render_clip(12).frames):
     cv2.imwrite(str(d / f"{k:04d}.png"), cv2.cvtColor(np.asarray(f), cv2.COLOR_RGB2BGR))
 PY
-for m in colour visible visible-plus smoke rule:chen; do
+for m in colour visible visible-plus smoke rule:chen learned; do
     "$bin/firesight" detect clip --out "out-$m" --method "$m" --no-video >/dev/null 2>"err.log" || { cat err.log; exit 1; }
     test -s "out-$m/detections.jsonl"
 done

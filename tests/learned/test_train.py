@@ -358,3 +358,29 @@ def test_a_worker_exits_when_its_training_is_stopped(tmp_path: Path) -> None:
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def test_preset_verifier_auto_runs_without_it_on_another_network(
+        trained: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """The `learned` preset's `fire_verifier = "auto"`: the shipped verifier only on the shipped
+    network; a user's own network runs without it (warned), and naming it explicitly fails."""
+    from firesight.config import Config
+    from firesight.config.presets import with_settings
+    from firesight.errors import InputError
+    from firesight.methods.learned import learned
+
+    own = with_settings(Config(), {"learned": {"model": str(trained / "fire_smoke.onnx")}})
+    assert learned(Config()).verifier is not None
+    with caplog.at_level("WARNING"):
+        assert learned(own).verifier is None
+    assert "running without a verifier" in caplog.text
+    with pytest.raises(InputError, match="trained on the network"):
+        learned(with_settings(own, {"learned": {"fire_verifier": "shipped"}}))
+
+
+def test_ensemble_and_jobs_below_one_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    for opt in ("--ensemble", "--jobs"):
+        with pytest.raises(SystemExit) as exc:
+            main(["train", "detector", "data", "--out", "x", opt, "0"])
+        assert exc.value.code == 2
+        assert f"{opt}: must be ≥ 1, got 0" in capsys.readouterr().err

@@ -9,6 +9,8 @@ Tasks are sub-commands so further learned models plug in with one entry in :data
   another recipe: :mod:`firesight.train.plume_args`).
 - ``ir`` — the gradient-boosted candidate verifier of method ``ir-learned``
   (:mod:`firesight.train.ir_verifier`).
+- ``fire-verifier`` — the gradient-boosted fire candidate verifier of method ``learned``
+  (:mod:`firesight.train.fire_verifier`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ TASKS: dict[str, tuple[str, str]] = {
     "ir": ("firesight.train.ir_verifier",
            "thermal candidate verifier, gradient-boosted trees (method `ir-learned`; "
            "needs scikit-learn: pip install 'firesight[train-ir]')"),
+    "fire-verifier": ("firesight.train.fire_verifier",
+                      "fire candidate verifier of method `learned`, gradient-boosted trees "
+                      "(needs scikit-learn: pip install 'firesight[train-ir]')"),
 }
 """Task name → (module: ``<module>_args`` has ``add_arguments``, ``<module>_args`` or
 ``<module>`` has ``run``, help)."""

@@ -36,6 +36,12 @@ class LearnedConfig(Section):
     (< 1: less work; the maps are brought back to the frame size). ``plume_every``: that model
     runs on every N-th frame of a source and its last map is reused in between (fixed or slowly
     turning cameras, where a plume changes slowly; 1 = every frame).
+    ``fire_verifier``: the fire candidate verifier (:mod:`firesight.learned.verifier`,
+    ``firesight train fire-verifier``): ``"off"``; ``"shipped"`` (the one trained on the shipped
+    network); ``"auto"`` (the ``learned`` preset: the shipped verifier when the configured
+    network is the shipped one, else none, with a warning); or a verifier file. A verifier
+    must have been trained on the configured network (an error names both files otherwise). ``fire_verifier_threshold``: its P(fire) threshold; negative = the one
+    stored in the file (chosen on validation data, see its card).
     """
 
     SECTION = "learned"
@@ -51,6 +57,8 @@ class LearnedConfig(Section):
     plume_model: str = ""
     plume_input_scale: float = 1.0
     plume_every: int = 1
+    fire_verifier: str = "off"
+    fire_verifier_threshold: float = -1.0
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
@@ -66,5 +74,10 @@ class LearnedConfig(Section):
                       f"must be ≥ 1, got {self.plume_every}")
         self._require(0.0 < self.plume_input_scale <= 2.0, "plume_input_scale",
                       f"must be in (0, 2], got {self.plume_input_scale}")
+        self._require(self.fire_verifier_threshold < 0 or 0.0 < self.fire_verifier_threshold < 1,
+                      "fire_verifier_threshold", "must be in (0, 1), or negative for the "
+                      f"file's own, got {self.fire_verifier_threshold}")
+        self._require(bool(self.fire_verifier), "fire_verifier",
+                      'must be "off", "auto", "shipped" or a verifier file')
         self._require(0.0 <= self.smoke_min_area_fraction < 1.0, "smoke_min_area_fraction",
                       f"must be in [0, 1), got {self.smoke_min_area_fraction}")

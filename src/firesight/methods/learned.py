@@ -9,7 +9,10 @@ file, unless ``[learned] fire_threshold`` / ``smoke_threshold`` set one); each c
 through its own :class:`~firesight.pipeline.detector.MaskTracker` (opening → blobs →
 tracking → alarm), so fire and smoke are tracked and alarmed separately; a detection's score
 is the mean calibrated probability over its blob. ``stages["score"]`` is the probability map
-of the method's kind (the harness's pixel PR curve).
+of the method's kind (the harness's pixel PR curve). With ``[learned] fire_verifier`` (the
+``learned`` preset: the shipped one) the fire candidate mask is opened and each of its pieces
+scored by the candidate verifier (:mod:`firesight.learned.verifier`); pieces below its
+threshold leave the mask before the tail (stage ``verifier``; ``stages["fire/verified"]``).
 
 - ``learned``: fire (mask = fire).
 - ``learned-smoke``: smoke (mask = smoke).
@@ -24,18 +27,23 @@ of the method's kind (the harness's pixel PR curve).
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..config import Config
 from ..config.presets import apply_preset
 from ..learned.model_file import PLUME_MODEL
-from ..learned.runtime import SegmentationModel
+from ..learned.runtime import SegmentationModel, as_rgb
+from ..learned.verifier import FireVerifier, file_sha256, load_fire_verifier
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
+from ..pipeline.morphology import opening
 from ..types import Frame, FrameResult
 
 __all__ = ["LearnedDetector", "NetworkPass", "learned", "learned_smoke", "learned_fire_smoke",
            "learned_plume", "learned_fire_plume"]
+
+log = logging.getLogger(__name__)
 
 _MODELS: dict[tuple[str, int], SegmentationModel] = {}
 
@@ -110,11 +118,39 @@ class LearnedDetector(Detector):
                                            self.config.learned.plume_every))
             self.thresholds.update(th)
         self.model = self.passes[0].model
+        self.verifier = self._verifier() if "fire" in kinds else None
         self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
         self._frames = 0  # frames of the current source (for NetworkPass.every)
         self._last: dict[int, dict] = {}  # pass index → its last maps
+
+    def _verifier(self) -> FireVerifier | None:
+        """The ``[learned] fire_verifier`` (``None`` when off), checked against the network
+        that gives the fire maps."""
+        lc = self.config.learned
+        if lc.fire_verifier == "off":
+            return None
+        net = self.passes[0].model.info.path
+        v = load_fire_verifier("" if lc.fire_verifier in ("shipped", "auto")
+                               else lc.fire_verifier)
+        if lc.fire_verifier == "auto" and file_sha256(net) != v.network_sha256:
+            log.warning("%s: the shipped fire verifier was trained on the shipped network, "
+                        "not on %s; running without a verifier ([learned] fire_verifier)",
+                        self.name, net)
+            return None
+        v.check_network(net)
+        return v
+
+    def _verify(self, image, p, cand, sw: Stopwatch):
+        """The fire candidate mask, opened, without the pieces the verifier declines."""
+        cfg = self.config
+        cand = opening(cand, cfg.opening.size, cfg.opening.shape)  # type: ignore[arg-type]
+        t = self.config.learned.fire_verifier_threshold
+        assert self.verifier is not None
+        cand, _ = self.verifier.keep(as_rgb(image), p, cand, t if t > 0 else None)
+        sw.lap("verifier")
+        return cand
 
     def _tail(self, kind: str) -> MaskTracker:
         """The shared tail of ``kind``: fire's mask can be limited to its detections
@@ -163,6 +199,9 @@ class LearnedDetector(Detector):
             cand = p >= self.thresholds[k]
             sw.lap("threshold")
             stages = {f"{k}": cand, "score": p} if k == self.kind else {f"{k}": cand}
+            if k == "fire" and self.verifier is not None:
+                cand = self._verify(frame.image, p, cand, sw)
+                stages["fire/verified"] = cand
             results.append(self.tails[k](frame, cand, sw, stages, score=p))
         if len(results) == 1:
             return results[0]

@@ -1,0 +1,250 @@
+"""The fire candidate verifier of method ``learned``: gradient-boosted trees on each candidate
+piece of the network's fire mask (NumPy at run time; ``firesight train fire-verifier`` fits it).
+
+Not in the thesis. The segmentation network sees 192-px crops, so it cannot weigh the scene a
+flame-coloured piece sits in (a lamp in a room, the sun over a sea). Per frame, with the fire
+candidate mask ``p ≥ threshold``:
+
+1. the mask is opened as the shared tail opens it (``[opening]``: opening is idempotent, so the
+   tail's own opening afterwards changes nothing) and split into 8-connected pieces;
+2. each piece gets the :data:`FEATURES` (:func:`candidate_features`: ``np.bincount`` over the
+   pieces' own pixels and rings, no per-pixel loop) — the network's probability inside it, its
+   size and shape, its colour (CIE Lab, HSV, RGB differences), the colour and texture of a
+   ring around it, and the whole frame's colour, brightness, texture (on a ≤ 160-px copy) and
+   probability statistics;
+3. the trees (:class:`~firesight.ir.verifier.TreeEnsemble`, the format of ``ir-learned``'s
+   verifier) give P(fire) per piece; pieces below the verifier's threshold (chosen on
+   validation sources, written in the model file and its card) leave the candidate mask.
+
+The model file (JSON, :data:`MODEL_FORMAT`) names the network file it was trained on (its
+sha256): its features include that network's probabilities, so another network needs another
+verifier (:meth:`FireVerifier.check_network`).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from ..ir.verifier import TreeEnsemble
+
+__all__ = ["FEATURES", "MODEL_FORMAT", "DEFAULT_VERIFIER", "FireVerifier", "candidate_features",
+           "candidate_pieces", "load_fire_verifier", "file_sha256"]
+
+MODEL_FORMAT = "firesight-fire-verifier-1"
+DEFAULT_VERIFIER = "fire_verifier.json"
+"""File name of the shipped verifier in the ``firesight.learned`` package data."""
+
+RING = 7
+"""Width (px) of the ring around a piece whose colour and texture are its context."""
+
+PIECE = ("p_max", "p_mean", "log_area_fraction", "aspect", "fill", "compactness",
+         "L_mean", "L_std", "a_mean", "b_mean", "a_std", "b_std",
+         "S_mean", "V_saturated", "H_mean", "H_std", "R_minus_G", "G_minus_B",
+         "ring_L", "ring_a", "ring_b", "L_contrast", "gradient", "ring_gradient",
+         "centre_y", "centre_x", "pieces")
+FRAME = ("frame_L_mean", "frame_L_std", "frame_a_mean", "frame_b_mean", "frame_S_mean",
+         "frame_p03", "frame_p_max", "frame_gradient", "frame_V_saturated")
+FEATURES: tuple[str, ...] = PIECE + FRAME
+"""Feature names, in column order (:func:`candidate_features`)."""
+
+
+def candidate_pieces(candidate: np.ndarray, min_area: int = 1
+                     ) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(n, labels, stats)`` of the 8-connected pieces of a bool mask (OpenCV stats rows;
+    row 0 = background); pieces below ``min_area`` keep their label (the caller decides)."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate.astype(np.uint8), 8,
+                                                           cv2.CV_32S)
+    return n, labels, stats
+
+
+FRAME_SIDE = 160
+"""The frame features are computed on the frame shrunk (area averaging) to this long side."""
+
+
+def _frame_features(rgb: np.ndarray, p: np.ndarray) -> list[float]:
+    """:data:`FRAME` of the whole frame (colour and texture on its ≤ 160-px copy)."""
+    h, w = p.shape
+    f = max(1, int(np.ceil(max(h, w) / FRAME_SIDE)))
+    small = cv2.resize(rgb, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA) \
+        if f > 1 else rgb
+    lab = cv2.cvtColor(small, cv2.COLOR_RGB2LAB).astype(np.float32)
+    hsv = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
+    grey = lab[..., 0]
+    gm = cv2.magnitude(cv2.Sobel(grey, cv2.CV_32F, 1, 0), cv2.Sobel(grey, cv2.CV_32F, 0, 1))
+    return [float(grey.mean()), float(grey.std()), float(lab[..., 1].mean()),
+            float(lab[..., 2].mean()), float(hsv[..., 1].mean()),
+            float(np.count_nonzero(p >= 0.3)) / p.size, float(p.max()), float(gm.mean()),
+            float(np.count_nonzero(hsv[..., 2] >= 250)) / hsv[..., 2].size]
+
+
+def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats: np.ndarray
+                       ) -> np.ndarray:
+    """The :data:`FEATURES` of pieces ``1 … n-1`` of ``labels`` (float32 (n-1) × F).
+
+    ``rgb`` uint8 H×W×3, ``p`` the calibrated fire probability (float H×W), ``labels`` /
+    ``stats`` from :func:`candidate_pieces`. Piece and ring features are computed on the box
+    that holds every piece and its ring (``np.bincount`` over the piece and ring pixels only);
+    the frame features on the frame's ≤ 160-px copy.
+    """
+    n = stats.shape[0]
+    h, w = p.shape
+    if n <= 1:
+        return np.zeros((0, len(FEATURES)), np.float32)
+    st = stats[1:]
+    y0 = max(0, int(st[:, cv2.CC_STAT_TOP].min()) - RING)
+    x0 = max(0, int(st[:, cv2.CC_STAT_LEFT].min()) - RING)
+    y1 = min(h, int((st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()) + RING)
+    x1 = min(w, int((st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()) + RING)
+    lb = np.ascontiguousarray(labels[y0:y1, x0:x1])
+    crop = np.ascontiguousarray(rgb[y0:y1, x0:x1])
+    lab = cv2.cvtColor(crop, cv2.COLOR_RGB2LAB).astype(np.float32)
+    grey = lab[..., 0]
+    gm = cv2.magnitude(cv2.Sobel(grey, cv2.CV_32F, 1, 0), cv2.Sobel(grey, cv2.CV_32F, 0, 1))
+    inside = lb > 0
+    pix = lb[inside]
+    area = np.bincount(pix, minlength=n).astype(np.float64)
+
+    def mean(v: np.ndarray) -> np.ndarray:
+        return np.bincount(pix, v, n) / np.maximum(area, 1)
+
+    def std(v: np.ndarray, m: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.maximum(mean(v * v) - m * m, 0))
+
+    pp = p[y0:y1, x0:x1][inside].astype(np.float64)
+    p_max = np.zeros(n)
+    np.maximum.at(p_max, pix, pp)
+    cols_in = crop[inside]
+    hsv = cv2.cvtColor(cols_in[:, None, :], cv2.COLOR_RGB2HSV)[:, 0].astype(np.float64)
+    L, a, b = (lab[..., i][inside].astype(np.float64) for i in range(3))
+    rgbf = cols_in.astype(np.float64)
+    # boundary pixels (the piece minus its 3×3 erosion) as the perimeter
+    eroded = cv2.erode(inside.astype(np.uint8), np.ones((3, 3), np.uint8),
+                       borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    boundary = np.bincount(lb[inside & (eroded == 0)], minlength=n).astype(np.float64)
+    # the ring: pixels within RING px of a piece and in none (a ring pixel shared by two pieces
+    # goes to the larger label)
+    grown = cv2.dilate(lb.astype(np.float32), np.ones((2 * RING + 1, 2 * RING + 1),
+                                                      np.uint8)).astype(np.int32)
+    ring = (lb == 0) & (grown > 0)
+    rl = grown[ring]
+    rcount = np.maximum(np.bincount(rl, minlength=n).astype(np.float64), 1)
+
+    def ring_mean(v: np.ndarray) -> np.ndarray:
+        return np.bincount(rl, v[ring].astype(np.float64), n) / rcount
+
+    Lm, am, bm, Hm = mean(L), mean(a), mean(b), mean(hsv[:, 0])
+    yy, xx = np.nonzero(inside)
+    bw = stats[:, cv2.CC_STAT_WIDTH].astype(np.float64)
+    bh = stats[:, cv2.CC_STAT_HEIGHT].astype(np.float64)
+    ring_L = ring_mean(lab[..., 0])
+    pieces = float(np.count_nonzero(stats[1:, cv2.CC_STAT_AREA] >= 10))
+    cols = [p_max, mean(pp), np.log(np.maximum(area, 1) / (h * w)), bw / np.maximum(bh, 1),
+            area / np.maximum(bw * bh, 1), boundary ** 2 / (4 * np.pi * np.maximum(area, 1)),
+            Lm, std(L, Lm), am, bm, std(a, am), std(b, bm),
+            mean(hsv[:, 1]), mean((hsv[:, 2] >= 250).astype(np.float64)), Hm,
+            std(hsv[:, 0], Hm), mean(rgbf[:, 0] - rgbf[:, 1]), mean(rgbf[:, 1] - rgbf[:, 2]),
+            ring_L, ring_mean(lab[..., 1]), ring_mean(lab[..., 2]), Lm - ring_L,
+            mean(gm[inside].astype(np.float64)), ring_mean(gm),
+            (mean(yy.astype(np.float64)) + y0) / h, (mean(xx.astype(np.float64)) + x0) / w,
+            np.full(n, pieces)]
+    out = np.column_stack(cols + [np.full(n, v) for v in _frame_features(rgb, p)])
+    return out[1:].astype(np.float32)
+
+
+def file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class FireVerifier:
+    """A loaded verifier file (module docstring)."""
+
+    trees: TreeEnsemble
+    features: tuple[str, ...]
+    threshold: float
+    network_sha256: str
+    meta: dict[str, Any]
+    path: str = ""
+
+    def check_network(self, network_path: str | Path) -> None:
+        """Refuse a network file other than the one this verifier was trained on."""
+        got = file_sha256(network_path)
+        if got != self.network_sha256:
+            raise InputError(
+                f"fire verifier {self.path or DEFAULT_VERIFIER}",
+                f"trained on the network with sha256 {self.network_sha256[:12]}…, but the "
+                f"configured network {network_path} has {got[:12]}…; train a verifier for it "
+                "(`firesight train fire-verifier --model …`) or set [learned] verifier = \"off\"")
+
+    def predict_proba(self, x: np.ndarray) -> np.ndarray:
+        if x.ndim != 2 or x.shape[1] != len(self.features):
+            raise InputError("fire verifier features",
+                             f"expected n × {len(self.features)} columns, got shape {x.shape}")
+        return self.trees.predict_proba(x)
+
+    def keep(self, rgb: np.ndarray, p: np.ndarray, candidate: np.ndarray,
+             threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(mask, P)``: the candidate mask without its pieces below ``threshold`` (default
+        the file's), and each piece's P(fire) (label order). ``candidate`` should already be
+        opened (the tail's opening)."""
+        n, labels, stats = candidate_pieces(candidate)
+        if n <= 1:
+            return candidate, np.zeros(0)
+        prob = self.predict_proba(candidate_features(rgb, p, labels, stats))
+        t = self.threshold if threshold is None else threshold
+        keep = np.concatenate([[False], prob >= t])
+        return keep[labels], prob
+
+    def to_json(self) -> dict[str, Any]:
+        return {"format": MODEL_FORMAT, "features": list(self.features),
+                "threshold": self.threshold, "network_sha256": self.network_sha256,
+                "meta": self.meta, "trees": self.trees.to_json()}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any], path: str = "") -> FireVerifier:
+        if not isinstance(d, dict) or d.get("format") != MODEL_FORMAT:
+            raise InputError(path or "fire verifier", f"not a {MODEL_FORMAT} model file")
+        if tuple(d["features"]) != FEATURES:
+            raise InputError(path or "fire verifier",
+                             "its features are not this firesight's (another version); "
+                             "retrain it with `firesight train fire-verifier`")
+        return cls(TreeEnsemble.from_json(d["trees"]), tuple(d["features"]),
+                   float(d["threshold"]), str(d["network_sha256"]), dict(d.get("meta", {})),
+                   path)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_json(), separators=(",", ":")) + "\n")
+
+
+@functools.lru_cache(maxsize=8)
+def load_fire_verifier(path: str = "") -> FireVerifier:
+    """The verifier file at ``path`` (empty: the shipped one)."""
+    if path:
+        p = Path(path)
+        if not p.is_file():
+            raise InputError("[learned] verifier", f"no such verifier file {path!r}")
+        text, name = p.read_text(), str(p)
+    else:
+        ref = resources.files("firesight.learned") / DEFAULT_VERIFIER
+        if not ref.is_file():
+            raise InputError("learned", f"the shipped verifier {DEFAULT_VERIFIER} is missing; "
+                             "train one with `firesight train fire-verifier`")
+        text, name = ref.read_text(), DEFAULT_VERIFIER
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(name, f"not JSON: {exc}") from exc
+    try:
+        return FireVerifier.from_json(data, name)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(name, f"malformed verifier file ({exc})") from exc

@@ -1,0 +1,172 @@
+"""Training of the fire candidate verifier of method ``learned`` (train time only; scikit-learn).
+
+**Candidates** (:func:`collect`): each image of a source (stored with the long side ≤ 640 px,
+as the detector's validation reads it; video frames every ``frame_step``-th) goes through the
+network file; its fire candidate mask ``p ≥`` the network's fire threshold, opened as the shared
+tail opens it, splits into pieces (:func:`firesight.learned.verifier.candidate_pieces`), and
+pieces of at least ``[blobs] min_area`` pixels get their features. A piece is labelled by the
+source's fire target (:mod:`firesight.train.data`):
+
+- *fire* (1) when ≥ 30 % of its pixels are fire (pixel masks) or inside a fire box / polygon;
+  on an image labelled fire as a whole (class folders) only its most probable piece is fire
+  (the others may be look-alikes in the same photo: no label);
+- *not fire* (0) when ≥ 99 % of its pixels are labelled background (flame-free images,
+  outside every box, outside the masks);
+- else no label (unknown pixels, pieces that straddle a label's edge).
+
+**Protocol** (:func:`train`): the trees are fitted on the candidates of the training sources
+only — the detector's training sources, never its validation sources. The threshold is chosen
+on the validation sources' candidates (:func:`choose_threshold`): the highest threshold at which
+every validation source with fire keeps ≥ ``keep`` of its fire-piece area and ≥ ``keep`` of
+its images / frames with a fire detection. The per-source scores of the card are at that
+threshold on those same validation sources (the threshold was chosen on them; the trees never
+saw them).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import Config
+from ..learned.runtime import SegmentationModel
+from ..learned.verifier import FEATURES, candidate_features, candidate_pieces
+from ..pipeline.morphology import opening
+from .data import load_sources
+
+__all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "GRID", "HYPER"]
+
+log = logging.getLogger(__name__)
+
+HYPER = {"max_iter": 300, "learning_rate": 0.05, "max_leaf_nodes": 15,
+         "l2_regularization": 1.0}
+"""scikit-learn ``HistGradientBoostingClassifier`` settings (no early stopping: deterministic)."""
+
+GRID = tuple(round(0.05 * k, 2) for k in range(1, 20))
+"""Thresholds tried by :func:`choose_threshold` (0.05 … 0.95)."""
+
+POSITIVE_SHARE, NEGATIVE_SHARE = 0.3, 0.99
+
+
+@dataclass
+class PieceData:
+    """Every labelled-or-not candidate piece of the sources read, row-aligned arrays."""
+
+    x: list[np.ndarray] = field(default_factory=list)
+    label: list[int] = field(default_factory=list)  # 1 fire, 0 not fire, -1 no label
+    area: list[int] = field(default_factory=list)
+    source: list[str] = field(default_factory=list)
+    item: list[int] = field(default_factory=list)  # index into items
+    items: list[tuple[str, str, int]] = field(default_factory=list)  # (source, name, image label)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        x = np.vstack(self.x) if self.x else np.zeros((0, len(FEATURES)), np.float32)
+        return (x, np.asarray(self.label, int), np.asarray(self.area, float),
+                np.asarray(self.source), np.asarray(self.item, int))
+
+
+def _image_label(fire: np.ndarray) -> int:
+    """1 = fire somewhere, 0 = no fire anywhere, -1 = unknown."""
+    if np.any((fire == 1) | (fire == 2)):
+        return 1
+    return 0 if np.all(fire == 0) else -1
+
+
+def collect(root: Path, model: SegmentationModel, include: Sequence[str],
+            config: Config | None = None, frame_step: int = 3,
+            split_events: Sequence[str] = (), exclude: Sequence[str] = (),
+            progress: bool = True) -> PieceData:
+    """The candidate pieces of the sources matching ``include`` and not ``exclude`` (module
+    docstring)."""
+    cfg = config or Config()
+    th = model.info.thresholds["fire"]
+    out = PieceData()
+    t0 = time.perf_counter()
+    for src in load_sources(root, list(include), list(exclude), max_side=640,
+                            frame_step=frame_step, split_events=list(split_events)):
+        for it in src.items:
+            fire = it.target[0]
+            p = model.probabilities(it.image, ("fire",)).maps["fire"]
+            cand = opening(p >= th, cfg.opening.size, cfg.opening.shape)  # type: ignore[arg-type]
+            n, labels, stats = candidate_pieces(cand)
+            k = len(out.items)
+            img_label = _image_label(fire)
+            out.items.append((src.name, it.name, img_label))
+            if n <= 1:
+                continue
+            x = candidate_features(it.image, p, labels, stats)
+            area = stats[1:, 4]
+            big = np.flatnonzero(area >= cfg.blobs.min_area)
+            if big.size == 0:
+                continue
+            pos = np.bincount(labels.ravel(), ((fire == 1) | (fire == 2)).ravel(), n)[1:]
+            neg = np.bincount(labels.ravel(), (fire == 0).ravel(), n)[1:]
+            lab = np.full(n - 1, -1)
+            if np.all(fire == 2):  # a whole image labelled fire: its most probable piece
+                lab[big[np.argmax(x[big, 0])]] = 1
+            else:
+                lab[pos >= POSITIVE_SHARE * area] = 1
+                lab[neg >= NEGATIVE_SHARE * area] = 0
+            for j in big:
+                out.x.append(x[j])
+                out.label.append(int(lab[j]))
+                out.area.append(int(area[j]))
+                out.source.append(src.name)
+                out.item.append(k)
+        if progress:
+            log.info("fire-verifier candidates: %s, %d items, %d pieces so far (%.0f s)",
+                     src.name, len(src.items), len(out.label), time.perf_counter() - t0)
+    return out
+
+
+def source_scores(data: PieceData, prob: np.ndarray, threshold: float | None
+                  ) -> dict[str, dict[str, Any]]:
+    """Per source, with the pieces of ``P ≥ threshold`` kept (``None``: all kept, i.e. the
+    network alone): fire-piece area kept, share of fire items with a kept piece (found), share
+    of fire-free items with one (flagged), not-fire pieces kept."""
+    x, y, area, src, item = data.arrays()
+    kept = np.ones(len(y), bool) if threshold is None else prob >= threshold
+    out: dict[str, dict[str, Any]] = {}
+    labels = np.array([lab for _, _, lab in data.items], int)
+    srcs = np.array([s for s, _, _ in data.items])
+    has = np.zeros(len(data.items), bool)
+    np.logical_or.at(has, item[kept], True)
+    for s in sorted(set(srcs)):
+        m = src == s
+        pos, neg = m & (y == 1), m & (y == 0)
+        mi = srcs == s
+        fire_items, free_items = mi & (labels == 1), mi & (labels == 0)
+        out[s] = {
+            "fire_area_kept": (float(area[pos & kept].sum() / area[pos].sum())
+                               if pos.any() else None),
+            "not_fire_pieces_kept": (float((neg & kept).sum() / neg.sum())
+                                     if neg.any() else None),
+            "found": float(has[fire_items].mean()) if fire_items.any() else None,
+            "flagged": float(has[free_items].mean()) if free_items.any() else None,
+            "fire_items": int(fire_items.sum()), "fire_free_items": int(free_items.sum()),
+        }
+    return out
+
+
+def choose_threshold(data: PieceData, prob: np.ndarray, keep: float = 0.95
+                     ) -> tuple[float, dict[str, dict[str, Any]]]:
+    """The highest :data:`GRID` threshold at which every source with fire keeps ≥ ``keep`` of
+    its fire-piece area and ≥ ``keep`` × its found share without the verifier (module
+    docstring); ``(GRID[0], scores)`` when none does."""
+    before = source_scores(data, prob, None)
+    best = GRID[0]
+    for t in GRID:
+        sc = source_scores(data, prob, t)
+        ok = all((v["fire_area_kept"] is None or v["fire_area_kept"] >= keep)
+                 and (v["found"] is None or not before[s]["found"]
+                      or v["found"] >= keep * before[s]["found"])
+                 for s, v in sc.items())
+        if ok:
+            best = t
+    return best, source_scores(data, prob, best)

@@ -1,0 +1,167 @@
+"""``firesight train fire-verifier DATA --out MODEL.json``: train the fire candidate verifier of
+method ``learned`` (:mod:`firesight.learned.verifier`; protocol in
+:mod:`firesight.train.fire_verifier`).
+
+Reads the candidates of the network file (``--model``, default the shipped one) on the
+detector's training sources, fits gradient-boosted trees on them, chooses the threshold on the
+detector's validation sources and writes the verifier (JSON), its model card (``.md`` and
+``.card.json`` next to it). Needs scikit-learn at train time only (``pip install
+'firesight[train-ir]'``); the verifier runs with NumPy. A few minutes on one core.
+
+Reproduce the shipped verifier:
+``firesight train fire-verifier ../shared/data --out src/firesight/learned/fire_verifier.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+from .detector_args import DEFAULT_SPLIT_EVENTS, DEFAULT_VALIDATION
+
+__all__ = ["add_arguments", "run", "DEFAULT_TRAINING"]
+
+DEFAULT_TRAINING = [
+    "fire-smoke-masks/*", "image-labels/cair:events-2", "image-labels/forest250-train",
+    "visible-fire-boxes/roboflow-fire8", "visible-fire-video/*",
+]
+"""Sources the trees learn from (the detector's validation sources are taken out of these
+patterns): every fire-labelled visible source the detector trained on. Smoke-only sets carry no
+fire label and are not read."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("data", type=Path, help="data root (../shared/data)")
+    p.add_argument("--out", required=True, type=Path,
+                   help="verifier file to write (.json); the card goes next to it (.md, "
+                   ".card.json)")
+    p.add_argument("--model", type=Path, default=None,
+                   help="the network file whose candidates are verified (default: the shipped "
+                   "fire_smoke.onnx)")
+    p.add_argument("--train", default=",".join(DEFAULT_TRAINING),
+                   help="comma-separated fnmatch patterns of the training sources (minus "
+                   "--val)")
+    p.add_argument("--val", default=",".join(v for v in DEFAULT_VALIDATION
+                                               if not v.startswith("smoke")),
+                   help="patterns of the validation sources (the threshold is chosen on them; "
+                   "default: the detector's fire validation sources)")
+    p.add_argument("--keep", type=float, default=0.95,
+                   help="threshold rule: every validation source keeps ≥ this share of its "
+                   "fire-piece area and of its images/frames found (default 0.95)")
+    p.add_argument("--frame-step", type=int, default=3,
+                   help="every N-th video frame (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
+
+
+def _matches(name: str, patterns: list[str]) -> bool:
+    import fnmatch
+
+    return any(fnmatch.fnmatch(name, p) for p in patterns)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        from sklearn.ensemble import HistGradientBoostingClassifier
+    except ImportError as exc:
+        from ..errors import FiresightError
+
+        raise FiresightError("firesight train fire-verifier needs scikit-learn: pip install "
+                             f"'firesight[train-ir]' ({exc})") from None
+    import numpy as np
+
+    from ..errors import InputError
+    from ..ir.verifier import TreeEnsemble
+    from ..learned.model_file import DEFAULT_MODEL
+    from ..learned.runtime import SegmentationModel
+    from ..learned.verifier import FEATURES, FireVerifier, file_sha256
+    from .card import source_licence
+    from .fire_verifier import HYPER, choose_threshold, collect, source_scores
+
+    t0 = time.perf_counter()
+    val = [v for v in args.val.split(",") if v]
+    train = [t for t in args.train.split(",") if t]
+    model = SegmentationModel(args.model)
+    net_path = Path(args.model) if args.model else DEFAULT_MODEL
+    tr = collect(args.data, model, train, frame_step=args.frame_step,
+                 split_events=DEFAULT_SPLIT_EVENTS, exclude=val)
+    # a validation source is never trained on, whatever --train matches
+    x, y, _, src, _ = tr.arrays()
+    use = (y >= 0) & np.array([not _matches(s, val) for s in src], bool)
+    if use.sum() == 0 or len(set(y[use])) < 2:
+        raise InputError(str(args.data), "no labelled fire and not-fire candidate pieces in "
+                         f"the training sources {train}")
+    clf = HistGradientBoostingClassifier(**HYPER, random_state=args.seed).fit(x[use], y[use])
+    trees = TreeEnsemble.from_sklearn(clf)
+    va = collect(args.data, model, val, frame_step=args.frame_step,
+                 split_events=DEFAULT_SPLIT_EVENTS)
+    xv, _, _, _, _ = va.arrays()
+    pv = trees.predict_proba(xv) if len(xv) else np.zeros(0)
+    threshold, scores = choose_threshold(va, pv, args.keep)
+    before = source_scores(va, pv, None)
+    train_counts = {}
+    for s in sorted(set(src[use])):
+        m = use & (src == s)
+        train_counts[s] = {"fire": int((y[m] == 1).sum()), "not_fire": int((y[m] == 0).sum())}
+    seconds = time.perf_counter() - t0
+    meta = {
+        "network": net_path.name, "command": " ".join(["firesight", *sys.argv[1:]]),
+        "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
+        "training": train_counts, "validation": {"before": before, "at_threshold": scores},
+        "seconds": round(seconds, 1),
+        "machine": f"{platform.machine()}, {platform.python_version()}",
+    }
+    ver = FireVerifier(trees, FEATURES, float(threshold), file_sha256(model.info.path), meta,
+                       str(args.out))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    ver.save(args.out)
+    card = {"meta": meta, "threshold": threshold, "licences":
+            {s: source_licence(args.data, s.split(":")[0]) for s in [*train_counts, *before]}}
+    args.out.with_suffix(".card.json").write_text(json.dumps(card, indent=1) + "\n")
+    args.out.with_suffix(".md").write_text(_card_md(ver, card))
+    print(f"wrote {args.out} (threshold {threshold:.2f}, {len(use.nonzero()[0])} training "
+          f"pieces, {seconds / 60:.1f} min) and its card {args.out.with_suffix('.md')}")
+    return 0
+
+
+def _f(v) -> str:
+    return "–" if v is None else f"{v:.3f}"
+
+
+def _card_md(ver, card: dict) -> str:
+    m = card["meta"]
+    L = ["# Fire candidate verifier of method `learned` — model card", "",
+         f"Gradient-boosted trees (scikit-learn `HistGradientBoostingClassifier`, {m['hyper']}, "
+         f"seed {m['seed']}) over {len(ver.features)} features of each candidate piece of the "
+         f"network `{m['network']}` (sha256 {ver.network_sha256[:12]}…); runs with NumPy "
+         "(`firesight.learned.verifier`). Not in the thesis.", "",
+         f"Command: `{m['command']}` ({m['seconds'] / 60:.1f} min on {m['machine']}).", "",
+         "## Protocol", "",
+         "Trees fitted on the candidate pieces of the training sources only (the detector's "
+         "training sources; labels: docs/learned.md, \"A candidate verifier\"). The threshold "
+         f"**{ver.threshold:.2f}** is the highest of 0.05…0.95 at which every validation source "
+         f"with fire keeps ≥ {m['keep']} of its fire-piece area and of its found share; the "
+         "scores below are on those same validation sources (the threshold was chosen on "
+         "them, the trees never saw them).", "",
+         "## Training data (pieces) and licences", "",
+         "| source | fire pieces | not-fire pieces | licence (provenance) |", "|---|---|---|---|"]
+    for s, c in m["training"].items():
+        lic = card["licences"].get(s, {})
+        L.append(f"| {s} | {c['fire']} | {c['not_fire']} | {lic.get('licence', '?')} "
+                 f"({lic.get('provenance', '')}) |")
+    L += ["", "## Validation sources: network alone → with the verifier", "",
+          "| source | fire-piece area kept | found | flagged (fire-free items) | "
+          "not-fire pieces kept |", "|---|---|---|---|---|"]
+    b, a = m["validation"]["before"], m["validation"]["at_threshold"]
+    for s in a:
+        L.append(f"| {s} | {_f(a[s]['fire_area_kept'])} | {_f(b[s]['found'])} → "
+                 f"{_f(a[s]['found'])} | {_f(b[s]['flagged'])} → {_f(a[s]['flagged'])} | "
+                 f"{_f(a[s]['not_fire_pieces_kept'])} |")
+    L += ["", "Pieces are those of the network's fire mask at its own threshold after the "
+          "tail's opening, ≥ `[blobs] min_area` px, on images read with the long side ≤ 640 px "
+          "(video every third frame); the harness (`firesight eval`) reads full-size images "
+          "and merges pieces, so its numbers differ.", ""]
+    return "\n".join(L)

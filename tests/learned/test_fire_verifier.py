@@ -1,0 +1,238 @@
+"""The fire candidate verifier of method ``learned`` (firesight.learned.verifier) and its
+trainer (firesight train fire-verifier)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from firesight.cli import main
+from firesight.config import Config
+from firesight.config.presets import with_settings
+from firesight.errors import InputError
+from firesight.ir.verifier import TreeEnsemble
+from firesight.learned.model_file import DEFAULT_MODEL
+from firesight.learned.verifier import (
+    FEATURES,
+    FireVerifier,
+    candidate_features,
+    candidate_pieces,
+    file_sha256,
+    load_fire_verifier,
+)
+from firesight.methods.learned import LearnedDetector
+from firesight.train.fire_verifier import PieceData, choose_threshold, source_scores
+from firesight.types import Frame
+
+sklearn = pytest.importorskip("sklearn.ensemble")
+
+COL = {n: i for i, n in enumerate(FEATURES)}
+
+
+def _two_pieces() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rgb = np.full((60, 80, 3), (40, 90, 50), np.uint8)
+    rgb[10:20, 10:30] = (240, 160, 40)  # a 10×20 orange bar
+    rgb[40:50, 50:55] = (255, 255, 255)  # a 10×5 white bar
+    p = np.zeros((60, 80), np.float32)
+    p[10:20, 10:30] = 0.8
+    p[12, 12] = 0.95
+    p[40:50, 50:55] = 0.6
+    return rgb, p, p >= 0.5
+
+
+def test_features_of_known_pieces() -> None:
+    rgb, p, cand = _two_pieces()
+    n, labels, stats = candidate_pieces(cand)
+    x = candidate_features(rgb, p, labels, stats)
+    assert n == 3 and x.shape == (2, len(FEATURES))
+    a, b = x[0], x[1]
+    assert a[COL["p_max"]] == pytest.approx(0.95)
+    assert a[COL["p_mean"]] == pytest.approx((199 * 0.8 + 0.95) / 200, rel=1e-5)
+    assert a[COL["log_area_fraction"]] == pytest.approx(np.log(200 / 4800), rel=1e-5)
+    assert a[COL["aspect"]] == pytest.approx(2.0) and b[COL["aspect"]] == pytest.approx(0.5)
+    assert a[COL["fill"]] == pytest.approx(1.0)
+    lab_orange = cv2.cvtColor(np.array([[[240, 160, 40]]], np.uint8), cv2.COLOR_RGB2LAB)[0, 0]
+    lab_bg = cv2.cvtColor(np.array([[[40, 90, 50]]], np.uint8), cv2.COLOR_RGB2LAB)[0, 0]
+    assert a[COL["L_mean"]] == pytest.approx(lab_orange[0]) and a[COL["L_std"]] < 1e-2
+    assert a[COL["a_mean"]] == pytest.approx(lab_orange[1])
+    assert a[COL["ring_L"]] == pytest.approx(lab_bg[0])  # the ring is all background
+    assert a[COL["L_contrast"]] == pytest.approx(float(lab_orange[0]) - lab_bg[0])
+    assert a[COL["R_minus_G"]] == pytest.approx(80) and a[COL["G_minus_B"]] == pytest.approx(120)
+    assert b[COL["V_saturated"]] == pytest.approx(1.0) and a[COL["V_saturated"]] == 0
+    assert a[COL["centre_y"]] == pytest.approx(14.5 / 60)
+    assert a[COL["centre_x"]] == pytest.approx(19.5 / 80)
+    assert a[COL["pieces"]] == 2
+    # a 10×20 rectangle: 56 boundary pixels
+    assert a[COL["compactness"]] == pytest.approx(56 ** 2 / (4 * np.pi * 200), rel=1e-5)
+    # frame columns are the same for every piece
+    assert np.array_equal(x[0, len(FEATURES) - 9:], x[1, len(FEATURES) - 9:])
+    assert x[0, COL["frame_p_max"]] == pytest.approx(0.95)
+
+
+def test_no_piece_gives_no_rows() -> None:
+    rgb, p, _ = _two_pieces()
+    n, labels, stats = candidate_pieces(np.zeros(p.shape, bool))
+    assert candidate_features(rgb, p, labels, stats).shape == (0, len(FEATURES))
+
+
+def _verifier(tmp_path: Path, network: Path = DEFAULT_MODEL) -> Path:
+    """A verifier whose trees say 'fire' for orange (R − G large) and not for white pieces."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(400, len(FEATURES))).astype(np.float32)
+    y = (x[:, COL["R_minus_G"]] > 0.4).astype(int)
+    x[:, COL["R_minus_G"]] *= 100
+    clf = sklearn.HistGradientBoostingClassifier(max_iter=20, random_state=0).fit(x, y)
+    v = FireVerifier(TreeEnsemble.from_sklearn(clf), FEATURES, 0.5, file_sha256(network),
+                     {"test": True})
+    path = tmp_path / "v.json"
+    v.save(path)
+    return path
+
+
+def test_keep_drops_the_declined_piece_and_round_trips(tmp_path: Path) -> None:
+    path = _verifier(tmp_path)
+    v = load_fire_verifier(str(path))
+    rgb, p, cand = _two_pieces()
+    kept, prob = v.keep(rgb, p, cand)
+    assert prob.shape == (2,) and prob[0] > 0.5 > prob[1]
+    assert kept[10:20, 10:30].all() and not kept[40:50, 50:55].any()
+    assert np.count_nonzero(kept) == 200
+    assert v.keep(rgb, p, np.zeros_like(cand))[0].sum() == 0
+    # the explicit threshold overrides the file's
+    assert v.keep(rgb, p, cand, threshold=prob[1] / 2)[0].sum() == 250
+
+
+def test_bad_verifier_files_name_the_file(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="no such verifier file"):
+        load_fire_verifier(str(tmp_path / "missing.json"))
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(InputError, match="bad.json.*not JSON"):
+        load_fire_verifier(str(bad))
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"format": "something-else"}))
+    with pytest.raises(InputError, match="other.json.*not a firesight-fire-verifier-1"):
+        load_fire_verifier(str(other))
+    d = json.loads(_verifier(tmp_path).read_text())
+    d["features"] = d["features"][:-1]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(d))
+    with pytest.raises(InputError, match="another version"):
+        load_fire_verifier(str(old))
+    d = json.loads(_verifier(tmp_path).read_text())
+    del d["trees"]
+    cut = tmp_path / "cut.json"
+    cut.write_text(json.dumps(d))
+    with pytest.raises(InputError, match="cut.json.*malformed"):
+        load_fire_verifier(str(cut))
+
+
+def test_a_verifier_of_another_network_is_refused(tmp_path: Path) -> None:
+    other = tmp_path / "net.onnx"
+    other.write_bytes(b"another network")
+    path = _verifier(tmp_path, other)
+    cfg = with_settings(Config(), {"learned": {"fire_verifier": str(path)}})
+    with pytest.raises(InputError, match="trained on the network"):
+        LearnedDetector(cfg, ("fire",))
+
+
+def _scene() -> np.ndarray:
+    img = np.full((120, 160, 3), (60, 110, 60), np.uint8)
+    rng = np.random.default_rng(1)
+    for cy, cx in ((40, 40), (80, 120)):  # two flame-like blobs
+        m = np.zeros((120, 160), np.uint8)
+        cv2.ellipse(m, (cx, cy), (10, 16), 0, 0, 360, 255, -1)
+        img[m > 0] = (255, 170, 40)
+        noise = rng.integers(-20, 20, (int((m > 0).sum()), 3))
+        img[m > 0] = np.clip(img[m > 0].astype(int) + noise, 0, 255).astype(np.uint8)
+    return img
+
+
+def test_detector_with_a_keep_all_threshold_equals_the_detector_without(tmp_path: Path) -> None:
+    path = _verifier(tmp_path)
+    img = _scene()
+    off = LearnedDetector(Config(), ("fire",)).process(Frame(img, 0, 0.0, "scene"))
+    on = LearnedDetector(with_settings(Config(), {"learned": {
+        "fire_verifier": str(path), "fire_verifier_threshold": 1e-9}}), ("fire",)
+    ).process(Frame(img, 0, 0.0, "scene"))
+    assert np.array_equal(off.mask, on.mask)
+    assert [d.bbox for d in off.detections] == [d.bbox for d in on.detections]
+    assert "verifier" in on.timings and "fire/verified" in on.stages
+    none = LearnedDetector(with_settings(Config(), {"learned": {
+        "fire_verifier": str(path), "fire_verifier_threshold": 0.999999}}), ("fire",)
+    ).process(Frame(img, 0, 0.0, "scene"))
+    assert not none.mask.any() and not none.detections
+
+
+def test_shipped_verifier_loads_and_matches_the_shipped_network() -> None:
+    v = load_fire_verifier("")
+    v.check_network(DEFAULT_MODEL)
+    assert v.features == FEATURES and 0 < v.threshold < 1
+
+
+def test_threshold_rule_keeps_every_source_above_the_share() -> None:
+    # source A: fire pieces P 0.9 (area 100) and 0.35 (area 5); source B: fire piece P 0.6;
+    # one fire-free item in A with a not-fire piece P 0.5
+    d = PieceData()
+    rows = [("A", 0, 1, 100, 0.9), ("A", 1, 1, 5, 0.35), ("A", 2, 0, 50, 0.5),
+            ("B", 3, 1, 40, 0.6)]
+    d.items = [("A", "a0", 1), ("A", "a1", 1), ("A", "a2", 0), ("B", "b0", 1)]
+    for s, item, lab, area, _ in rows:
+        d.x.append(np.zeros(len(FEATURES), np.float32))
+        d.label.append(lab)
+        d.area.append(area)
+        d.source.append(s)
+        d.item.append(item)
+    prob = np.array([r[4] for r in rows])
+    # keep 0.95 of found: A would lose item a1 above 0.35 (found 1.0 → 0.5), so 0.35 is the top
+    t, sc = choose_threshold(d, prob, keep=0.95)
+    assert t == 0.35 and sc["A"]["found"] == 1.0 and sc["A"]["flagged"] == 1.0
+    # keep 0.5: A may lose a1 (found 0.5, area 100/105) and B keeps its 0.6 piece → 0.6
+    t, sc = choose_threshold(d, prob, keep=0.5)
+    assert t == 0.6 and sc["A"]["found"] == 0.5 and sc["A"]["flagged"] == 0.0
+    assert source_scores(d, prob, None)["A"]["flagged"] == 1.0
+
+
+def _write(path: Path, rgb: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+
+
+def test_train_fire_verifier_cli_end_to_end(tmp_path: Path) -> None:
+    from firesight.synth import render_clip
+
+    root = tmp_path / "data"
+    clip = render_clip(12)  # the shipped network finds its fire from frame 6 on
+    frames = [np.asarray(f) for f in clip.frames]
+    masks = [np.asarray(m) for m in clip.masks]
+    for k in range(6, 12):  # fire photos, and the same kind of scene labelled flame-free (a
+        # stand-in for look-alikes: both classes of piece must occur)
+        _write(root / "image-labels" / "photos" / ("fire" if k % 2 else "normal") / f"{k}.png",
+               frames[k])
+    for name, ks in (("clip-a", range(4, 12, 2)), ("clip-b", range(5, 12, 2))):
+        d = root / "visible-fire-video" / name
+        for j, k in enumerate(ks):
+            _write(d / "frames" / f"{j + 1:04d}.png", frames[k])
+            (d / "masks").mkdir(exist_ok=True)
+            cv2.imwrite(str(d / "masks" / f"{j + 1:04d}.png"),
+                        (masks[k] > 0).astype(np.uint8) * 255)
+    out = tmp_path / "out" / "fv.json"
+    args = ["--train", "image-labels/*,visible-fire-video/clip-a",
+            "--val", "visible-fire-video/clip-b", "--frame-step", "1"]
+    assert main(["train", "fire-verifier", str(root), "--out", str(out), *args]) == 0
+    v = load_fire_verifier(str(out))
+    v.check_network(DEFAULT_MODEL)
+    card = json.loads(out.with_suffix(".card.json").read_text())
+    assert set(card["meta"]["training"]) == {"image-labels/photos", "visible-fire-video/clip-a"}
+    assert "visible-fire-video/clip-b" in card["meta"]["validation"]["at_threshold"]
+    assert "visible-fire-video/clip-b" not in card["meta"]["training"]
+    assert "Protocol" in out.with_suffix(".md").read_text()
+    # same command, same file
+    out2 = tmp_path / "out2" / "fv.json"
+    assert main(["train", "fire-verifier", str(root), "--out", str(out2), *args]) == 0
+    a, b = json.loads(out.read_text()), json.loads(out2.read_text())
+    assert a["trees"] == b["trees"] and a["threshold"] == b["threshold"]
