@@ -236,3 +236,36 @@ def test_train_fire_verifier_cli_end_to_end(tmp_path: Path) -> None:
     assert main(["train", "fire-verifier", str(root), "--out", str(out2), *args]) == 0
     a, b = json.loads(out.read_text()), json.loads(out2.read_text())
     assert a["trees"] == b["trees"] and a["threshold"] == b["threshold"]
+
+
+def test_a_frame_and_its_twice_enlarged_copy_give_the_same_piece_features() -> None:
+    """Above 320 px the piece features are computed on a subsampled grid: a 640×480 frame that
+    is a 2× nearest-neighbour enlargement of a 320×240 one gives the small frame's values."""
+    rng = np.random.default_rng(3)
+    small = np.clip(rng.normal(90, 25, (240, 320, 3)), 0, 255).astype(np.uint8)
+    p = np.zeros((240, 320), np.float32)
+    for y, x, c in ((60, 80, (250, 150, 30)), (150, 220, (230, 200, 190))):
+        small[y:y + 20, x:x + 30] = c
+        p[y:y + 20, x:x + 30] = 0.7
+    big = small.repeat(2, axis=0).repeat(2, axis=1)
+    pb = p.repeat(2, axis=0).repeat(2, axis=1)
+    xs = candidate_features(small, p, *candidate_pieces(p >= 0.5)[1:])
+    xb = candidate_features(big, pb, *candidate_pieces(pb >= 0.5)[1:])
+    same = [c for c in FEATURES if not c.startswith("frame_") and c != "compactness"]
+    for c in same:
+        assert xb[:, COL[c]] == pytest.approx(xs[:, COL[c]], rel=1e-4, abs=1e-4), c
+
+
+def test_a_piece_off_the_feature_grid_is_kept_unverified(tmp_path: Path) -> None:
+    """In a 640×480 frame the features use every 2nd pixel: a piece only on odd columns has no
+    sampled pixel; it keeps its row (zeros) and stays in the mask whatever the trees say."""
+    v = load_fire_verifier(str(_verifier(tmp_path)))
+    rgb = np.full((480, 640, 3), (240, 160, 40), np.uint8)
+    p = np.zeros((480, 640), np.float32)
+    p[100:140, 301] = 0.9  # one column, odd
+    cand = p >= 0.5
+    n, labels, stats = candidate_pieces(cand)
+    x = candidate_features(rgb, p, labels, stats)
+    assert x.shape == (1, len(FEATURES)) and x[0, COL["L_mean"]] == 0
+    kept, _ = v.keep(rgb, p, cand, threshold=0.999999)
+    assert np.array_equal(kept, cand)

@@ -1,7 +1,8 @@
 """Speed of method ``learned`` (ONNX Runtime, one intra-op thread) per stage and end to end.
 
 Stages (from :attr:`FrameResult.timings`): ``network`` (colour conversion, padding, ONNX
-Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, then the
+Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, the fire
+candidate ``verifier`` (on in the ``learned`` preset: its opening, pieces, features, trees), then the
 shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs both tails on one
 network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
 plume_input_scale``), ``learned-fire-plume`` both networks (a second pass reports its own
@@ -20,7 +21,7 @@ from .colour import synthetic_frames
 
 __all__ = ["run"]
 
-STAGES = ("network", "probability", "threshold", "opening", "blobs", "tracking")
+STAGES = ("network", "probability", "threshold", "verifier", "opening", "blobs", "tracking")
 
 
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:

@@ -58,33 +58,53 @@ FEATURES: tuple[str, ...] = PIECE + FRAME
 """Feature names, in column order (:func:`candidate_features`)."""
 
 
-def candidate_pieces(candidate: np.ndarray, min_area: int = 1
-                     ) -> tuple[int, np.ndarray, np.ndarray]:
-    """``(n, labels, stats)`` of the 8-connected pieces of a bool mask (OpenCV stats rows;
-    row 0 = background); pieces below ``min_area`` keep their label (the caller decides)."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate.astype(np.uint8), 8,
-                                                           cv2.CV_32S)
+def candidate_pieces(candidate: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(n, labels, stats)`` of the 8-connected pieces of a bool mask (OpenCV stats rows in
+    frame coordinates; row 0 = background). Only the box around the mask's pixels is labelled
+    (the rest of ``labels`` is 0), so a frame with a few small pieces costs little."""
+    rows = np.flatnonzero(candidate.any(axis=1))
+    if rows.size == 0:
+        return 1, np.zeros(candidate.shape, np.int32), np.zeros((1, 5), np.int32)
+    cols = np.flatnonzero(candidate[rows[0]:rows[-1] + 1].any(axis=0))
+    y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(
+        np.ascontiguousarray(candidate[y0:y1, x0:x1]).view(np.uint8), 8, cv2.CV_32S)
+    labels = np.zeros(candidate.shape, np.int32)
+    labels[y0:y1, x0:x1] = lab
+    stats[:, cv2.CC_STAT_LEFT] += x0
+    stats[:, cv2.CC_STAT_TOP] += y0
     return n, labels, stats
 
 
+WORK_SIDE = 320
+"""The piece features are computed on the frame subsampled to at most this long side."""
+
 FRAME_SIDE = 160
-"""The frame features are computed on the frame shrunk (area averaging) to this long side."""
+"""The frame features are computed on every f-th pixel of every f-th row, f the smallest step
+that brings the long side to at most this many pixels."""
 
 
 def _frame_features(rgb: np.ndarray, p: np.ndarray) -> list[float]:
-    """:data:`FRAME` of the whole frame (colour and texture on its ≤ 160-px copy)."""
+    """:data:`FRAME` of the whole frame (colour, texture and probability on its ≤ 160-px
+    subsample)."""
     h, w = p.shape
     f = max(1, int(np.ceil(max(h, w) / FRAME_SIDE)))
-    small = cv2.resize(rgb, (max(1, w // f), max(1, h // f)), interpolation=cv2.INTER_AREA) \
-        if f > 1 else rgb
+    small = np.ascontiguousarray(rgb[::f, ::f])
+    ps = p[::f, ::f]
     lab = cv2.cvtColor(small, cv2.COLOR_RGB2LAB).astype(np.float32)
     hsv = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
     grey = lab[..., 0]
     gm = cv2.magnitude(cv2.Sobel(grey, cv2.CV_32F, 1, 0), cv2.Sobel(grey, cv2.CV_32F, 0, 1))
     return [float(grey.mean()), float(grey.std()), float(lab[..., 1].mean()),
             float(lab[..., 2].mean()), float(hsv[..., 1].mean()),
-            float(np.count_nonzero(p >= 0.3)) / p.size, float(p.max()), float(gm.mean()),
+            float(np.count_nonzero(ps >= 0.3)) / ps.size, float(ps.max()), float(gm.mean()),
             float(np.count_nonzero(hsv[..., 2] >= 250)) / hsv[..., 2].size]
+
+
+def work_step(h: int, w: int) -> int:
+    """The pixel step of the piece features: the smallest step that brings the frame's long side
+    to at most :data:`WORK_SIDE` px (1 for small frames)."""
+    return max(1, -(-max(h, w) // WORK_SIDE))
 
 
 def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats: np.ndarray
@@ -92,27 +112,34 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
     """The :data:`FEATURES` of pieces ``1 … n-1`` of ``labels`` (float32 (n-1) × F).
 
     ``rgb`` uint8 H×W×3, ``p`` the calibrated fire probability (float H×W), ``labels`` /
-    ``stats`` from :func:`candidate_pieces`. Piece and ring features are computed on the box
-    that holds every piece and its ring (``np.bincount`` over the piece and ring pixels only);
-    the frame features on the frame's ≤ 160-px copy.
+    ``stats`` from :func:`candidate_pieces`. The piece and ring features are computed on every
+    :func:`work_step`-th pixel of every step-th row (the frame at ≤ 320 px: a 640×360 frame and
+    its half-size copy give nearly the same values, and the cost does not grow with the frame),
+    in the box that holds every piece and its ring (``np.bincount`` over the piece and ring
+    pixels only); size and box shape come from ``stats`` at full resolution; the frame features
+    on the frame's ≤ 160-px subsample. A piece with no sampled pixel gets zero colour features
+    (:meth:`FireVerifier.keep` keeps such pieces unverified).
     """
     n = stats.shape[0]
     h, w = p.shape
     if n <= 1:
         return np.zeros((0, len(FEATURES)), np.float32)
+    k = work_step(h, w)
+    hs, ws = -(-h // k), -(-w // k)
     st = stats[1:]
-    y0 = max(0, int(st[:, cv2.CC_STAT_TOP].min()) - RING)
-    x0 = max(0, int(st[:, cv2.CC_STAT_LEFT].min()) - RING)
-    y1 = min(h, int((st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()) + RING)
-    x1 = min(w, int((st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()) + RING)
-    lb = np.ascontiguousarray(labels[y0:y1, x0:x1])
-    crop = np.ascontiguousarray(rgb[y0:y1, x0:x1])
+    y0 = max(0, int(st[:, cv2.CC_STAT_TOP].min()) // k - RING)
+    x0 = max(0, int(st[:, cv2.CC_STAT_LEFT].min()) // k - RING)
+    y1 = min(hs, -(-int((st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()) // k) + RING)
+    x1 = min(ws, -(-int((st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()) // k) + RING)
+    rows, cols_ = slice(y0 * k, y1 * k, k), slice(x0 * k, x1 * k, k)
+    lb = np.ascontiguousarray(labels[rows, cols_])
+    crop = np.ascontiguousarray(rgb[rows, cols_])
     lab = cv2.cvtColor(crop, cv2.COLOR_RGB2LAB).astype(np.float32)
     grey = lab[..., 0]
     gm = cv2.magnitude(cv2.Sobel(grey, cv2.CV_32F, 1, 0), cv2.Sobel(grey, cv2.CV_32F, 0, 1))
     inside = lb > 0
     pix = lb[inside]
-    area = np.bincount(pix, minlength=n).astype(np.float64)
+    area = np.bincount(pix, minlength=n).astype(np.float64)  # sampled pixels
 
     def mean(v: np.ndarray) -> np.ndarray:
         return np.bincount(pix, v, n) / np.maximum(area, 1)
@@ -120,11 +147,12 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
     def std(v: np.ndarray, m: np.ndarray) -> np.ndarray:
         return np.sqrt(np.maximum(mean(v * v) - m * m, 0))
 
-    pp = p[y0:y1, x0:x1][inside].astype(np.float64)
+    pp = p[rows, cols_][inside].astype(np.float64)
     p_max = np.zeros(n)
     np.maximum.at(p_max, pix, pp)
     cols_in = crop[inside]
-    hsv = cv2.cvtColor(cols_in[:, None, :], cv2.COLOR_RGB2HSV)[:, 0].astype(np.float64)
+    hsv = (cv2.cvtColor(cols_in[:, None, :], cv2.COLOR_RGB2HSV)[:, 0].astype(np.float64)
+           if len(cols_in) else np.zeros((0, 3)))
     L, a, b = (lab[..., i][inside].astype(np.float64) for i in range(3))
     rgbf = cols_in.astype(np.float64)
     # boundary pixels (the piece minus its 3×3 erosion) as the perimeter
@@ -144,21 +172,28 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
 
     Lm, am, bm, Hm = mean(L), mean(a), mean(b), mean(hsv[:, 0])
     yy, xx = np.nonzero(inside)
+    full = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
     bw = stats[:, cv2.CC_STAT_WIDTH].astype(np.float64)
     bh = stats[:, cv2.CC_STAT_HEIGHT].astype(np.float64)
     ring_L = ring_mean(lab[..., 0])
-    pieces = float(np.count_nonzero(stats[1:, cv2.CC_STAT_AREA] >= 10))
-    cols = [p_max, mean(pp), np.log(np.maximum(area, 1) / (h * w)), bw / np.maximum(bh, 1),
-            area / np.maximum(bw * bh, 1), boundary ** 2 / (4 * np.pi * np.maximum(area, 1)),
+    pieces = float(np.count_nonzero(full[1:] >= 10))
+    cols = [p_max, mean(pp), np.log(np.maximum(full, 1) / (h * w)), bw / np.maximum(bh, 1),
+            full / np.maximum(bw * bh, 1), boundary ** 2 / (4 * np.pi * np.maximum(area, 1)),
             Lm, std(L, Lm), am, bm, std(a, am), std(b, bm),
             mean(hsv[:, 1]), mean((hsv[:, 2] >= 250).astype(np.float64)), Hm,
             std(hsv[:, 0], Hm), mean(rgbf[:, 0] - rgbf[:, 1]), mean(rgbf[:, 1] - rgbf[:, 2]),
             ring_L, ring_mean(lab[..., 1]), ring_mean(lab[..., 2]), Lm - ring_L,
             mean(gm[inside].astype(np.float64)), ring_mean(gm),
-            (mean(yy.astype(np.float64)) + y0) / h, (mean(xx.astype(np.float64)) + x0) / w,
+            (mean(yy.astype(np.float64)) + y0) / hs, (mean(xx.astype(np.float64)) + x0) / ws,
             np.full(n, pieces)]
     out = np.column_stack(cols + [np.full(n, v) for v in _frame_features(rgb, p)])
     return out[1:].astype(np.float32)
+
+
+def sampled(labels: np.ndarray, n: int) -> np.ndarray:
+    """Which of pieces ``1 … n-1`` have a pixel on the :func:`work_step` grid."""
+    k = work_step(*labels.shape)
+    return np.bincount(labels[::k, ::k].ravel(), minlength=n)[1:n] > 0
 
 
 def file_sha256(path: str | Path) -> str:
@@ -196,14 +231,22 @@ class FireVerifier:
              threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(mask, P)``: the candidate mask without its pieces below ``threshold`` (default
         the file's), and each piece's P(fire) (label order). ``candidate`` should already be
-        opened (the tail's opening)."""
+        opened (the tail's opening). A piece with no pixel on the feature grid
+        (:func:`work_step`, only in frames above 320 px) is kept."""
         n, labels, stats = candidate_pieces(candidate)
         if n <= 1:
             return candidate, np.zeros(0)
         prob = self.predict_proba(candidate_features(rgb, p, labels, stats))
         t = self.threshold if threshold is None else threshold
-        keep = np.concatenate([[False], prob >= t])
-        return keep[labels], prob
+        # a piece too thin for the feature grid is kept unverified
+        keep = np.concatenate([[False], (prob >= t) | ~sampled(labels, n)])
+        st = stats[1:]
+        y0, x0 = st[:, cv2.CC_STAT_TOP].min(), st[:, cv2.CC_STAT_LEFT].min()
+        y1 = (st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()
+        x1 = (st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()
+        mask = np.zeros(candidate.shape, bool)
+        mask[y0:y1, x0:x1] = keep[labels[y0:y1, x0:x1]]
+        return mask, prob
 
     def to_json(self) -> dict[str, Any]:
         return {"format": MODEL_FORMAT, "features": list(self.features),
