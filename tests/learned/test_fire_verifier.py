@@ -107,7 +107,7 @@ def test_keep_drops_the_declined_piece_and_round_trips(tmp_path: Path) -> None:
 
 
 def test_bad_verifier_files_name_the_file(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="no such verifier file"):
+    with pytest.raises(InputError, match="fire_verifier.*no such model file"):
         load_fire_verifier(str(tmp_path / "missing.json"))
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")

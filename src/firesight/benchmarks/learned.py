@@ -1,10 +1,10 @@
 """Speed of method ``learned`` (ONNX Runtime, one intra-op thread) per stage and end to end.
 
 Stages (from :attr:`FrameResult.timings`): ``network`` (colour conversion, padding, ONNX
-Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, the fire
-candidate ``verifier`` (on in the ``learned`` preset: its opening, pieces, features, trees), then the
-shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs both tails on one
-network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
+Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, the
+fire candidate ``verifier`` (on in the ``learned`` preset: its opening, pieces, features,
+trees), then the shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs
+both tails on one network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
 plume_input_scale``), ``learned-fire-plume`` both networks (a second pass reports its own
 ``network/<kind>`` row). Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
 """

@@ -40,8 +40,9 @@ class LearnedConfig(Section):
     ``firesight train fire-verifier``): ``"off"``; ``"shipped"`` (the one trained on the shipped
     network); ``"auto"`` (the ``learned`` preset: the shipped verifier when the configured
     network is the shipped one, else none, with a warning); or a verifier file. A verifier
-    must have been trained on the configured network (an error names both files otherwise). ``fire_verifier_threshold``: its P(fire) threshold; negative = the one
-    stored in the file (chosen on validation data, see its card).
+    must have been trained on the configured network (an error names both files otherwise).
+    ``fire_verifier_threshold``: its P(fire) threshold; negative = the one stored in the file
+    (chosen on validation data, see its card).
     """
 
     SECTION = "learned"

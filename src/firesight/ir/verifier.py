@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["TreeEnsemble", "VerifierModel", "load_verifier", "DEFAULT_MODEL"]
+__all__ = ["TreeEnsemble", "VerifierModel", "load_verifier", "read_model_json", "DEFAULT_MODEL"]
 
 DEFAULT_MODEL = "ir_learned.json"
 """File name of the shipped model in the ``firesight.ir.models`` package data."""
@@ -317,22 +317,30 @@ class VerifierModel:
         Path(path).write_text(json.dumps(self.to_json(), separators=(",", ":")) + "\n")
 
 
-@functools.lru_cache(maxsize=8)
-def load_verifier(path: str = "") -> VerifierModel:
-    """The model file at ``path`` (empty: the shipped model)."""
+def read_model_json(path: str, setting: str, package: str, filename: str, hint: str
+                    ) -> tuple[Any, str]:
+    """``(parsed JSON, name)`` of the model file at ``path``, or (empty ``path``) of the file
+    ``filename`` shipped in ``package``; a missing or non-JSON file is an :class:`InputError`
+    naming it (``setting`` names the option that points at it, ``hint`` how to make one)."""
     if path:
         p = Path(path)
         if not p.is_file():
-            raise InputError("ir.learned_model", f"no such model file {path!r}")
+            raise InputError(setting, f"no such model file {path!r}")
         text, name = p.read_text(), str(p)
     else:
-        ref = resources.files("firesight.ir") / "models" / DEFAULT_MODEL
+        ref = resources.files(package).joinpath(*filename.split("/"))
         if not ref.is_file():
-            raise InputError("ir-learned", f"the shipped model {DEFAULT_MODEL} is missing; "
-                             "train one with `firesight train ir`")
-        text, name = ref.read_text(), DEFAULT_MODEL
+            raise InputError(setting, f"the shipped model {filename} is missing; {hint}")
+        text, name = ref.read_text(), filename.rsplit("/", 1)[-1]
     try:
-        data = json.loads(text)
+        return json.loads(text), name
     except json.JSONDecodeError as exc:
         raise InputError(name, f"not JSON: {exc}") from exc
+
+
+@functools.lru_cache(maxsize=8)
+def load_verifier(path: str = "") -> VerifierModel:
+    """The model file at ``path`` (empty: the shipped model)."""
+    data, name = read_model_json(path, "ir.learned_model", "firesight.ir",
+                                 f"models/{DEFAULT_MODEL}", "train one with `firesight train ir`")
     return VerifierModel.from_json(data, name)

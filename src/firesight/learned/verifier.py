@@ -27,7 +27,6 @@ import functools
 import hashlib
 import json
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +34,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from ..ir.verifier import TreeEnsemble
+from ..ir.verifier import TreeEnsemble, read_model_json
 
 __all__ = ["FEATURES", "MODEL_FORMAT", "DEFAULT_VERIFIER", "FireVerifier", "candidate_features",
            "candidate_pieces", "load_fire_verifier", "file_sha256"]
@@ -272,21 +271,9 @@ class FireVerifier:
 @functools.lru_cache(maxsize=8)
 def load_fire_verifier(path: str = "") -> FireVerifier:
     """The verifier file at ``path`` (empty: the shipped one)."""
-    if path:
-        p = Path(path)
-        if not p.is_file():
-            raise InputError("[learned] verifier", f"no such verifier file {path!r}")
-        text, name = p.read_text(), str(p)
-    else:
-        ref = resources.files("firesight.learned") / DEFAULT_VERIFIER
-        if not ref.is_file():
-            raise InputError("learned", f"the shipped verifier {DEFAULT_VERIFIER} is missing; "
-                             "train one with `firesight train fire-verifier`")
-        text, name = ref.read_text(), DEFAULT_VERIFIER
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(name, f"not JSON: {exc}") from exc
+    data, name = read_model_json(path, "[learned] fire_verifier", "firesight.learned",
+                                 DEFAULT_VERIFIER,
+                                 "train one with `firesight train fire-verifier`")
     try:
         return FireVerifier.from_json(data, name)
     except (KeyError, TypeError, ValueError) as exc:
