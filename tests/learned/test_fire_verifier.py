@@ -25,6 +25,7 @@ from firesight.learned.verifier import (
     load_fire_verifier,
 )
 from firesight.methods.learned import LearnedDetector
+from firesight.pipeline.morphology import opening
 from firesight.train.fire_verifier import PieceData, choose_threshold, source_scores
 from firesight.types import Frame
 
@@ -97,13 +98,42 @@ def test_keep_drops_the_declined_piece_and_round_trips(tmp_path: Path) -> None:
     path = _verifier(tmp_path)
     v = load_fire_verifier(str(path))
     rgb, p, cand = _two_pieces()
-    kept, prob = v.keep(rgb, p, cand)
+    n, labels, stats = candidate_pieces(cand)
+    prob = v.predict_proba(candidate_features(rgb, p, labels, stats))
     assert prob.shape == (2,) and prob[0] > 0.5 > prob[1]
+    kept, score = v.keep(rgb, p, cand)
     assert kept[10:20, 10:30].all() and not kept[40:50, 50:55].any()
     assert np.count_nonzero(kept) == 200
+    # the score map holds the kept piece's P (temperature 1: uncalibrated = calibrated)
+    assert np.allclose(score[10:20, 10:30], prob[0]) and not score[~kept].any()
     assert v.keep(rgb, p, np.zeros_like(cand))[0].sum() == 0
     # the explicit threshold overrides the file's
     assert v.keep(rgb, p, cand, threshold=prob[1] / 2)[0].sum() == 250
+    assert v.temperature == 1.0
+
+
+def test_temperature_calibrates_the_score_and_keeps_the_order(tmp_path: Path) -> None:
+    import dataclasses
+
+    from firesight.train.fire_verifier import fit_temperature
+
+    v = dataclasses.replace(load_fire_verifier(str(_verifier(tmp_path))), temperature=2.0)
+    q = np.array([0.1, 0.5, 0.8, 0.99])
+    c = v.calibrated(q)
+    assert c == pytest.approx(1 / (1 + np.exp(-np.log(q / (1 - q)) / 2)))
+    assert np.all(np.diff(c) > 0) and c[1] == pytest.approx(0.5)
+    path = tmp_path / "t.json"
+    v.save(path)
+    assert load_fire_verifier(str(path)).temperature == 2.0
+    # overconfident probabilities (right 3 times in 4 at 0.99 / 0.01) → T > 1 shrinks them
+    rng = np.random.default_rng(0)
+    y = rng.integers(0, 2, 400)
+    wrong = rng.random(400) < 0.25
+    prob = np.where((y == 1) ^ wrong, 0.99, 0.01)
+    t = fit_temperature(prob, y)
+    pc = 1 / (1 + np.exp(-np.log(0.99 / 0.01) / t))
+    assert t > 1 and pc == pytest.approx(1 - wrong.mean(), abs=0.01)  # its hit rate
+    assert fit_temperature(prob, np.zeros(400, int)) == 1.0
 
 
 def test_bad_verifier_files_name_the_file(tmp_path: Path) -> None:
@@ -140,32 +170,35 @@ def test_a_verifier_of_another_network_is_refused(tmp_path: Path) -> None:
         LearnedDetector(cfg, ("fire",))
 
 
-def _scene() -> np.ndarray:
-    img = np.full((120, 160, 3), (60, 110, 60), np.uint8)
-    rng = np.random.default_rng(1)
-    for cy, cx in ((40, 40), (80, 120)):  # two flame-like blobs
-        m = np.zeros((120, 160), np.uint8)
-        cv2.ellipse(m, (cx, cy), (10, 16), 0, 0, 360, 255, -1)
-        img[m > 0] = (255, 170, 40)
-        noise = rng.integers(-20, 20, (int((m > 0).sum()), 3))
-        img[m > 0] = np.clip(img[m > 0].astype(int) + noise, 0, 255).astype(np.uint8)
-    return img
-
-
 def test_detector_with_a_keep_all_threshold_equals_the_detector_without(tmp_path: Path) -> None:
+    from firesight.synth import render_clip
+
     path = _verifier(tmp_path)
-    img = _scene()
+    img = np.asarray(render_clip(10).frames[8])  # a fire the shipped network finds
     off = LearnedDetector(Config(), ("fire",)).process(Frame(img, 0, 0.0, "scene"))
     on = LearnedDetector(with_settings(Config(), {"learned": {
         "fire_verifier": str(path), "fire_verifier_threshold": 1e-9}}), ("fire",)
     ).process(Frame(img, 0, 0.0, "scene"))
-    assert np.array_equal(off.mask, on.mask)
+    assert off.detections and np.array_equal(off.mask, on.mask)
     assert [d.bbox for d in off.detections] == [d.bbox for d in on.detections]
     assert "verifier" in on.timings and "fire/verified" in on.stages
     none = LearnedDetector(with_settings(Config(), {"learned": {
         "fire_verifier": str(path), "fire_verifier_threshold": 0.999999}}), ("fire",)
     ).process(Frame(img, 0, 0.0, "scene"))
     assert not none.mask.any() and not none.detections
+    # with the verifier a detection's score is the mean of its pieces' calibrated P over the
+    # blob, not the network's mean p
+    det = LearnedDetector(with_settings(Config(), {"learned": {
+        "fire_verifier": str(path), "fire_verifier_threshold": 1e-9}}), ("fire",))
+    p = det.model.probabilities(img, ("fire",)).maps["fire"]
+    cfg = det.config
+    opened = opening(p >= det.thresholds["fire"], cfg.opening.size, cfg.opening.shape)
+    _, score = det.verifier.keep(img, p, opened, 1e-9)
+    assert on.detections
+    for d in on.detections:
+        x, y, w, h = d.bbox
+        blob = on.mask[y:y + h, x:x + w]
+        assert d.score == pytest.approx(float(score[y:y + h, x:x + w][blob].mean()), rel=1e-4)
 
 
 def test_shipped_verifier_loads_and_matches_the_shipped_network() -> None:

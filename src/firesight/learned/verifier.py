@@ -14,7 +14,9 @@ candidate mask ``p ≥ threshold``:
    probability statistics;
 3. the trees (:class:`~firesight.ir.verifier.TreeEnsemble`, the format of ``ir-learned``'s
    verifier) give P(fire) per piece; pieces below the verifier's threshold (chosen on
-   validation sources, written in the model file and its card) leave the candidate mask.
+   validation sources, written in the model file and its card) leave the candidate mask; a
+   kept piece's P, calibrated by a temperature fitted on the validation pieces, becomes the
+   score of the detection it is part of (:meth:`FireVerifier.keep`).
 
 The model file (JSON, :data:`MODEL_FORMAT`) names the network file it was trained on (its
 sha256): its features include that network's probabilities, so another network needs another
@@ -209,6 +211,9 @@ class FireVerifier:
     network_sha256: str
     meta: dict[str, Any]
     path: str = ""
+    temperature: float = 1.0
+    """Calibration of the score: ``σ(margin / T)``, ``T`` fitted on validation pieces (the
+    threshold applies to the uncalibrated ``σ(margin)``; the order is the same)."""
 
     def check_network(self, network_path: str | Path) -> None:
         """Refuse a network file other than the one this verifier was trained on."""
@@ -226,15 +231,21 @@ class FireVerifier:
                              f"expected n × {len(self.features)} columns, got shape {x.shape}")
         return self.trees.predict_proba(x)
 
+    def calibrated(self, prob: np.ndarray) -> np.ndarray:
+        """The calibrated P(fire) ``σ(logit(prob) / T)`` of uncalibrated probabilities."""
+        q = np.clip(np.asarray(prob, np.float64), 1e-12, 1 - 1e-12)
+        return 1.0 / (1.0 + np.exp(-np.log(q / (1 - q)) / self.temperature))
+
     def keep(self, rgb: np.ndarray, p: np.ndarray, candidate: np.ndarray,
              threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``(mask, P)``: the candidate mask without its pieces below ``threshold`` (default
-        the file's), and each piece's P(fire) (label order). ``candidate`` should already be
+        """``(mask, score)``: the candidate mask without its pieces below ``threshold``
+        (default the file's), and a float32 map holding each kept piece's calibrated P(fire)
+        (:meth:`calibrated`) on its pixels, 0 elsewhere. ``candidate`` should already be
         opened (the tail's opening). A piece with no pixel on the feature grid
         (:func:`work_step`, only in frames above 320 px) is kept."""
         n, labels, stats = candidate_pieces(candidate)
         if n <= 1:
-            return candidate, np.zeros(0)
+            return candidate, np.zeros(candidate.shape, np.float32)
         prob = self.predict_proba(candidate_features(rgb, p, labels, stats))
         t = self.threshold if threshold is None else threshold
         # a piece too thin for the feature grid is kept unverified
@@ -244,13 +255,18 @@ class FireVerifier:
         y1 = (st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()
         x1 = (st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()
         mask = np.zeros(candidate.shape, bool)
-        mask[y0:y1, x0:x1] = keep[labels[y0:y1, x0:x1]]
-        return mask, prob
+        region = labels[y0:y1, x0:x1]
+        mask[y0:y1, x0:x1] = keep[region]
+        score = np.zeros(candidate.shape, np.float32)
+        piece = np.concatenate([[0.0], self.calibrated(prob)]).astype(np.float32)
+        score[y0:y1, x0:x1] = np.where(keep[region], piece[region], 0)
+        return mask, score
 
     def to_json(self) -> dict[str, Any]:
         return {"format": MODEL_FORMAT, "features": list(self.features),
-                "threshold": self.threshold, "network_sha256": self.network_sha256,
-                "meta": self.meta, "trees": self.trees.to_json()}
+                "threshold": self.threshold, "temperature": self.temperature,
+                "network_sha256": self.network_sha256, "meta": self.meta,
+                "trees": self.trees.to_json()}
 
     @classmethod
     def from_json(cls, d: dict[str, Any], path: str = "") -> FireVerifier:
@@ -262,7 +278,7 @@ class FireVerifier:
                              "retrain it with `firesight train fire-verifier`")
         return cls(TreeEnsemble.from_json(d["trees"]), tuple(d["features"]),
                    float(d["threshold"]), str(d["network_sha256"]), dict(d.get("meta", {})),
-                   path)
+                   path, float(d.get("temperature", 1.0)))
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), separators=(",", ":")) + "\n")

@@ -12,7 +12,9 @@ is the mean calibrated probability over its blob. ``stages["score"]`` is the pro
 of the method's kind (the harness's pixel PR curve). With ``[learned] fire_verifier`` (the
 ``learned`` preset: the shipped one) the fire candidate mask is opened and each of its pieces
 scored by the candidate verifier (:mod:`firesight.learned.verifier`); pieces below its
-threshold leave the mask before the tail (stage ``verifier``; ``stages["fire/verified"]``).
+threshold leave the mask before the tail (stage ``verifier``; ``stages["fire/verified"]``), and
+a fire detection's score is then the mean over its blob of its pieces' calibrated P(fire) from
+the verifier (``stages["score"]`` stays the network's map).
 
 - ``learned``: fire (mask = fire).
 - ``learned-smoke``: smoke (mask = smoke).
@@ -143,14 +145,15 @@ class LearnedDetector(Detector):
         return v
 
     def _verify(self, image, p, cand, sw: Stopwatch):
-        """The fire candidate mask, opened, without the pieces the verifier declines."""
+        """The fire candidate mask, opened, without the pieces the verifier declines, and the
+        map of the kept pieces' calibrated P(fire) (the detections' score)."""
         cfg = self.config
         cand = opening(cand, cfg.opening.size, cfg.opening.shape)  # type: ignore[arg-type]
         t = self.config.learned.fire_verifier_threshold
         assert self.verifier is not None
-        cand, _ = self.verifier.keep(as_rgb(image), p, cand, t if t > 0 else None)
+        cand, score = self.verifier.keep(as_rgb(image), p, cand, t if t > 0 else None)
         sw.lap("verifier")
-        return cand
+        return cand, score
 
     def _tail(self, kind: str) -> MaskTracker:
         """The shared tail of ``kind``: fire's mask can be limited to its detections
@@ -199,10 +202,11 @@ class LearnedDetector(Detector):
             cand = p >= self.thresholds[k]
             sw.lap("threshold")
             stages = {f"{k}": cand, "score": p} if k == self.kind else {f"{k}": cand}
+            score = p
             if k == "fire" and self.verifier is not None:
-                cand = self._verify(frame.image, p, cand, sw)
+                cand, score = self._verify(frame.image, p, cand, sw)
                 stages["fire/verified"] = cand
-            results.append(self.tails[k](frame, cand, sw, stages, score=p))
+            results.append(self.tails[k](frame, cand, sw, stages, score=score))
         if len(results) == 1:
             return results[0]
         # one id space: track n of kind j becomes n * len(kinds) + j (ids never collide)

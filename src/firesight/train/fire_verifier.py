@@ -18,7 +18,8 @@ source's fire target (:mod:`firesight.train.data`):
 only — the detector's training sources, never its validation sources. The threshold is chosen
 on the validation sources' candidates (:func:`choose_threshold`): the highest threshold at which
 every validation source with fire keeps ≥ ``keep`` of its fire-piece area and ≥ ``keep`` of
-its images / frames with a fire detection. The per-source scores of the card are at that
+its images / frames with a fire detection. The score's temperature (:func:`fit_temperature`)
+is fitted on the labelled validation pieces too. The per-source scores of the card are at that
 threshold on those same validation sources (the threshold was chosen on them; the trees never
 saw them).
 """
@@ -40,7 +41,8 @@ from ..learned.verifier import FEATURES, candidate_features, candidate_pieces
 from ..pipeline.morphology import opening
 from .data import load_sources
 
-__all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "GRID", "HYPER"]
+__all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "fit_temperature",
+           "GRID", "HYPER"]
 
 log = logging.getLogger(__name__)
 
@@ -170,3 +172,22 @@ def choose_threshold(data: PieceData, prob: np.ndarray, keep: float = 0.95
         if ok:
             best = t
     return best, source_scores(data, prob, best)
+
+
+def fit_temperature(prob: np.ndarray, label: np.ndarray) -> float:
+    """The temperature ``T`` minimising the log-loss of ``σ(logit(prob) / T)`` on the labelled
+    pieces (``label`` 1/0; others ignored), searched on a log grid 0.25 … 8 (deterministic);
+    1.0 without both classes."""
+    m = label >= 0
+    y = label[m].astype(float)
+    if len(set(y)) < 2:
+        return 1.0
+    q = np.clip(prob[m], 1e-12, 1 - 1e-12)
+    z = np.log(q / (1 - q))
+    best, best_t = np.inf, 1.0
+    for t in np.exp(np.linspace(np.log(0.25), np.log(8.0), 121)):
+        pc = np.clip(1 / (1 + np.exp(-z / t)), 1e-12, 1 - 1e-12)
+        loss = -np.mean(y * np.log(pc) + (1 - y) * np.log(1 - pc))
+        if loss < best - 1e-12:
+            best, best_t = loss, float(t)
+    return round(best_t, 4)

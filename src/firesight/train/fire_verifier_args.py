@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from ..learned.runtime import SegmentationModel
     from ..learned.verifier import FEATURES, FireVerifier, file_sha256
     from .card import source_licence
-    from .fire_verifier import HYPER, choose_threshold, collect, source_scores
+    from .fire_verifier import HYPER, choose_threshold, collect, fit_temperature, source_scores
 
     t0 = time.perf_counter()
     val = [v for v in args.val.split(",") if v]
@@ -101,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
     xv, _, _, _, _ = va.arrays()
     pv = trees.predict_proba(xv) if len(xv) else np.zeros(0)
     threshold, scores = choose_threshold(va, pv, args.keep)
+    temperature = fit_temperature(pv, va.arrays()[1])
     before = source_scores(va, pv, None)
     train_counts = {}
     for s in sorted(set(src[use])):
@@ -115,10 +116,10 @@ def run(args: argparse.Namespace) -> int:
         "machine": f"{platform.machine()}, {platform.python_version()}",
     }
     ver = FireVerifier(trees, FEATURES, float(threshold), file_sha256(model.info.path), meta,
-                       str(args.out))
+                       str(args.out), temperature)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     ver.save(args.out)
-    card = {"meta": meta, "threshold": threshold, "licences":
+    card = {"meta": meta, "threshold": threshold, "temperature": temperature, "licences":
             {s: source_licence(args.data, s.split(":")[0]) for s in [*train_counts, *before]}}
     args.out.with_suffix(".card.json").write_text(json.dumps(card, indent=1) + "\n")
     args.out.with_suffix(".md").write_text(_card_md(ver, card))
@@ -145,7 +146,9 @@ def _card_md(ver, card: dict) -> str:
          f"**{ver.threshold:.2f}** is the highest of 0.05…0.95 at which every validation source "
          f"with fire keeps ≥ {m['keep']} of its fire-piece area and of its found share; the "
          "scores below are on those same validation sources (the threshold was chosen on "
-         "them, the trees never saw them).", "",
+         "them, the trees never saw them). A kept piece's score is its P calibrated as "
+         f"σ(logit P / T), T = **{ver.temperature:g}** fitted (log-loss) on the labelled "
+         "validation pieces.", "",
          "## Training data (pieces) and licences", "",
          "| source | fire pieces | not-fire pieces | licence (provenance) |", "|---|---|---|---|"]
     for s, c in m["training"].items():
