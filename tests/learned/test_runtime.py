@@ -126,7 +126,11 @@ def test_methods_run_through_the_shared_tail() -> None:
 
 
 def test_detection_score_is_the_mean_calibrated_probability() -> None:
-    det = make_detector("learned")
+    """Without the candidate verifier (with it: test_fire_verifier.py)."""
+    from firesight.config import Config
+    from firesight.config.presets import with_settings
+
+    det = make_detector("learned", with_settings(Config(), {"learned": {"fire_verifier": "off"}}))
     det.thresholds["fire"] = 0.0  # everything is a candidate: one blob = the whole frame
     img = np.random.default_rng(0).integers(0, 256, (40, 60, 3), dtype=np.uint8)
     r = det.process(Frame(img, 0, 0.0, "0"))

@@ -76,6 +76,32 @@ def configured_model(config: Config, kinds: tuple[str, ...],
                    for k in kinds}
 
 
+def fire_verifier(config: Config, model: SegmentationModel, name: str) -> FireVerifier | None:
+    """The ``[learned] fire_verifier`` for the network ``model`` (``None`` when off, or when
+    ``"auto"`` and ``model`` is not the network the shipped verifier was trained on — warned);
+    a verifier file of another network is refused (:meth:`FireVerifier.check_network`)."""
+    lc = config.learned
+    if lc.fire_verifier == "off":
+        return None
+    net = model.info.path
+    v = load_fire_verifier("" if lc.fire_verifier in ("shipped", "auto") else lc.fire_verifier)
+    if lc.fire_verifier == "auto" and file_sha256(net) != v.network_sha256:
+        log.warning("%s: the shipped fire verifier was trained on the shipped network, not on "
+                    "%s; running without a verifier ([learned] fire_verifier)", name, net)
+        return None
+    v.check_network(net)
+    return v
+
+
+def verify(verifier: FireVerifier, config: Config, image, p, cand):
+    """``(mask, score)``: the fire candidate mask opened as the tail opens it (``[opening]``),
+    without the pieces ``verifier`` declines (at ``[learned] fire_verifier_threshold`` when
+    set), and the map of the kept pieces' calibrated P(fire) (the detections' score)."""
+    cand = opening(cand, config.opening.size, config.opening.shape)  # type: ignore[arg-type]
+    t = config.learned.fire_verifier_threshold
+    return verifier.keep(as_rgb(image), p, cand, t if t > 0 else None)
+
+
 @dataclass(frozen=True)
 class NetworkPass:
     """One network run per frame: ``model`` on the frame scaled by ``input_scale`` gives the
@@ -120,40 +146,19 @@ class LearnedDetector(Detector):
                                            self.config.learned.plume_every))
             self.thresholds.update(th)
         self.model = self.passes[0].model
-        self.verifier = self._verifier() if "fire" in kinds else None
+        self.verifier = (fire_verifier(self.config, self.passes[0].model, name)
+                         if "fire" in kinds else None)
         self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
         self._frames = 0  # frames of the current source (for NetworkPass.every)
         self._last: dict[int, dict] = {}  # pass index → its last maps
 
-    def _verifier(self) -> FireVerifier | None:
-        """The ``[learned] fire_verifier`` (``None`` when off), checked against the network
-        that gives the fire maps."""
-        lc = self.config.learned
-        if lc.fire_verifier == "off":
-            return None
-        net = self.passes[0].model.info.path
-        v = load_fire_verifier("" if lc.fire_verifier in ("shipped", "auto")
-                               else lc.fire_verifier)
-        if lc.fire_verifier == "auto" and file_sha256(net) != v.network_sha256:
-            log.warning("%s: the shipped fire verifier was trained on the shipped network, "
-                        "not on %s; running without a verifier ([learned] fire_verifier)",
-                        self.name, net)
-            return None
-        v.check_network(net)
-        return v
-
     def _verify(self, image, p, cand, sw: Stopwatch):
-        """The fire candidate mask, opened, without the pieces the verifier declines, and the
-        map of the kept pieces' calibrated P(fire) (the detections' score)."""
-        cfg = self.config
-        cand = opening(cand, cfg.opening.size, cfg.opening.shape)  # type: ignore[arg-type]
-        t = self.config.learned.fire_verifier_threshold
         assert self.verifier is not None
-        cand, score = self.verifier.keep(as_rgb(image), p, cand, t if t > 0 else None)
+        out = verify(self.verifier, self.config, image, p, cand)
         sw.lap("verifier")
-        return cand, score
+        return out
 
     def _tail(self, kind: str) -> MaskTracker:
         """The shared tail of ``kind``: fire's mask can be limited to its detections
