@@ -48,15 +48,16 @@ def lab_mean_rule(lab: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]) -
 
     ``A_Φ = (1/N)·Σ P_Φ(x, y)`` for Φ ∈ {L, a, b} (11), accumulated in float64; a pixel is
     fire-coloured iff ``P_Φ(x, y) > A_Φ`` for all three channels (12). Returns a bool H×W mask.
-    The computed mean is clamped to the plane's range: a float64 sum can round the mean of a
-    constant plane a few ulps below its value (NumPy ≥ 2.4 does), which would call every
-    pixel of a uniform frame "above the mean".
+    No pixel of a constant plane is above its mean: a float64 sum can round that mean a few
+    ulps below the value (NumPy ≥ 2.4 does), so a plane whose every pixel compares above its
+    computed mean is taken as constant (of a plane that is not, some pixel lies below).
     """
     planes = (lab[..., 0], lab[..., 1], lab[..., 2]) if isinstance(lab, np.ndarray) else lab
     mask = None
     for p in planes:
-        mean = min(max(p.mean(dtype=np.float64), p.min()), p.max())
-        above = p > mean
+        above = p > p.mean(dtype=np.float64)
+        if above.all():
+            above[...] = False
         mask = above if mask is None else np.logical_and(mask, above, out=mask)
     return mask
 
