@@ -41,8 +41,8 @@ class LearnedConfig(Section):
     network); ``"auto"`` (the ``learned`` preset: the shipped verifier when the configured
     network is the shipped one, else none, with a warning); or a verifier file. A verifier
     must have been trained on the configured network (an error names both files otherwise).
-    ``fire_verifier_threshold``: its P(fire) threshold; negative = the one stored in the file
-    (chosen on validation data, see its card).
+    ``fire_verifier_threshold``: its (uncalibrated) P(fire) threshold; negative = the one
+    stored in the file (chosen on validation data, see its card).
     """
 
     SECTION = "learned"
