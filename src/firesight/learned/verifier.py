@@ -69,7 +69,7 @@ def candidate_pieces(candidate: np.ndarray) -> tuple[int, np.ndarray, np.ndarray
     cols = np.flatnonzero(candidate[rows[0]:rows[-1] + 1].any(axis=0))
     y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
     n, lab, stats, _ = cv2.connectedComponentsWithStats(
-        np.ascontiguousarray(candidate[y0:y1, x0:x1]).view(np.uint8), 8, cv2.CV_32S)
+        np.ascontiguousarray(candidate[y0:y1, x0:x1] != 0, dtype=np.uint8), 8, cv2.CV_32S)
     labels = np.zeros(candidate.shape, np.int32)
     labels[y0:y1, x0:x1] = lab
     stats[:, cv2.CC_STAT_LEFT] += x0
