@@ -103,11 +103,13 @@ def test_dashboard_live_confirm(mapped: LiveServer, browser, tmp_path: Path) -> 
     client.close()
     irow = _until(lambda: browser.find_element(By.CSS_SELECTOR, "#incidents tr[data-incident-id]"))
     assert irow.find_element(By.CSS_SELECTOR, "td:nth-child(4)").text == "1"
-    row = _until(lambda: browser.find_element(By.CSS_SELECTOR, 'tr[data-alarm-id="uav-1-ui1"]'))
-    thumb = row.find_element(By.CSS_SELECTOR, "img.thumb")
+    # the live page re-renders its rows on updates: find them afresh at each try (a row found
+    # once can be replaced before it is clicked: StaleElementReferenceException)
+    row_css = 'tr[data-alarm-id="uav-1-ui1"]'
     _until(lambda: browser.execute_script(
-        "return arguments[0].complete && arguments[0].naturalWidth", thumb) == 160)
-    row.click()
+        "return arguments[0].complete && arguments[0].naturalWidth",
+        browser.find_element(By.CSS_SELECTOR, f"{row_css} img.thumb")) == 160)
+    _until(lambda: browser.find_element(By.CSS_SELECTOR, row_css).click() or True)
     _until(lambda: browser.find_element(By.ID, "d-id").text == "uav-1-ui1")
     ev = _until(lambda: browser.find_element(By.CSS_SELECTOR, "#d-images img"))
     _until(lambda: browser.execute_script("return arguments[0].naturalWidth", ev) == 160)
