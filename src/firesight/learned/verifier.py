@@ -59,6 +59,15 @@ FEATURES: tuple[str, ...] = PIECE + FRAME
 """Feature names, in column order (:func:`candidate_features`)."""
 
 
+def pieces_box(stats: np.ndarray) -> tuple[int, int, int, int]:
+    """``(y0, y1, x0, x1)``: the box holding every piece of ``stats`` (rows 1 …)."""
+    st = stats[1:]
+    return (int(st[:, cv2.CC_STAT_TOP].min()),
+            int((st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()),
+            int(st[:, cv2.CC_STAT_LEFT].min()),
+            int((st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()))
+
+
 def candidate_pieces(candidate: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     """``(n, labels, stats)`` of the 8-connected pieces of a bool mask (OpenCV stats rows in
     frame coordinates; row 0 = background). Only the box around the mask's pixels is labelled
@@ -127,11 +136,9 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
         return np.zeros((0, len(FEATURES)), np.float32)
     k = work_step(h, w)
     hs, ws = -(-h // k), -(-w // k)
-    st = stats[1:]
-    y0 = max(0, int(st[:, cv2.CC_STAT_TOP].min()) // k - RING)
-    x0 = max(0, int(st[:, cv2.CC_STAT_LEFT].min()) // k - RING)
-    y1 = min(hs, -(-int((st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()) // k) + RING)
-    x1 = min(ws, -(-int((st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()) // k) + RING)
+    by0, by1, bx0, bx1 = pieces_box(stats)
+    y0, x0 = max(0, by0 // k - RING), max(0, bx0 // k - RING)
+    y1, x1 = min(hs, -(-by1 // k) + RING), min(ws, -(-bx1 // k) + RING)
     rows, cols_ = slice(y0 * k, y1 * k, k), slice(x0 * k, x1 * k, k)
     lb = np.ascontiguousarray(labels[rows, cols_])
     crop = np.ascontiguousarray(rgb[rows, cols_])
@@ -198,6 +205,15 @@ def sampled(labels: np.ndarray, n: int) -> np.ndarray:
 
 
 def file_sha256(path: str | Path) -> str:
+    """The sha256 of a file, read once per (path, modification time, size) in a process: every
+    detector a harness run makes checks its network against its verifier."""
+    p = Path(path).resolve()
+    st = p.stat()
+    return _sha256(str(p), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _sha256(path: str, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -223,7 +239,8 @@ class FireVerifier:
                 f"fire verifier {self.path or DEFAULT_VERIFIER}",
                 f"trained on the network with sha256 {self.network_sha256[:12]}…, but the "
                 f"configured network {network_path} has {got[:12]}…; train a verifier for it "
-                "(`firesight train fire-verifier --model …`) or set [learned] verifier = \"off\"")
+                "(`firesight train fire-verifier --model …`) or set [learned] fire_verifier = "
+                "\"off\"")
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         if x.ndim != 2 or x.shape[1] != len(self.features):
@@ -250,10 +267,7 @@ class FireVerifier:
         t = self.threshold if threshold is None else threshold
         # a piece too thin for the feature grid is kept unverified
         keep = np.concatenate([[False], (prob >= t) | ~sampled(labels, n)])
-        st = stats[1:]
-        y0, x0 = st[:, cv2.CC_STAT_TOP].min(), st[:, cv2.CC_STAT_LEFT].min()
-        y1 = (st[:, cv2.CC_STAT_TOP] + st[:, cv2.CC_STAT_HEIGHT]).max()
-        x1 = (st[:, cv2.CC_STAT_LEFT] + st[:, cv2.CC_STAT_WIDTH]).max()
+        y0, y1, x0, x1 = pieces_box(stats)
         mask = np.zeros(candidate.shape, bool)
         region = labels[y0:y1, x0:x1]
         mask[y0:y1, x0:x1] = keep[region]

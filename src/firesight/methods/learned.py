@@ -93,13 +93,18 @@ def fire_verifier(config: Config, model: SegmentationModel, name: str) -> FireVe
     return v
 
 
-def verify(verifier: FireVerifier, config: Config, image, p, cand):
-    """``(mask, score)``: the fire candidate mask opened as the tail opens it (``[opening]``),
-    without the pieces ``verifier`` declines (at ``[learned] fire_verifier_threshold`` when
-    set), and the map of the kept pieces' calibrated P(fire) (the detections' score)."""
-    cand = opening(cand, config.opening.size, config.opening.shape)  # type: ignore[arg-type]
+def open_candidates(config: Config, cand):
+    """The candidate mask opened as the shared tail opens it (``[opening]``, (25))."""
+    return opening(cand, config.opening.size, config.opening.shape)  # type: ignore[arg-type]
+
+
+def verify(verifier: FireVerifier, config: Config, image, p, opened):
+    """``(mask, score)``: the opened fire candidate mask (:func:`open_candidates`) without the
+    pieces ``verifier`` declines (at ``[learned] fire_verifier_threshold`` when set), and the
+    map of the kept pieces' calibrated P(fire) (the detections' score). Opening a union of
+    whole pieces of an opened mask changes nothing, so the tail need not open it again."""
     t = config.learned.fire_verifier_threshold
-    return verifier.keep(as_rgb(image), p, cand, t if t > 0 else None)
+    return verifier.keep(as_rgb(image), p, opened, t if t > 0 else None)
 
 
 @dataclass(frozen=True)
@@ -154,19 +159,25 @@ class LearnedDetector(Detector):
         self._frames = 0  # frames of the current source (for NetworkPass.every)
         self._last: dict[int, dict] = {}  # pass index → its last maps
 
-    def _verify(self, image, p, cand, sw: Stopwatch):
+    def _verify(self, image, p, cand, stages: dict, sw: Stopwatch):
+        """The tail's opening (done here, so the fire tail skips it), then the verifier."""
         assert self.verifier is not None
-        out = verify(self.verifier, self.config, image, p, cand)
+        opened = open_candidates(self.config, cand)
+        stages["opening"] = opened
+        sw.lap("opening")
+        out = verify(self.verifier, self.config, image, p, opened)
         sw.lap("verifier")
         return out
 
     def _tail(self, kind: str) -> MaskTracker:
         """The shared tail of ``kind``: fire's mask can be limited to its detections
-        (``[learned] fire_detected_mask``); smoke's groups its blobs relative to the frame
-        (``smoke_merge_gap_fraction``, ``smoke_min_area_fraction``)."""
+        (``[learned] fire_detected_mask``), and with the verifier it arrives opened; smoke's
+        groups its blobs relative to the frame (``smoke_merge_gap_fraction``,
+        ``smoke_min_area_fraction``)."""
         lc = self.config.learned
         if kind != "smoke":
             return MaskTracker(self.config, kind,  # type: ignore[arg-type]
+                               apply_opening=self.verifier is None,
                                detected_mask=lc.fire_detected_mask)
         return MaskTracker(self.config, "smoke", merge_gap_fraction=lc.smoke_merge_gap_fraction,
                            min_area_fraction=lc.smoke_min_area_fraction)
@@ -209,7 +220,7 @@ class LearnedDetector(Detector):
             stages = {f"{k}": cand, "score": p} if k == self.kind else {f"{k}": cand}
             score = p
             if k == "fire" and self.verifier is not None:
-                cand, score = self._verify(frame.image, p, cand, sw)
+                cand, score = self._verify(frame.image, p, cand, stages, sw)
                 stages["fire/verified"] = cand
             results.append(self.tails[k](frame, cand, sw, stages, score=score))
         if len(results) == 1:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..config import Config
 from ..config.presets import apply_preset, with_settings
-from .learned import configured_model, fire_verifier, verify
+from .learned import configured_model, fire_verifier, open_candidates, verify
 from .visible import VisibleDetector, plus_config
 
 __all__ = ["LearnedRule", "learned_motion"]
@@ -43,7 +43,7 @@ class LearnedRule:
         cand = p >= self.threshold
         if self.verifier is None:
             return cand
-        return verify(self.verifier, self.config, image, p, cand)[0]
+        return verify(self.verifier, self.config, image, p, open_candidates(self.config, cand))[0]
 
 
 def learned_motion(config: Config | None = None) -> VisibleDetector:

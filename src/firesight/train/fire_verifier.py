@@ -40,6 +40,7 @@ from ..learned.runtime import SegmentationModel
 from ..learned.verifier import FEATURES, candidate_features, candidate_pieces
 from ..pipeline.morphology import opening
 from .data import load_sources
+from .validate import fit_temperature as _fit_logit_temperature
 
 __all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "fit_temperature",
            "GRID", "HYPER"]
@@ -52,6 +53,9 @@ HYPER = {"max_iter": 300, "learning_rate": 0.05, "max_leaf_nodes": 15,
 
 GRID = tuple(round(0.05 * k, 2) for k in range(1, 20))
 """Thresholds tried by :func:`choose_threshold` (0.05 … 0.95)."""
+
+TEMPERATURES = np.exp(np.linspace(np.log(0.25), np.log(8.0), 121))
+"""Temperatures tried by :func:`fit_temperature` (log-spaced, 0.25 … 8)."""
 
 POSITIVE_SHARE, NEGATIVE_SHARE = 0.3, 0.99
 
@@ -176,18 +180,11 @@ def choose_threshold(data: PieceData, prob: np.ndarray, keep: float = 0.95
 
 def fit_temperature(prob: np.ndarray, label: np.ndarray) -> float:
     """The temperature ``T`` minimising the log-loss of ``σ(logit(prob) / T)`` on the labelled
-    pieces (``label`` 1/0; others ignored), searched on a log grid 0.25 … 8 (deterministic);
+    pieces (``label`` 1/0; others ignored), on a log grid 0.25 … 8
+    (:func:`firesight.train.validate.fit_temperature`, the network's temperature scaling);
     1.0 without both classes."""
     m = label >= 0
-    y = label[m].astype(float)
-    if len(set(y)) < 2:
+    if len(set(label[m])) < 2:
         return 1.0
     q = np.clip(prob[m], 1e-12, 1 - 1e-12)
-    z = np.log(q / (1 - q))
-    best, best_t = np.inf, 1.0
-    for t in np.exp(np.linspace(np.log(0.25), np.log(8.0), 121)):
-        pc = np.clip(1 / (1 + np.exp(-z / t)), 1e-12, 1 - 1e-12)
-        loss = -np.mean(y * np.log(pc) + (1 - y) * np.log(1 - pc))
-        if loss < best - 1e-12:
-            best, best_t = loss, float(t)
-    return round(best_t, 4)
+    return _fit_logit_temperature([np.log(q / (1 - q))], [label[m] == 1], TEMPERATURES, 4)

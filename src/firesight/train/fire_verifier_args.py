@@ -57,12 +57,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
 
 
-def _matches(name: str, patterns: list[str]) -> bool:
-    import fnmatch
-
-    return any(fnmatch.fnmatch(name, p) for p in patterns)
-
-
 def run(args: argparse.Namespace) -> int:
     try:
         from sklearn.ensemble import HistGradientBoostingClassifier
@@ -71,11 +65,9 @@ def run(args: argparse.Namespace) -> int:
 
         raise FiresightError("firesight train fire-verifier needs scikit-learn: pip install "
                              f"'firesight[train-ir]' ({exc})") from None
-    import numpy as np
 
     from ..errors import InputError
     from ..ir.verifier import TreeEnsemble
-    from ..learned.model_file import DEFAULT_MODEL
     from ..learned.runtime import SegmentationModel
     from ..learned.verifier import FEATURES, FireVerifier, file_sha256
     from .card import source_licence
@@ -85,12 +77,11 @@ def run(args: argparse.Namespace) -> int:
     val = [v for v in args.val.split(",") if v]
     train = [t for t in args.train.split(",") if t]
     model = SegmentationModel(args.model)
-    net_path = Path(args.model) if args.model else DEFAULT_MODEL
+    # a validation source is never trained on, whatever --train matches (excluded when read)
     tr = collect(args.data, model, train, frame_step=args.frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, exclude=val)
-    # a validation source is never trained on, whatever --train matches
     x, y, _, src, _ = tr.arrays()
-    use = (y >= 0) & np.array([not _matches(s, val) for s in src], bool)
+    use = y >= 0
     if use.sum() == 0 or len(set(y[use])) < 2:
         raise InputError(str(args.data), "no labelled fire and not-fire candidate pieces in "
                          f"the training sources {train}")
@@ -98,10 +89,10 @@ def run(args: argparse.Namespace) -> int:
     trees = TreeEnsemble.from_sklearn(clf)
     va = collect(args.data, model, val, frame_step=args.frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS)
-    xv, _, _, _, _ = va.arrays()
-    pv = trees.predict_proba(xv) if len(xv) else np.zeros(0)
+    xv, yv, _, _, _ = va.arrays()
+    pv = trees.predict_proba(xv)
     threshold, scores = choose_threshold(va, pv, args.keep)
-    temperature = fit_temperature(pv, va.arrays()[1])
+    temperature = fit_temperature(pv, yv)
     before = source_scores(va, pv, None)
     train_counts = {}
     for s in sorted(set(src[use])):
@@ -109,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         train_counts[s] = {"fire": int((y[m] == 1).sum()), "not_fire": int((y[m] == 0).sum())}
     seconds = time.perf_counter() - t0
     meta = {
-        "network": net_path.name, "command": " ".join(["firesight", *sys.argv[1:]]),
+        "network": model.info.path.name, "command": " ".join(["firesight", *sys.argv[1:]]),
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
         "training": train_counts, "validation": {"before": before, "at_threshold": scores},
         "seconds": round(seconds, 1),

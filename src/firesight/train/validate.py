@@ -93,17 +93,21 @@ class Validation:
     """Per source and class, the scores at every threshold of :data:`THRESHOLDS`."""
 
 
-def _fit_temperature(logits: list[np.ndarray], labels: list[np.ndarray]) -> float:
+def fit_temperature(logits: list[np.ndarray], labels: list[np.ndarray],
+                    grid: np.ndarray | None = None, decimals: int = 2) -> float:
+    """Temperature scaling: the ``T`` of ``grid`` (default 0.5, 0.6, …, 4.0) minimising the mean
+    log-loss of ``σ(z / T)`` over the logits ``z`` and their 0/1 ``labels``, rounded to
+    ``decimals``; 1.0 without logits. Also the score calibration of the fire verifier."""
     if not logits:
         return 1.0
     z = np.concatenate(logits).astype(np.float64)
     y = np.concatenate(labels).astype(np.float64)
     best, best_t = np.inf, 1.0
-    for t in np.arange(0.5, 4.01, 0.1):
+    for t in np.arange(0.5, 4.01, 0.1) if grid is None else grid:
         s = z / t
         nll = float(np.mean(np.logaddexp(0, s) - y * s))
         if nll < best:
-            best, best_t = nll, float(round(t, 2))
+            best, best_t = nll, float(round(t, decimals))
     return best_t
 
 
@@ -137,7 +141,7 @@ def validate(model_path, sources: list[SourceData], max_fpr: float = 1.0, min_ar
                     idx = rng.choice(idx, min(pixel_sample, idx.size), replace=False)
                     logits_by[c].append(up.ravel()[idx])
                     labels_by[c].append(t.ravel()[idx] == POS)
-    temperature = {c: _fit_temperature(logits_by[c], labels_by[c]) for c in classes}
+    temperature = {c: fit_temperature(logits_by[c], labels_by[c]) for c in classes}
     acc: dict[str, dict[str, _Acc]] = {c: {} for c in classes}
     for name, layout, lg, target in raw:
         h, w = target.shape[1:]
