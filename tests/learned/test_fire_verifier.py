@@ -80,7 +80,8 @@ def test_no_piece_gives_no_rows() -> None:
     assert candidate_features(rgb, p, labels, stats).shape == (0, len(FEATURES))
 
 
-def _verifier(tmp_path: Path, network: Path = DEFAULT_MODEL) -> Path:
+def _verifier(tmp_path: Path, network: Path = DEFAULT_MODEL,
+              candidate_threshold: float | None = None) -> Path:
     """A verifier whose trees say 'fire' for orange (R − G large) and not for white pieces."""
     rng = np.random.default_rng(0)
     x = rng.normal(size=(400, len(FEATURES))).astype(np.float32)
@@ -88,8 +89,8 @@ def _verifier(tmp_path: Path, network: Path = DEFAULT_MODEL) -> Path:
     x[:, COL["R_minus_G"]] *= 100
     clf = sklearn.HistGradientBoostingClassifier(max_iter=20, random_state=0).fit(x, y)
     v = FireVerifier(TreeEnsemble.from_sklearn(clf), FEATURES, 0.5, file_sha256(network),
-                     {"test": True})
-    path = tmp_path / "v.json"
+                     {"test": True}, candidate_threshold=candidate_threshold)
+    path = tmp_path / ("v.json" if candidate_threshold is None else f"v{candidate_threshold}.json")
     v.save(path)
     return path
 
@@ -207,27 +208,57 @@ def test_shipped_verifier_loads_and_matches_the_shipped_network() -> None:
     assert v.features == FEATURES and 0 < v.threshold < 1
 
 
-def test_threshold_rule_keeps_every_source_above_the_share() -> None:
-    # source A: fire pieces P 0.9 (area 100) and 0.35 (area 5); source B: fire piece P 0.6;
-    # one fire-free item in A with a not-fire piece P 0.5
+def test_threshold_rule_keeps_every_source_above_the_share_of_the_network_alone() -> None:
+    # source A: items a0, a1 (fire), a2 (fire-free); B: b0 (fire). Candidate pieces (below the
+    # network's threshold too): a0 P 0.9 (area 100, 80 fire px), a1 P 0.35 (5 px, all fire),
+    # a2 a not-fire piece P 0.5, b0 P 0.6 (40 px fire). The network alone found a0 (60 fire
+    # px) and b0 (40 px), not a1 (its piece is a faint candidate), and flagged a2.
     d = PieceData()
-    rows = [("A", 0, 1, 100, 0.9), ("A", 1, 1, 5, 0.35), ("A", 2, 0, 50, 0.5),
-            ("B", 3, 1, 40, 0.6)]
+    rows = [("A", 0, 1, 100, 80, 0.9), ("A", 1, 1, 5, 5, 0.35), ("A", 2, 0, 50, 0, 0.5),
+            ("B", 3, 1, 40, 40, 0.6)]
     d.items = [("A", "a0", 1), ("A", "a1", 1), ("A", "a2", 0), ("B", "b0", 1)]
-    for s, item, lab, area, _ in rows:
+    d.network_found = [True, False, True, True]
+    d.network_fire_px = [60, 0, 0, 40]
+    for s, item, lab, area, fire_px, _ in rows:
         d.x.append(np.zeros(len(FEATURES), np.float32))
         d.label.append(lab)
         d.area.append(area)
+        d.fire_px.append(fire_px)
         d.source.append(s)
         d.item.append(item)
-    prob = np.array([r[4] for r in rows])
-    # keep 0.95 of found: A would lose item a1 above 0.35 (found 1.0 → 0.5), so 0.35 is the top
+    prob = np.array([r[5] for r in rows])
+    base = source_scores(d, prob, None)
+    assert base["A"]["network_found"] == 0.5 and base["A"]["found"] == 1.0
+    assert base["A"]["network_flagged"] == 1.0 and base["A"]["fire_px_vs_network"] == 85 / 60
+    # keep 0.95 of the network alone: A needs found ≥ 0.475 (a0 suffices) and ≥ 57 fire px
+    # (a0's 80), B needs its piece (P 0.6): 0.6 is the top; the faint a1 may go, a2 goes
+    t, sc = choose_threshold(d, prob, keep=0.95)
+    assert t == 0.6 and sc["A"]["found"] == 0.5 and sc["A"]["flagged"] == 0.0
+    assert sc["B"]["found"] == 1.0 and sc["B"]["fire_px_vs_network"] == 1.0
+    # the network alone finding a1 too: A must keep it (found 1.0 ≥ 0.95) → 0.35
+    d.network_found[1] = True
     t, sc = choose_threshold(d, prob, keep=0.95)
     assert t == 0.35 and sc["A"]["found"] == 1.0 and sc["A"]["flagged"] == 1.0
-    # keep 0.5: A may lose a1 (found 0.5, area 100/105) and B keeps its 0.6 piece → 0.6
-    t, sc = choose_threshold(d, prob, keep=0.5)
-    assert t == 0.6 and sc["A"]["found"] == 0.5 and sc["A"]["flagged"] == 0.0
-    assert source_scores(d, prob, None)["A"]["flagged"] == 1.0
+
+
+def test_the_detector_cuts_candidates_at_the_verifiers_threshold(tmp_path: Path) -> None:
+    """A verifier trained on candidates below the network's threshold cuts them there; the
+    user's ``fire_threshold`` wins; a file without one keeps the network's."""
+    path = _verifier(tmp_path, candidate_threshold=0.3)
+    assert load_fire_verifier(str(path)).candidate_threshold == 0.3
+    on = with_settings(Config(), {"learned": {"fire_verifier": str(path)}})
+    assert LearnedDetector(on, ("fire",)).thresholds["fire"] == 0.3
+    assert LearnedDetector(on, ("fire",)).core_threshold == 0.5
+    own = with_settings(on, {"learned": {"fire_threshold": 0.7}})
+    assert LearnedDetector(own, ("fire",)).thresholds["fire"] == 0.7
+    old = with_settings(Config(), {"learned": {"fire_verifier": str(_verifier(tmp_path))}})
+    det = LearnedDetector(old, ("fire",))
+    assert load_fire_verifier(str(_verifier(tmp_path))).candidate_threshold is None
+    assert det.thresholds["fire"] == det.model.info.thresholds["fire"]
+    assert LearnedDetector(Config(), ("fire",)).thresholds["fire"] == 0.5  # no verifier
+    from firesight.methods.learned_motion import LearnedRule
+
+    assert LearnedRule(on).threshold == 0.3
 
 
 def _write(path: Path, rgb: np.ndarray) -> None:
@@ -264,6 +295,9 @@ def test_train_fire_verifier_cli_end_to_end(tmp_path: Path) -> None:
     assert "visible-fire-video/clip-b" in card["meta"]["validation"]["at_threshold"]
     assert "visible-fire-video/clip-b" not in card["meta"]["training"]
     assert "Protocol" in out.with_suffix(".md").read_text()
+    assert v.candidate_threshold == card["candidate_threshold"] == 0.3
+    val = card["meta"]["validation"]["at_threshold"]["visible-fire-video/clip-b"]
+    assert val["network_found"] is not None and val["found"] is not None
     # same command, same file
     out2 = tmp_path / "out2" / "fv.json"
     assert main(["train", "fire-verifier", str(root), "--out", str(out2), *args]) == 0

@@ -163,8 +163,8 @@ def test_learned_section_sets_threshold_model_and_upscaling(tmp_path: Path) -> N
     img = np.random.default_rng(5).integers(0, 256, (60, 80, 3), dtype=np.uint8)
     frame = Frame(img, 0, 0.0, "0")
     base = make_detector("learned")
-    own = make_detector("learned", config_from_dict({"learned": {"fire_threshold": 0.3}}))
-    assert own.thresholds["fire"] == 0.3 != base.thresholds["fire"]
+    own = make_detector("learned", config_from_dict({"learned": {"fire_threshold": 0.35}}))
+    assert own.thresholds["fire"] == 0.35 != base.thresholds["fire"]
     r = own.process(frame)
     assert np.array_equal(r.stages["fire"], r.stages["score"] >= 0.3)
     # upscaling: the network sees 2× the frame, the maps come back at the frame size
@@ -198,7 +198,9 @@ def test_learned_preset_merges_fragments_unless_the_user_says_otherwise() -> Non
     assert make_detector("learned-fire-smoke").config.blobs.merge_gap == 15
     own = make_detector("learned", config_from_dict({"blobs": {"merge_gap": 0}}))
     assert own.config.blobs.merge_gap == 0  # the user's file wins, also at the default value
-    det = make_detector("learned")
+    # the whole frame one candidate (the verifier off: it is no flame)
+    det = make_detector("learned", config_from_dict({"learned": {"fire_verifier": "off"}}))
+    assert det.config.blobs.merge_gap == 15
     det.thresholds["fire"] = 0.0
     img = np.zeros((40, 60, 3), np.uint8)
     r = det.process(Frame(img, 0, 0.0, "0"))

@@ -230,6 +230,9 @@ class FireVerifier:
     temperature: float = 1.0
     """Calibration of the score: ``σ(margin / T)``, ``T`` fitted on validation pieces (the
     threshold applies to the uncalibrated ``σ(margin)``; the order is the same)."""
+    candidate_threshold: float | None = None
+    """The network's calibrated fire probability a candidate pixel needs — the one the trees
+    were trained at (``None``, files before it was recorded: the network's own threshold)."""
 
     def check_network(self, network_path: str | Path) -> None:
         """Refuse a network file other than the one this verifier was trained on."""
@@ -254,12 +257,18 @@ class FireVerifier:
         return 1.0 / (1.0 + np.exp(-np.log(q / (1 - q)) / self.temperature))
 
     def keep(self, rgb: np.ndarray, p: np.ndarray, candidate: np.ndarray,
-             threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+             threshold: float | None = None, core: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
         """``(mask, score)``: the candidate mask without its pieces below ``threshold``
         (default the file's), and a float32 map holding each kept piece's calibrated P(fire)
         (:meth:`calibrated`) on its pixels, 0 elsewhere. ``candidate`` should already be
         opened (the tail's opening). A piece with no pixel on the feature grid
-        (:func:`work_step`, only in frames above 320 px) is kept."""
+        (:func:`work_step`, only in frames above 320 px) is kept.
+
+        ``core`` (bool, inside ``candidate``: the network's own opened mask when the candidates
+        are cut below its threshold): a kept piece holding core pixels is cut to them — the
+        verifier decides which pieces are fire, the network's threshold which of their pixels;
+        a kept piece without any (a faint flame the network alone would drop) stays whole."""
         n, labels, stats = candidate_pieces(candidate)
         if n <= 1:
             return candidate, np.zeros(candidate.shape, np.float32)
@@ -270,15 +279,21 @@ class FireVerifier:
         y0, y1, x0, x1 = pieces_box(stats)
         mask = np.zeros(candidate.shape, bool)
         region = labels[y0:y1, x0:x1]
-        mask[y0:y1, x0:x1] = keep[region]
+        kept = keep[region]
+        if core is not None:
+            c = core[y0:y1, x0:x1]
+            has_core = np.bincount(region[c], minlength=n) > 0
+            kept &= c | ~has_core[region]
+        mask[y0:y1, x0:x1] = kept
         score = np.zeros(candidate.shape, np.float32)
         piece = np.concatenate([[0.0], self.calibrated(prob)]).astype(np.float32)
-        score[y0:y1, x0:x1] = np.where(keep[region], piece[region], 0)
+        score[y0:y1, x0:x1] = np.where(kept, piece[region], 0)
         return mask, score
 
     def to_json(self) -> dict[str, Any]:
         return {"format": MODEL_FORMAT, "features": list(self.features),
                 "threshold": self.threshold, "temperature": self.temperature,
+                "candidate_threshold": self.candidate_threshold,
                 "network_sha256": self.network_sha256, "meta": self.meta,
                 "trees": self.trees.to_json()}
 
@@ -292,7 +307,9 @@ class FireVerifier:
                              "retrain it with `firesight train fire-verifier`")
         return cls(TreeEnsemble.from_json(d["trees"]), tuple(d["features"]),
                    float(d["threshold"]), str(d["network_sha256"]), dict(d.get("meta", {})),
-                   path, float(d.get("temperature", 1.0)))
+                   path, float(d.get("temperature", 1.0)),
+                   None if d.get("candidate_threshold") is None
+                   else float(d["candidate_threshold"]))
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), separators=(",", ":")) + "\n")

@@ -93,18 +93,40 @@ def fire_verifier(config: Config, model: SegmentationModel, name: str) -> FireVe
     return v
 
 
+def candidate_thresholds(config: Config, verifier: FireVerifier | None, own: float
+                         ) -> tuple[float, float | None]:
+    """``(candidate, core)``: the fire candidate threshold, and the threshold of the pixels a
+    kept piece is cut to (``None``: no cut).
+
+    ``[learned] fire_threshold`` when set, or no verifier, or a verifier file that records no
+    candidate threshold: ``(own, None)`` — ``own`` the network file's. Else the threshold the
+    verifier's trees were trained at (below the network's own: the verifier, not the network's
+    threshold, decides which pieces are fire — docs/learned.md, "Candidates below the
+    network's threshold"), with ``own`` as the core threshold when it is higher
+    (:meth:`~firesight.learned.verifier.FireVerifier.keep`)."""
+    if config.learned.fire_threshold > 0 or verifier is None or (
+            verifier.candidate_threshold is None):
+        return own, None
+    cand = verifier.candidate_threshold
+    return cand, (own if own > cand else None)
+
+
 def open_candidates(config: Config, cand):
     """The candidate mask opened as the shared tail opens it (``[opening]``, (25))."""
     return opening(cand, config.opening.size, config.opening.shape)  # type: ignore[arg-type]
 
 
-def verify(verifier: FireVerifier, config: Config, image, p, opened):
+def verify(verifier: FireVerifier, config: Config, image, p, opened,
+           core_threshold: float | None = None):
     """``(mask, score)``: the opened fire candidate mask (:func:`open_candidates`) without the
     pieces ``verifier`` declines (at ``[learned] fire_verifier_threshold`` when set), and the
-    map of the kept pieces' calibrated P(fire) (the detections' score). Opening a union of
-    whole pieces of an opened mask changes nothing, so the tail need not open it again."""
+    map of the kept pieces' calibrated P(fire) (the detections' score). With
+    ``core_threshold``, a kept piece holding pixels of the opened ``p ≥ core_threshold`` mask
+    (what the network alone gives) is cut to them. Opening a union of whole pieces of an opened
+    mask changes nothing, so the tail need not open it again."""
     t = config.learned.fire_verifier_threshold
-    return verifier.keep(as_rgb(image), p, opened, t if t > 0 else None)
+    core = None if core_threshold is None else open_candidates(config, p >= core_threshold)
+    return verifier.keep(as_rgb(image), p, opened, t if t > 0 else None, core)
 
 
 @dataclass(frozen=True)
@@ -153,6 +175,10 @@ class LearnedDetector(Detector):
         self.model = self.passes[0].model
         self.verifier = (fire_verifier(self.config, self.passes[0].model, name)
                          if "fire" in kinds else None)
+        self.core_threshold: float | None = None
+        if "fire" in self.thresholds:
+            self.thresholds["fire"], self.core_threshold = candidate_thresholds(
+                self.config, self.verifier, self.thresholds["fire"])
         self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
@@ -165,7 +191,7 @@ class LearnedDetector(Detector):
         opened = open_candidates(self.config, cand)
         stages["opening"] = opened
         sw.lap("opening")
-        out = verify(self.verifier, self.config, image, p, opened)
+        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold)
         sw.lap("verifier")
         return out
 

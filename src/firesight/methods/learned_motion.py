@@ -16,7 +16,13 @@ import numpy as np
 
 from ..config import Config
 from ..config.presets import apply_preset, with_settings
-from .learned import configured_model, fire_verifier, open_candidates, verify
+from .learned import (
+    candidate_thresholds,
+    configured_model,
+    fire_verifier,
+    open_candidates,
+    verify,
+)
 from .visible import VisibleDetector, plus_config
 
 __all__ = ["LearnedRule", "learned_motion"]
@@ -33,9 +39,10 @@ class LearnedRule:
         config = config or Config()
         self.config = config
         self.model, thresholds = configured_model(config, ("fire",))
-        self.threshold = thresholds["fire"]
         self.upscale_below = config.learned.upscale_below
         self.verifier = fire_verifier(config, self.model, "learned-motion")
+        self.threshold, self.core_threshold = candidate_thresholds(config, self.verifier,
+                                                                   thresholds["fire"])
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
         p = self.model.probabilities(image, ("fire",), upscale_below=self.upscale_below
@@ -43,7 +50,8 @@ class LearnedRule:
         cand = p >= self.threshold
         if self.verifier is None:
             return cand
-        return verify(self.verifier, self.config, image, p, open_candidates(self.config, cand))[0]
+        return verify(self.verifier, self.config, image, p, open_candidates(self.config, cand),
+                      self.core_threshold)[0]
 
 
 def learned_motion(config: Config | None = None) -> VisibleDetector:

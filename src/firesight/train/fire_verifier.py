@@ -2,9 +2,13 @@
 
 **Candidates** (:func:`collect`): each image of a source (stored with the long side ≤ 640 px,
 as the detector's validation reads it; video frames every ``frame_step``-th) goes through the
-network file; its fire candidate mask ``p ≥`` the network's fire threshold, opened as the shared
+network file; its fire candidate mask ``p ≥`` the *candidate threshold* (default
+:data:`CANDIDATE_THRESHOLD`, below the network's own fire threshold: faint and small flames
+become candidates and the trees, not the network's threshold, decide), opened as the shared
 tail opens it, splits into pieces (:func:`firesight.learned.verifier.candidate_pieces`), and
-pieces of at least ``[blobs] min_area`` pixels get their features. A piece is labelled by the
+pieces of at least ``[blobs] min_area`` pixels get their features. The *network alone* — its
+mask at its own threshold, opened, pieces ≥ ``min_area`` — is recorded per item too: the
+reference the threshold rule compares with. A piece is labelled by the
 source's fire target (:mod:`firesight.train.data`):
 
 - *fire* (1) when ≥ 30 % of its pixels are fire (pixel masks) or inside a fire box / polygon;
@@ -17,11 +21,11 @@ source's fire target (:mod:`firesight.train.data`):
 **Protocol** (:func:`train`): the trees are fitted on the candidates of the training sources
 only — the detector's training sources, never its validation sources. The threshold is chosen
 on the validation sources' candidates (:func:`choose_threshold`): the highest threshold at which
-every validation source with fire keeps ≥ ``keep`` of its fire-piece area and ≥ ``keep`` of
-its images / frames with a fire detection. The score's temperature (:func:`fit_temperature`)
-is fitted on the labelled validation pieces too. The per-source scores of the card are at that
-threshold on those same validation sources (the threshold was chosen on them; the trees never
-saw them).
+every validation source with fire keeps ≥ ``keep`` × the labelled fire pixels and ≥ ``keep`` ×
+the share of its images / frames with a fire detection that the network alone has. The score's
+temperature (:func:`fit_temperature`) is fitted on the labelled validation pieces too. The
+per-source scores of the card are at that threshold on those same validation sources (the
+threshold was chosen on them; the trees never saw them).
 """
 
 from __future__ import annotations
@@ -59,6 +63,11 @@ TEMPERATURES = np.exp(np.linspace(np.log(0.25), np.log(8.0), 121))
 
 POSITIVE_SHARE, NEGATIVE_SHARE = 0.3, 0.99
 
+CANDIDATE_THRESHOLD = 0.3
+"""Default calibrated fire probability of a candidate pixel (the network's own threshold is
+0.5): chosen on the validation sources (docs/learned.md, "Candidates below the network's
+threshold")."""
+
 
 @dataclass
 class PieceData:
@@ -67,9 +76,12 @@ class PieceData:
     x: list[np.ndarray] = field(default_factory=list)
     label: list[int] = field(default_factory=list)  # 1 fire, 0 not fire, -1 no label
     area: list[int] = field(default_factory=list)
+    fire_px: list[int] = field(default_factory=list)  # labelled fire pixels kept with it
     source: list[str] = field(default_factory=list)
     item: list[int] = field(default_factory=list)  # index into items
     items: list[tuple[str, str, int]] = field(default_factory=list)  # (source, name, image label)
+    network_found: list[bool] = field(default_factory=list)  # per item: the network alone
+    network_fire_px: list[int] = field(default_factory=list)  # … and its fire pixels
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         x = np.vstack(self.x) if self.x else np.zeros((0, len(FEATURES)), np.float32)
@@ -84,11 +96,22 @@ def _image_label(fire: np.ndarray) -> int:
     return 0 if np.all(fire == 0) else -1
 
 
+def _pieces(p: np.ndarray, threshold: float, cfg: Config
+            ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """``(n, labels, stats, big)``: the opened mask ``p ≥ threshold`` in pieces, and the indices
+    (0-based, into rows 1 …) of those of at least ``[blobs] min_area`` px."""
+    cand = opening(p >= threshold, cfg.opening.size, cfg.opening.shape)  # type: ignore[arg-type]
+    n, labels, stats = candidate_pieces(cand)
+    return n, labels, stats, np.flatnonzero(stats[1:, 4] >= cfg.blobs.min_area)
+
+
 def collect(root: Path, model: SegmentationModel, include: Sequence[str],
             config: Config | None = None, frame_step: int = 3,
             split_events: Sequence[str] = (), exclude: Sequence[str] = (),
-            progress: bool = True) -> PieceData:
-    """The candidate pieces of the sources matching ``include`` and not ``exclude`` (module
+            progress: bool = True, candidate_threshold: float = CANDIDATE_THRESHOLD
+            ) -> PieceData:
+    """The candidate pieces (at ``candidate_threshold``) of the sources matching ``include`` and
+    not ``exclude``, and what the network alone (at its own threshold) finds (module
     docstring)."""
     cfg = config or Config()
     th = model.info.thresholds["fire"]
@@ -98,20 +121,29 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
                             frame_step=frame_step, split_events=list(split_events)):
         for it in src.items:
             fire = it.target[0]
+            is_fire = ((fire == 1) | (fire == 2)).ravel()
             p = model.probabilities(it.image, ("fire",)).maps["fire"]
-            cand = opening(p >= th, cfg.opening.size, cfg.opening.shape)  # type: ignore[arg-type]
-            n, labels, stats = candidate_pieces(cand)
+            n, labels, stats, big = _pieces(p, candidate_threshold, cfg)
+            if th != candidate_threshold:
+                rn, rlabels, _, rbig = _pieces(p, th, cfg)
+            else:
+                rn, rlabels, rbig = n, labels, big
             k = len(out.items)
             img_label = _image_label(fire)
             out.items.append((src.name, it.name, img_label))
-            if n <= 1:
+            out.network_found.append(bool(rbig.size))
+            out.network_fire_px.append(
+                int(np.bincount(rlabels.ravel(), is_fire, rn)[1:][rbig].sum()) if rn > 1 else 0)
+            if big.size == 0:
                 continue
             x = candidate_features(it.image, p, labels, stats)
             area = stats[1:, 4]
-            big = np.flatnonzero(area >= cfg.blobs.min_area)
-            if big.size == 0:
-                continue
-            pos = np.bincount(labels.ravel(), ((fire == 1) | (fire == 2)).ravel(), n)[1:]
+            pos = np.bincount(labels.ravel(), is_fire, n)[1:]
+            # a kept piece holding pixels of the network's own mask is cut to them
+            # (FireVerifier.keep's core): its fire pixels are those
+            core = (rlabels > 0).ravel()
+            has_core = np.bincount(labels.ravel()[core], minlength=n)[1:] > 0
+            fire_px = np.where(has_core, np.bincount(labels.ravel(), is_fire & core, n)[1:], pos)
             neg = np.bincount(labels.ravel(), (fire == 0).ravel(), n)[1:]
             lab = np.full(n - 1, -1)
             if np.all(fire == 2):  # a whole image labelled fire: its most probable piece
@@ -123,6 +155,7 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
                 out.x.append(x[j])
                 out.label.append(int(lab[j]))
                 out.area.append(int(area[j]))
+                out.fire_px.append(int(fire_px[j]))
                 out.source.append(src.name)
                 out.item.append(k)
         if progress:
@@ -133,14 +166,19 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
 
 def source_scores(data: PieceData, prob: np.ndarray, threshold: float | None
                   ) -> dict[str, dict[str, Any]]:
-    """Per source, with the pieces of ``P ≥ threshold`` kept (``None``: all kept, i.e. the
-    network alone): fire-piece area kept, share of fire items with a kept piece (found), share
-    of fire-free items with one (flagged), not-fire pieces kept."""
+    """Per source, with the pieces of ``P ≥ threshold`` kept (``None``: every candidate kept,
+    no verifier): fire-piece area kept (of the candidates'), labelled fire pixels covered
+    relative to the network alone (``fire_px_vs_network``), share of fire items with a kept
+    piece (found), share of fire-free items with one (flagged), not-fire pieces kept; and the
+    network alone's found / flagged (at its own threshold)."""
     x, y, area, src, item = data.arrays()
+    fire_px = np.asarray(data.fire_px, float)
     kept = np.ones(len(y), bool) if threshold is None else prob >= threshold
     out: dict[str, dict[str, Any]] = {}
     labels = np.array([lab for _, _, lab in data.items], int)
     srcs = np.array([s for s, _, _ in data.items])
+    net_found = np.asarray(data.network_found, bool)
+    net_px = np.asarray(data.network_fire_px, float)
     has = np.zeros(len(data.items), bool)
     np.logical_or.at(has, item[kept], True)
     for s in sorted(set(srcs)):
@@ -148,13 +186,20 @@ def source_scores(data: PieceData, prob: np.ndarray, threshold: float | None
         pos, neg = m & (y == 1), m & (y == 0)
         mi = srcs == s
         fire_items, free_items = mi & (labels == 1), mi & (labels == 0)
+        ref_px = net_px[mi].sum()
         out[s] = {
             "fire_area_kept": (float(area[pos & kept].sum() / area[pos].sum())
                                if pos.any() else None),
+            "fire_px_vs_network": (float(fire_px[m & kept].sum() / ref_px)
+                                   if ref_px > 0 else None),
             "not_fire_pieces_kept": (float((neg & kept).sum() / neg.sum())
                                      if neg.any() else None),
             "found": float(has[fire_items].mean()) if fire_items.any() else None,
             "flagged": float(has[free_items].mean()) if free_items.any() else None,
+            "network_found": (float(net_found[fire_items].mean())
+                              if fire_items.any() else None),
+            "network_flagged": (float(net_found[free_items].mean())
+                                if free_items.any() else None),
             "fire_items": int(fire_items.sum()), "fire_free_items": int(free_items.sum()),
         }
     return out
@@ -162,17 +207,16 @@ def source_scores(data: PieceData, prob: np.ndarray, threshold: float | None
 
 def choose_threshold(data: PieceData, prob: np.ndarray, keep: float = 0.95
                      ) -> tuple[float, dict[str, dict[str, Any]]]:
-    """The highest :data:`GRID` threshold at which every source with fire keeps ≥ ``keep`` of
-    its fire-piece area and ≥ ``keep`` × its found share without the verifier (module
-    docstring); ``(GRID[0], scores)`` when none does."""
-    before = source_scores(data, prob, None)
+    """The highest :data:`GRID` threshold at which every source with fire keeps ≥ ``keep`` ×
+    the labelled fire pixels the network alone covers and finds ≥ ``keep`` × the network
+    alone's found share (module docstring); ``(GRID[0], scores)`` when none does."""
     best = GRID[0]
     for t in GRID:
         sc = source_scores(data, prob, t)
-        ok = all((v["fire_area_kept"] is None or v["fire_area_kept"] >= keep)
-                 and (v["found"] is None or not before[s]["found"]
-                      or v["found"] >= keep * before[s]["found"])
-                 for s, v in sc.items())
+        ok = all((v["fire_px_vs_network"] is None or v["fire_px_vs_network"] >= keep)
+                 and (v["found"] is None or not v["network_found"]
+                      or v["found"] >= keep * v["network_found"])
+                 for v in sc.values())
         if ok:
             best = t
     return best, source_scores(data, prob, best)

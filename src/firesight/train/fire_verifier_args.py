@@ -52,6 +52,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--keep", type=float, default=0.95,
                    help="threshold rule: every validation source keeps ≥ this share of its "
                    "fire-piece area and of its images/frames found (default 0.95)")
+    p.add_argument("--candidate-threshold", type=float, default=None,
+                   help="calibrated fire probability a candidate pixel needs (default "
+                   "0.3, below the network's own threshold: the trees decide; the network's "
+                   "own threshold gives the verifier of 2026-12-24 morning)")
     p.add_argument("--frame-step", type=int, default=3,
                    help="every N-th video frame (default 3)")
     p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
@@ -71,15 +75,25 @@ def run(args: argparse.Namespace) -> int:
     from ..learned.runtime import SegmentationModel
     from ..learned.verifier import FEATURES, FireVerifier, file_sha256
     from .card import source_licence
-    from .fire_verifier import HYPER, choose_threshold, collect, fit_temperature, source_scores
+    from .fire_verifier import (
+        CANDIDATE_THRESHOLD,
+        HYPER,
+        choose_threshold,
+        collect,
+        fit_temperature,
+        source_scores,
+    )
 
     t0 = time.perf_counter()
     val = [v for v in args.val.split(",") if v]
     train = [t for t in args.train.split(",") if t]
     model = SegmentationModel(args.model)
+    cth = CANDIDATE_THRESHOLD if args.candidate_threshold is None else args.candidate_threshold
+    if not 0.0 < cth < 1.0:
+        raise InputError("--candidate-threshold", f"must be in (0, 1), got {cth}")
     # a validation source is never trained on, whatever --train matches (excluded when read)
     tr = collect(args.data, model, train, frame_step=args.frame_step,
-                 split_events=DEFAULT_SPLIT_EVENTS, exclude=val)
+                 split_events=DEFAULT_SPLIT_EVENTS, exclude=val, candidate_threshold=cth)
     x, y, _, src, _ = tr.arrays()
     use = y >= 0
     if use.sum() == 0 or len(set(y[use])) < 2:
@@ -88,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     clf = HistGradientBoostingClassifier(**HYPER, random_state=args.seed).fit(x[use], y[use])
     trees = TreeEnsemble.from_sklearn(clf)
     va = collect(args.data, model, val, frame_step=args.frame_step,
-                 split_events=DEFAULT_SPLIT_EVENTS)
+                 split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth)
     xv, yv, _, _, _ = va.arrays()
     pv = trees.predict_proba(xv)
     threshold, scores = choose_threshold(va, pv, args.keep)
@@ -102,15 +116,17 @@ def run(args: argparse.Namespace) -> int:
     meta = {
         "network": model.info.path.name, "command": " ".join(["firesight", *sys.argv[1:]]),
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
+        "candidate_threshold": cth, "network_threshold": model.info.thresholds["fire"],
         "training": train_counts, "validation": {"before": before, "at_threshold": scores},
         "seconds": round(seconds, 1),
         "machine": f"{platform.machine()}, {platform.python_version()}",
     }
     ver = FireVerifier(trees, FEATURES, float(threshold), file_sha256(model.info.path), meta,
-                       str(args.out), temperature)
+                       str(args.out), temperature, cth)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     ver.save(args.out)
-    card = {"meta": meta, "threshold": threshold, "temperature": temperature, "licences":
+    card = {"meta": meta, "threshold": threshold, "temperature": temperature,
+            "candidate_threshold": cth, "licences":
             {s: source_licence(args.data, s.split(":")[0]) for s in [*train_counts, *before]}}
     args.out.with_suffix(".card.json").write_text(json.dumps(card, indent=1) + "\n")
     args.out.with_suffix(".md").write_text(_card_md(ver, card))
@@ -132,12 +148,17 @@ def _card_md(ver, card: dict) -> str:
          "(`firesight.learned.verifier`). Not in the thesis.", "",
          f"Command: `{m['command']}` ({m['seconds'] / 60:.1f} min on {m['machine']}).", "",
          "## Protocol", "",
-         "Trees fitted on the candidate pieces of the training sources only (the detector's "
-         "training sources; labels: docs/learned.md, \"A candidate verifier\"). The threshold "
+         f"Candidates: the pieces of the network's fire mask at **p ≥ "
+         f"{m['candidate_threshold']:g}** (the network's own threshold is "
+         f"{m['network_threshold']:g}; method `learned` cuts its candidates at the verifier's "
+         "value), after the tail's opening, ≥ `[blobs] min_area` px. Trees fitted on the "
+         "candidate pieces of the training sources only (the detector's training sources; "
+         "labels: docs/learned.md, \"A candidate verifier\"). The threshold "
          f"**{ver.threshold:.2f}** is the highest of 0.05…0.95 at which every validation source "
-         f"with fire keeps ≥ {m['keep']} of its fire-piece area and of its found share; the "
-         "scores below are on those same validation sources (the threshold was chosen on "
-         "them, the trees never saw them). A kept piece's score is its P calibrated as "
+         f"with fire keeps ≥ {m['keep']} × the labelled fire pixels and the found share of the "
+         "network alone (at its own threshold, no verifier); the scores below are on those "
+         "same validation sources (the threshold was chosen on them, the trees never saw "
+         "them). A kept piece's score is its P calibrated as "
          f"σ(logit P / T), T = **{ver.temperature:g}** fitted (log-loss) on the labelled "
          "validation pieces.", "",
          "## Training data (pieces) and licences", "",
@@ -146,16 +167,20 @@ def _card_md(ver, card: dict) -> str:
         lic = card["licences"].get(s, {})
         L.append(f"| {s} | {c['fire']} | {c['not_fire']} | {lic.get('licence', '?')} "
                  f"({lic.get('provenance', '')}) |")
-    L += ["", "## Validation sources: network alone → with the verifier", "",
-          "| source | fire-piece area kept | found | flagged (fire-free items) | "
-          "not-fire pieces kept |", "|---|---|---|---|---|"]
+    L += ["", "## Validation sources: network alone → candidates → with the verifier", "",
+          "Found / flagged: share of the fire / fire-free images (frames) with a piece; the "
+          "network alone at its own threshold, the candidates without the verifier, the "
+          "verified candidates. Fire pixels: labelled fire pixels in the kept pieces / in the "
+          "network alone's.", "",
+          "| source | found | flagged (fire-free items) | fire pixels | not-fire pieces kept |",
+          "|---|---|---|---|---|"]
     b, a = m["validation"]["before"], m["validation"]["at_threshold"]
     for s in a:
-        L.append(f"| {s} | {_f(a[s]['fire_area_kept'])} | {_f(b[s]['found'])} → "
-                 f"{_f(a[s]['found'])} | {_f(b[s]['flagged'])} → {_f(a[s]['flagged'])} | "
+        L.append(f"| {s} | {_f(a[s]['network_found'])} → {_f(b[s]['found'])} → "
+                 f"{_f(a[s]['found'])} | {_f(a[s]['network_flagged'])} → {_f(b[s]['flagged'])} → "
+                 f"{_f(a[s]['flagged'])} | {_f(a[s]['fire_px_vs_network'])} | "
                  f"{_f(a[s]['not_fire_pieces_kept'])} |")
-    L += ["", "Pieces are those of the network's fire mask at its own threshold after the "
-          "tail's opening, ≥ `[blobs] min_area` px, on images read with the long side ≤ 640 px "
+    L += ["", "Pieces are on images read with the long side ≤ 640 px "
           "(video every third frame); the harness (`firesight eval`) reads full-size images "
           "and merges pieces, so its numbers differ.", ""]
     return "\n".join(L)
