@@ -14,6 +14,7 @@ import firesight
 from firesight.cli import main
 from firesight.io.sinks import write_png
 from firesight.learned.runtime import SegmentationModel
+from firesight.methods.registry import make_detector
 from firesight.synth import render_clip
 
 SCHEMA = json.loads(
@@ -42,12 +43,15 @@ def test_detect_cli_with_learned(tmp_path: Path, method: str, kinds: set[str]) -
         jsonschema.validate(r, SCHEMA)
         assert {d["kind"] for d in r["detections"]} <= kinds
     seg = SegmentationModel()
+    # the candidate thresholds of the method (fire: the verifier's, below the network's own)
+    thresholds = make_detector(method).thresholds
+    assert thresholds["fire"] < seg.info.thresholds["fire"]
     for k in range(6):
         m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
         p = seg.probabilities(clip.frames[k]).maps
         cand = np.zeros(m.shape, bool)
         for c in kinds:
-            cand |= p[c] >= seg.info.thresholds[c]
+            cand |= p[c] >= thresholds[c]
         assert m.shape == (90, 150) and not (m & ~cand).any()  # the tail only removes
 
 
@@ -88,7 +92,7 @@ def test_detect_cli_with_learned_fire_plume(tmp_path: Path) -> None:
     for k in range(4):
         m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
         cand = fire.probabilities(clip.frames[k], ("fire",)).maps["fire"] >= \
-            fire.info.thresholds["fire"]
+            make_detector("learned-fire-plume").thresholds["fire"]
         cand |= plume.probabilities(clip.frames[k], ("smoke",), scale=0.75).maps["smoke"] >= \
             plume.info.thresholds["smoke"]
         assert m.shape == (90, 150) and not (m & ~cand).any()

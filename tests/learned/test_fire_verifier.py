@@ -241,6 +241,23 @@ def test_threshold_rule_keeps_every_source_above_the_share_of_the_network_alone(
     assert t == 0.35 and sc["A"]["found"] == 1.0 and sc["A"]["flagged"] == 1.0
 
 
+def test_a_kept_piece_is_cut_to_its_core_only_when_the_core_is_big_enough(tmp_path: Path
+                                                                          ) -> None:
+    """The orange bar (200 px, kept) holds a 4×5 core: with ``core_min`` 10 it is cut to those
+    20 px, with ``core_min`` 50 it stays whole; the declined white bar stays out either way."""
+    v = load_fire_verifier(str(_verifier(tmp_path)))
+    rgb, p, cand = _two_pieces()
+    core = np.zeros_like(cand)
+    core[12:16, 12:17] = True  # inside the orange bar
+    core[42:45, 51:54] = True  # inside the white bar
+    cut, score = v.keep(rgb, p, cand, core=core, core_min=10)
+    assert np.array_equal(cut, core & (np.arange(80)[None, :] < 30))
+    assert np.count_nonzero(cut) == 20 and not score[~cut].any() and score[cut].min() > 0
+    whole, _ = v.keep(rgb, p, cand, core=core, core_min=50)
+    assert np.count_nonzero(whole) == 200 and whole[10:20, 10:30].all()
+    assert np.array_equal(v.keep(rgb, p, cand)[0], whole)  # no core: no cut
+
+
 def test_the_detector_cuts_candidates_at_the_verifiers_threshold(tmp_path: Path) -> None:
     """A verifier trained on candidates below the network's threshold cuts them there; the
     user's ``fire_threshold`` wins; a file without one keeps the network's."""

@@ -257,8 +257,8 @@ class FireVerifier:
         return 1.0 / (1.0 + np.exp(-np.log(q / (1 - q)) / self.temperature))
 
     def keep(self, rgb: np.ndarray, p: np.ndarray, candidate: np.ndarray,
-             threshold: float | None = None, core: np.ndarray | None = None
-             ) -> tuple[np.ndarray, np.ndarray]:
+             threshold: float | None = None, core: np.ndarray | None = None,
+             core_min: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """``(mask, score)``: the candidate mask without its pieces below ``threshold``
         (default the file's), and a float32 map holding each kept piece's calibrated P(fire)
         (:meth:`calibrated`) on its pixels, 0 elsewhere. ``candidate`` should already be
@@ -266,9 +266,11 @@ class FireVerifier:
         (:func:`work_step`, only in frames above 320 px) is kept.
 
         ``core`` (bool, inside ``candidate``: the network's own opened mask when the candidates
-        are cut below its threshold): a kept piece holding core pixels is cut to them — the
+        are cut below its threshold): a kept piece holding at least ``core_min`` core pixels
+        (``[blobs] min_area``: enough for a detection of their own) is cut to them — the
         verifier decides which pieces are fire, the network's threshold which of their pixels;
-        a kept piece without any (a faint flame the network alone would drop) stays whole."""
+        a kept piece with fewer (a faint or small flame the network alone would drop) stays
+        whole."""
         n, labels, stats = candidate_pieces(candidate)
         if n <= 1:
             return candidate, np.zeros(candidate.shape, np.float32)
@@ -282,7 +284,7 @@ class FireVerifier:
         kept = keep[region]
         if core is not None:
             c = core[y0:y1, x0:x1]
-            has_core = np.bincount(region[c], minlength=n) > 0
+            has_core = np.bincount(region[c], minlength=n) >= max(1, core_min)
             kept &= c | ~has_core[region]
         mask[y0:y1, x0:x1] = kept
         score = np.zeros(candidate.shape, np.float32)

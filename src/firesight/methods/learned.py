@@ -121,12 +121,13 @@ def verify(verifier: FireVerifier, config: Config, image, p, opened,
     """``(mask, score)``: the opened fire candidate mask (:func:`open_candidates`) without the
     pieces ``verifier`` declines (at ``[learned] fire_verifier_threshold`` when set), and the
     map of the kept pieces' calibrated P(fire) (the detections' score). With
-    ``core_threshold``, a kept piece holding pixels of the opened ``p ≥ core_threshold`` mask
-    (what the network alone gives) is cut to them. Opening a union of whole pieces of an opened
-    mask changes nothing, so the tail need not open it again."""
+    ``core_threshold``, a kept piece holding at least ``[blobs] min_area`` pixels of the opened
+    ``p ≥ core_threshold`` mask (what the network alone gives) is cut to them. Opening a union
+    of whole pieces of an opened mask changes nothing, so the tail need not open it again."""
     t = config.learned.fire_verifier_threshold
     core = None if core_threshold is None else open_candidates(config, p >= core_threshold)
-    return verifier.keep(as_rgb(image), p, opened, t if t > 0 else None, core)
+    return verifier.keep(as_rgb(image), p, opened, t if t > 0 else None, core,
+                         config.blobs.min_area)
 
 
 @dataclass(frozen=True)

@@ -139,10 +139,11 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
             x = candidate_features(it.image, p, labels, stats)
             area = stats[1:, 4]
             pos = np.bincount(labels.ravel(), is_fire, n)[1:]
-            # a kept piece holding pixels of the network's own mask is cut to them
+            # a kept piece holding ≥ min_area pixels of the network's own mask is cut to them
             # (FireVerifier.keep's core): its fire pixels are those
             core = (rlabels > 0).ravel()
-            has_core = np.bincount(labels.ravel()[core], minlength=n)[1:] > 0
+            has_core = (np.bincount(labels.ravel()[core], minlength=n)[1:]
+                        >= max(1, cfg.blobs.min_area))
             fire_px = np.where(has_core, np.bincount(labels.ravel(), is_fire & core, n)[1:], pos)
             neg = np.bincount(labels.ravel(), (fire == 0).ravel(), n)[1:]
             lab = np.full(n - 1, -1)

@@ -57,7 +57,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "0.3, below the network's own threshold: the trees decide; the network's "
                    "own threshold gives the verifier of 2026-12-24 morning)")
     p.add_argument("--frame-step", type=int, default=3,
-                   help="every N-th video frame (default 3)")
+                   help="every N-th video frame of the training sources (default 3)")
+    p.add_argument("--val-frame-step", type=int, default=1,
+                   help="every N-th video frame of the validation sources, where the threshold "
+                   "is chosen (default 1: every frame; a small fire's share found differs by "
+                   "up to 0.16 between the three phases of every third frame)")
     p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
 
 
@@ -101,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
                          f"the training sources {train}")
     clf = HistGradientBoostingClassifier(**HYPER, random_state=args.seed).fit(x[use], y[use])
     trees = TreeEnsemble.from_sklearn(clf)
-    va = collect(args.data, model, val, frame_step=args.frame_step,
+    va = collect(args.data, model, val, frame_step=args.val_frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth)
     xv, yv, _, _, _ = va.arrays()
     pv = trees.predict_proba(xv)
@@ -116,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
     meta = {
         "network": model.info.path.name, "command": " ".join(["firesight", *sys.argv[1:]]),
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
+        "val_frame_step": args.val_frame_step,
         "candidate_threshold": cth, "network_threshold": model.info.thresholds["fire"],
         "training": train_counts, "validation": {"before": before, "at_threshold": scores},
         "seconds": round(seconds, 1),
@@ -133,6 +138,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.out} (threshold {threshold:.2f}, {len(use.nonzero()[0])} training "
           f"pieces, {seconds / 60:.1f} min) and its card {args.out.with_suffix('.md')}")
     return 0
+
+
+def _every(k: int) -> str:
+    return "every frame" if k == 1 else f"every {k}-th frame"
 
 
 def _f(v) -> str:
@@ -181,6 +190,8 @@ def _card_md(ver, card: dict) -> str:
                  f"{_f(a[s]['flagged'])} | {_f(a[s]['fire_px_vs_network'])} | "
                  f"{_f(a[s]['not_fire_pieces_kept'])} |")
     L += ["", "Pieces are on images read with the long side ≤ 640 px "
-          "(video every third frame); the harness (`firesight eval`) reads full-size images "
+          f"(video: {_every(m['frame_step'])} of the training sources, "
+          f"{_every(m.get('val_frame_step', m['frame_step']))} of the validation sources); the "
+          "harness (`firesight eval`) reads full-size images "
           "and merges pieces, so its numbers differ.", ""]
     return "\n".join(L)
