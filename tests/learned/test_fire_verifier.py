@@ -315,6 +315,9 @@ def test_train_fire_verifier_cli_end_to_end(tmp_path: Path) -> None:
     assert v.candidate_threshold == card["candidate_threshold"] == 0.3
     val = card["meta"]["validation"]["at_threshold"]["visible-fire-video/clip-b"]
     assert val["network_found"] is not None and val["found"] is not None
+    # a frame step below 1 is refused by argparse, naming the option
+    with pytest.raises(SystemExit):
+        main(["train", "fire-verifier", str(root), "--out", str(out), "--val-frame-step", "0"])
     # same command, same file
     out2 = tmp_path / "out2" / "fv.json"
     assert main(["train", "fire-verifier", str(root), "--out", str(out2), *args]) == 0

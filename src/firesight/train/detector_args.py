@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_arguments", "DEFAULT_VALIDATION", "DEFAULT_SYNTHETIC", "DEFAULT_SPLIT_EVENTS"]
+__all__ = ["add_arguments", "DEFAULT_VALIDATION", "DEFAULT_SYNTHETIC", "DEFAULT_SPLIT_EVENTS",
+           "at_least_one"]
 
 DEFAULT_VALIDATION = [
     "visible-fire-video/visifire-04-forest1",
@@ -31,7 +32,7 @@ DEFAULT_SYNTHETIC = ["*synthetic*"]
 """Sources used for pre-training only (first part of the steps; never scored)."""
 
 
-def _at_least_one(text: str) -> int:
+def at_least_one(text: str) -> int:
     """An integer ≥ 1 (argparse refuses anything else with a clear message)."""
     try:
         v = int(text)
@@ -89,12 +90,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "included, and ship that network with the validation network's thresholds "
                    "(default off: measured, the transferred thresholds do not fit the refit "
                    "network — docs/learned.md)")
-    p.add_argument("--ensemble", type=_at_least_one, default=2,
+    p.add_argument("--ensemble", type=at_least_one, default=2,
                    help="train this many networks of the recipe (seeds --seed, --seed + 1, …) "
                    "and ship the mean of their logits as one model file, calibrated and "
                    "thresholded as a whole (default 2 — docs/learned.md, \"Two seeds as one "
                    "model\"; 1 = a single network)")
-    p.add_argument("--jobs", type=_at_least_one, default=2,
+    p.add_argument("--jobs", type=at_least_one, default=2,
                    help="train the networks of --ensemble / --refit in this many processes side "
                    "by side (default 2; the weights do not depend on it)")
     p.add_argument("--max-fpr", type=float, default=1.0,

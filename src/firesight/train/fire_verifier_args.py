@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from .detector_args import DEFAULT_SPLIT_EVENTS, DEFAULT_VALIDATION
+from .detector_args import DEFAULT_SPLIT_EVENTS, DEFAULT_VALIDATION, at_least_one
 
 __all__ = ["add_arguments", "run", "DEFAULT_TRAINING"]
 
@@ -50,15 +50,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="patterns of the validation sources (the threshold is chosen on them; "
                    "default: the detector's fire validation sources)")
     p.add_argument("--keep", type=float, default=0.95,
-                   help="threshold rule: every validation source keeps ≥ this share of its "
-                   "fire-piece area and of its images/frames found (default 0.95)")
+                   help="threshold rule: every validation source keeps ≥ this share of the "
+                   "labelled fire pixels and of the images/frames found of the network alone "
+                   "(at its own threshold; default 0.95)")
     p.add_argument("--candidate-threshold", type=float, default=None,
                    help="calibrated fire probability a candidate pixel needs (default "
                    "0.3, below the network's own threshold: the trees decide; the network's "
-                   "own threshold gives the verifier of 2026-12-24 morning)")
-    p.add_argument("--frame-step", type=int, default=3,
+                   "own threshold gives candidates as in the first verifier)")
+    p.add_argument("--frame-step", type=at_least_one, default=3, metavar="N",
                    help="every N-th video frame of the training sources (default 3)")
-    p.add_argument("--val-frame-step", type=int, default=1,
+    p.add_argument("--val-frame-step", type=at_least_one, default=1, metavar="N",
                    help="every N-th video frame of the validation sources, where the threshold "
                    "is chosen (default 1: every frame; a small fire's share found differs by "
                    "up to 0.16 between the three phases of every third frame)")
