@@ -356,3 +356,77 @@ def test_a_piece_off_the_feature_grid_is_kept_unverified(tmp_path: Path) -> None
     assert x.shape == (1, len(FEATURES)) and x[0, COL["L_mean"]] == 0
     kept, _ = v.keep(rgb, p, cand, threshold=0.999999)
     assert np.array_equal(kept, cand)
+
+
+def test_a_piece_touching_the_hold_is_kept_at_the_lower_threshold(tmp_path: Path) -> None:
+    """Hysteresis in time: the white bar (declined at the file's 0.5) is kept when the previous
+    frame's verified fire touches it and its P reaches the hold threshold; not when the hold
+    lies elsewhere, not below the hold threshold, not when the hold is off (0)."""
+    v = load_fire_verifier(str(_verifier(tmp_path)))
+    rgb, p, cand = _two_pieces()
+    n, labels, stats = candidate_pieces(cand)
+    white = v.predict_proba(candidate_features(rgb, p, labels, stats))[1]
+    assert white < 0.5
+    hold = np.zeros_like(cand)
+    hold[49, 54] = True  # one pixel of the white bar
+    kept, score = v.keep(rgb, p, cand, hold=hold, hold_threshold=white / 2)
+    assert np.count_nonzero(kept) == 250 and np.allclose(score[40:50, 50:55], white)
+    assert np.count_nonzero(v.keep(rgb, p, cand, hold=hold, hold_threshold=white * 1.01)[0]) \
+        == 200
+    assert np.count_nonzero(v.keep(rgb, p, cand, hold=hold, hold_threshold=0.0)[0]) == 200
+    away = np.zeros_like(cand)
+    away[0:5, 70:80] = True  # touches no piece
+    assert np.count_nonzero(v.keep(rgb, p, cand, hold=away, hold_threshold=white / 2)[0]) == 200
+
+
+def test_fire_hold_grows_the_verified_mask_and_forgets_on_reset_and_resize() -> None:
+    from firesight.methods.learned import FireHold
+
+    on = with_settings(Config(), {"learned": {"fire_verifier_hold": 0.3,
+                                              "fire_verifier_hold_radius": 2}})
+    h = FireHold(on)
+    assert h.get((10, 10)) is None
+    m = np.zeros((10, 10), bool)
+    m[5, 5] = True
+    h.update(m)
+    got = h.get((10, 10, 3))
+    assert got is not None and np.array_equal(np.argwhere(got).min(0), [3, 3])
+    assert np.count_nonzero(got) == 25  # a 5×5 square around the pixel
+    assert h.get((20, 10)) is None  # another frame size: nothing held
+    h.update(np.zeros((10, 10), bool))
+    assert h.get((10, 10)) is None  # nothing verified: nothing held
+    h.update(m)
+    h.reset()
+    assert h.get((10, 10)) is None
+    off = FireHold(Config())  # fire_verifier_hold 0: never holds
+    off.update(m)
+    assert off.get((10, 10)) is None
+
+
+@pytest.mark.parametrize("key,value", [("fire_verifier_hold", 1.0),
+                                       ("fire_verifier_hold", -0.1),
+                                       ("fire_verifier_hold_radius", -1)])
+def test_bad_hold_settings_are_refused(key: str, value: float) -> None:
+    with pytest.raises(Exception, match=key):
+        with_settings(Config(), {"learned": {key: value}})
+
+
+def test_the_detector_holds_a_verified_fire_into_the_next_frame_only(tmp_path: Path) -> None:
+    """With a verifier whose threshold keeps no piece, the hold is empty, so nothing is found;
+    with one that keeps everything on frame 1, frame 2 (the same image) at a threshold above
+    every piece's P is kept through the hold; a reset forgets it."""
+    from firesight.synth import render_clip
+
+    path = _verifier(tmp_path)
+    img = np.asarray(render_clip(10).frames[8])
+    det = LearnedDetector(with_settings(Config(), {"learned": {
+        "fire_verifier": str(path), "fire_verifier_threshold": 1e-9,
+        "fire_verifier_hold": 1e-9}}), ("fire",))
+    first = det.process(Frame(img, 0, 0.0, "scene"))
+    assert first.mask.any()
+    # raise the verifier's threshold above every piece's P: only the hold keeps them
+    det.config = with_settings(det.config, {"learned": {"fire_verifier_threshold": 0.999999}})
+    second = det.process(Frame(img, 1, 0.1, "scene"))
+    assert np.array_equal(second.mask, first.mask)
+    det.reset()
+    assert not det.process(Frame(img, 2, 0.2, "scene")).mask.any()

@@ -43,6 +43,11 @@ class LearnedConfig(Section):
     must have been trained on the configured network (an error names both files otherwise).
     ``fire_verifier_threshold``: its (uncalibrated) P(fire) threshold; negative = the one
     stored in the file (chosen on validation data, see its card).
+    ``fire_verifier_hold``: on video, a candidate piece touching the previous frame's verified
+    fire (dilated by ``fire_verifier_hold_radius`` px) is kept at this lower (uncalibrated)
+    P(fire) — hysteresis in time: a flame once verified stays while it flickers below the
+    threshold; 0 = off. A still (the detector reset before it) has no previous frame, so
+    image-level results do not change.
     """
 
     SECTION = "learned"
@@ -60,6 +65,8 @@ class LearnedConfig(Section):
     plume_every: int = 1
     fire_verifier: str = "off"
     fire_verifier_threshold: float = -1.0
+    fire_verifier_hold: float = 0.0
+    fire_verifier_hold_radius: int = 4
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
@@ -78,6 +85,10 @@ class LearnedConfig(Section):
         self._require(self.fire_verifier_threshold < 0 or 0.0 < self.fire_verifier_threshold < 1,
                       "fire_verifier_threshold", "must be in (0, 1), or negative for the "
                       f"file's own, got {self.fire_verifier_threshold}")
+        self._require(0.0 <= self.fire_verifier_hold < 1.0, "fire_verifier_hold",
+                      f"must be in [0, 1) (0 = off), got {self.fire_verifier_hold}")
+        self._require(self.fire_verifier_hold_radius >= 0, "fire_verifier_hold_radius",
+                      f"must be ≥ 0, got {self.fire_verifier_hold_radius}")
         self._require(bool(self.fire_verifier), "fire_verifier",
                       'must be "off", "auto", "shipped" or a verifier file')
         self._require(0.0 <= self.smoke_min_area_fraction < 1.0, "smoke_min_area_fraction",

@@ -258,7 +258,8 @@ class FireVerifier:
 
     def keep(self, rgb: np.ndarray, p: np.ndarray, candidate: np.ndarray,
              threshold: float | None = None, core: np.ndarray | None = None,
-             core_min: int = 1) -> tuple[np.ndarray, np.ndarray]:
+             core_min: int = 1, hold: np.ndarray | None = None,
+             hold_threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """``(mask, score)``: the candidate mask without its pieces below ``threshold``
         (default the file's), and a float32 map holding each kept piece's calibrated P(fire)
         (:meth:`calibrated`) on its pixels, 0 elsewhere. ``candidate`` should already be
@@ -270,14 +271,22 @@ class FireVerifier:
         (``[blobs] min_area``: enough for a detection of their own) is cut to them — the
         verifier decides which pieces are fire, the network's threshold which of their pixels;
         a kept piece with fewer (a faint or small flame the network alone would drop) stays
-        whole."""
+        whole.
+
+        ``hold`` (bool, the frame's shape; with ``0 < hold_threshold``): a piece with any pixel
+        in it is kept at ``prob ≥ hold_threshold`` instead (the previous frame's verified fire:
+        hysteresis in time)."""
         n, labels, stats = candidate_pieces(candidate)
         if n <= 1:
             return candidate, np.zeros(candidate.shape, np.float32)
         prob = self.predict_proba(candidate_features(rgb, p, labels, stats))
         t = self.threshold if threshold is None else threshold
         # a piece too thin for the feature grid is kept unverified
-        keep = np.concatenate([[False], (prob >= t) | ~sampled(labels, n)])
+        ok = (prob >= t) | ~sampled(labels, n)
+        if hold is not None and 0 < hold_threshold < t:
+            touches = np.bincount(labels[hold], minlength=n)[1:] > 0
+            ok |= touches & (prob >= hold_threshold)
+        keep = np.concatenate([[False], ok])
         y0, y1, x0, x1 = pieces_box(stats)
         mask = np.zeros(candidate.shape, bool)
         region = labels[y0:y1, x0:x1]

@@ -33,6 +33,9 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
+import numpy as np
+
 from ..config import Config
 from ..config.presets import apply_preset
 from ..learned.model_file import PLUME_MODEL
@@ -117,17 +120,44 @@ def open_candidates(config: Config, cand):
 
 
 def verify(verifier: FireVerifier, config: Config, image, p, opened,
-           core_threshold: float | None = None):
+           core_threshold: float | None = None, hold=None):
     """``(mask, score)``: the opened fire candidate mask (:func:`open_candidates`) without the
     pieces ``verifier`` declines (at ``[learned] fire_verifier_threshold`` when set), and the
     map of the kept pieces' calibrated P(fire) (the detections' score). With
     ``core_threshold``, a kept piece holding at least ``[blobs] min_area`` pixels of the opened
     ``p ≥ core_threshold`` mask (what the network alone gives) is cut to them. Opening a union
-    of whole pieces of an opened mask changes nothing, so the tail need not open it again."""
+    of whole pieces of an opened mask changes nothing, so the tail need not open it again.
+    ``hold``: the previous frame's verified fire, grown (:class:`FireHold`); pieces touching it
+    need only ``[learned] fire_verifier_hold``."""
     t = config.learned.fire_verifier_threshold
     core = None if core_threshold is None else open_candidates(config, p >= core_threshold)
     return verifier.keep(as_rgb(image), p, opened, t if t > 0 else None, core,
-                         config.blobs.min_area)
+                         config.blobs.min_area, hold, config.learned.fire_verifier_hold)
+
+
+class FireHold:
+    """The previous frame's verified fire mask, dilated by ``[learned]
+    fire_verifier_hold_radius`` px (a square), for the verifier's hysteresis in time
+    (``[learned] fire_verifier_hold``; nothing when off, after a reset or a change of frame
+    size)."""
+
+    def __init__(self, config: Config):
+        self.on = config.learned.fire_verifier_hold > 0
+        r = config.learned.fire_verifier_hold_radius
+        self.kernel = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+        self.mask: np.ndarray | None = None
+
+    def get(self, shape: tuple[int, ...]) -> np.ndarray | None:
+        m = self.mask
+        return m if m is not None and m.shape == tuple(shape[:2]) else None
+
+    def update(self, verified: np.ndarray) -> None:
+        if self.on:
+            self.mask = (cv2.dilate(verified.astype(np.uint8), self.kernel).astype(bool)
+                         if verified.any() else None)
+
+    def reset(self) -> None:
+        self.mask = None
 
 
 @dataclass(frozen=True)
@@ -180,6 +210,7 @@ class LearnedDetector(Detector):
         if "fire" in self.thresholds:
             self.thresholds["fire"], self.core_threshold = candidate_thresholds(
                 self.config, self.verifier, self.thresholds["fire"])
+        self.hold = FireHold(self.config)
         self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
@@ -192,7 +223,9 @@ class LearnedDetector(Detector):
         opened = open_candidates(self.config, cand)
         stages["opening"] = opened
         sw.lap("opening")
-        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold)
+        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold,
+                     self.hold.get(p.shape))
+        self.hold.update(out[0])
         sw.lap("verifier")
         return out
 
@@ -214,6 +247,7 @@ class LearnedDetector(Detector):
             t.reset()
         self._frames = 0
         self._last.clear()
+        self.hold.reset()
 
     def _maps(self, n: int, ps: NetworkPass, image) -> tuple[dict, dict[str, float]]:
         """The maps of pass ``n`` for this frame: computed, or — between its every-th frames,
