@@ -43,9 +43,14 @@ def test_detect_cli_with_learned(tmp_path: Path, method: str, kinds: set[str]) -
         jsonschema.validate(r, SCHEMA)
         assert {d["kind"] for d in r["detections"]} <= kinds
     seg = SegmentationModel()
-    # the candidate thresholds of the method (fire: the verifier's, below the network's own)
-    thresholds = make_detector(method).thresholds
+    # the candidate thresholds of the method (fire: the verifier's, below the network's own;
+    # on video inside the hold in time its lower hold_candidate)
+    det = make_detector(method)
+    thresholds = dict(det.thresholds)
     assert thresholds["fire"] < seg.info.thresholds["fire"]
+    low = det.config.learned.fire_verifier_hold_candidate
+    assert 0 < low < thresholds["fire"]
+    thresholds["fire"] = low
     for k in range(6):
         m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
         p = seg.probabilities(clip.frames[k]).maps
@@ -89,10 +94,11 @@ def test_detect_cli_with_learned_fire_plume(tmp_path: Path) -> None:
         jsonschema.validate(r, SCHEMA)
         assert {d["kind"] for d in r["detections"]} <= {"fire", "smoke"}
     fire, plume = SegmentationModel(), SegmentationModel(PLUME_MODEL)
+    # the fire candidates' lowest threshold: inside the hold in time
+    low = make_detector("learned-fire-plume").config.learned.fire_verifier_hold_candidate
     for k in range(4):
         m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
-        cand = fire.probabilities(clip.frames[k], ("fire",)).maps["fire"] >= \
-            make_detector("learned-fire-plume").thresholds["fire"]
+        cand = fire.probabilities(clip.frames[k], ("fire",)).maps["fire"] >= low
         cand |= plume.probabilities(clip.frames[k], ("smoke",), scale=0.75).maps["smoke"] >= \
             plume.info.thresholds["smoke"]
         assert m.shape == (90, 150) and not (m & ~cand).any()

@@ -405,7 +405,8 @@ def test_fire_hold_grows_the_verified_mask_and_forgets_on_reset_and_resize() -> 
 
 @pytest.mark.parametrize("key,value", [("fire_verifier_hold", 1.0),
                                        ("fire_verifier_hold", -0.1),
-                                       ("fire_verifier_hold_radius", -1)])
+                                       ("fire_verifier_hold_radius", -1),
+                                       ("fire_verifier_hold_candidate", 1.0)])
 def test_bad_hold_settings_are_refused(key: str, value: float) -> None:
     with pytest.raises(Exception, match=key):
         with_settings(Config(), {"learned": {key: value}})
@@ -430,3 +431,26 @@ def test_the_detector_holds_a_verified_fire_into_the_next_frame_only(tmp_path: P
     assert np.array_equal(second.mask, first.mask)
     det.reset()
     assert not det.process(Frame(img, 2, 0.2, "scene")).mask.any()
+
+
+@pytest.mark.parametrize("low,held,expect", [(0.15, True, 196), (0.0, True, 0),
+                                             (0.15, False, 0), (0.25, True, 0)])
+def test_inside_the_hold_fainter_pixels_are_candidates(tmp_path: Path, low: float, held: bool,
+                                                       expect: int) -> None:
+    """The orange bar at p 0.2, below the candidate threshold (the network's 0.5): a candidate
+    only inside the held region (last frame's verified fire, grown) and at
+    ``fire_verifier_hold_candidate`` ≤ 0.2 (then kept, opened: the 3×3 ellipse takes its four
+    corners, 200 → 196 px)."""
+    from firesight.pipeline.detector import Stopwatch
+
+    det = LearnedDetector(with_settings(Config(), {"learned": {
+        "fire_verifier": str(_verifier(tmp_path)), "fire_verifier_threshold": 1e-9,
+        "fire_verifier_hold": 1e-9 / 2, "fire_verifier_hold_candidate": low}}), ("fire",))
+    rgb, _, _ = _two_pieces()
+    p = np.zeros((60, 80), np.float32)
+    p[10:20, 10:30] = 0.2
+    if held:
+        det.hold.mask = np.zeros((60, 80), bool)
+        det.hold.mask[8:22, 8:32] = True  # last frame's verified bar, grown by 2 px
+    mask, _ = det._verify(rgb, p, p >= det.thresholds["fire"], {}, Stopwatch())
+    assert np.count_nonzero(mask) == expect

@@ -47,7 +47,9 @@ class LearnedConfig(Section):
     fire (dilated by ``fire_verifier_hold_radius`` px) is kept at this lower (uncalibrated)
     P(fire) — hysteresis in time: a flame once verified stays while it flickers below the
     threshold; 0 = off. A still (the detector reset before it) has no previous frame, so
-    image-level results do not change.
+    image-level results do not change. ``fire_verifier_hold_candidate``: inside that grown
+    region, pixels of ``p_fire`` ≥ this value are candidates too (below the verifier's
+    candidate threshold, so a held flame that dims stays a candidate); 0 = no.
     """
 
     SECTION = "learned"
@@ -67,6 +69,7 @@ class LearnedConfig(Section):
     fire_verifier_threshold: float = -1.0
     fire_verifier_hold: float = 0.0
     fire_verifier_hold_radius: int = 4
+    fire_verifier_hold_candidate: float = 0.0
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
@@ -87,6 +90,9 @@ class LearnedConfig(Section):
                       f"file's own, got {self.fire_verifier_threshold}")
         self._require(0.0 <= self.fire_verifier_hold < 1.0, "fire_verifier_hold",
                       f"must be in [0, 1) (0 = off), got {self.fire_verifier_hold}")
+        self._require(0.0 <= self.fire_verifier_hold_candidate < 1.0,
+                      "fire_verifier_hold_candidate",
+                      f"must be in [0, 1) (0 = no), got {self.fire_verifier_hold_candidate}")
         self._require(self.fire_verifier_hold_radius >= 0, "fire_verifier_hold_radius",
                       f"must be ≥ 0, got {self.fire_verifier_hold_radius}")
         self._require(bool(self.fire_verifier), "fire_verifier",

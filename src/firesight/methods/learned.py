@@ -218,13 +218,18 @@ class LearnedDetector(Detector):
         self._last: dict[int, dict] = {}  # pass index → its last maps
 
     def _verify(self, image, p, cand, stages: dict, sw: Stopwatch):
-        """The tail's opening (done here, so the fire tail skips it), then the verifier."""
+        """The tail's opening (done here, so the fire tail skips it), then the verifier; with a
+        hold (:class:`FireHold`), the held region's pixels of ``p ≥ [learned]
+        fire_verifier_hold_candidate`` are candidates too."""
         assert self.verifier is not None
+        held = self.hold.get(p.shape)
+        low = self.config.learned.fire_verifier_hold_candidate
+        if held is not None and low > 0:
+            cand = cand | (held & (p >= low))
         opened = open_candidates(self.config, cand)
         stages["opening"] = opened
         sw.lap("opening")
-        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold,
-                     self.hold.get(p.shape))
+        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold, held)
         self.hold.update(out[0])
         sw.lap("verifier")
         return out
