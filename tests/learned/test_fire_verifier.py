@@ -454,3 +454,19 @@ def test_inside_the_hold_fainter_pixels_are_candidates(tmp_path: Path, low: floa
         det.hold.mask[8:22, 8:32] = True  # last frame's verified bar, grown by 2 px
     mask, _ = det._verify(rgb, p, p >= det.thresholds["fire"], {}, Stopwatch())
     assert np.count_nonzero(mask) == expect
+
+
+def test_the_core_threshold_is_the_networks_unless_set(tmp_path: Path) -> None:
+    """``[learned] fire_core_threshold`` replaces the network's threshold as the core a kept
+    piece is cut to; at or below the candidate threshold there is no cut; bad values are
+    refused naming the key."""
+    path = _verifier(tmp_path, candidate_threshold=0.3)
+    on = {"fire_verifier": str(path)}
+    assert LearnedDetector(with_settings(Config(), {"learned": on}), ("fire",)
+                           ).core_threshold == 0.5
+    tight = with_settings(Config(), {"learned": {**on, "fire_core_threshold": 0.7}})
+    assert LearnedDetector(tight, ("fire",)).core_threshold == 0.7
+    low = with_settings(Config(), {"learned": {**on, "fire_core_threshold": 0.2}})
+    assert LearnedDetector(low, ("fire",)).core_threshold is None
+    with pytest.raises(Exception, match="fire_core_threshold"):
+        with_settings(Config(), {"learned": {"fire_core_threshold": 1.5}})

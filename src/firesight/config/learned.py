@@ -50,6 +50,10 @@ class LearnedConfig(Section):
     image-level results do not change. ``fire_verifier_hold_candidate``: inside that grown
     region, pixels of ``p_fire`` ≥ this value are candidates too (below the verifier's
     candidate threshold, so a held flame that dims stays a candidate); 0 = no.
+    ``fire_core_threshold``: with a verifier whose candidates are cut below the network's
+    threshold, a kept piece holding ≥ ``[blobs] min_area`` pixels of ``p_fire`` ≥ this value
+    is cut to them (the pixel mask; which pieces are fire does not change); negative = the
+    network file's fire threshold.
     """
 
     SECTION = "learned"
@@ -70,6 +74,7 @@ class LearnedConfig(Section):
     fire_verifier_hold: float = 0.0
     fire_verifier_hold_radius: int = 4
     fire_verifier_hold_candidate: float = 0.0
+    fire_core_threshold: float = -1.0
 
     def check(self) -> None:
         self._require(self.threads >= 1, "threads", f"must be ≥ 1, got {self.threads}")
@@ -93,6 +98,9 @@ class LearnedConfig(Section):
         self._require(0.0 <= self.fire_verifier_hold_candidate < 1.0,
                       "fire_verifier_hold_candidate",
                       f"must be in [0, 1) (0 = no), got {self.fire_verifier_hold_candidate}")
+        self._require(self.fire_core_threshold < 0 or 0.0 < self.fire_core_threshold < 1,
+                      "fire_core_threshold", "must be in (0, 1), or negative for the network "
+                      f"file's fire threshold, got {self.fire_core_threshold}")
         self._require(self.fire_verifier_hold_radius >= 0, "fire_verifier_hold_radius",
                       f"must be ≥ 0, got {self.fire_verifier_hold_radius}")
         self._require(bool(self.fire_verifier), "fire_verifier",

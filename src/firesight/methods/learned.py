@@ -105,13 +105,15 @@ def candidate_thresholds(config: Config, verifier: FireVerifier | None, own: flo
     candidate threshold: ``(own, None)`` — ``own`` the network file's. Else the threshold the
     verifier's trees were trained at (below the network's own: the verifier, not the network's
     threshold, decides which pieces are fire — docs/learned.md, "Candidates below the
-    network's threshold"), with ``own`` as the core threshold when it is higher
+    network's threshold"), with ``own`` — or ``[learned] fire_core_threshold`` when set — as
+    the core threshold when it is higher
     (:meth:`~firesight.learned.verifier.FireVerifier.keep`)."""
     if config.learned.fire_threshold > 0 or verifier is None or (
             verifier.candidate_threshold is None):
         return own, None
     cand = verifier.candidate_threshold
-    return cand, (own if own > cand else None)
+    core = config.learned.fire_core_threshold if config.learned.fire_core_threshold > 0 else own
+    return cand, (core if core > cand else None)
 
 
 def open_candidates(config: Config, cand):
