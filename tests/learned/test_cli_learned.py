@@ -102,3 +102,19 @@ def test_detect_cli_with_learned_fire_plume(tmp_path: Path) -> None:
         cand |= plume.probabilities(clip.frames[k], ("smoke",), scale=0.75).maps["smoke"] >= \
             plume.info.thresholds["smoke"]
         assert m.shape == (90, 150) and not (m & ~cand).any()
+
+
+def test_detect_stills_judges_each_image_alone(tmp_path: Path, capsys) -> None:
+    """``--stills``: every written mask is what a fresh `learned` detector gives that image
+    alone (no hold in time, no tracking from the image before)."""
+    from firesight.types import Frame
+
+    clip = render_clip(n_frames=5, size=(90, 150), fire_start=1)
+    src, out = _write_clip(clip, tmp_path), tmp_path / "out"
+    assert main(["detect", str(src), "--out", str(out), "--method", "learned", "--stills",
+                 "--save-masks", "--no-progress", "--no-video"]) == 0
+    assert "stills" in capsys.readouterr().out
+    for k in range(5):
+        m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
+        alone = make_detector("learned").process(Frame(clip.frames[k], 0, 0.0, "x")).mask
+        assert np.array_equal(m, alone)

@@ -108,3 +108,15 @@ def test_stream_reconnects_then_gives_up(monkeypatch):
 def test_single_frame_source(tmp_path, n):
     summary = run_detection(ListSource(frames(n)), ColourDetector(), progress=False)
     assert summary.frames == 1 and summary.first_alarm_frame is None
+
+
+def test_stills_reset_the_detector_before_every_image():
+    """With ``stills`` each image is judged alone: the same burning frames that alarm as a
+    video (the alarm needs persistence over frames) never alarm as stills, and every image
+    is its own sequence."""
+    video = run_detection(ListSource(frames(12)), ColourDetector(), progress=False)
+    assert video.first_alarm_frame is not None and video.sequences == 1
+    stills = run_detection(ListSource(frames(12)), ColourDetector(), progress=False,
+                           stills=True)
+    assert stills.frames == 12 and stills.first_alarm_frame is None
+    assert stills.sequences == 12 and "stills" in stills.line()

@@ -37,6 +37,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="skip undecodable frames of files instead of stopping (always on for "
                    "live streams)")
     p.add_argument("--max-frames", type=int, help="stop after this many frames")
+    p.add_argument("--stills", action="store_true",
+                   help="the source's images are unrelated photos, not a video: the detector "
+                   "is reset before each (no tracking, alarm persistence or hold in time "
+                   "carried from one image to the next)")
     p.add_argument("--ir", metavar="THERMAL",
                    help="thermal video, folder or image paired with SOURCE (visible) for "
                    "--method fusion (or ir); 8-bit, 16-bit counts, float °C TIFF or "
@@ -111,9 +115,9 @@ def detect(args: argparse.Namespace) -> int:
         sinks.append(AlarmSink(emitter, args.uav_id, config.alarm.min_area,
                                on_close=emitter.close))
     summary = run_detection(source, detector, sinks, progress=not args.no_progress,
-                            max_frames=args.max_frames)
+                            max_frames=args.max_frames, stills=args.stills)
     print(summary.line())
-    if detector.needs_motion and summary.frames <= summary.sequences:
+    if detector.needs_motion and summary.frames <= summary.sequences:  # also with --stills
         print(f"note: method {args.method!r} compares each frame with the previous one; a "
               "single still (or one frame per sequence) has no motion evidence, so nothing is "
               "detected by construction — for stills use "

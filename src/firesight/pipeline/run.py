@@ -32,6 +32,7 @@ class RunSummary:
     seconds: float = 0.0
     interrupted: bool = False
     sequences: int = 1
+    stills: bool = False
     stage_seconds: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -47,7 +48,9 @@ class RunSummary:
              f"({self.fps:.1f} frames/s), {len(self.tracks)} tracks, {alarm}")
         if self.bad_frames:
             s += f", {self.bad_frames} bad frames skipped"
-        if self.sequences > 1:
+        if self.stills:
+            s += " (stills: detector reset before each)"
+        elif self.sequences > 1:
             s += f", {self.sequences} sequences (frame size changed; detector reset at each)"
         if self.interrupted:
             s += " (interrupted)"
@@ -60,16 +63,20 @@ def run_detection(
     sinks: Sequence[Sink] = (),
     progress: bool = True,
     max_frames: int | None = None,
+    stills: bool = False,
 ) -> RunSummary:
     """Run ``detector`` over ``source``, writing each result to every sink.
 
     When the frame size changes (a folder of stills, several cameras in one folder) the detector
-    is reset: the new size starts a new sequence (track ids keep counting up).
+    is reset: the new size starts a new sequence (track ids keep counting up). With ``stills``
+    every frame is a sequence of its own (the detector reset before each: no tracking, no
+    alarm persistence, no hold in time — each image judged alone, as the harness scores
+    stills).
     Ctrl-C stops after the current frame; every sink is closed (flushed) whatever happens, and
     the summary says the run was interrupted. Exceptions other than KeyboardInterrupt propagate
     after the sinks are closed, so outputs up to the failing frame are kept.
     """
-    summary = RunSummary(source.name, detector.name)
+    summary = RunSummary(source.name, detector.name, stills=stills)
     total = source.length
     if max_frames is not None and total is not None:
         total = min(total, max_frames)
@@ -85,7 +92,10 @@ def run_detection(
         for frame in source:
             if max_frames is not None and summary.frames >= max_frames:
                 break
-            if shape is not None and frame.shape != shape:
+            if stills and summary.frames:
+                detector.reset()
+                summary.sequences += 1
+            elif shape is not None and frame.shape != shape:
                 # A folder of stills or of several cameras: a new image size is a new sequence.
                 detector.reset()
                 summary.sequences += 1
