@@ -45,8 +45,8 @@ from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..pipeline.morphology import opening
 from ..types import Frame, FrameResult
 
-__all__ = ["LearnedDetector", "NetworkPass", "learned", "learned_smoke", "learned_fire_smoke",
-           "learned_plume", "learned_fire_plume"]
+__all__ = ["LearnedDetector", "NetworkPass", "FireHold", "learned", "learned_smoke",
+           "learned_fire_smoke", "learned_plume", "learned_fire_plume"]
 
 log = logging.getLogger(__name__)
 
