@@ -343,9 +343,10 @@ def test_a_frame_and_its_twice_enlarged_copy_give_the_same_piece_features() -> N
         assert xb[:, COL[c]] == pytest.approx(xs[:, COL[c]], rel=1e-4, abs=1e-4), c
 
 
-def test_a_piece_off_the_feature_grid_is_kept_unverified(tmp_path: Path) -> None:
+def test_a_piece_off_the_feature_grid_is_declined(tmp_path: Path) -> None:
     """In a 640×480 frame the features use every 2nd pixel: a piece only on odd columns has no
-    sampled pixel; it keeps its row (zeros) and stays in the mask whatever the trees say."""
+    sampled pixel; it keeps its row (zeros) and leaves the mask whatever the trees say, while
+    the same piece one column over (sampled) is judged by the trees."""
     v = load_fire_verifier(str(_verifier(tmp_path)))
     rgb = np.full((480, 640, 3), (240, 160, 40), np.uint8)
     p = np.zeros((480, 640), np.float32)
@@ -354,8 +355,10 @@ def test_a_piece_off_the_feature_grid_is_kept_unverified(tmp_path: Path) -> None
     n, labels, stats = candidate_pieces(cand)
     x = candidate_features(rgb, p, labels, stats)
     assert x.shape == (1, len(FEATURES)) and x[0, COL["L_mean"]] == 0
-    kept, _ = v.keep(rgb, p, cand, threshold=0.999999)
-    assert np.array_equal(kept, cand)
+    assert not v.keep(rgb, p, cand, threshold=1e-9)[0].any()
+    p2 = np.zeros_like(p)
+    p2[100:140, 300] = 0.9  # the even column: on the grid
+    assert np.array_equal(v.keep(rgb, p2, p2 >= 0.5, threshold=1e-9)[0], p2 >= 0.5)
 
 
 def test_a_piece_touching_the_hold_is_kept_at_the_lower_threshold(tmp_path: Path) -> None:

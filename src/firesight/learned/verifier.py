@@ -128,7 +128,7 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
     in the box that holds every piece and its ring (``np.bincount`` over the piece and ring
     pixels only); size and box shape come from ``stats`` at full resolution; the frame features
     on the frame's ≤ 160-px subsample. A piece with no sampled pixel gets zero colour features
-    (:meth:`FireVerifier.keep` keeps such pieces unverified).
+    (:meth:`FireVerifier.keep` declines such pieces).
     """
     n = stats.shape[0]
     h, w = p.shape
@@ -264,7 +264,8 @@ class FireVerifier:
         (default the file's), and a float32 map holding each kept piece's calibrated P(fire)
         (:meth:`calibrated`) on its pixels, 0 elsewhere. ``candidate`` should already be
         opened (the tail's opening). A piece with no pixel on the feature grid
-        (:func:`work_step`, only in frames above 320 px) is kept.
+        (:func:`work_step`, only in frames above 320 px: thinner than the grid step in some
+        direction, a line rather than a flame) has no features and is declined.
 
         ``core`` (bool, inside ``candidate``: the network's own opened mask when the candidates
         are cut below its threshold): a kept piece holding at least ``core_min`` core pixels
@@ -281,11 +282,12 @@ class FireVerifier:
             return candidate, np.zeros(candidate.shape, np.float32)
         prob = self.predict_proba(candidate_features(rgb, p, labels, stats))
         t = self.threshold if threshold is None else threshold
-        # a piece too thin for the feature grid is kept unverified
-        ok = (prob >= t) | ~sampled(labels, n)
+        ok = prob >= t
         if hold is not None and 0 < hold_threshold < t:
             touches = np.bincount(labels[hold], minlength=n)[1:] > 0
             ok |= touches & (prob >= hold_threshold)
+        # a piece too thin for the feature grid (a line, not a flame) has no features: declined
+        ok &= sampled(labels, n)
         keep = np.concatenate([[False], ok])
         y0, y1, x0, x1 = pieces_box(stats)
         mask = np.zeros(candidate.shape, bool)
