@@ -191,6 +191,35 @@ def test_learned_section_sets_threshold_model_and_upscaling(tmp_path: Path) -> N
             config_from_dict({"learned": bad})
 
 
+def test_network_max_side_runs_a_large_frame_shrunk_and_leaves_small_ones_alone() -> None:
+    """``[learned] network_max_side``: a frame whose long side is above it goes through the
+    network at that long side (the maps come back at the frame size); a frame at or below it,
+    and the plume network, are untouched."""
+    from firesight.config import config_from_dict
+    from firesight.errors import ConfigError
+
+    rng = np.random.default_rng(11)
+    img = rng.integers(0, 256, (90, 160, 3), dtype=np.uint8)
+    frame = Frame(img, 0, 0.0, "0")
+    base = make_detector("learned")
+    small = make_detector("learned", config_from_dict({"learned": {"network_max_side": 80}}))
+    seg = small.model
+    r = small.process(frame)
+    assert r.stages["score"].shape == (90, 160)
+    half = seg.probabilities(img, ("fire",), scale=0.5).maps["fire"]
+    assert np.allclose(r.stages["score"], half)
+    assert np.allclose(seg.probabilities(img, ("fire",), max_side=80).maps["fire"], half)
+    assert not np.allclose(half, base.process(frame).stages["score"])
+    same = make_detector("learned", config_from_dict({"learned": {"network_max_side": 160}}))
+    assert np.allclose(same.process(frame).stages["score"], base.process(frame).stages["score"])
+    plume = make_detector("learned-fire-plume",
+                          config_from_dict({"learned": {"network_max_side": 80}}))
+    assert [ps.max_side for ps in plume.passes] == [80, 0]
+    for bad in (-1, 8):
+        with pytest.raises(ConfigError, match="network_max_side"):
+            config_from_dict({"learned": {"network_max_side": bad}})
+
+
 def test_learned_preset_merges_fragments_unless_the_user_says_otherwise() -> None:
     from firesight.config import config_from_dict
 

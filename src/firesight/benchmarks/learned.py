@@ -6,7 +6,9 @@ fire candidate ``verifier`` (on in the ``learned`` preset: its opening, pieces, 
 trees), then the shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs
 both tails on one network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
 plume_input_scale``), ``learned-fire-plume`` both networks (a second pass reports its own
-``network/<kind>`` row). Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
+``network/<kind>`` row). At sizes whose long side is above 640 px, ``learned`` also runs with
+``[learned] network_max_side = 640`` (the network on the frame shrunk to a 640-px long side).
+Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
 """
 
 from __future__ import annotations
@@ -22,22 +24,38 @@ from .colour import synthetic_frames
 __all__ = ["run"]
 
 STAGES = ("network", "probability", "threshold", "verifier", "opening", "blobs", "tracking")
+MAX_SIDE = 640
+"""``[learned] network_max_side`` of the extra ``learned`` case on frames larger than it."""
+
+
+def _time(det, fr) -> tuple[list[float], dict[str, list[float]]]:
+    """Whole-pipeline seconds per frame after a warm-up frame, and each stage's seconds."""
+    det.process(fr[0])
+    total, timings = [], []
+    for f in fr[1:]:
+        t0 = time.perf_counter()
+        r = det.process(f)
+        total.append(time.perf_counter() - t0)
+        timings.append(r.timings)
+    return total, {s: [t.get(s, 0.0) for t in timings] for s in {k for t in timings for k in t}}
 
 
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
+    from ..config import config_from_dict
+
     rows = []
     for h, w in sizes:
         fr = synthetic_frames((h, w), frames + 1)
+        if max(h, w) > MAX_SIDE:
+            det = make_detector("learned", config_from_dict(
+                {"learned": {"network_max_side": MAX_SIDE}}))
+            total, _ = _time(det, fr)
+            rows.append(Row(f"learned, network_max_side = {MAX_SIDE} (whole pipeline)",
+                            f"{w}x{h}", float(np.median(total)) * 1e3,
+                            f"network on the frame shrunk to {MAX_SIDE} px; fastest frame "
+                            f"{min(total) * 1e3:.1f} ms"))
         for method in ("learned", "learned-fire-smoke", "learned-plume", "learned-fire-plume"):
-            det = make_detector(method)
-            det.process(fr[0])
-            total, timings = [], []
-            for f in fr[1:]:
-                t0 = time.perf_counter()
-                r = det.process(f)
-                total.append(time.perf_counter() - t0)
-                timings.append(r.timings)
-            per = {s: [t.get(s, 0.0) for t in timings] for s in {k for t in timings for k in t}}
+            total, per = _time(make_detector(method), fr)
             rows.append(Row(f"{method} (whole pipeline)", f"{w}x{h}",
                             float(np.median(total)) * 1e3,
                             f"1 ORT thread; fastest frame {min(total) * 1e3:.1f} ms"))

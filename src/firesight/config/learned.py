@@ -22,6 +22,11 @@ class LearnedConfig(Section):
     side is shorter than this many pixels run through the network at twice their size (the
     probability map is brought back to the frame size), so a fire of a few pixels in a small
     frame still spans several output cells of the 1/2-resolution head; 0 = never.
+    ``network_max_side``: frames whose long side is above this many pixels run through the
+    fire / smoke network shrunk to it (area averaging; the maps are brought back to the frame
+    size) — the network learned flames at the scale of its training images, stored with the
+    long side ≤ 384 px — and with a quarter of the work at half the size; 0 = every frame at
+    its own size. Not applied to the plume network (``plume_input_scale``).
     ``smoke_merge_gap_fraction`` / ``smoke_min_area_fraction``: the smoke tail's blob grouping
     relative to the frame (:class:`~firesight.pipeline.detector.MaskTracker`): smoke pieces
     at most this fraction of the frame's long side apart are one detection, and a smoke
@@ -63,6 +68,7 @@ class LearnedConfig(Section):
     fire_threshold: float = -1.0
     smoke_threshold: float = -1.0
     upscale_below: int = 0
+    network_max_side: int = 0
     smoke_merge_gap_fraction: float = 0.0
     smoke_min_area_fraction: float = 0.0
     fire_detected_mask: bool = False
@@ -86,6 +92,8 @@ class LearnedConfig(Section):
                       f"must be ≥ 0, got {self.upscale_below}")
         self._require(0.0 <= self.smoke_merge_gap_fraction <= 1.0, "smoke_merge_gap_fraction",
                       f"must be in [0, 1], got {self.smoke_merge_gap_fraction}")
+        self._require(self.network_max_side == 0 or self.network_max_side >= 16,
+                      "network_max_side", f"must be 0 (off) or ≥ 16, got {self.network_max_side}")
         self._require(self.plume_every >= 1, "plume_every",
                       f"must be ≥ 1, got {self.plume_every}")
         self._require(0.0 < self.plume_input_scale <= 2.0, "plume_input_scale",

@@ -84,7 +84,8 @@ class SegmentationModel:
         return out[:, : -(-h // s), : -(-w // s)]
 
     def probabilities(self, image: np.ndarray, classes: tuple[str, ...] | None = None,
-                      scale: float = 1, upscale_below: int = 0) -> Probabilities:
+                      scale: float = 1, upscale_below: int = 0,
+                      max_side: int = 0) -> Probabilities:
         """Calibrated probability maps at the frame size for ``classes`` (default all).
 
         ``scale`` > 1 runs the network on the frame enlarged by that factor (bilinear): a small
@@ -92,7 +93,9 @@ class SegmentationModel:
         runs it on the frame shrunk by that factor (area averaging; at least 8 px a side) —
         a quarter of the work at ½, for large, slowly changing evidence such as smoke
         (``[learned] plume_input_scale``). ``upscale_below`` > 0: ``scale = 2`` for frames whose
-        long side is shorter than it (``[learned] upscale_below``).
+        long side is shorter than it (``[learned] upscale_below``). ``max_side`` > 0: a frame
+        whose long side (after ``scale``) is above it is shrunk to that long side (``[learned]
+        network_max_side``).
         """
         import time
 
@@ -103,6 +106,8 @@ class SegmentationModel:
         h, w = rgb.shape[:2]
         if max(h, w) < upscale_below:
             scale = max(scale, 2)
+        if max_side > 0 and max(h, w) * scale > max_side:
+            scale = max_side / max(h, w)
         if scale != 1:
             size = (max(8, round(w * scale)), max(8, round(h * scale)))
             rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_LINEAR if scale > 1

@@ -172,6 +172,8 @@ class NetworkPass:
     input_scale: float = 1.0
     every: int = 1
     """Run on every ``every``-th frame of a source; in between its last maps are reused."""
+    max_side: int = 0
+    """A frame whose long side (after ``input_scale``) is above this runs shrunk to it; 0 = no."""
 
 
 class LearnedDetector(Detector):
@@ -197,7 +199,8 @@ class LearnedDetector(Detector):
         self.thresholds: dict[str, float] = {}
         if own:
             model, th = configured_model(self.config, own, model_path, threads)
-            self.passes.append(NetworkPass(model, own))
+            self.passes.append(NetworkPass(model, own,
+                                           max_side=self.config.learned.network_max_side))
             self.thresholds.update(th)
         if plume_model and "smoke" in kinds:
             model, th = configured_model(self.config, ("smoke",), plume_model, threads)
@@ -264,7 +267,8 @@ class LearnedDetector(Detector):
                 and next(iter(last.values())).shape == image.shape[:2]):
             return last, {"network": 0.0, "probability": 0.0}
         probs = ps.model.probabilities(image, ps.kinds, scale=ps.input_scale,
-                                       upscale_below=self.upscale_below)
+                                       upscale_below=self.upscale_below,
+                                       max_side=ps.max_side)
         self._last[n] = probs.maps
         return probs.maps, probs.timings
 
