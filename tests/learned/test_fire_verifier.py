@@ -406,9 +406,34 @@ def test_fire_hold_grows_the_verified_mask_and_forgets_on_reset_and_resize() -> 
     assert off.get((10, 10)) is None
 
 
+def test_fire_hold_lasts_its_frames_after_the_last_verified_frame() -> None:
+    """``fire_verifier_hold_frames`` = 3: the region of the last frame with verified fire is
+    there for the 3 frames after it (``get`` before each frame's ``update``), even when they
+    verify nothing; a newer verification replaces it; the 4th frame after has none."""
+    from firesight.methods.learned import FireHold
+
+    h = FireHold(with_settings(Config(), {"learned": {
+        "fire_verifier_hold": 0.3, "fire_verifier_hold_radius": 0,
+        "fire_verifier_hold_frames": 3}}))
+    a, b, empty = (np.zeros((10, 10), bool) for _ in range(3))
+    a[2, 2] = True
+    b[7, 7] = True
+    h.update(a)
+    for _ in range(2):
+        h.update(empty)
+        assert np.array_equal(h.get((10, 10)), a)
+    h.update(b)  # a newer verification replaces the region and restarts the count
+    for _ in range(2):
+        h.update(empty)
+        assert np.array_equal(h.get((10, 10)), b)
+    h.update(empty)
+    assert h.get((10, 10)) is None
+
+
 @pytest.mark.parametrize("key,value", [("fire_verifier_hold", 1.0),
                                        ("fire_verifier_hold", -0.1),
                                        ("fire_verifier_hold_radius", -1),
+                                       ("fire_verifier_hold_frames", 0),
                                        ("fire_verifier_hold_candidate", 1.0)])
 def test_bad_hold_settings_are_refused(key: str, value: float) -> None:
     with pytest.raises(Exception, match=key):

@@ -55,6 +55,9 @@ class LearnedConfig(Section):
     image-level results do not change. ``fire_verifier_hold_candidate``: inside that grown
     region, pixels of ``p_fire`` ≥ this value are candidates too (below the verifier's
     candidate threshold, so a held flame that dims stays a candidate); 0 = no.
+    ``fire_verifier_hold_frames``: the grown region is held for this many frames after the
+    last frame with verified fire (1 = the next frame only), so a flame lost for a frame or
+    two is picked up again at the lower P(fire).
     ``fire_core_threshold``: with a verifier whose candidates are cut below the network's
     threshold, a kept piece holding ≥ ``[blobs] min_area`` pixels of ``p_fire`` ≥ this value
     is cut to them (the pixel mask; which pieces are fire does not change); negative = the
@@ -79,6 +82,7 @@ class LearnedConfig(Section):
     fire_verifier_threshold: float = -1.0
     fire_verifier_hold: float = 0.0
     fire_verifier_hold_radius: int = 4
+    fire_verifier_hold_frames: int = 1
     fire_verifier_hold_candidate: float = 0.0
     fire_core_threshold: float = -1.0
 
@@ -111,6 +115,8 @@ class LearnedConfig(Section):
                       f"file's fire threshold, got {self.fire_core_threshold}")
         self._require(self.fire_verifier_hold_radius >= 0, "fire_verifier_hold_radius",
                       f"must be ≥ 0, got {self.fire_verifier_hold_radius}")
+        self._require(self.fire_verifier_hold_frames >= 1, "fire_verifier_hold_frames",
+                      f"must be ≥ 1, got {self.fire_verifier_hold_frames}")
         self._require(bool(self.fire_verifier), "fire_verifier",
                       'must be "off", "auto", "shipped" or a verifier file')
         self._require(0.0 <= self.smoke_min_area_fraction < 1.0, "smoke_min_area_fraction",

@@ -138,28 +138,38 @@ def verify(verifier: FireVerifier, config: Config, image, p, opened,
 
 
 class FireHold:
-    """The previous frame's verified fire mask, dilated by ``[learned]
-    fire_verifier_hold_radius`` px (a square), for the verifier's hysteresis in time
-    (``[learned] fire_verifier_hold``; nothing when off, after a reset or a change of frame
-    size)."""
+    """The last verified fire mask, dilated by ``[learned] fire_verifier_hold_radius`` px (a
+    square), for the verifier's hysteresis in time (``[learned] fire_verifier_hold``). It is
+    kept for ``[learned] fire_verifier_hold_frames`` frames after the frame it came from (1 =
+    the next frame only), replaced by every frame with verified fire; nothing when off, after
+    a reset or a change of frame size."""
 
     def __init__(self, config: Config):
         self.on = config.learned.fire_verifier_hold > 0
         r = config.learned.fire_verifier_hold_radius
         self.kernel = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+        self.frames = config.learned.fire_verifier_hold_frames
         self.mask: np.ndarray | None = None
+        self.age = 0  # frames since self.mask was verified
 
     def get(self, shape: tuple[int, ...]) -> np.ndarray | None:
         m = self.mask
         return m if m is not None and m.shape == tuple(shape[:2]) else None
 
     def update(self, verified: np.ndarray) -> None:
-        if self.on:
-            self.mask = (cv2.dilate(verified.astype(np.uint8), self.kernel).astype(bool)
-                         if verified.any() else None)
+        if not self.on:
+            return
+        if verified.any():
+            self.mask = cv2.dilate(verified.astype(np.uint8), self.kernel).astype(bool)
+            self.age = 0
+            return
+        self.age += 1
+        if self.age >= self.frames:
+            self.mask = None
 
     def reset(self) -> None:
         self.mask = None
+        self.age = 0
 
 
 @dataclass(frozen=True)
