@@ -220,6 +220,30 @@ def test_network_max_side_runs_a_large_frame_shrunk_and_leaves_small_ones_alone(
             config_from_dict({"learned": {"network_max_side": bad}})
 
 
+@pytest.mark.parametrize("how", ["min", "mean"])
+def test_network_second_side_combines_the_frame_at_two_scales(how: str) -> None:
+    """``[learned] network_second_side``: a frame larger than it gets the per-pixel min / mean
+    of the network's maps at its own size and shrunk to that side; a smaller frame one run."""
+    from firesight.config import config_from_dict
+    from firesight.errors import ConfigError
+
+    img = np.random.default_rng(12).integers(0, 256, (90, 160, 3), dtype=np.uint8)
+    base = make_detector("learned")
+    seg = base.model
+    two = make_detector("learned", config_from_dict(
+        {"learned": {"network_second_side": 80, "network_second_combine": how}}))
+    a = seg.probabilities(img, ("fire",)).maps["fire"]
+    b = seg.probabilities(img, ("fire",), max_side=80).maps["fire"]
+    want = np.minimum(a, b) if how == "min" else 0.5 * (a + b)
+    got = two.process(Frame(img, 0, 0.0, "0")).stages["score"]
+    assert np.allclose(got, want, atol=1e-6) and not np.allclose(got, a)
+    small = make_detector("learned", config_from_dict({"learned": {"network_second_side": 160}}))
+    assert np.allclose(small.process(Frame(img, 0, 0.0, "0")).stages["score"], a)
+    for bad in ({"network_second_side": 8}, {"network_second_combine": "max"}):
+        with pytest.raises(ConfigError, match="network_second"):
+            config_from_dict({"learned": bad})
+
+
 def test_learned_preset_merges_fragments_unless_the_user_says_otherwise() -> None:
     from firesight.config import config_from_dict
 

@@ -6,9 +6,11 @@ fire candidate ``verifier`` (on in the ``learned`` preset: its opening, pieces, 
 trees), then the shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs
 both tails on one network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
 plume_input_scale``), ``learned-fire-plume`` both networks (a second pass reports its own
-``network/<kind>`` row). At sizes whose long side is above 640 px, ``learned`` also runs with
-``[learned] network_max_side = 640`` (the network on the frame shrunk to a 640-px long side).
-Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
+``network/<kind>`` row). ``learned`` also runs with the two off-by-default scale options where
+they apply: ``[learned] network_max_side = 640`` (sizes above 640 px: the network on the frame
+shrunk to a 640-px long side) and ``network_second_side = 384`` (sizes above 384 px: a second
+run at a 384-px long side, the maps' minimum). Median over the frames; synthetic fire clip
+(:mod:`firesight.synth`).
 """
 
 from __future__ import annotations
@@ -24,8 +26,10 @@ from .colour import synthetic_frames
 __all__ = ["run"]
 
 STAGES = ("network", "probability", "threshold", "verifier", "opening", "blobs", "tracking")
-MAX_SIDE = 640
-"""``[learned] network_max_side`` of the extra ``learned`` case on frames larger than it."""
+OPTIONS = (("network_max_side", 640, "network on the frame shrunk to 640 px"),
+           ("network_second_side", 384, "a second run at 384 px, min of the maps"))
+"""The extra ``learned`` cases: ``[learned]`` key, value (timed on frames whose long side is
+above it), note."""
 
 
 def _time(det, fr) -> tuple[list[float], dict[str, list[float]]]:
@@ -46,14 +50,14 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
     rows = []
     for h, w in sizes:
         fr = synthetic_frames((h, w), frames + 1)
-        if max(h, w) > MAX_SIDE:
-            det = make_detector("learned", config_from_dict(
-                {"learned": {"network_max_side": MAX_SIDE}}))
+        for key, value, note in OPTIONS:
+            if max(h, w) <= value:
+                continue
+            det = make_detector("learned", config_from_dict({"learned": {key: value}}))
             total, _ = _time(det, fr)
-            rows.append(Row(f"learned, network_max_side = {MAX_SIDE} (whole pipeline)",
-                            f"{w}x{h}", float(np.median(total)) * 1e3,
-                            f"network on the frame shrunk to {MAX_SIDE} px; fastest frame "
-                            f"{min(total) * 1e3:.1f} ms"))
+            rows.append(Row(f"learned, {key} = {value} (whole pipeline)", f"{w}x{h}",
+                            float(np.median(total)) * 1e3,
+                            f"{note}; fastest frame {min(total) * 1e3:.1f} ms"))
         for method in ("learned", "learned-fire-smoke", "learned-plume", "learned-fire-plume"):
             total, per = _time(make_detector(method), fr)
             rows.append(Row(f"{method} (whole pipeline)", f"{w}x{h}",

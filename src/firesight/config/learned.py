@@ -27,6 +27,10 @@ class LearnedConfig(Section):
     size) — the network learned flames at the scale of its training images, stored with the
     long side ≤ 384 px — and with a quarter of the work at half the size; 0 = every frame at
     its own size. Not applied to the plume network (``plume_input_scale``).
+    ``network_second_side``: frames whose long side is above this many pixels also run through
+    that network shrunk to it, and each class's map is the per-pixel ``network_second_combine``
+    of the two runs: ``"min"`` (a pixel is fire only where both scales call it fire: look-alikes
+    that fire at one scale drop out) or ``"mean"``; 0 = one run.
     ``smoke_merge_gap_fraction`` / ``smoke_min_area_fraction``: the smoke tail's blob grouping
     relative to the frame (:class:`~firesight.pipeline.detector.MaskTracker`): smoke pieces
     at most this fraction of the frame's long side apart are one detection, and a smoke
@@ -72,6 +76,8 @@ class LearnedConfig(Section):
     smoke_threshold: float = -1.0
     upscale_below: int = 0
     network_max_side: int = 0
+    network_second_side: int = 0
+    network_second_combine: str = "min"
     smoke_merge_gap_fraction: float = 0.0
     smoke_min_area_fraction: float = 0.0
     fire_detected_mask: bool = False
@@ -98,6 +104,11 @@ class LearnedConfig(Section):
                       f"must be in [0, 1], got {self.smoke_merge_gap_fraction}")
         self._require(self.network_max_side == 0 or self.network_max_side >= 16,
                       "network_max_side", f"must be 0 (off) or ≥ 16, got {self.network_max_side}")
+        self._require(self.network_second_side == 0 or self.network_second_side >= 16,
+                      "network_second_side",
+                      f"must be 0 (off) or ≥ 16, got {self.network_second_side}")
+        self._require(self.network_second_combine in ("min", "mean"), "network_second_combine",
+                      f'must be "min" or "mean", got {self.network_second_combine!r}')
         self._require(self.plume_every >= 1, "plume_every",
                       f"must be ≥ 1, got {self.plume_every}")
         self._require(0.0 < self.plume_input_scale <= 2.0, "plume_input_scale",

@@ -39,7 +39,7 @@ import numpy as np
 from ..config import Config
 from ..config.presets import apply_preset
 from ..learned.model_file import PLUME_MODEL
-from ..learned.runtime import SegmentationModel, as_rgb
+from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
 from ..learned.verifier import FireVerifier, file_sha256, load_fire_verifier
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..pipeline.morphology import opening
@@ -184,6 +184,19 @@ class NetworkPass:
     """Run on every ``every``-th frame of a source; in between its last maps are reused."""
     max_side: int = 0
     """A frame whose long side (after ``input_scale``) is above this runs shrunk to it; 0 = no."""
+    second_side: int = 0
+    """A frame whose long side is above this also runs shrunk to it, and the two maps are
+    combined by ``second_combine`` (:func:`combine_scales`); 0 = one run."""
+    second_combine: str = "min"
+
+
+def combine_scales(a: Probabilities, b: Probabilities, how: str) -> Probabilities:
+    """The maps of two runs of one network on the same frame at two scales, per pixel: their
+    minimum (``"min"``: fire only where both scales see it) or mean (``"mean"``); the stage
+    times add up."""
+    f = np.minimum if how == "min" else (lambda x, y: 0.5 * (x + y))
+    return Probabilities({k: f(a.maps[k], b.maps[k]).astype(np.float32) for k in a.maps},
+                         {k: a.timings[k] + b.timings.get(k, 0.0) for k in a.timings})
 
 
 class LearnedDetector(Detector):
@@ -210,7 +223,10 @@ class LearnedDetector(Detector):
         if own:
             model, th = configured_model(self.config, own, model_path, threads)
             self.passes.append(NetworkPass(model, own,
-                                           max_side=self.config.learned.network_max_side))
+                                           max_side=self.config.learned.network_max_side,
+                                           second_side=self.config.learned.network_second_side,
+                                           second_combine=(
+                                               self.config.learned.network_second_combine)))
             self.thresholds.update(th)
         if plume_model and "smoke" in kinds:
             model, th = configured_model(self.config, ("smoke",), plume_model, threads)
@@ -279,6 +295,10 @@ class LearnedDetector(Detector):
         probs = ps.model.probabilities(image, ps.kinds, scale=ps.input_scale,
                                        upscale_below=self.upscale_below,
                                        max_side=ps.max_side)
+        if ps.second_side and max(image.shape[:2]) * ps.input_scale > ps.second_side:
+            probs = combine_scales(probs, ps.model.probabilities(
+                image, ps.kinds, scale=ps.input_scale, max_side=ps.second_side),
+                ps.second_combine)
         self._last[n] = probs.maps
         return probs.maps, probs.timings
 
