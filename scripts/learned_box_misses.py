@@ -36,7 +36,7 @@ import numpy as np
 from firesight.config import Config
 from firesight.config.loader import load_config
 from firesight.eval.datasets import open_dataset
-from firesight.eval.metrics import _hit_matrix
+from firesight.eval.metrics import hit_matrix
 from firesight.methods.registry import make_detector
 from firesight.types import Frame
 
@@ -44,18 +44,25 @@ BANDS = (0.15, 0.05, 0.0)
 """Lower edges of the network-probability bands of boxes without a candidate pixel."""
 
 
+def bands(threshold: float) -> list[tuple[float, str]]:
+    """``(lower edge, line)`` of each network-probability band below ``threshold``, highest
+    first."""
+    edges = (threshold, *BANDS)
+    return [(lo, f"network p in [{lo:g}, {hi:g})") for hi, lo in zip(edges, edges[1:],
+                                                                       strict=False)]
+
+
 def categories(threshold: float) -> list[str]:
     """The lines of the table, in order (``threshold``: the method's candidate threshold)."""
-    edges = (threshold, *BANDS)
-    bands = [f"network p in [{lo:g}, {hi:g})" for hi, lo in zip(edges, edges[1:], strict=False)]
     return ["hit", "mask in box, not hit", "verified, no detection",
-            "declined by the verifier", "opened away", *bands]
+            "declined by the verifier", "opened away", *(b for _, b in bands(threshold))]
 
 
 def classify(result, boxes, kind: str, threshold: float) -> list[str]:
     """The category of each labelled box of one frame's ``result`` (module docstring)."""
     dets = [d.bbox for d in result.detections if d.kind == kind]
-    hit = _hit_matrix(dets, list(boxes), 0.1, "iou-or-centre").any(axis=0)
+    hit = hit_matrix(dets, list(boxes), 0.1, "iou-or-centre").any(axis=0)
+    band = bands(threshold)
     st = result.stages
     p = st.get("score")
     cand, opened, verified = st.get(kind), st.get("opening"), st.get(f"{kind}/verified")
@@ -76,9 +83,7 @@ def classify(result, boxes, kind: str, threshold: float) -> list[str]:
             out.append("opened away")
         else:
             pm = float(p[sl].max()) if p is not None and p[sl].size else 0.0
-            edges = (threshold, *BANDS)
-            out.append(next(f"network p in [{lo:g}, {hi:g})"
-                            for hi, lo in zip(edges, edges[1:], strict=False) if pm >= lo))
+            out.append(next(line for lo, line in band if pm >= lo))
     return out
 
 

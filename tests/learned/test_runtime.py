@@ -155,6 +155,15 @@ def test_learned_motion_gates_on_video_only() -> None:
         assert not (r.mask & ~r.stages["colour"]).any()
 
 
+def _score(img: np.ndarray, **learned) -> np.ndarray:
+    """The ``learned`` detector's probability map (``stages["score"]``) of ``img`` with these
+    ``[learned]`` settings."""
+    from firesight.config import config_from_dict
+
+    det = make_detector("learned", config_from_dict({"learned": learned}))
+    return det.process(Frame(img, 0, 0.0, "0")).stages["score"]
+
+
 def test_learned_section_sets_threshold_model_and_upscaling(tmp_path: Path) -> None:
     from firesight.config import config_from_dict
     from firesight.errors import ConfigError
@@ -168,16 +177,14 @@ def test_learned_section_sets_threshold_model_and_upscaling(tmp_path: Path) -> N
     r = own.process(frame)
     assert np.array_equal(r.stages["fire"], r.stages["score"] >= 0.3)
     # upscaling: the network sees 2× the frame, the maps come back at the frame size
-    up = make_detector("learned", config_from_dict({"learned": {"upscale_below": 100}}))
-    seg = up.model
-    r_up = up.process(frame)
-    assert r_up.stages["score"].shape == (60, 80)
+    seg = base.model
+    up = _score(img, upscale_below=100)
+    assert up.shape == (60, 80)
     twice = seg.probabilities(img, ("fire",), scale=2).maps["fire"]
-    assert np.allclose(r_up.stages["score"], twice)
+    assert np.allclose(up, twice)
     assert not np.allclose(twice, seg.probabilities(img, ("fire",)).maps["fire"])
     # a frame at/above the limit is not enlarged
-    big = make_detector("learned", config_from_dict({"learned": {"upscale_below": 80}}))
-    assert np.allclose(big.process(frame).stages["score"], base.process(frame).stages["score"])
+    assert np.allclose(_score(img, upscale_below=80), base.process(frame).stages["score"])
     # a model path in the section is used (and a missing one names the file)
     copy = tmp_path / "copy.onnx"
     copy.write_bytes(Path(DEFAULT_MODEL).read_bytes())
@@ -198,20 +205,16 @@ def test_network_max_side_runs_a_large_frame_shrunk_and_leaves_small_ones_alone(
     from firesight.config import config_from_dict
     from firesight.errors import ConfigError
 
-    rng = np.random.default_rng(11)
-    img = rng.integers(0, 256, (90, 160, 3), dtype=np.uint8)
-    frame = Frame(img, 0, 0.0, "0")
-    base = make_detector("learned")
-    small = make_detector("learned", config_from_dict({"learned": {"network_max_side": 80}}))
-    seg = small.model
-    r = small.process(frame)
-    assert r.stages["score"].shape == (90, 160)
+    img = np.random.default_rng(11).integers(0, 256, (90, 160, 3), dtype=np.uint8)
+    seg = make_detector("learned").model
+    own = _score(img)
+    small = _score(img, network_max_side=80)
+    assert small.shape == (90, 160)
     half = seg.probabilities(img, ("fire",), scale=0.5).maps["fire"]
-    assert np.allclose(r.stages["score"], half)
+    assert np.allclose(small, half)
     assert np.allclose(seg.probabilities(img, ("fire",), max_side=80).maps["fire"], half)
-    assert not np.allclose(half, base.process(frame).stages["score"])
-    same = make_detector("learned", config_from_dict({"learned": {"network_max_side": 160}}))
-    assert np.allclose(same.process(frame).stages["score"], base.process(frame).stages["score"])
+    assert not np.allclose(half, own)
+    assert np.allclose(_score(img, network_max_side=160), own)
     plume = make_detector("learned-fire-plume",
                           config_from_dict({"learned": {"network_max_side": 80}}))
     assert [ps.max_side for ps in plume.passes] == [80, 0]
@@ -228,17 +231,13 @@ def test_network_second_side_combines_the_frame_at_two_scales(how: str) -> None:
     from firesight.errors import ConfigError
 
     img = np.random.default_rng(12).integers(0, 256, (90, 160, 3), dtype=np.uint8)
-    base = make_detector("learned")
-    seg = base.model
-    two = make_detector("learned", config_from_dict(
-        {"learned": {"network_second_side": 80, "network_second_combine": how}}))
+    seg = make_detector("learned").model
     a = seg.probabilities(img, ("fire",)).maps["fire"]
     b = seg.probabilities(img, ("fire",), max_side=80).maps["fire"]
     want = np.minimum(a, b) if how == "min" else 0.5 * (a + b)
-    got = two.process(Frame(img, 0, 0.0, "0")).stages["score"]
+    got = _score(img, network_second_side=80, network_second_combine=how)
     assert np.allclose(got, want, atol=1e-6) and not np.allclose(got, a)
-    small = make_detector("learned", config_from_dict({"learned": {"network_second_side": 160}}))
-    assert np.allclose(small.process(Frame(img, 0, 0.0, "0")).stages["score"], a)
+    assert np.allclose(_score(img, network_second_side=160), a)
     for bad in ({"network_second_side": 8}, {"network_second_combine": "max"}):
         with pytest.raises(ConfigError, match="network_second"):
             config_from_dict({"learned": bad})

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from ..config import config_from_dict
 from ..methods.registry import make_detector
 from . import Row
 from .colour import synthetic_frames
@@ -45,8 +46,6 @@ def _time(det, fr) -> tuple[list[float], dict[str, list[float]]]:
 
 
 def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
-    from ..config import config_from_dict
-
     rows = []
     for h, w in sizes:
         fr = synthetic_frames((h, w), frames + 1)

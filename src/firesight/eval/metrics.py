@@ -44,6 +44,7 @@ __all__ = [
     "boxes_overlap",
     "HIT_RULES",
     "BoxMatch",
+    "hit_matrix",
     "match_boxes",
     "TrackAlarmReplay",
     "frames_to_first_alarm",
@@ -215,7 +216,7 @@ class BoxMatch:
         return self.false_boxes - self.on_distractors
 
 
-def _hit_matrix(dets: Sequence[BoxT], labels: Sequence[BoxT], iou_min: float,
+def hit_matrix(dets: Sequence[BoxT], labels: Sequence[BoxT], iou_min: float,
                 rule: str) -> np.ndarray:
     """``hit[i, j]``: detection ``i`` hits labelled box ``j`` under ``rule`` (:data:`HIT_RULES`)."""
     if rule not in HIT_RULES:
@@ -243,8 +244,8 @@ def match_boxes(dets: Sequence[BoxT], labels: Sequence[BoxT], iou_min: float = 0
     ``on_distractors = #{false boxes hitting ≥ 1 distractor}``. Hit rate = Σ hits / Σ labels and
     false boxes per frame = Σ false_boxes / frames are formed over a clip.
     """
-    ht = _hit_matrix(dets, labels, iou_min, rule)
-    hd = _hit_matrix(dets, distractors, iou_min, rule)
+    ht = hit_matrix(dets, labels, iou_min, rule)
+    hd = hit_matrix(dets, distractors, iou_min, rule)
     false = ~ht.any(axis=1)
     return BoxMatch(len(labels), int(ht.any(axis=0).sum()), len(dets), int(false.sum()),
                     len(distractors), int(hd.any(axis=0).sum()),

@@ -39,7 +39,7 @@ from ..errors import InputError
 from ..ir.verifier import TreeEnsemble, read_model_json
 
 __all__ = ["FEATURES", "MODEL_FORMAT", "DEFAULT_VERIFIER", "FireVerifier", "candidate_features",
-           "candidate_pieces", "load_fire_verifier", "file_sha256"]
+           "candidate_pieces", "has_core", "load_fire_verifier", "file_sha256"]
 
 MODEL_FORMAT = "firesight-fire-verifier-1"
 DEFAULT_VERIFIER = "fire_verifier.json"
@@ -198,6 +198,13 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
     return out[1:].astype(np.float32)
 
 
+def has_core(core_labels: np.ndarray, n: int, core_min: int = 1) -> np.ndarray:
+    """Which of pieces ``0 … n-1`` hold at least ``core_min`` (≥ 1) core pixels, from the piece
+    labels of the core pixels (the rule of :meth:`FireVerifier.keep`'s cut, shared with the
+    verifier's trainer)."""
+    return np.bincount(core_labels.ravel(), minlength=n) >= max(1, core_min)
+
+
 def sampled(labels: np.ndarray, n: int) -> np.ndarray:
     """Which of pieces ``1 … n-1`` have a pixel on the :func:`work_step` grid."""
     k = work_step(*labels.shape)
@@ -295,8 +302,7 @@ class FireVerifier:
         kept = keep[region]
         if core is not None:
             c = core[y0:y1, x0:x1]
-            has_core = np.bincount(region[c], minlength=n) >= max(1, core_min)
-            kept &= c | ~has_core[region]
+            kept &= c | ~has_core(region[c], n, core_min)[region]
         mask[y0:y1, x0:x1] = kept
         score = np.zeros(candidate.shape, np.float32)
         piece = np.concatenate([[0.0], self.calibrated(prob)]).astype(np.float32)

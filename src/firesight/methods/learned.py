@@ -195,7 +195,8 @@ def combine_scales(a: Probabilities, b: Probabilities, how: str) -> Probabilitie
     minimum (``"min"``: fire only where both scales see it) or mean (``"mean"``); the stage
     times add up."""
     f = np.minimum if how == "min" else (lambda x, y: 0.5 * (x + y))
-    return Probabilities({k: f(a.maps[k], b.maps[k]).astype(np.float32) for k in a.maps},
+    return Probabilities({k: f(a.maps[k], b.maps[k]).astype(np.float32, copy=False)
+                          for k in a.maps},
                          {k: a.timings[k] + b.timings.get(k, 0.0) for k in a.timings})
 
 

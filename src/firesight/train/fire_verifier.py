@@ -41,7 +41,7 @@ import numpy as np
 
 from ..config import Config
 from ..learned.runtime import SegmentationModel
-from ..learned.verifier import FEATURES, candidate_features, candidate_pieces
+from ..learned.verifier import FEATURES, candidate_features, candidate_pieces, has_core
 from ..pipeline.morphology import opening
 from .data import load_sources
 from .validate import fit_temperature as _fit_logit_temperature
@@ -142,9 +142,8 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
             # a kept piece holding ≥ min_area pixels of the network's own mask is cut to them
             # (FireVerifier.keep's core): its fire pixels are those
             core = (rlabels > 0).ravel()
-            has_core = (np.bincount(labels.ravel()[core], minlength=n)[1:]
-                        >= max(1, cfg.blobs.min_area))
-            fire_px = np.where(has_core, np.bincount(labels.ravel(), is_fire & core, n)[1:], pos)
+            cut = has_core(labels.ravel()[core], n, cfg.blobs.min_area)[1:]
+            fire_px = np.where(cut, np.bincount(labels.ravel(), is_fire & core, n)[1:], pos)
             neg = np.bincount(labels.ravel(), (fire == 0).ravel(), n)[1:]
             lab = np.full(n - 1, -1)
             if np.all(fire == 2):  # a whole image labelled fire: its most probable piece
