@@ -28,6 +28,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,8 +39,9 @@ import numpy as np
 from ..errors import InputError
 from ..ir.verifier import TreeEnsemble, read_model_json
 
-__all__ = ["FEATURES", "MODEL_FORMAT", "DEFAULT_VERIFIER", "FireVerifier", "candidate_features",
-           "candidate_pieces", "has_core", "load_fire_verifier", "file_sha256"]
+__all__ = ["FEATURES", "SECOND", "SECOND_ABOVE", "MODEL_FORMAT", "DEFAULT_VERIFIER",
+           "FireVerifier", "candidate_features", "candidate_pieces", "has_core",
+           "load_fire_verifier", "file_sha256"]
 
 MODEL_FORMAT = "firesight-fire-verifier-1"
 DEFAULT_VERIFIER = "fire_verifier.json"
@@ -57,6 +59,19 @@ FRAME = ("frame_L_mean", "frame_L_std", "frame_a_mean", "frame_b_mean", "frame_S
          "frame_p03", "frame_p_max", "frame_gradient", "frame_V_saturated")
 FEATURES: tuple[str, ...] = PIECE + FRAME
 """Feature names, in column order (:func:`candidate_features`)."""
+
+SECOND: tuple[str, ...] = ("scale2_p_max", "scale2_p_mean")
+"""The two features a *two-scale* verifier adds after :data:`FEATURES`: the network's fire
+probability over the piece from a second run on the frame shrunk to the verifier's
+``second_side`` (:attr:`FireVerifier.second_side`; frames not above :data:`SECOND_ABOVE` ×
+that side: the frame's own map).
+A look-alike the network calls fire at the frame's scale but not at its training scale is
+unlikely to be a flame (docs/learned.md, "A two-scale verifier")."""
+
+SECOND_ABOVE = 1.25
+"""A frame gets the second run only when its long side is above this × the second side; a
+smaller one uses its own map as the second (a 400×256 frame shrunk to 384 px gives nearly its
+own map, at the cost of a second full run)."""
 
 
 def pieces_box(stats: np.ndarray) -> tuple[int, int, int, int]:
@@ -117,9 +132,10 @@ def work_step(h: int, w: int) -> int:
     return max(1, -(-max(h, w) // WORK_SIDE))
 
 
-def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats: np.ndarray
-                       ) -> np.ndarray:
-    """The :data:`FEATURES` of pieces ``1 … n-1`` of ``labels`` (float32 (n-1) × F).
+def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats: np.ndarray,
+                       p2: np.ndarray | None = None) -> np.ndarray:
+    """The :data:`FEATURES` of pieces ``1 … n-1`` of ``labels`` (float32 (n-1) × F); with
+    ``p2`` (the second scale's probability map, the frame's shape), :data:`SECOND` after them.
 
     ``rgb`` uint8 H×W×3, ``p`` the calibrated fire probability (float H×W), ``labels`` /
     ``stats`` from :func:`candidate_pieces`. The piece and ring features are computed on every
@@ -133,7 +149,7 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
     n = stats.shape[0]
     h, w = p.shape
     if n <= 1:
-        return np.zeros((0, len(FEATURES)), np.float32)
+        return np.zeros((0, len(FEATURES) + (0 if p2 is None else len(SECOND))), np.float32)
     k = work_step(h, w)
     hs, ws = -(-h // k), -(-w // k)
     by0, by1, bx0, bx1 = pieces_box(stats)
@@ -155,9 +171,12 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
     def std(v: np.ndarray, m: np.ndarray) -> np.ndarray:
         return np.sqrt(np.maximum(mean(v * v) - m * m, 0))
 
-    pp = p[rows, cols_][inside].astype(np.float64)
-    p_max = np.zeros(n)
-    np.maximum.at(p_max, pix, pp)
+    def max_mean(q: np.ndarray) -> list[np.ndarray]:
+        v = q[rows, cols_][inside].astype(np.float64)
+        top = np.zeros(n)
+        np.maximum.at(top, pix, v)
+        return [top, mean(v)]
+
     cols_in = crop[inside]
     hsv = (cv2.cvtColor(cols_in[:, None, :], cv2.COLOR_RGB2HSV)[:, 0].astype(np.float64)
            if len(cols_in) else np.zeros((0, 3)))
@@ -185,7 +204,7 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
     bh = stats[:, cv2.CC_STAT_HEIGHT].astype(np.float64)
     ring_L = ring_mean(lab[..., 0])
     pieces = float(np.count_nonzero(full[1:] >= 10))
-    cols = [p_max, mean(pp), np.log(np.maximum(full, 1) / (h * w)), bw / np.maximum(bh, 1),
+    cols = [*max_mean(p), np.log(np.maximum(full, 1) / (h * w)), bw / np.maximum(bh, 1),
             full / np.maximum(bw * bh, 1), boundary ** 2 / (4 * np.pi * np.maximum(area, 1)),
             Lm, std(L, Lm), am, bm, std(a, am), std(b, bm),
             mean(hsv[:, 1]), mean((hsv[:, 2] >= 250).astype(np.float64)), Hm,
@@ -194,8 +213,10 @@ def candidate_features(rgb: np.ndarray, p: np.ndarray, labels: np.ndarray, stats
             mean(gm[inside].astype(np.float64)), ring_mean(gm),
             (mean(yy.astype(np.float64)) + y0) / hs, (mean(xx.astype(np.float64)) + x0) / ws,
             np.full(n, pieces)]
-    out = np.column_stack(cols + [np.full(n, v) for v in _frame_features(rgb, p)])
-    return out[1:].astype(np.float32)
+    cols += [np.full(n, v) for v in _frame_features(rgb, p)]
+    if p2 is not None:
+        cols += max_mean(p2)
+    return np.column_stack(cols)[1:].astype(np.float32)
 
 
 def has_core(core_labels: np.ndarray, n: int, core_min: int = 1) -> np.ndarray:
@@ -240,6 +261,9 @@ class FireVerifier:
     candidate_threshold: float | None = None
     """The network's calibrated fire probability a candidate pixel needs — the one the trees
     were trained at (``None``, files before it was recorded: the network's own threshold)."""
+    second_side: int = 0
+    """A two-scale verifier (its features end with :data:`SECOND`): the long side (px) of the
+    second network run its last two features come from; 0 = one scale."""
 
     def check_network(self, network_path: str | Path) -> None:
         """Refuse a network file other than the one this verifier was trained on."""
@@ -266,7 +290,8 @@ class FireVerifier:
     def keep(self, rgb: np.ndarray, p: np.ndarray, candidate: np.ndarray,
              threshold: float | None = None, core: np.ndarray | None = None,
              core_min: int = 1, hold: np.ndarray | None = None,
-             hold_threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+             hold_threshold: float = 0.0,
+             second: Callable[[], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(mask, score)``: the candidate mask without its pieces below ``threshold``
         (default the file's), and a float32 map holding each kept piece's calibrated P(fire)
         (:meth:`calibrated`) on its pixels, 0 elsewhere. ``candidate`` should already be
@@ -283,11 +308,19 @@ class FireVerifier:
 
         ``hold`` (bool, the frame's shape; with ``0 < hold_threshold``): a piece with any pixel
         in it is kept at ``prob ≥ hold_threshold`` instead (the previous frame's verified fire:
-        hysteresis in time)."""
+        hysteresis in time).
+
+        ``second`` (a two-scale verifier: :attr:`second_side` > 0, required): gives the second
+        scale's fire probability map (the frame's shape); called only when there is a piece."""
         n, labels, stats = candidate_pieces(candidate)
         if n <= 1:
             return candidate, np.zeros(candidate.shape, np.float32)
-        prob = self.predict_proba(candidate_features(rgb, p, labels, stats))
+        if self.second_side and second is None:
+            raise InputError(f"fire verifier {self.path or DEFAULT_VERIFIER}",
+                             f"a two-scale verifier (second side {self.second_side} px) needs "
+                             "the second scale's probability map")
+        p2 = second() if self.second_side and second is not None else None
+        prob = self.predict_proba(candidate_features(rgb, p, labels, stats, p2))
         t = self.threshold if threshold is None else threshold
         ok = prob >= t
         if hold is not None and 0 < hold_threshold < t:
@@ -313,6 +346,7 @@ class FireVerifier:
         return {"format": MODEL_FORMAT, "features": list(self.features),
                 "threshold": self.threshold, "temperature": self.temperature,
                 "candidate_threshold": self.candidate_threshold,
+                **({"second_side": self.second_side} if self.second_side else {}),
                 "network_sha256": self.network_sha256, "meta": self.meta,
                 "trees": self.trees.to_json()}
 
@@ -320,15 +354,17 @@ class FireVerifier:
     def from_json(cls, d: dict[str, Any], path: str = "") -> FireVerifier:
         if not isinstance(d, dict) or d.get("format") != MODEL_FORMAT:
             raise InputError(path or "fire verifier", f"not a {MODEL_FORMAT} model file")
-        if tuple(d["features"]) != FEATURES:
+        second_side = int(d.get("second_side", 0))
+        if tuple(d["features"]) != FEATURES + (SECOND if second_side > 0 else ()):
             raise InputError(path or "fire verifier",
-                             "its features are not this firesight's (another version); "
-                             "retrain it with `firesight train fire-verifier`")
+                             "its features are not this firesight's (another version), or "
+                             "they do not match its second_side; retrain it with `firesight "
+                             "train fire-verifier`")
         return cls(TreeEnsemble.from_json(d["trees"]), tuple(d["features"]),
                    float(d["threshold"]), str(d["network_sha256"]), dict(d.get("meta", {})),
                    path, float(d.get("temperature", 1.0)),
                    None if d.get("candidate_threshold") is None
-                   else float(d["candidate_threshold"]))
+                   else float(d["candidate_threshold"]), max(0, second_side))
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), separators=(",", ":")) + "\n")

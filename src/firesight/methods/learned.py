@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,7 +41,7 @@ from ..config import Config
 from ..config.presets import apply_preset
 from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
-from ..learned.verifier import FireVerifier, file_sha256, load_fire_verifier
+from ..learned.verifier import SECOND_ABOVE, FireVerifier, file_sha256, load_fire_verifier
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..pipeline.morphology import opening
 from ..types import Frame, FrameResult
@@ -121,8 +122,19 @@ def open_candidates(config: Config, cand):
     return opening(cand, config.opening.size, config.opening.shape)  # type: ignore[arg-type]
 
 
+def second_scale(model: SegmentationModel, image, p, side: int):
+    """The fire probability map of ``model`` on ``image`` shrunk to a ``side``-px long side (a
+    two-scale verifier's second scale, :data:`~firesight.learned.verifier.SECOND`); a frame
+    whose long side is at most :data:`~firesight.learned.verifier.SECOND_ABOVE` × ``side``:
+    its own map ``p`` (shrinking it by less than that changes little and costs a second full
+    run: a 400×256 frame at 384)."""
+    if max(image.shape[:2]) <= SECOND_ABOVE * side:
+        return p
+    return model.probabilities(image, ("fire",), max_side=side).maps["fire"]
+
+
 def verify(verifier: FireVerifier, config: Config, image, p, opened,
-           core_threshold: float | None = None, hold=None):
+           core_threshold: float | None = None, hold=None, second=None):
     """``(mask, score)``: the opened fire candidate mask (:func:`open_candidates`) without the
     pieces ``verifier`` declines (at ``[learned] fire_verifier_threshold`` when set), and the
     map of the kept pieces' calibrated P(fire) (the detections' score). With
@@ -130,11 +142,13 @@ def verify(verifier: FireVerifier, config: Config, image, p, opened,
     ``p ≥ core_threshold`` mask (what the network alone gives) is cut to them. Opening a union
     of whole pieces of an opened mask changes nothing, so the tail need not open it again.
     ``hold``: the previous frame's verified fire, grown (:class:`FireHold`); pieces touching it
-    need only ``[learned] fire_verifier_hold``."""
+    need only ``[learned] fire_verifier_hold``. ``second``: a two-scale verifier's second map
+    (a function, called only when there is a piece; :func:`second_scale`)."""
     t = config.learned.fire_verifier_threshold
     core = None if core_threshold is None else open_candidates(config, p >= core_threshold)
     return verifier.keep(as_rgb(image), p, opened, t if t > 0 else None, core,
-                         config.blobs.min_area, hold, config.learned.fire_verifier_hold)
+                         config.blobs.min_area, hold, config.learned.fire_verifier_hold,
+                         second)
 
 
 class FireHold:
@@ -261,9 +275,21 @@ class LearnedDetector(Detector):
         opened = open_candidates(self.config, cand)
         stages["opening"] = opened
         sw.lap("opening")
-        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold, held)
+        spent: list[float] = []
+
+        def second():
+            t0 = time.perf_counter()
+            q = second_scale(self.model, image, p, self.verifier.second_side)
+            spent.append(time.perf_counter() - t0)
+            return q
+
+        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold, held,
+                     second if self.verifier.second_side else None)
         self.hold.update(out[0])
         sw.lap("verifier")
+        if spent:  # the second run (frames with a piece) is a stage of its own
+            sw.timings["verifier"] -= spent[0]
+            sw.timings["network/scale2"] = spent[0]
         return out
 
     def _tail(self, kind: str) -> MaskTracker:

@@ -8,7 +8,9 @@ become candidates and the trees, not the network's threshold, decide), opened as
 tail opens it, splits into pieces (:func:`firesight.learned.verifier.candidate_pieces`), and
 pieces of at least ``[blobs] min_area`` pixels get their features. The *network alone* — its
 mask at its own threshold, opened, pieces ≥ ``min_area`` — is recorded per item too: the
-reference the threshold rule compares with. A piece is labelled by the
+reference the threshold rule compares with. A *two-scale* verifier (``second_side``) adds the
+network's probability over each piece from a second run at that long side
+(:data:`firesight.learned.verifier.SECOND`). A piece is labelled by the
 source's fire target (:mod:`firesight.train.data`):
 
 - *fire* (1) when ≥ 30 % of its pixels are fire (pixel masks) or inside a fire box / polygon;
@@ -42,6 +44,7 @@ import numpy as np
 from ..config import Config
 from ..learned.runtime import SegmentationModel
 from ..learned.verifier import FEATURES, candidate_features, candidate_pieces, has_core
+from ..methods.learned import second_scale
 from ..pipeline.morphology import opening
 from .data import load_sources
 from .validate import fit_temperature as _fit_logit_temperature
@@ -85,6 +88,7 @@ class PieceData:
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         x = np.vstack(self.x) if self.x else np.zeros((0, len(FEATURES)), np.float32)
+        # (with no piece at all the width does not matter: nothing is fitted or predicted)
         return (x, np.asarray(self.label, int), np.asarray(self.area, float),
                 np.asarray(self.source), np.asarray(self.item, int))
 
@@ -108,11 +112,13 @@ def _pieces(p: np.ndarray, threshold: float, cfg: Config
 def collect(root: Path, model: SegmentationModel, include: Sequence[str],
             config: Config | None = None, frame_step: int = 3,
             split_events: Sequence[str] = (), exclude: Sequence[str] = (),
-            progress: bool = True, candidate_threshold: float = CANDIDATE_THRESHOLD
-            ) -> PieceData:
+            progress: bool = True, candidate_threshold: float = CANDIDATE_THRESHOLD,
+            second_side: int = 0) -> PieceData:
     """The candidate pieces (at ``candidate_threshold``) of the sources matching ``include`` and
     not ``exclude``, and what the network alone (at its own threshold) finds (module
-    docstring)."""
+    docstring). ``second_side`` > 0: the features of a two-scale verifier (:data:`SECOND`, the
+    network's map on the image shrunk to that long side; the runtime's
+    :func:`firesight.methods.learned.second_scale`)."""
     cfg = config or Config()
     th = model.info.thresholds["fire"]
     out = PieceData()
@@ -136,7 +142,8 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
                 int(np.bincount(rlabels.ravel(), is_fire, rn)[1:][rbig].sum()) if rn > 1 else 0)
             if big.size == 0:
                 continue
-            x = candidate_features(it.image, p, labels, stats)
+            p2 = second_scale(model, it.image, p, second_side) if second_side else None
+            x = candidate_features(it.image, p, labels, stats, p2)
             area = stats[1:, 4]
             pos = np.bincount(labels.ravel(), is_fire, n)[1:]
             # a kept piece holding ≥ min_area pixels of the network's own mask is cut to them

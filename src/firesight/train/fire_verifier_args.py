@@ -63,6 +63,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="every N-th video frame of the validation sources, where the threshold "
                    "is chosen (default 1: every frame; a small fire's share found differs by "
                    "up to 0.16 between the three phases of every third frame)")
+    p.add_argument("--second-side", type=int, default=0, metavar="PX",
+                   help="a two-scale verifier: its pieces also get the network's fire "
+                   "probability from a second run on the image shrunk to this long side "
+                   "(384 = the training images' size; docs/learned.md, \"A two-scale "
+                   "verifier\"); method `learned` then runs that second pass on frames with "
+                   "candidates (default 0: one scale)")
     p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
 
 
@@ -78,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..ir.verifier import TreeEnsemble
     from ..learned.runtime import SegmentationModel
-    from ..learned.verifier import FEATURES, FireVerifier, file_sha256
+    from ..learned.verifier import FEATURES, SECOND, FireVerifier, file_sha256
     from .card import source_licence
     from .fire_verifier import (
         CANDIDATE_THRESHOLD,
@@ -96,9 +102,12 @@ def run(args: argparse.Namespace) -> int:
     cth = CANDIDATE_THRESHOLD if args.candidate_threshold is None else args.candidate_threshold
     if not 0.0 < cth < 1.0:
         raise InputError("--candidate-threshold", f"must be in (0, 1), got {cth}")
+    if args.second_side < 0:
+        raise InputError("--second-side", f"must be ≥ 0 (0 = one scale), got {args.second_side}")
     # a validation source is never trained on, whatever --train matches (excluded when read)
     tr = collect(args.data, model, train, frame_step=args.frame_step,
-                 split_events=DEFAULT_SPLIT_EVENTS, exclude=val, candidate_threshold=cth)
+                 split_events=DEFAULT_SPLIT_EVENTS, exclude=val, candidate_threshold=cth,
+                 second_side=args.second_side)
     x, y, _, src, _ = tr.arrays()
     use = y >= 0
     if use.sum() == 0 or len(set(y[use])) < 2:
@@ -107,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     clf = HistGradientBoostingClassifier(**HYPER, random_state=args.seed).fit(x[use], y[use])
     trees = TreeEnsemble.from_sklearn(clf)
     va = collect(args.data, model, val, frame_step=args.val_frame_step,
-                 split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth)
+                 split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth,
+                 second_side=args.second_side)
     xv, yv, _, _, _ = va.arrays()
     pv = trees.predict_proba(xv)
     threshold, scores = choose_threshold(va, pv, args.keep)
@@ -122,13 +132,15 @@ def run(args: argparse.Namespace) -> int:
         "network": model.info.path.name, "command": " ".join(["firesight", *sys.argv[1:]]),
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
         "val_frame_step": args.val_frame_step,
-        "candidate_threshold": cth, "network_threshold": model.info.thresholds["fire"],
+        "candidate_threshold": cth, "second_side": args.second_side,
+        "network_threshold": model.info.thresholds["fire"],
         "training": train_counts, "validation": {"before": before, "at_threshold": scores},
         "seconds": round(seconds, 1),
         "machine": f"{platform.machine()}, {platform.python_version()}",
     }
-    ver = FireVerifier(trees, FEATURES, float(threshold), file_sha256(model.info.path), meta,
-                       str(args.out), temperature, cth)
+    ver = FireVerifier(trees, FEATURES + (SECOND if args.second_side else ()), float(threshold),
+                       file_sha256(model.info.path), meta, str(args.out), temperature, cth,
+                       args.second_side)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     ver.save(args.out)
     card = {"meta": meta, "threshold": threshold, "temperature": temperature,
@@ -156,6 +168,11 @@ def _card_md(ver, card: dict) -> str:
          f"seed {m['seed']}) over {len(ver.features)} features of each candidate piece of the "
          f"network `{m['network']}` (sha256 {ver.network_sha256[:12]}…); runs with NumPy "
          "(`firesight.learned.verifier`). Not in the thesis.", "",
+         *([f"Two scales: its last two features ({', '.join(ver.features[-2:])}) are the network's "
+            f"fire probability over the piece from a second run on the frame shrunk to a "
+            f"{ver.second_side}-px long side (frames not above it: their own map); method "
+            "`learned` runs that pass on frames with candidate pieces.", ""]
+           if ver.second_side else []),
          f"Command: `{m['command']}` ({m['seconds'] / 60:.1f} min on {m['machine']}).", "",
          "## Protocol", "",
          f"Candidates: the pieces of the network's fire mask at **p ≥ "
