@@ -32,7 +32,6 @@ threshold was chosen on them; the trees never saw them).
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -51,8 +50,6 @@ from .validate import fit_temperature as _fit_logit_temperature
 
 __all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "fit_temperature",
            "GRID", "HYPER"]
-
-log = logging.getLogger(__name__)
 
 HYPER = {"max_iter": 300, "learning_rate": 0.05, "max_leaf_nodes": 15,
          "l2_regularization": 1.0}
@@ -165,9 +162,10 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
                 out.fire_px.append(int(fire_px[j]))
                 out.source.append(src.name)
                 out.item.append(k)
-        if progress:
-            log.info("fire-verifier candidates: %s, %d items, %d pieces so far (%.0f s)",
-                     src.name, len(src.items), len(out.label), time.perf_counter() - t0)
+        if progress:  # the trainer's progress line (like the detector's), on stdout
+            print(f"[fire-verifier] candidates of {src.name}: {len(src.items)} items, "
+                  f"{len(out.label)} pieces so far ({time.perf_counter() - t0:.0f} s)",
+                  flush=True)
     return out
 
 
