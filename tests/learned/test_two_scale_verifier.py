@@ -144,12 +144,15 @@ def test_train_fire_verifier_second_side_cli(tmp_path: Path, capsys) -> None:
                frames[k])
     out = tmp_path / "out" / "fv2.json"
     assert main(["train", "fire-verifier", str(root), "--out", str(out), "--train",
-                 "image-labels/*", "--val", "", "--second-side", "128"]) == 0
+                 "image-labels/*", "--val", "", "--second-side", "128", "--max-side",
+                 "300"]) == 0
     v = load_fire_verifier(str(out))
     assert v.second_side == 128 and v.features == FEATURES + SECOND
     card = json.loads(out.with_suffix(".card.json").read_text())
     assert card["meta"]["second_side"] == 128
-    assert "Two scales" in out.with_suffix(".md").read_text()
-    assert main(["train", "fire-verifier", str(root), "--out", str(out), "--second-side",
-                 "-1"]) != 0
-    assert "--second-side" in capsys.readouterr().err
+    assert card["meta"]["max_side"] == 300
+    md = out.with_suffix(".md").read_text()
+    assert "Two scales" in md and "long side ≤ 300 px" in md
+    for bad in ("--second-side", "--max-side"):
+        assert main(["train", "fire-verifier", str(root), "--out", str(out), bad, "-1"]) != 0
+        assert bad in capsys.readouterr().err

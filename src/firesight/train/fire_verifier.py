@@ -1,6 +1,7 @@
 """Training of the fire candidate verifier of method ``learned`` (train time only; scikit-learn).
 
-**Candidates** (:func:`collect`): each image of a source (stored with the long side ≤ 640 px,
+**Candidates** (:func:`collect`): each image of a source (stored with the long side ≤ 640 px
+by default,
 as the detector's validation reads it; video frames every ``frame_step``-th) goes through the
 network file; its fire candidate mask ``p ≥`` the *candidate threshold* (default
 :data:`CANDIDATE_THRESHOLD`, below the network's own fire threshold: faint and small flames
@@ -110,17 +111,18 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
             config: Config | None = None, frame_step: int = 3,
             split_events: Sequence[str] = (), exclude: Sequence[str] = (),
             progress: bool = True, candidate_threshold: float = CANDIDATE_THRESHOLD,
-            second_side: int = 0) -> PieceData:
+            second_side: int = 0, max_side: int = 640) -> PieceData:
     """The candidate pieces (at ``candidate_threshold``) of the sources matching ``include`` and
     not ``exclude``, and what the network alone (at its own threshold) finds (module
     docstring). ``second_side`` > 0: the features of a two-scale verifier (:data:`SECOND`, the
     network's map on the image shrunk to that long side; the runtime's
-    :func:`firesight.methods.learned.second_scale`)."""
+    :func:`firesight.methods.learned.second_scale`). Images are read with the long side at
+    most ``max_side`` px (0 = at their own size, as the harness reads them)."""
     cfg = config or Config()
     th = model.info.thresholds["fire"]
     out = PieceData()
     t0 = time.perf_counter()
-    for src in load_sources(root, list(include), list(exclude), max_side=640,
+    for src in load_sources(root, list(include), list(exclude), max_side=max_side or 1 << 30,
                             frame_step=frame_step, split_events=list(split_events)):
         for it in src.items:
             fire = it.target[0]

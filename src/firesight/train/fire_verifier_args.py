@@ -69,6 +69,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(384 = the training images' size; docs/learned.md, \"A two-scale "
                    "verifier\"); method `learned` then runs that second pass on frames with "
                    "candidates (default 0: one scale)")
+    p.add_argument("--max-side", type=int, default=640, metavar="PX",
+                   help="read images with the long side at most this many px (default 640; 0 "
+                   "= at their own size, as `firesight eval` and `firesight detect` read them)")
     p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
 
 
@@ -102,12 +105,14 @@ def run(args: argparse.Namespace) -> int:
     cth = CANDIDATE_THRESHOLD if args.candidate_threshold is None else args.candidate_threshold
     if not 0.0 < cth < 1.0:
         raise InputError("--candidate-threshold", f"must be in (0, 1), got {cth}")
+    if args.max_side < 0:
+        raise InputError("--max-side", f"must be ≥ 0 (0 = own size), got {args.max_side}")
     if args.second_side < 0:
         raise InputError("--second-side", f"must be ≥ 0 (0 = one scale), got {args.second_side}")
     # a validation source is never trained on, whatever --train matches (excluded when read)
     tr = collect(args.data, model, train, frame_step=args.frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, exclude=val, candidate_threshold=cth,
-                 second_side=args.second_side)
+                 second_side=args.second_side, max_side=args.max_side)
     x, y, _, src, _ = tr.arrays()
     use = y >= 0
     if use.sum() == 0 or len(set(y[use])) < 2:
@@ -117,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     trees = TreeEnsemble.from_sklearn(clf)
     va = collect(args.data, model, val, frame_step=args.val_frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth,
-                 second_side=args.second_side)
+                 second_side=args.second_side, max_side=args.max_side)
     xv, yv, _, _, _ = va.arrays()
     pv = trees.predict_proba(xv)
     threshold, scores = choose_threshold(va, pv, args.keep)
@@ -133,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
         "val_frame_step": args.val_frame_step,
         "candidate_threshold": cth, "second_side": args.second_side,
+        "max_side": args.max_side,
         "network_threshold": model.info.thresholds["fire"],
         "training": train_counts, "validation": {"before": before, "at_threshold": scores},
         "seconds": round(seconds, 1),
@@ -207,7 +213,9 @@ def _card_md(ver, card: dict) -> str:
                  f"{_f(a[s]['found'])} | {_f(a[s]['network_flagged'])} → {_f(b[s]['flagged'])} → "
                  f"{_f(a[s]['flagged'])} | {_f(a[s]['fire_px_vs_network'])} | "
                  f"{_f(a[s]['not_fire_pieces_kept'])} |")
-    L += ["", "Pieces are on images read with the long side ≤ 640 px "
+    side = m.get("max_side", 640)
+    read = f"with the long side ≤ {side} px" if side else "at their own size"
+    L += ["", f"Pieces are on images read {read} "
           f"(video: {_every(m['frame_step'])} of the training sources, "
           f"{_every(m.get('val_frame_step', m['frame_step']))} of the validation sources); the "
           "harness (`firesight eval`) reads full-size images "
