@@ -1,6 +1,7 @@
 """Speed of method ``learned`` (ONNX Runtime, one intra-op thread) per stage and end to end.
 
-Stages (from :attr:`FrameResult.timings`): ``network`` (colour conversion, padding, ONNX
+Stages (from :attr:`FrameResult.timings`): ``hold`` (the held region following the camera,
+``[learned] fire_verifier_hold_follow``), ``network`` (colour conversion, padding, ONNX
 Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, the
 fire candidate ``verifier`` (on in the ``learned`` preset: its opening, pieces, features,
 trees), then the shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs
@@ -26,7 +27,8 @@ from .colour import synthetic_frames
 
 __all__ = ["run"]
 
-STAGES = ("network", "probability", "threshold", "verifier", "opening", "blobs", "tracking")
+STAGES = ("hold", "network", "probability", "threshold", "verifier", "opening", "blobs",
+          "tracking")
 OPTIONS = (("network_max_side", 640, "network on the frame shrunk to 640 px"),
            ("network_second_side", 384, "a second run at 384 px, min of the maps"))
 """The extra ``learned`` cases: ``[learned]`` key, value (timed on frames whose long side is

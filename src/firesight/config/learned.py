@@ -62,6 +62,10 @@ class LearnedConfig(Section):
     ``fire_verifier_hold_frames``: the grown region is held for this many frames after the
     last frame with verified fire (1 = the next frame only), so a flame lost for a frame or
     two is picked up again at the lower P(fire).
+    ``fire_verifier_hold_follow``: the held region moves with the camera — each frame it is
+    shifted by the camera's motion between that frame and the one before (tracked corners:
+    :func:`~firesight.flow.camera_motion.fit_shift_features`), so on a panning camera it stays
+    on the flame.
     ``fire_core_threshold``: with a verifier whose candidates are cut below the network's
     threshold, a kept piece holding ≥ ``[blobs] min_area`` pixels of ``p_fire`` ≥ this value
     is cut to them (the pixel mask; which pieces are fire does not change); negative = the
@@ -90,6 +94,7 @@ class LearnedConfig(Section):
     fire_verifier_hold_radius: int = 4
     fire_verifier_hold_frames: int = 1
     fire_verifier_hold_candidate: float = 0.0
+    fire_verifier_hold_follow: bool = False
     fire_core_threshold: float = -1.0
 
     def check(self) -> None:

@@ -31,7 +31,8 @@ import numpy as np
 from ..errors import InputError
 from .motion_rule import affine_map
 
-__all__ = ["CameraFit", "fit_affine_features", "fit_homography_features", "affine_map"]
+__all__ = ["CameraFit", "fit_affine_features", "fit_homography_features", "fit_shift_features",
+           "affine_map"]
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,27 @@ def fit_homography_features(
     q = np.c_[b[keep], np.ones(n_in)] @ hom.T
     residual = float(np.median(np.hypot(*(q[:, :2] / q[:, 2:] - a[keep]).T)))
     return CameraFit(None, tracked, n_in, hom, residual)
+
+
+def fit_shift_features(
+    previous: np.ndarray,
+    current: np.ndarray,
+    max_corners: int = 100,
+    max_side: int = 200,
+    min_points: int = 12,
+) -> tuple[float, float] | None:
+    """The camera's motion between two grey frames as one translation ``(dx, dy)``
+    (full-resolution px: the scene point at ``x`` in ``previous`` is at ``x + (dx, dy)`` in
+    ``current``): the median displacement of the corners of :func:`fit_affine_features`
+    tracked at ``max_side`` px (the median ignores a moving flame's corners as RANSAC does,
+    and with three fewer parameters it is steadier than the affine fit on few corners). None
+    when fewer than ``min_points`` corners were tracked."""
+    tracks = _track(previous, current, max_corners, max_side, min_points)
+    if isinstance(tracks, CameraFit):
+        return None
+    a, b, _tracked, _px = tracks
+    d = np.median(b - a, axis=0)
+    return float(d[0]), float(d[1])
 
 
 def _track(previous, current, max_corners, max_side, min_points, cache=None):

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..config import Config
 from ..config.presets import apply_preset
+from ..flow.camera_motion import fit_shift_features
 from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
 from ..learned.verifier import SECOND_ABOVE, FireVerifier, file_sha256, load_fire_verifier
@@ -151,20 +152,62 @@ def verify(verifier: FireVerifier, config: Config, image, p, opened,
                          second)
 
 
+FOLLOW_SIDE, FOLLOW_CORNERS = 160, 100
+"""The held region's camera motion (``[learned] fire_verifier_hold_follow``) is tracked on the
+frames at this long side (px) with at most this many corners: about a pixel is enough for a
+region grown by 12 px, and it costs about 1.4 ms per frame."""
+
+FOLLOW_MIN_PX = 1.0
+"""A camera motion under this (full-resolution px) leaves the held region where it was: on a
+still camera the estimate's noise would otherwise walk it away."""
+
+
+def as_grey(image: np.ndarray) -> np.ndarray:
+    """A grey uint8 copy of a frame (any input :func:`~firesight.learned.runtime.as_rgb`
+    takes: RGB, RGBA, grey)."""
+    return cv2.cvtColor(as_rgb(image), cv2.COLOR_RGB2GRAY)
+
+
 class FireHold:
     """The last verified fire mask, dilated by ``[learned] fire_verifier_hold_radius`` px (a
     square), for the verifier's hysteresis in time (``[learned] fire_verifier_hold``). It is
     kept for ``[learned] fire_verifier_hold_frames`` frames after the frame it came from (1 =
     the next frame only), replaced by every frame with verified fire; nothing when off, after
-    a reset or a change of frame size."""
+    a reset or a change of frame size. With ``[learned] fire_verifier_hold_follow`` it moves
+    with the camera (:meth:`follow`)."""
 
     def __init__(self, config: Config):
         self.on = config.learned.fire_verifier_hold > 0
         r = config.learned.fire_verifier_hold_radius
         self.kernel = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
         self.frames = config.learned.fire_verifier_hold_frames
+        self.moves = self.on and config.learned.fire_verifier_hold_follow
         self.mask: np.ndarray | None = None
         self.age = 0  # frames since self.mask was verified
+        self._grey: np.ndarray | None = None  # the previous frame (grey), for follow()
+
+    def follow(self, image: np.ndarray) -> None:
+        """Carry the held region into ``image``'s coordinates by the camera's motion since the
+        previous frame: the median displacement of tracked corners (a flickering flame's
+        corners are a minority; :func:`~firesight.flow.camera_motion.fit_shift_features`, on
+        the frames at :data:`FOLLOW_SIDE` px), the part moved in from outside the frame not
+        held; no fit (a textureless view) or a motion under :data:`FOLLOW_MIN_PX`: unchanged.
+        Call once per frame, before :meth:`get`; nothing unless ``fire_verifier_hold_follow``.
+        The fit runs only while a region is held."""
+        if not self.moves:
+            return
+        grey = as_grey(image)
+        m, last, self._grey = self.mask, self._grey, grey
+        if (m is None or last is None or last.shape != grey.shape or m.shape != grey.shape
+                or not m.any()):
+            return
+        shift = fit_shift_features(last, grey, FOLLOW_CORNERS, FOLLOW_SIDE)
+        if shift is None or np.hypot(*shift) < FOLLOW_MIN_PX:
+            return  # no fit (a textureless view), or a still camera's noise
+        h, w = m.shape
+        move = np.float32([[1, 0, shift[0]], [0, 1, shift[1]]])
+        self.mask = cv2.warpAffine(m.view(np.uint8), move, (w, h), flags=cv2.INTER_NEAREST,
+                                   borderValue=0).view(bool)
 
     def get(self, shape: tuple[int, ...]) -> np.ndarray | None:
         m = self.mask
@@ -184,6 +227,7 @@ class FireHold:
     def reset(self) -> None:
         self.mask = None
         self.age = 0
+        self._grey = None
 
 
 @dataclass(frozen=True)
@@ -331,6 +375,9 @@ class LearnedDetector(Detector):
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
+        if self.hold.moves and self.verifier is not None:
+            self.hold.follow(frame.image)
+            sw.lap("hold")
         maps: dict = {}
         for n, ps in enumerate(self.passes):
             pmaps, times = self._maps(n, ps, frame.image)
