@@ -10,9 +10,11 @@ Each clip's labelled frames are run in order (as ``firesight eval`` runs a clip)
 them and their masks with :func:`firesight.warp.warp_clip` (seed 0, peak pan ``P`` px/frame,
 with its zoom and shake) for every ``P`` > 0; ``0`` runs the clip as filmed. Per clip, pan and
 setting it prints the share of fire frames with a detection (*found*), the share whose final
-mask touches the labelled fire (*hit*), the pixel F1 over the clip and the fire-free frames with
-a detection. ``--settings NAME=JSON`` (repeatable) lays a ``[learned]`` table over the method's
-preset (default: the preset alone).
+mask touches the labelled fire (*hit*), the pixel F1 over the clip, the fire-free frames with
+a detection, the frames from the first fire frame to the first alarm (–: none) and the fire-free
+frames with the alarm raised.
+``--settings NAME=JSON`` (repeatable) lays a ``[learned]`` table over the method's preset
+(default: the preset alone).
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ class ClipScore(NamedTuple):
     f1: float
     flagged: int
     fire_free: int
+    first_alarm: int | None  # frames from the first fire frame to the first alarm at or after it
+    alarmed_free: int  # fire-free frames with the alarm raised
 
 
 def score_clip(method: str, settings: dict, imgs: list[np.ndarray], masks: list[np.ndarray],
@@ -46,8 +50,14 @@ def score_clip(method: str, settings: dict, imgs: list[np.ndarray], masks: list[
     """Run ``method`` with ``[learned]`` ``settings`` over one clip's frames in order."""
     det = make_detector(method, config_from_dict({"learned": settings}) if settings else None)
     fire = found = hit = flagged = free = tp = fp = fn = 0
+    first_fire = first_alarm = None
+    alarmed_free = 0
     for k, (img, gt) in enumerate(zip(imgs, masks, strict=True)):
         r = det.process(Frame(img, k, k / FPS, f"{k:04d}", name))
+        if gt.any() and first_fire is None:
+            first_fire = k
+        if r.alarm and first_fire is not None and first_alarm is None:
+            first_alarm = k - first_fire
         if gt.any():
             fire += 1
             found += bool(r.detections)
@@ -55,11 +65,12 @@ def score_clip(method: str, settings: dict, imgs: list[np.ndarray], masks: list[
         else:
             free += 1
             flagged += bool(r.detections)
+            alarmed_free += bool(r.alarm)
         tp += int((r.mask & gt).sum())
         fp += int((r.mask & ~gt).sum())
         fn += int((~r.mask & gt).sum())
     return ClipScore(found / max(fire, 1), hit / max(fire, 1), 2 * tp / max(1, 2 * tp + fp + fn),
-                     flagged, free)
+                     flagged, free, first_alarm, alarmed_free)
 
 
 def _settings(text: str) -> tuple[str, dict]:
@@ -95,8 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     if not clips:
         print(f"no labelled frame/mask clips under {args.data}", file=sys.stderr)
         return 2
-    print("| clip | pan px/frame | setting | found | hit | pixel F1 | fire-free flagged |")
-    print("|---|---|---|---|---|---|---|")
+    print("| clip | pan px/frame | setting | found | hit | pixel F1 | fire-free flagged | "
+          "first alarm | fire-free alarmed |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for clip in clips:
         imgs0, masks0 = load_clip(clip)
         for pan in pans:
@@ -107,7 +119,9 @@ def main(argv: list[str] | None = None) -> int:
             for name, s in settings:
                 c = score_clip(args.method, s, imgs, masks, clip.name)
                 print(f"| {clip.name} | {pan:g} | {name} | {c.found:.3f} | {c.hit:.3f} | "
-                      f"{c.f1:.3f} | {c.flagged}/{c.fire_free} |", flush=True)
+                      f"{c.f1:.3f} | {c.flagged}/{c.fire_free} | "
+                      f"{'–' if c.first_alarm is None else c.first_alarm} | "
+                      f"{c.alarmed_free}/{c.fire_free} |", flush=True)
     return 0
 
 
