@@ -29,6 +29,8 @@ import numpy as np
 
 from firesight.config import config_from_dict
 from firesight.errors import FiresightError
+from firesight.eval import metrics as M
+from firesight.eval.protocols._common import fmt
 from firesight.eval.protocols.motion import FPS, labelled_clips, load_clip
 from firesight.methods.registry import make_detector
 from firesight.types import Frame
@@ -38,7 +40,7 @@ from firesight.warp import warp_clip
 class ClipScore(NamedTuple):
     found: float
     hit: float
-    f1: float
+    f1: float | None  # pixel F1 over the clip (None: no fire labelled, none detected)
     flagged: int
     fire_free: int
     first_alarm: int | None  # frames from the first fire frame to the first alarm at or after it
@@ -49,16 +51,15 @@ def score_clip(method: str, settings: dict, imgs: list[np.ndarray], masks: list[
                name: str) -> ClipScore:
     """Run ``method`` with ``[learned]`` ``settings`` over one clip's frames in order."""
     det = make_detector(method, config_from_dict({"learned": settings}) if settings else None)
-    fire = found = hit = flagged = free = tp = fp = fn = 0
-    first_fire = first_alarm = None
-    alarmed_free = 0
+    fire = found = hit = flagged = free = alarmed_free = 0
+    counts = M.Counts()
+    labels, alarms = [], []
     for k, (img, gt) in enumerate(zip(imgs, masks, strict=True)):
         r = det.process(Frame(img, k, k / FPS, f"{k:04d}", name))
-        if gt.any() and first_fire is None:
-            first_fire = k
-        if r.alarm and first_fire is not None and first_alarm is None:
-            first_alarm = k - first_fire
-        if gt.any():
+        labels.append(bool(gt.any()))
+        alarms.append(r.alarm)
+        counts = counts + M.pixel_counts(r.mask, gt)
+        if labels[-1]:
             fire += 1
             found += bool(r.detections)
             hit += bool((r.mask & gt).any())
@@ -66,11 +67,8 @@ def score_clip(method: str, settings: dict, imgs: list[np.ndarray], masks: list[
             free += 1
             flagged += bool(r.detections)
             alarmed_free += bool(r.alarm)
-        tp += int((r.mask & gt).sum())
-        fp += int((r.mask & ~gt).sum())
-        fn += int((~r.mask & gt).sum())
-    return ClipScore(found / max(fire, 1), hit / max(fire, 1), 2 * tp / max(1, 2 * tp + fp + fn),
-                     flagged, free, first_alarm, alarmed_free)
+    return ClipScore(found / max(fire, 1), hit / max(fire, 1), M.f1_score(counts), flagged, free,
+                     M.frames_to_first_alarm(labels, alarms), alarmed_free)
 
 
 def _settings(text: str) -> tuple[str, dict]:
@@ -119,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             for name, s in settings:
                 c = score_clip(args.method, s, imgs, masks, clip.name)
                 print(f"| {clip.name} | {pan:g} | {name} | {c.found:.3f} | {c.hit:.3f} | "
-                      f"{c.f1:.3f} | {c.flagged}/{c.fire_free} | "
+                      f"{fmt(c.f1)} | {c.flagged}/{c.fire_free} | "
                       f"{'–' if c.first_alarm is None else c.first_alarm} | "
                       f"{c.alarmed_free}/{c.fire_free} |", flush=True)
     return 0

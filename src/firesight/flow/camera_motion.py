@@ -128,14 +128,16 @@ def fit_shift_features(
     max_corners: int = 100,
     max_side: int = 200,
     min_points: int = 12,
+    cache: dict | None = None,
 ) -> tuple[float, float] | None:
     """The camera's motion between two grey frames as one translation ``(dx, dy)``
     (full-resolution px: the scene point at ``x`` in ``previous`` is at ``x + (dx, dy)`` in
     ``current``): the median displacement of the corners of :func:`fit_affine_features`
     tracked at ``max_side`` px (the median ignores a moving flame's corners as RANSAC does,
     and with three fewer parameters it is steadier than the affine fit on few corners). None
-    when fewer than ``min_points`` corners were tracked."""
-    tracks = _track(previous, current, max_corners, max_side, min_points)
+    when fewer than ``min_points`` corners were tracked. ``cache``: as for
+    :func:`fit_affine_features`."""
+    tracks = _track(previous, current, max_corners, max_side, min_points, cache)
     if isinstance(tracks, CameraFit):
         return None
     a, b, _tracked, _px = tracks

@@ -162,12 +162,6 @@ FOLLOW_MIN_PX = 1.0
 still camera the estimate's noise would otherwise walk it away."""
 
 
-def as_grey(image: np.ndarray) -> np.ndarray:
-    """A grey uint8 copy of a frame (any input :func:`~firesight.learned.runtime.as_rgb`
-    takes: RGB, RGBA, grey)."""
-    return cv2.cvtColor(as_rgb(image), cv2.COLOR_RGB2GRAY)
-
-
 class FireHold:
     """The last verified fire mask, dilated by ``[learned] fire_verifier_hold_radius`` px (a
     square), for the verifier's hysteresis in time (``[learned] fire_verifier_hold``). It is
@@ -185,6 +179,7 @@ class FireHold:
         self.mask: np.ndarray | None = None
         self.age = 0  # frames since self.mask was verified
         self._grey: np.ndarray | None = None  # the previous frame (grey), for follow()
+        self._cache: dict = {}  # its working-size copy, reused by the next fit
 
     def follow(self, image: np.ndarray) -> None:
         """Carry the held region into ``image``'s coordinates by the camera's motion since the
@@ -196,12 +191,12 @@ class FireHold:
         The fit runs only while a region is held."""
         if not self.moves:
             return
-        grey = as_grey(image)
+        grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)  # a Frame's image is RGB
         m, last, self._grey = self.mask, self._grey, grey
         if (m is None or last is None or last.shape != grey.shape or m.shape != grey.shape
                 or not m.any()):
             return
-        shift = fit_shift_features(last, grey, FOLLOW_CORNERS, FOLLOW_SIDE)
+        shift = fit_shift_features(last, grey, FOLLOW_CORNERS, FOLLOW_SIDE, cache=self._cache)
         if shift is None or np.hypot(*shift) < FOLLOW_MIN_PX:
             return  # no fit (a textureless view), or a still camera's noise
         h, w = m.shape
@@ -228,6 +223,7 @@ class FireHold:
         self.mask = None
         self.age = 0
         self._grey = None
+        self._cache.clear()
 
 
 @dataclass(frozen=True)
