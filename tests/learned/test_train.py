@@ -384,3 +384,31 @@ def test_ensemble_and_jobs_below_one_are_refused(capsys: pytest.CaptureFixture[s
             main(["train", "detector", "data", "--out", "x", opt, "0"])
         assert exc.value.code == 2
         assert f"{opt}: must be ≥ 1, got 0" in capsys.readouterr().err
+
+
+def test_min_fill_lets_the_scale_range_shrink_an_item_inside_a_padded_crop() -> None:
+    """An item shrunk below ``min_fill`` × crop is kept near the crop's size by default; with a
+    lower ``min_fill`` it stays small, the rest of the crop ignored (distant-fire sizes)."""
+    from firesight.train.loop import _augment
+
+    img = np.full((100, 100, 3), 200, np.uint8)
+    tgt = np.full((2, 100, 100), POS, np.uint8)
+    sizes = {}
+    for fill in (0.75, 0.2):
+        _, t = _augment(img, tgt, 64, np.random.default_rng(0), (0.25, 0.25), None, fill)
+        sizes[fill] = int((t[0] == POS).sum())
+    assert sizes[0.75] >= 0.85 * 57 * 57  # rescaled to 0.9 × 64 = 58 px a side
+    assert 20 * 20 <= sizes[0.2] <= 26 * 26  # 100 px × 0.25 = 25 px a side
+    _, t = _augment(img, tgt, 64, np.random.default_rng(0), (0.25, 0.25), None, 0.2)
+    assert ((t[0] == POS) | (t[0] == IGNORE)).all()  # the padding is ignored, not background
+
+
+def test_scale_range_and_min_fill_options_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
+    for opt, bad, msg in (("--scale-range", "1.5,0.5", "need 0 < LO ≤ HI"),
+                          ("--scale-range", "0.5", "expected LO,HI"),
+                          ("--min-fill", "0", "must be in (0, 1]"),
+                          ("--min-fill", "1.5", "must be in (0, 1]")):
+        with pytest.raises(SystemExit) as exc:
+            main(["train", "detector", "data", "--out", "x", opt, bad])
+        assert exc.value.code == 2
+        assert msg in capsys.readouterr().err

@@ -43,6 +43,28 @@ def at_least_one(text: str) -> int:
     return v
 
 
+def scale_range(text: str) -> tuple[float, float]:
+    """``LO,HI`` with 0 < LO ≤ HI (argparse refuses anything else with a clear message)."""
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO,HI (two numbers), got {text!r}") from None
+    if not 0 < lo <= hi:
+        raise argparse.ArgumentTypeError(f"need 0 < LO ≤ HI, got {text!r}")
+    return lo, hi
+
+
+def fill_share(text: str) -> float:
+    """A number in (0, 1]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < v <= 1:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {v}")
+    return v
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("data", type=Path, help="labelled data folder (e.g. ../shared/data), read in "
                    "the layouts of docs/evaluation.md")
@@ -82,6 +104,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--positive-crops-max-share", type=float, default=1.0,
                    help="with --positive-crops, only classes whose positives cover at most this "
                    "share of the item are centred on (default 1: any)")
+    p.add_argument("--scale-range", type=scale_range, default=(0.5, 1.5), metavar="LO,HI",
+                   help="random scale of an item before cropping (default 0.5,1.5)")
+    p.add_argument("--min-fill", type=fill_share, default=0.75, metavar="F",
+                   help="a scaled item whose long side is below F × --crop is scaled to 0.9 × "
+                   "--crop instead (default 0.75; lower lets --scale-range shrink flames to "
+                   "distant sizes, the crop padded and its padding ignored)")
     p.add_argument("--source-draw", choices=("uniform", "sqrt"), default="uniform",
                    help="how a source is drawn within its group: uniformly, or ∝ √(its items) "
                    "(default uniform)")

@@ -76,6 +76,10 @@ class TrainConfig:
     pretrain_fraction: float = 0.2
     mine_fraction: float = 0.5
     scale_range: tuple[float, float] = (0.5, 1.5)
+    min_fill: float = 0.75
+    """A scaled item whose long side is below this × ``crop`` is scaled to 0.9 × ``crop``
+    instead (small images stay near the crop's size); lower values let ``scale_range`` shrink
+    flames to distant-fire sizes, the rest of the crop padded and ignored."""
     positive_crops: float = 0.0
     positive_crops_max_share: float = 1.0
     source_draw: str = "uniform"
@@ -130,12 +134,14 @@ def _window_start(n: int, crop: int, rng: np.random.Generator, inside: float | N
 
 def _augment(img: np.ndarray, tgt: np.ndarray, crop: int, rng: np.random.Generator,
              scale_range: tuple[float, float] = (0.6, 1.4),
-             centre: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+             centre: tuple[int, int] | None = None,
+             min_fill: float = 0.75) -> tuple[np.ndarray, np.ndarray]:
     """Scaled, cropped, flipped and jittered copy of an item (module doc); ``centre`` = a
-    (row, column) of the item the window must contain."""
+    (row, column) of the item the window must contain; ``min_fill``:
+    :attr:`TrainConfig.min_fill`."""
     h, w = img.shape[:2]
     s = float(rng.uniform(*scale_range))
-    if max(h, w) * s < crop * 0.75:  # small images (250 px folders): keep them near crop size
+    if max(h, w) * s < crop * min_fill:  # small images (250 px folders): keep them near crop size
         s = crop * 0.9 / max(h, w)
     nh, nw = max(8, round(h * s)), max(8, round(w * s))
     img = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
@@ -312,7 +318,7 @@ class Sampler:
             self.last.append((src.name, k) if src.name in self.negatives else None)
             centre = self._centre(src, k, rng)
             i, t = _augment(it.image, it.target, self.cfg.crop, rng, self.cfg.scale_range,
-                            centre)
+                            centre, self.cfg.min_fill)
             imgs.append(i)
             tgts.append(_half(t))
         x = np.stack(imgs).transpose(0, 3, 1, 2).astype(np.float32) / 255.0
