@@ -16,6 +16,7 @@ from firesight.io.sinks import write_png
 from firesight.learned.runtime import SegmentationModel
 from firesight.methods.registry import make_detector
 from firesight.synth import render_clip
+from firesight.types import Frame
 
 SCHEMA = json.loads(
     (Path(firesight.__file__).parent / "schemas" / "detections.schema.json").read_text())
@@ -54,6 +55,11 @@ def test_detect_cli_with_learned(tmp_path: Path, method: str, kinds: set[str]) -
     for k in range(6):
         m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
         p = seg.probabilities(clip.frames[k]).maps
+        # fire's map as the method sees it: inside the held region, small pieces are rerun
+        # enlarged (fire_verifier_hold_zoom), which can only raise it
+        fire = det.process(Frame(np.asarray(clip.frames[k]), k, k / 25, "clip")).stages["score"]
+        assert (fire >= p["fire"]).all()
+        p["fire"] = fire
         cand = np.zeros(m.shape, bool)
         for c in kinds:
             cand |= p[c] >= thresholds[c]
@@ -95,10 +101,14 @@ def test_detect_cli_with_learned_fire_plume(tmp_path: Path) -> None:
         assert {d["kind"] for d in r["detections"]} <= {"fire", "smoke"}
     fire, plume = SegmentationModel(), SegmentationModel(PLUME_MODEL)
     # the fire candidates' lowest threshold: inside the hold in time
-    low = make_detector("learned-fire-plume").config.learned.fire_verifier_hold_candidate
+    det = make_detector("learned-fire-plume")
+    low = det.config.learned.fire_verifier_hold_candidate
     for k in range(4):
         m = cv2.imread(str(out / "masks" / f"{k + 1:04d}.png"), cv2.IMREAD_GRAYSCALE) > 0
-        cand = fire.probabilities(clip.frames[k], ("fire",)).maps["fire"] >= low
+        # fire's map as the method sees it (the held region's zoom can only raise it)
+        p = det.process(Frame(np.asarray(clip.frames[k]), k, k / 25, "clip")).stages["score"]
+        assert (p >= fire.probabilities(clip.frames[k], ("fire",)).maps["fire"]).all()
+        cand = p >= low
         cand |= plume.probabilities(clip.frames[k], ("smoke",), scale=0.75).maps["smoke"] >= \
             plume.info.thresholds["smoke"]
         assert m.shape == (90, 150) and not (m & ~cand).any()

@@ -66,6 +66,10 @@ class LearnedConfig(Section):
     shifted by the camera's motion between that frame and the one before (tracked corners:
     :func:`~firesight.flow.camera_motion.fit_shift_features`), so on a panning camera it stays
     on the flame.
+    ``fire_verifier_hold_zoom``: inside that held region, each piece of ``p_fire`` ≥ this
+    value of at most ``fire_verifier_hold_zoom_max_area`` px also runs through the network in
+    a window enlarged twice, and the window keeps the maximum of the two maps
+    (:mod:`firesight.learned.zoom`): a small distant flame once verified stays found; 0 = off.
     ``fire_core_threshold``: with a verifier whose candidates are cut below the network's
     threshold, a kept piece holding ≥ ``[blobs] min_area`` pixels of ``p_fire`` ≥ this value
     is cut to them (the pixel mask; which pieces are fire does not change); negative = the
@@ -95,6 +99,8 @@ class LearnedConfig(Section):
     fire_verifier_hold_frames: int = 1
     fire_verifier_hold_candidate: float = 0.0
     fire_verifier_hold_follow: bool = False
+    fire_verifier_hold_zoom: float = 0.0
+    fire_verifier_hold_zoom_max_area: int = 400
     fire_core_threshold: float = -1.0
 
     def check(self) -> None:
@@ -126,6 +132,11 @@ class LearnedConfig(Section):
         self._require(0.0 <= self.fire_verifier_hold_candidate < 1.0,
                       "fire_verifier_hold_candidate",
                       f"must be in [0, 1) (0 = no), got {self.fire_verifier_hold_candidate}")
+        self._require(0.0 <= self.fire_verifier_hold_zoom < 1.0, "fire_verifier_hold_zoom",
+                      f"must be in [0, 1) (0 = off), got {self.fire_verifier_hold_zoom}")
+        self._require(self.fire_verifier_hold_zoom_max_area >= 1,
+                      "fire_verifier_hold_zoom_max_area",
+                      f"must be ≥ 1, got {self.fire_verifier_hold_zoom_max_area}")
         self._require(self.fire_core_threshold < 0 or 0.0 < self.fire_core_threshold < 1,
                       "fire_core_threshold", "must be in (0, 1), or negative for the network "
                       f"file's fire threshold, got {self.fire_core_threshold}")

@@ -43,6 +43,7 @@ from ..flow.camera_motion import fit_shift_features
 from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
 from ..learned.verifier import SECOND_ABOVE, FireVerifier, file_sha256, load_fire_verifier
+from ..learned.zoom import zoom_held
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..pipeline.morphology import opening
 from ..types import Frame, FrameResult
@@ -332,6 +333,19 @@ class LearnedDetector(Detector):
             sw.timings["network/scale2"] = spent[0]
         return out
 
+    def _zoom(self, image, p, sw: Stopwatch):
+        """``[learned] fire_verifier_hold_zoom``: the fire map with the held region's small
+        weak pieces rerun enlarged (:func:`~firesight.learned.zoom.zoom_held`; stage
+        ``network/zoom``, only when a region is held); ``p`` itself otherwise."""
+        lc = self.config.learned
+        held = self.hold.get(p.shape) if lc.fire_verifier_hold_zoom > 0 else None
+        if held is None:
+            return p
+        out = zoom_held(self.model, image, p, held, lc.fire_verifier_hold_zoom,
+                        lc.fire_verifier_hold_zoom_max_area)
+        sw.lap("network/zoom")
+        return out
+
     def _tail(self, kind: str) -> MaskTracker:
         """The shared tail of ``kind``: fire's mask can be limited to its detections
         (``[learned] fire_detected_mask``), and with the verifier it arrives opened; smoke's
@@ -384,6 +398,8 @@ class LearnedDetector(Detector):
             sw.timings["network" + suffix] = times["network"]
             sw.timings["probability" + suffix] = times["probability"]
         self._frames += 1
+        if "fire" in maps and self.verifier is not None:
+            maps["fire"] = self._zoom(frame.image, maps["fire"], sw)
         results = []
         for k in self.kinds:
             p = maps[k]
