@@ -4,14 +4,15 @@ Stages (from :attr:`FrameResult.timings`): ``hold`` (the held region following t
 ``[learned] fire_verifier_hold_follow``), ``network`` (colour conversion, padding, ONNX
 Runtime), ``probability`` (calibration + bilinear resize to the frame), ``threshold``, the
 fire candidate ``verifier`` (on in the ``learned`` preset: its opening, pieces, features,
-trees), then the shared tail ``opening``, ``blobs``, ``tracking``. ``learned-fire-smoke`` runs
-both tails on one network pass; ``learned-plume`` is the distant-plume network alone (at ``[learned]
-plume_input_scale``), ``learned-fire-plume`` both networks (a second pass reports its own
-``network/<kind>`` row). ``learned`` also runs with the two off-by-default scale options where
-they apply: ``[learned] network_max_side = 640`` (sizes above 640 px: the network on the frame
-shrunk to a 640-px long side) and ``network_second_side = 384`` (sizes above 384 px: a second
-run at a 384-px long side, the maps' minimum). Median over the frames; synthetic fire clip
-(:mod:`firesight.synth`).
+trees), then the shared tail ``opening``, ``blobs``, ``tracking``; ``network/zoom`` is the
+held region's ×2 windows (``[learned] fire_verifier_hold_zoom``, on the frames that have a
+held region). ``learned-fire-smoke`` runs both tails on one network pass; ``learned-plume`` is
+the distant-plume network alone (at ``[learned] plume_input_scale``), ``learned-fire-plume``
+both networks (a second pass reports its own ``network/<kind>`` row). ``learned`` also runs
+with the two off-by-default scale options where they apply: ``[learned] network_max_side =
+640`` (sizes above 640 px: the network on the frame shrunk to a 640-px long side) and
+``network_second_side = 384`` (sizes above 384 px: a second run at a 384-px long side, the
+maps' minimum). Median over the frames; synthetic fire clip (:mod:`firesight.synth`).
 """
 
 from __future__ import annotations
@@ -69,7 +70,8 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
             shown += tuple(sorted(s for s in per if s.startswith("network/")))
             for s in shown:
                 t = per.get(s, [0.0])
-                note = "a second network's pass; " if s.startswith("network/") else ""
+                note = ("the held region's ×2 windows, frames with one; " if s == "network/zoom"
+                        else "a second network's pass; " if s.startswith("network/") else "")
                 rows.append(Row(f"  {method}: {s}", f"{w}x{h}", float(np.median(t)) * 1e3,
                                 f"{note}fastest {min(t) * 1e3:.2f} ms"))
     return rows
