@@ -27,6 +27,15 @@ def test_matches_bruteforce_on_random_histograms(seed, levels):
     assert otsu_threshold(img, levels) == otsu_threshold_bruteforce(img, levels)
 
 
+def test_a_symmetric_histogram_resolves_its_tie_to_the_first_maximum():
+    """Levels 0 … 4 with counts 41, 46, 47, 46, 41: σ_b² is the same at thresholds 2 and 3, and
+    the rounding of the cumulative sums must not pick 3 (hypothesis found this one)."""
+    rng = np.random.default_rng(705412)
+    img = rng.integers(0, 5, size=(17, 13)).astype(np.uint16)
+    assert np.bincount(img.ravel()).tolist() == [41, 46, 47, 46, 41]
+    assert otsu_threshold(img, 5) == otsu_threshold_bruteforce(img, 5) == 2
+
+
 def test_matches_opencv(rng):
     for _ in range(20):
         a = rng.normal(rng.uniform(30, 100), 15, 3000)

@@ -34,6 +34,10 @@ def _histogram(image: np.ndarray, levels: int) -> np.ndarray:
     return np.bincount(img.ravel(), minlength=levels).astype(np.float64)
 
 
+TIE = 1e-12
+"""Relative tolerance under which two σ_b² values are a tie (:func:`otsu_threshold`)."""
+
+
 def between_class_variance(hist: np.ndarray) -> np.ndarray:
     """``σ_b²(t)`` for every threshold ``t = 0 … L`` (class 0 = levels ``< t``); 0 where a class
     is empty."""
@@ -56,13 +60,17 @@ def otsu_threshold(image: np.ndarray, levels: int = 256) -> int:
     """Otsu's threshold ``T`` of an integer image on ``[0, levels)``: class 1 is ``image ≥ T``.
 
     Vectorised over all thresholds by cumulative sums. Ties (a plateau of equal σ_b²) resolve to
-    the first maximum. A constant image returns its value + 1 (nothing above the threshold).
+    the first maximum: values within a relative 1e-12 of the largest count as equal, so the
+    rounding of the cumulative sums cannot pick the later of two equal thresholds (a histogram
+    symmetric about a level has two). A constant image returns its value + 1 (nothing above
+    the threshold).
     """
     hist = _histogram(image, levels)
     sb = between_class_variance(hist)
-    if sb.max() <= 0:
+    best = sb.max()
+    if best <= 0:
         return int(np.flatnonzero(hist)[-1]) + 1
-    return int(np.argmax(sb))
+    return int(np.flatnonzero(sb >= best - TIE * best)[0])
 
 
 def otsu_threshold_bruteforce(image: np.ndarray, levels: int = 256) -> int:
