@@ -9,6 +9,14 @@ from types import ModuleType
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# Property tests explore new random examples on every developer run; CI (`.ci/run` sets
+# FIRESIGHT_CI=1) runs the same derandomised examples each time, so a landing is not decided
+# by the draw. A failure found locally becomes a known-answer test.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("FIRESIGHT_CI"):
+    settings.load_profile("ci")
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("FIRESIGHT_DATA", REPO.parent / "shared" / "data"))
