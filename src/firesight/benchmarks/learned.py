@@ -70,8 +70,14 @@ def run(sizes: list[tuple[int, int]], frames: int) -> list[Row]:
             shown += tuple(sorted(s for s in per if s.startswith("network/")))
             for s in shown:
                 t = per.get(s, [0.0])
-                note = ("the held region's ×2 windows, frames with one; " if s == "network/zoom"
-                        else "a second network's pass; " if s.startswith("network/") else "")
+                note = _note(s)
                 rows.append(Row(f"  {method}: {s}", f"{w}x{h}", float(np.median(t)) * 1e3,
                                 f"{note}fastest {min(t) * 1e3:.2f} ms"))
     return rows
+
+
+def _note(stage: str) -> str:
+    """What a stage row's time is, before its fastest frame."""
+    if stage == "network/zoom":
+        return "the held region's ×2 windows, frames with one; "
+    return "a second network's pass; " if stage.startswith("network/") else ""

@@ -298,6 +298,9 @@ class LearnedDetector(Detector):
             self.thresholds["fire"], self.core_threshold = candidate_thresholds(
                 self.config, self.verifier, self.thresholds["fire"])
         self.hold = FireHold(self.config)
+        # the zoom reruns pieces inside the held region: only with a verifier and its hold
+        self.zooms = (self.verifier is not None and self.hold.on
+                      and self.config.learned.fire_verifier_hold_zoom > 0)
         self.upscale_below = self.config.learned.upscale_below
         self.tails = {k: self._tail(k) for k in kinds}
         self.tail = self.tails[self.kind]
@@ -338,7 +341,7 @@ class LearnedDetector(Detector):
         weak pieces rerun enlarged (:func:`~firesight.learned.zoom.zoom_held`; stage
         ``network/zoom``, only when a region is held); ``p`` itself otherwise."""
         lc = self.config.learned
-        held = self.hold.get(p.shape) if lc.fire_verifier_hold_zoom > 0 else None
+        held = self.hold.get(p.shape)
         if held is None:
             return p
         out = zoom_held(self.model, image, p, held, lc.fire_verifier_hold_zoom,
@@ -398,7 +401,7 @@ class LearnedDetector(Detector):
             sw.timings["network" + suffix] = times["network"]
             sw.timings["probability" + suffix] = times["probability"]
         self._frames += 1
-        if "fire" in maps and self.verifier is not None:
+        if self.zooms:
             maps["fire"] = self._zoom(frame.image, maps["fire"], sw)
         results = []
         for k in self.kinds:
