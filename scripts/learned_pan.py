@@ -14,7 +14,8 @@ mask touches the labelled fire (*hit*), the pixel F1 over the clip, the fire-fre
 a detection, the frames from the first fire frame to the first alarm (–: none) and the fire-free
 frames with the alarm raised.
 ``--settings NAME=JSON`` (repeatable) lays a ``[learned]`` table over the method's preset
-(default: the preset alone).
+(default: the preset alone); a key whose value is an object is a section of its own, e.g.
+``'track={"tracker": {"follow_camera": true}}'``.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class ClipScore(NamedTuple):
 def score_clip(method: str, settings: dict, imgs: list[np.ndarray], masks: list[np.ndarray],
                name: str) -> ClipScore:
     """Run ``method`` with ``[learned]`` ``settings`` over one clip's frames in order."""
-    det = make_detector(method, config_from_dict({"learned": settings}) if settings else None)
+    det = make_detector(method, config_from_dict(as_config(settings)) if settings else None)
     fire = found = hit = flagged = free = alarmed_free = 0
     counts = M.Counts()
     labels, alarms = [], []
@@ -69,6 +70,15 @@ def score_clip(method: str, settings: dict, imgs: list[np.ndarray], masks: list[
             alarmed_free += bool(r.alarm)
     return ClipScore(found / max(fire, 1), hit / max(fire, 1), M.f1_score(counts), flagged, free,
                      M.frames_to_first_alarm(labels, alarms), alarmed_free)
+
+
+def as_config(settings: dict) -> dict:
+    """``--settings``'s JSON as a config table: objects are sections, the rest ``[learned]``."""
+    out = {k: v for k, v in settings.items() if isinstance(v, dict)}
+    learned = {k: v for k, v in settings.items() if not isinstance(v, dict)}
+    if learned:
+        out["learned"] = {**out.get("learned", {}), **learned}
+    return out
 
 
 def _settings(text: str) -> tuple[str, dict]:

@@ -9,7 +9,14 @@ import pytest
 
 from firesight.config import Config
 from firesight.config.presets import with_settings
-from firesight.methods.learned import FireHold, LearnedDetector
+from firesight.flow.camera_motion import FrameShift
+from firesight.methods.learned import (
+    FOLLOW_CORNERS,
+    FOLLOW_MIN_PX,
+    FOLLOW_SIDE,
+    FireHold,
+    LearnedDetector,
+)
 from firesight.types import Frame
 
 
@@ -23,10 +30,27 @@ def _view(scene: np.ndarray, x: int, y: int, h: int = 240, w: int = 320) -> np.n
     return np.ascontiguousarray(scene[y:y + h, x:x + w])
 
 
-def _hold(follow: bool) -> FireHold:
-    return FireHold(with_settings(Config(), {"learned": {
-        "fire_verifier_hold": 0.3, "fire_verifier_hold_radius": 0,
-        "fire_verifier_hold_frames": 5, "fire_verifier_hold_follow": follow}}))
+class _Hold:
+    """A :class:`FireHold` and the camera-motion estimate the detector gives it."""
+
+    def __init__(self, follow: bool):
+        self.hold = FireHold(with_settings(Config(), {"learned": {
+            "fire_verifier_hold": 0.3, "fire_verifier_hold_radius": 0,
+            "fire_verifier_hold_frames": 5, "fire_verifier_hold_follow": follow}}))
+        self.motion = FrameShift(FOLLOW_CORNERS, FOLLOW_SIDE, FOLLOW_MIN_PX)
+        self.get, self.update = self.hold.get, self.hold.update
+
+    def follow(self, image: np.ndarray) -> None:
+        self.motion.advance(image)
+        self.hold.follow(self.motion)
+
+    def reset(self) -> None:
+        self.hold.reset()
+        self.motion.reset()
+
+
+def _hold(follow: bool) -> _Hold:
+    return _Hold(follow)
 
 
 def test_the_held_region_moves_with_the_camera_and_stays_without_follow() -> None:
@@ -117,3 +141,27 @@ def test_the_pan_script_scores_a_clip_as_filmed_and_panned(tmp_path, capsys) -> 
     assert m.main([str(tmp_path / "none")]) == 2
     with pytest.raises(SystemExit):
         m.main([str(tmp_path), "--settings", "x=[1]"])
+
+
+def test_the_pan_script_reads_sections_and_learned_keys() -> None:
+    from tests.conftest import load_script
+
+    m = load_script("learned_pan")
+    assert m.as_config({"fire_verifier_hold": 0.2, "tracker": {"follow_camera": True}}) == {
+        "learned": {"fire_verifier_hold": 0.2}, "tracker": {"follow_camera": True}}
+    assert m.as_config({"learned": {"fire_verifier_hold": 0.2}, "fire_verifier_hold_frames": 3}
+                       ) == {"learned": {"fire_verifier_hold": 0.2,
+                                         "fire_verifier_hold_frames": 3}}
+
+
+def test_the_learned_preset_tracks_with_the_detectors_own_motion_estimate() -> None:
+    """One camera-motion fit a frame serves the hold and the tracker: the tails share the
+    detector's estimate (the detector advances it), and only the preset turns tracking on."""
+    from firesight.methods.registry import make_detector
+
+    det = make_detector("learned-fire-smoke")
+    assert det.config.tracker.follow_camera
+    assert det.motion is not None
+    assert all(t.motion is det.motion and not t._own_motion for t in det.tails.values())
+    plain = LearnedDetector(Config(), ("fire",))
+    assert plain.motion is None and plain.tail.motion is None

@@ -46,6 +46,11 @@ class TrackerConfig(Section):
 
     ``group_gap``: blobs whose boxes are within this many pixels of each other are fragments of
     one fire and share a track (its area is their sum); negative = every blob is its own unit.
+    ``follow_camera``: before association, each live track is moved by the camera's motion
+    since its last blob (the median shift of tracked corners,
+    :class:`~firesight.flow.camera_motion.FrameShift`), so a fire keeps its track while the
+    camera pans faster than ``max_distance`` over the frames it is missed; off by default (the
+    thesis's tracker compares positions in image coordinates).
     """
 
     SECTION = "tracker"
@@ -53,6 +58,7 @@ class TrackerConfig(Section):
     max_distance: float = 40.0
     max_missed: int = 10
     group_gap: float = 8.0
+    follow_camera: bool = False
 
 
 @dataclass(frozen=True)

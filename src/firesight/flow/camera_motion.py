@@ -31,8 +31,8 @@ import numpy as np
 from ..errors import InputError
 from .motion_rule import affine_map
 
-__all__ = ["CameraFit", "fit_affine_features", "fit_homography_features", "fit_shift_features",
-           "affine_map"]
+__all__ = ["CameraFit", "FrameShift", "fit_affine_features", "fit_homography_features",
+           "fit_shift_features", "affine_map"]
 
 
 @dataclass(frozen=True)
@@ -143,6 +143,70 @@ def fit_shift_features(
     a, b, _tracked, _px = tracks
     d = np.median(b - a, axis=0)
     return float(d[0]), float(d[1])
+
+
+class FrameShift:
+    """The camera's translation from the previous frame of a stream to the current one
+    (:func:`fit_shift_features`), estimated at most once a frame and only when asked.
+
+    Call :meth:`advance` with every frame, in order; :meth:`get` then gives ``(dx, dy)`` in
+    full-resolution px (the scene point at ``x`` in the previous frame is at ``x + (dx, dy)``
+    now), or None when there is no previous frame of the same size, too few corners were
+    tracked (a textureless view), or the motion is under ``min_px`` (a still camera's noise
+    would otherwise walk whatever follows it away). One instance can serve several users of a
+    frame (the learned hold and the tracker): the fit runs once. Frames are RGB (a
+    :class:`~firesight.types.Frame`'s image), RGBA or grey; a grey frame that is not uint8 is
+    scaled by its own range first."""
+
+    def __init__(self, max_corners: int = 100, max_side: int = 160, min_px: float = 1.0):
+        self.max_corners = max_corners
+        self.max_side = max_side
+        self.min_px = min_px
+        self._grey: np.ndarray | None = None
+        self._last: np.ndarray | None = None
+        self._shift: tuple[float, float] | None = None
+        self._done = False
+        self._cache: dict = {}  # the working-size copy of a frame, reused by the next fit
+
+    def advance(self, image: np.ndarray) -> None:
+        """The stream's next frame (its grey copy is kept; no fit yet)."""
+        self._last, self._grey = self._grey, _grey(image)
+        self._done = False
+
+    @property
+    def shape(self) -> tuple[int, ...] | None:
+        """The current frame's (height, width), or None before the first frame."""
+        return None if self._grey is None else self._grey.shape
+
+    def get(self) -> tuple[float, float] | None:
+        """The shift from the previous frame to the current one (see the class), fitted on the
+        first call after :meth:`advance`."""
+        if not self._done:
+            self._done = True
+            self._shift = None
+            last, grey = self._last, self._grey
+            if last is not None and grey is not None and last.shape == grey.shape:
+                d = fit_shift_features(last, grey, self.max_corners, self.max_side,
+                                       cache=self._cache)
+                if d is not None and np.hypot(*d) >= self.min_px:
+                    self._shift = d
+        return self._shift
+
+    def reset(self) -> None:
+        """Forget the stream (the next frame has no previous one)."""
+        self._grey = self._last = self._shift = None
+        self._done = False
+        self._cache.clear()
+
+
+def _grey(image: np.ndarray) -> np.ndarray:
+    if image.ndim == 3:
+        code = cv2.COLOR_RGBA2GRAY if image.shape[2] == 4 else cv2.COLOR_RGB2GRAY
+        return cv2.cvtColor(image if image.dtype == np.uint8 else _as_u8(image), code)
+    if image.dtype == np.uint8:
+        return image
+    lo, hi = float(image.min()), float(image.max())
+    return np.zeros(image.shape, np.uint8) if hi <= lo else _as_u8((image - lo) / (hi - lo))
 
 
 def _track(previous, current, max_corners, max_side, min_points, cache=None):

@@ -39,7 +39,7 @@ import numpy as np
 
 from ..config import Config
 from ..config.presets import apply_preset
-from ..flow.camera_motion import fit_shift_features
+from ..flow.camera_motion import FrameShift
 from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
 from ..learned.verifier import SECOND_ABOVE, FireVerifier, file_sha256, load_fire_verifier
@@ -179,26 +179,21 @@ class FireHold:
         self.moves = self.on and config.learned.fire_verifier_hold_follow
         self.mask: np.ndarray | None = None
         self.age = 0  # frames since self.mask was verified
-        self._grey: np.ndarray | None = None  # the previous frame (grey), for follow()
-        self._cache: dict = {}  # its working-size copy, reused by the next fit
 
-    def follow(self, image: np.ndarray) -> None:
-        """Carry the held region into ``image``'s coordinates by the camera's motion since the
-        previous frame: the median displacement of tracked corners (a flickering flame's
-        corners are a minority; :func:`~firesight.flow.camera_motion.fit_shift_features`, on
-        the frames at :data:`FOLLOW_SIDE` px), the part moved in from outside the frame not
-        held; no fit (a textureless view) or a motion under :data:`FOLLOW_MIN_PX`: unchanged.
-        Call once per frame, before :meth:`get`; nothing unless ``fire_verifier_hold_follow``.
-        The fit runs only while a region is held."""
-        if not self.moves:
+    def follow(self, motion: FrameShift) -> None:
+        """Carry the held region into the current frame's coordinates by the camera's motion
+        since the previous frame: ``motion`` (advanced to this frame) gives the median
+        displacement of tracked corners (a flickering flame's corners are a minority;
+        :func:`~firesight.flow.camera_motion.fit_shift_features`, on the frames at
+        :data:`FOLLOW_SIDE` px), the part moved in from outside the frame not held; no fit (a
+        textureless view) or a motion under :data:`FOLLOW_MIN_PX`: unchanged. Call once per
+        frame, before :meth:`get`; nothing unless ``fire_verifier_hold_follow``. The fit runs
+        only while a region is held (or when another user of ``motion`` asks for it)."""
+        m = self.mask
+        if not self.moves or m is None or m.shape != motion.shape or not m.any():
             return
-        grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)  # a Frame's image is RGB
-        m, last, self._grey = self.mask, self._grey, grey
-        if (m is None or last is None or last.shape != grey.shape or m.shape != grey.shape
-                or not m.any()):
-            return
-        shift = fit_shift_features(last, grey, FOLLOW_CORNERS, FOLLOW_SIDE, cache=self._cache)
-        if shift is None or np.hypot(*shift) < FOLLOW_MIN_PX:
+        shift = motion.get()
+        if shift is None:
             return  # no fit (a textureless view), or a still camera's noise
         h, w = m.shape
         move = np.float32([[1, 0, shift[0]], [0, 1, shift[1]]])
@@ -223,8 +218,6 @@ class FireHold:
     def reset(self) -> None:
         self.mask = None
         self.age = 0
-        self._grey = None
-        self._cache.clear()
 
 
 @dataclass(frozen=True)
@@ -298,6 +291,11 @@ class LearnedDetector(Detector):
             self.thresholds["fire"], self.core_threshold = candidate_thresholds(
                 self.config, self.verifier, self.thresholds["fire"])
         self.hold = FireHold(self.config)
+        # one camera-motion estimate a frame, for the hold and the tracker
+        follows = self.hold.moves and self.verifier is not None
+        self.motion = (FrameShift(FOLLOW_CORNERS, FOLLOW_SIDE, FOLLOW_MIN_PX)
+                       if follows or self.config.tracker.follow_camera else None)
+        self.follows = follows
         # the zoom reruns pieces inside the held region: only with a verifier and its hold
         self.zooms = (self.verifier is not None and self.hold.on
                       and self.config.learned.fire_verifier_hold_zoom > 0)
@@ -358,9 +356,9 @@ class LearnedDetector(Detector):
         if kind != "smoke":
             return MaskTracker(self.config, kind,  # type: ignore[arg-type]
                                apply_opening=self.verifier is None,
-                               detected_mask=lc.fire_detected_mask)
+                               detected_mask=lc.fire_detected_mask, motion=self.motion)
         return MaskTracker(self.config, "smoke", merge_gap_fraction=lc.smoke_merge_gap_fraction,
-                           min_area_fraction=lc.smoke_min_area_fraction)
+                           min_area_fraction=lc.smoke_min_area_fraction, motion=self.motion)
 
     def reset(self) -> None:
         for t in self.tails.values():
@@ -368,6 +366,8 @@ class LearnedDetector(Detector):
         self._frames = 0
         self._last.clear()
         self.hold.reset()
+        if self.motion is not None:
+            self.motion.reset()
 
     def _maps(self, n: int, ps: NetworkPass, image) -> tuple[dict, dict[str, float]]:
         """The maps of pass ``n`` for this frame: computed, or — between its every-th frames,
@@ -388,8 +388,10 @@ class LearnedDetector(Detector):
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
-        if self.hold.moves and self.verifier is not None:
-            self.hold.follow(frame.image)
+        if self.motion is not None:
+            self.motion.advance(frame.image)
+            if self.follows:
+                self.hold.follow(self.motion)
             sw.lap("hold")
         maps: dict = {}
         for n, ps in enumerate(self.passes):

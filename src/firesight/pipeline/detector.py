@@ -17,6 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..config import Config
+from ..flow.camera_motion import FrameShift
 from ..types import Blob, Detection, Frame, FrameResult, Kind
 from .blobs import label_blobs
 from .morphology import opening
@@ -81,11 +82,16 @@ class MaskTracker:
         True: the returned mask holds only the pixels of blobs that became detections (pieces
         below the minimum area are dropped from it too), so a frame's mask is empty exactly when
         it has no detection. False (the default, every thesis method): the mask after opening.
+    motion:
+        With ``[tracker] follow_camera``, the camera-motion estimate the tracker moves its live
+        tracks by (:class:`~firesight.flow.camera_motion.FrameShift`): a detector that already
+        keeps one gives it here and advances it each frame itself; without it the tail keeps
+        its own. The fit runs only on frames with a live track.
     """
 
     def __init__(self, config: Config, kind: Kind = "fire", apply_opening: bool = True,
                  merge_gap_fraction: float = 0.0, min_area_fraction: float = 0.0,
-                 detected_mask: bool = False):
+                 detected_mask: bool = False, motion: FrameShift | None = None):
         if not (0.0 <= merge_gap_fraction <= 1.0 and 0.0 <= min_area_fraction < 1.0):
             raise ValueError(f"merge_gap_fraction must be in [0, 1] and min_area_fraction in "
                              f"[0, 1), got {merge_gap_fraction}, {min_area_fraction}")
@@ -103,9 +109,14 @@ class MaskTracker:
             window=config.alarm.m,
             group_gap=config.tracker.group_gap,
         )
+        self._own_motion = config.tracker.follow_camera and motion is None
+        self.motion = (FrameShift() if self._own_motion else motion) \
+            if config.tracker.follow_camera else None
 
     def reset(self) -> None:
         self.tracker.reset()
+        if self._own_motion and self.motion is not None:
+            self.motion.reset()
 
     def __call__(
         self,
@@ -143,7 +154,12 @@ class MaskTracker:
         stopwatch.lap("blobs")
         detections = []
         alarm = False
-        for blob, track in self.tracker.update(blobs, frame.index):
+        shift = None
+        if self.motion is not None:
+            if self._own_motion:
+                self.motion.advance(frame.image)
+            shift = self.motion.get() if self.tracker.tracks else None
+        for blob, track in self.tracker.update(blobs, frame.index, shift):
             if self.alarm_logic.check(track):
                 track.alarmed = True
                 alarm = True

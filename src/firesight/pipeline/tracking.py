@@ -5,8 +5,10 @@
 ``max_distance`` pixels; otherwise it starts a new track. Blobs within ``group_gap`` pixels of
 each other are first grouped as fragments of one fire (a flickering flame breaks into pieces) and
 tracked as one unit, so one fire keeps one id. A track unseen for more than
-``max_missed`` frames ends. :class:`AlarmLogic` raises the alarm for a track seen in at least
-``n`` of the last ``m`` frames with an area of at least ``min_area`` pixels.
+``max_missed`` frames ends. Given the camera's motion each frame (``[tracker] follow_camera``),
+a live track is compared at where its last blob has moved to since. :class:`AlarmLogic` raises
+the alarm for a track seen in at least ``n`` of the last ``m`` frames with an area of at least
+``min_area`` pixels.
 """
 
 from __future__ import annotations
@@ -42,7 +44,8 @@ class Track:
     """One fire followed across frames.
 
     ``seen`` holds, for each of the last ``m`` processed frames, whether the track had a blob.
-    ``path`` is the centroid history ``(frame index, x, y)``.
+    ``path`` is the centroid history ``(frame index, x, y)``. ``offset`` is the camera's motion
+    (px) since the frame of ``blob``: where the tracker expects the fire now, relative to it.
     """
 
     id: int
@@ -52,6 +55,7 @@ class Track:
     seen: deque[bool]
     path: list[tuple[int, float, float]] = field(default_factory=list)
     alarmed: bool = False
+    offset: tuple[float, float] = (0.0, 0.0)
 
     @property
     def hits(self) -> int:
@@ -89,13 +93,19 @@ class Tracker:
         """Forget every track; ids keep counting, so an id is never reused by one tracker."""
         self.tracks.clear()
 
-    def update(self, blobs: Sequence[Blob], frame_index: int) -> list[tuple[Blob, Track]]:
+    def update(self, blobs: Sequence[Blob], frame_index: int,
+               shift: tuple[float, float] | None = None) -> list[tuple[Blob, Track]]:
         """Associate this frame's blobs with tracks; ``(blob, track)`` pairs in blob order.
 
         With ``group_gap`` ≥ 0, blobs whose boxes lie within ``group_gap`` pixels of each other
         are first grouped (fragments of one fire) and the group is tracked as one unit: its
-        blobs share the track id, and the track's area is the group's total.
+        blobs share the track id, and the track's area is the group's total. ``shift``: the
+        camera's motion ``(dx, dy)`` since the previous frame (a scene point at ``x`` then is
+        at ``x + (dx, dy)`` now); every live track is first moved by it.
         """
+        if shift is not None:
+            for tr in self.tracks.values():
+                tr.offset = (tr.offset[0] + shift[0], tr.offset[1] + shift[1])
         if self.group_gap < 0 or len(blobs) < 2:
             return self._update_units(list(blobs), [[k] for k in range(len(blobs))],
                                       blobs, frame_index)
@@ -114,14 +124,14 @@ class Tracker:
     def _associate(self, blobs: Sequence[Blob], frame_index: int) -> list[tuple[Blob, Track]]:
         live = list(self.tracks.values())
         pairs: list[tuple[float, int, int]] = []  # (cost, blob idx, track idx)
+        expected = [_moved(tr.blob, tr.offset) for tr in live]
         for bi, blob in enumerate(blobs):
-            for ti, tr in enumerate(live):
-                iou = bbox_iou(blob.bbox, tr.blob.bbox)
+            for ti, (box, (cx, cy)) in enumerate(expected):
+                iou = bbox_iou(blob.bbox, box)
                 if iou >= self.iou_min and iou > 0:
                     pairs.append((1.0 - iou, bi, ti))
                 else:
-                    d = float(np.hypot(blob.centroid[0] - tr.blob.centroid[0],
-                                       blob.centroid[1] - tr.blob.centroid[1]))
+                    d = float(np.hypot(blob.centroid[0] - cx, blob.centroid[1] - cy))
                     if d <= self.max_distance:
                         pairs.append((1.0 + d / (self.max_distance + 1e-9), bi, ti))
         pairs.sort()
@@ -146,11 +156,20 @@ class Tracker:
                 self.tracks[tr.id] = tr
                 self._next_id += 1
             tr.blob = blob
+            tr.offset = (0.0, 0.0)
             tr.last_frame = frame_index
             tr.seen.append(True)
             tr.path.append((frame_index, blob.centroid[0], blob.centroid[1]))
             out.append((blob, tr))
         return out
+
+
+def _moved(blob: Blob, offset: tuple[float, float]) -> tuple[BBox, tuple[float, float]]:
+    """``blob``'s box and centroid moved by ``offset`` (the box may leave the frame)."""
+    (x, y, w, h), (cx, cy), (dx, dy) = blob.bbox, blob.centroid, offset
+    if dx == 0.0 and dy == 0.0:
+        return blob.bbox, blob.centroid
+    return (x + dx, y + dy, w, h), (cx + dx, cy + dy)  # type: ignore[return-value]
 
 
 def group_blobs(blobs: Sequence[Blob], gap: float) -> list[list[int]]:
