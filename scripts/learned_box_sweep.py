@@ -5,11 +5,12 @@ and minimum area (both relative to the frame), scored as ``firesight eval`` scor
         ../shared/data/visible-fire-boxes/roboflow-fire8 --kind smoke \\
         --gaps 0.13,0.2,0.33,0.5 --areas 0,0.0005,0.001,0.002,0.004
 
-The network runs once per image (the shipped model unless ``--model``); every setting then goes
-through the method's own tail (:class:`~firesight.pipeline.detector.MaskTracker` with the
-``learned`` preset's opening and ``[blobs]`` values, each image a fresh track, as still photos
-are) and :func:`~firesight.eval.metrics.match_boxes`. One line per setting: box hit rate and false
-boxes per image per source, and the same pooled. The `learned` preset's smoke grouping
+The network runs once per image as the method runs it on a still (the shipped model unless
+``--model``; with the preset's second scale on stills, ``[learned] still_second_side``). Every
+setting then goes through the method's own tail (:class:`~firesight.pipeline.detector.MaskTracker`
+with the ``learned`` preset's opening and ``[blobs]`` values, each image a fresh track, as still
+photos are) and :func:`~firesight.eval.metrics.match_boxes`. One line per setting: box hit rate
+and false boxes per image per source, and the same pooled. The `learned` preset's smoke grouping
 (docs/learned.md, "Smoke boxes") was chosen with this sweep on roboflow-fire8: the largest hit
 rate with at most 0.3 false boxes per image.
 """
@@ -30,6 +31,7 @@ from firesight.eval.datasets import open_dataset
 from firesight.eval.datasets.base import Sample
 from firesight.eval.metrics import match_boxes
 from firesight.learned.runtime import SegmentationModel
+from firesight.methods.learned import NetworkPass
 from firesight.pipeline.detector import MaskTracker, Stopwatch
 from firesight.types import Frame
 
@@ -70,9 +72,13 @@ def main(argv: list[str] | None = None) -> int:
 
     model = SegmentationModel(args.model)
     config = apply_preset(Config(), "learned")
+    lc = config.learned
+    network = NetworkPass(model, (args.kind,), second_side=lc.network_second_side,
+                          second_combine=lc.network_second_combine,
+                          still_second_side=lc.still_second_side)
     maps: dict[str, list[tuple[np.ndarray, np.ndarray, tuple]]] = {}
     for dataset, s in box_samples(args.data, args.kind, args.step):
-        p = model.probabilities(s.image, (args.kind,)).maps[args.kind]
+        p = network.run(s.image, True, lc.upscale_below).maps[args.kind]  # a still
         maps.setdefault(dataset, []).append((s.image, p, s.label.boxes))
     if not maps:
         print(f"no {args.kind} box labels in {', '.join(map(str, args.data))}", file=sys.stderr)

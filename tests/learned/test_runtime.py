@@ -243,6 +243,37 @@ def test_network_second_side_combines_the_frame_at_two_scales(how: str) -> None:
             config_from_dict({"learned": bad})
 
 
+@pytest.mark.parametrize("how", ["min", "mean"])
+def test_still_second_side_runs_twice_on_a_sources_first_frame_only(how: str) -> None:
+    """``[learned] still_second_side``: the first frame after a reset (a still, a video's first
+    frame) gets the two-scale map of ``network_second_side``; the frames after it one run, and
+    a reset makes the next frame a first frame again. ``network_second_side`` takes
+    precedence: with it every frame runs twice."""
+    from firesight.config import config_from_dict
+    from firesight.errors import ConfigError
+
+    img = np.random.default_rng(13).integers(0, 256, (90, 160, 3), dtype=np.uint8)
+    seg = make_detector("learned").model
+    a = seg.probabilities(img, ("fire",)).maps["fire"]
+    b = seg.probabilities(img, ("fire",), max_side=80).maps["fire"]
+    two = np.minimum(a, b) if how == "min" else 0.5 * (a + b)
+    det = make_detector("learned", config_from_dict({"learned": {
+        "still_second_side": 80, "network_second_combine": how}}))
+    maps = [det.process(Frame(img, k, k / 25, f"{k}")).stages["score"] for k in range(3)]
+    assert np.allclose(maps[0], two, atol=1e-6) and not np.allclose(two, a)
+    assert all(np.allclose(m, a) for m in maps[1:])
+    det.reset()
+    assert np.allclose(det.process(Frame(img, 0, 0.0, "0")).stages["score"], two, atol=1e-6)
+    both = make_detector("learned", config_from_dict({"learned": {
+        "still_second_side": 120, "network_second_side": 80, "network_second_combine": how}}))
+    for k in range(2):
+        got = both.process(Frame(img, k, k / 25, f"{k}")).stages["score"]
+        assert np.allclose(got, two, atol=1e-6)
+    assert np.allclose(_score(img, still_second_side=160), a)  # not above the side: one run
+    with pytest.raises(ConfigError, match="still_second_side"):
+        config_from_dict({"learned": {"still_second_side": 8}})
+
+
 def test_learned_preset_merges_fragments_unless_the_user_says_otherwise() -> None:
     from firesight.config import config_from_dict
 

@@ -31,6 +31,11 @@ class LearnedConfig(Section):
     that network shrunk to it, and each class's map is the per-pixel ``network_second_combine``
     of the two runs: ``"min"`` (a pixel is fire only where both scales call it fire: look-alikes
     that fire at one scale drop out) or ``"mean"``; 0 = one run.
+    ``still_second_side``: the same second run, but only on a frame with no frame before it —
+    a still (the harness and ``firesight detect --stills`` reset the detector before each) or
+    a video's first frame — so a video keeps one run a frame (its time cues take the second
+    run's place) and a photo gets the look-alike check; 0 = off. ``network_second_side``, when
+    set, applies to every frame and takes precedence. Combined by ``network_second_combine``.
     ``smoke_merge_gap_fraction`` / ``smoke_min_area_fraction``: the smoke tail's blob grouping
     relative to the frame (:class:`~firesight.pipeline.detector.MaskTracker`): smoke pieces
     at most this fraction of the frame's long side apart are one detection, and a smoke
@@ -86,6 +91,7 @@ class LearnedConfig(Section):
     network_max_side: int = 0
     network_second_side: int = 0
     network_second_combine: str = "min"
+    still_second_side: int = 0
     smoke_merge_gap_fraction: float = 0.0
     smoke_min_area_fraction: float = 0.0
     fire_detected_mask: bool = False
@@ -118,6 +124,9 @@ class LearnedConfig(Section):
         self._require(self.network_second_side == 0 or self.network_second_side >= 16,
                       "network_second_side",
                       f"must be 0 (off) or ≥ 16, got {self.network_second_side}")
+        self._require(self.still_second_side == 0 or self.still_second_side >= 16,
+                      "still_second_side",
+                      f"must be 0 (off) or ≥ 16, got {self.still_second_side}")
         self._require(self.network_second_combine in ("min", "mean"), "network_second_combine",
                       f'must be "min" or "mean", got {self.network_second_combine!r}')
         self._require(self.plume_every >= 1, "plume_every",

@@ -236,6 +236,19 @@ class NetworkPass:
     """A frame whose long side is above this also runs shrunk to it, and the two maps are
     combined by ``second_combine`` (:func:`combine_scales`); 0 = one run."""
     second_combine: str = "min"
+    still_second_side: int = 0
+    """As ``second_side``, on a source's first frame only (a still, or a video's first frame)."""
+
+    def run(self, image, first: bool, upscale_below: int = 0) -> Probabilities:
+        """The maps of ``image``: one network run, and the second scale's where it applies
+        (``first``: the frame has no frame before it)."""
+        probs = self.model.probabilities(image, self.kinds, scale=self.input_scale,
+                                         upscale_below=upscale_below, max_side=self.max_side)
+        side = self.second_side or (self.still_second_side if first else 0)
+        if side and max(image.shape[:2]) * self.input_scale > side:
+            probs = combine_scales(probs, self.model.probabilities(
+                image, self.kinds, scale=self.input_scale, max_side=side), self.second_combine)
+        return probs
 
 
 def combine_scales(a: Probabilities, b: Probabilities, how: str) -> Probabilities:
@@ -275,7 +288,9 @@ class LearnedDetector(Detector):
                                            max_side=self.config.learned.network_max_side,
                                            second_side=self.config.learned.network_second_side,
                                            second_combine=(
-                                               self.config.learned.network_second_combine)))
+                                               self.config.learned.network_second_combine),
+                                           still_second_side=(
+                                               self.config.learned.still_second_side)))
             self.thresholds.update(th)
         if plume_model and "smoke" in kinds:
             model, th = configured_model(self.config, ("smoke",), plume_model, threads)
@@ -376,13 +391,7 @@ class LearnedDetector(Detector):
         if (ps.every > 1 and last is not None and self._frames % ps.every
                 and next(iter(last.values())).shape == image.shape[:2]):
             return last, {"network": 0.0, "probability": 0.0}
-        probs = ps.model.probabilities(image, ps.kinds, scale=ps.input_scale,
-                                       upscale_below=self.upscale_below,
-                                       max_side=ps.max_side)
-        if ps.second_side and max(image.shape[:2]) * ps.input_scale > ps.second_side:
-            probs = combine_scales(probs, ps.model.probabilities(
-                image, ps.kinds, scale=ps.input_scale, max_side=ps.second_side),
-                ps.second_combine)
+        probs = ps.run(image, self._frames == 0, self.upscale_below)
         self._last[n] = probs.maps
         return probs.maps, probs.timings
 
