@@ -498,3 +498,39 @@ def test_the_core_threshold_is_the_networks_unless_set(tmp_path: Path) -> None:
     assert LearnedDetector(low, ("fire",)).core_threshold is None
     with pytest.raises(Exception, match="fire_core_threshold"):
         with_settings(Config(), {"learned": {"fire_core_threshold": 1.5}})
+
+
+def test_still_side_gives_stills_the_methods_still_map_and_video_frames_one_run(
+        tmp_path: Path) -> None:
+    """``collect(still_side=…)`` (``firesight train fire-verifier --still-side``): the pieces of
+    still images come from the map method ``learned`` gives a still with ``[learned]
+    still_second_side`` (two runs, combined), those of video frames from one run, as the
+    method runs a video's frames after the first."""
+    from firesight.learned.runtime import SegmentationModel
+    from firesight.synth import render_clip
+    from firesight.train.fire_verifier import collect
+
+    root = tmp_path / "data"
+    clip = render_clip(12)
+    frames = [np.asarray(f) for f in clip.frames]
+    for k in range(6, 12):
+        _write(root / "image-labels" / "photos" / ("fire" if k % 2 else "normal") / f"{k}.png",
+               frames[k])
+    d = root / "visible-fire-video" / "clip-a"
+    (d / "masks").mkdir(parents=True)
+    for j, k in enumerate(range(6, 12)):
+        _write(d / "frames" / f"{j + 1:04d}.png", frames[k])
+        cv2.imwrite(str(d / "masks" / f"{j + 1:04d}.png"),
+                    (np.asarray(clip.masks[k]) > 0).astype(np.uint8) * 255)
+    model = SegmentationModel(DEFAULT_MODEL)
+    side = max(frames[0].shape[:2]) // 2
+    runs = {s: collect(root, model, ["image-labels/*", "visible-fire-video/*"], frame_step=1,
+                       progress=False, still_side=s) for s in (0, side)}
+
+    def rows(data, source):
+        return np.array([x for x, s in zip(data.x, data.source, strict=True) if s == source])
+
+    video = "visible-fire-video/clip-a"
+    assert np.array_equal(rows(runs[0], video), rows(runs[side], video))
+    a, b = rows(runs[0], "image-labels/photos"), rows(runs[side], "image-labels/photos")
+    assert len(a) and (a.shape != b.shape or not np.allclose(a, b))

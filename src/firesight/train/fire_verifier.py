@@ -44,7 +44,7 @@ import numpy as np
 from ..config import Config
 from ..learned.runtime import SegmentationModel
 from ..learned.verifier import FEATURES, candidate_features, candidate_pieces, has_core
-from ..methods.learned import second_scale
+from ..methods.learned import NetworkPass, second_scale
 from ..pipeline.morphology import opening
 from .data import load_sources
 from .validate import fit_temperature as _fit_logit_temperature
@@ -55,6 +55,10 @@ __all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "fit_tem
 HYPER = {"max_iter": 300, "learning_rate": 0.05, "max_leaf_nodes": 15,
          "l2_regularization": 1.0}
 """scikit-learn ``HistGradientBoostingClassifier`` settings (no early stopping: deterministic)."""
+
+VIDEO_LAYOUTS = frozenset({"frame-masks", "furg-xml"})
+"""Training layouts whose items are video frames (method ``learned`` runs a video's frames
+after the first once each; every other layout is read as stills, as the harness reads it)."""
 
 GRID = tuple(round(0.05 * k, 2) for k in range(1, 20))
 """Thresholds tried by :func:`choose_threshold` (0.05 … 0.95)."""
@@ -111,15 +115,22 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
             config: Config | None = None, frame_step: int = 3,
             split_events: Sequence[str] = (), exclude: Sequence[str] = (),
             progress: bool = True, candidate_threshold: float = CANDIDATE_THRESHOLD,
-            second_side: int = 0, max_side: int = 640) -> PieceData:
+            second_side: int = 0, max_side: int = 640, still_side: int = 0,
+            still_combine: str = "mean") -> PieceData:
     """The candidate pieces (at ``candidate_threshold``) of the sources matching ``include`` and
     not ``exclude``, and what the network alone (at its own threshold) finds (module
     docstring). ``second_side`` > 0: the features of a two-scale verifier (:data:`SECOND`, the
     network's map on the image shrunk to that long side; the runtime's
     :func:`firesight.methods.learned.second_scale`). Images are read with the long side at
-    most ``max_side`` px (0 = at their own size, as the harness reads them)."""
+    most ``max_side`` px (0 = at their own size, as the harness reads them). ``still_side`` >
+    0: the images of still sources (every layout but video frames, :data:`VIDEO_LAYOUTS`) get
+    the map method ``learned`` gives a still with ``[learned] still_second_side`` = that side
+    (the two runs combined by ``still_combine``); video frames get one run, as after a video's
+    first frame."""
     cfg = config or Config()
     th = model.info.thresholds["fire"]
+    still = NetworkPass(model, ("fire",), second_combine=still_combine,
+                        still_second_side=still_side)
     out = PieceData()
     t0 = time.perf_counter()
     for src in load_sources(root, list(include), list(exclude), max_side=max_side or 1 << 30,
@@ -127,7 +138,7 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
         for it in src.items:
             fire = it.target[0]
             is_fire = ((fire == 1) | (fire == 2)).ravel()
-            p = model.probabilities(it.image, ("fire",)).maps["fire"]
+            p = still.run(it.image, src.layout not in VIDEO_LAYOUTS).maps["fire"]
             n, labels, stats, big = _pieces(p, candidate_threshold, cfg)
             if th != candidate_threshold:
                 rn, rlabels, _, rbig = _pieces(p, th, cfg)

@@ -72,6 +72,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-side", type=int, default=640, metavar="PX",
                    help="read images with the long side at most this many px (default 640; 0 "
                    "= at their own size, as `firesight eval` and `firesight detect` read them)")
+    p.add_argument("--still-side", type=int, default=0, metavar="PX",
+                   help="still images get the map method `learned` gives a still with "
+                   "[learned] still_second_side = PX: also run shrunk to this long side and "
+                   "the two maps combined; video frames get one run, as after a video's first "
+                   "frame (default 0: one run everywhere; 384 measured and not shipped: "
+                   "docs/learned.md, \"The second scale on stills only\")")
+    p.add_argument("--still-combine", choices=("min", "mean"), default="mean",
+                   help="how those two maps are combined (default mean, as the preset's "
+                   "[learned] network_second_combine)")
     p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
 
 
@@ -109,10 +118,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--max-side", f"must be ≥ 0 (0 = own size), got {args.max_side}")
     if args.second_side < 0:
         raise InputError("--second-side", f"must be ≥ 0 (0 = one scale), got {args.second_side}")
+    if args.still_side < 0:
+        raise InputError("--still-side", f"must be ≥ 0 (0 = one run), got {args.still_side}")
+    stills = ({"still_side": args.still_side, "still_combine": args.still_combine}
+              if args.still_side else {})
     # a validation source is never trained on, whatever --train matches (excluded when read)
     tr = collect(args.data, model, train, frame_step=args.frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, exclude=val, candidate_threshold=cth,
-                 second_side=args.second_side, max_side=args.max_side)
+                 second_side=args.second_side, max_side=args.max_side, **stills)
     x, y, _, src, _ = tr.arrays()
     use = y >= 0
     if use.sum() == 0 or len(set(y[use])) < 2:
@@ -122,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
     trees = TreeEnsemble.from_sklearn(clf)
     va = collect(args.data, model, val, frame_step=args.val_frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth,
-                 second_side=args.second_side, max_side=args.max_side)
+                 second_side=args.second_side, max_side=args.max_side, **stills)
     xv, yv, _, _, _ = va.arrays()
     pv = trees.predict_proba(xv)
     threshold, scores = choose_threshold(va, pv, args.keep)
@@ -138,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
         "val_frame_step": args.val_frame_step,
         "candidate_threshold": cth, "second_side": args.second_side,
-        "max_side": args.max_side,
+        "max_side": args.max_side, **stills,
         "network_threshold": model.info.thresholds["fire"],
         "training": train_counts, "validation": {"before": before, "at_threshold": scores},
         "seconds": round(seconds, 1),
@@ -179,6 +192,10 @@ def _card_md(ver, card: dict) -> str:
             f"{ver.second_side}-px long side (frames not above it: their own map); method "
             "`learned` runs that pass on frames with candidate pieces.", ""]
            if ver.second_side else []),
+         *([f"Its pieces are those of the maps method `learned` gives: on still images the "
+            f"{m['still_combine']} of the network's run at the image's size and at a "
+            f"{m['still_side']}-px long side (`[learned] still_second_side`), on video frames "
+            "one run.", ""] if m.get("still_side") else []),
          f"Command: `{m['command']}` ({m['seconds'] / 60:.1f} min on {m['machine']}).", "",
          "## Protocol", "",
          f"Candidates: the pieces of the network's fire mask at **p ≥ "
