@@ -270,6 +270,13 @@ def test_still_second_side_runs_twice_on_a_sources_first_frame_only(how: str) ->
         got = both.process(Frame(img, k, k / 25, f"{k}")).stages["score"]
         assert np.allclose(got, two, atol=1e-6)
     assert np.allclose(_score(img, still_second_side=160), a)  # not above the side: one run
+    # the fire map only: smoke keeps its one run (learned-smoke, learned-fire-smoke)
+    smoke = seg.probabilities(img, ("smoke",)).maps["smoke"]
+    cfg = config_from_dict({"learned": {"still_second_side": 80, "network_second_combine": how}})
+    fs = make_detector("learned-fire-smoke", cfg).process(Frame(img, 0, 0.0, "0"))
+    assert np.allclose(fs.stages["score"], two, atol=1e-6)
+    only = make_detector("learned-smoke", cfg).process(Frame(img, 0, 0.0, "0"))
+    assert np.allclose(only.stages["score"], smoke)
     with pytest.raises(ConfigError, match="still_second_side"):
         config_from_dict({"learned": {"still_second_side": 8}})
 

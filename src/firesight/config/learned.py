@@ -31,7 +31,8 @@ class LearnedConfig(Section):
     that network shrunk to it, and each class's map is the per-pixel ``network_second_combine``
     of the two runs: ``"min"`` (a pixel is fire only where both scales call it fire: look-alikes
     that fire at one scale drop out) or ``"mean"``; 0 = one run.
-    ``still_second_side``: the same second run, but only on a frame with no frame before it —
+    ``still_second_side``: the same second run, for the fire map only (the smoke boxes of
+    stills lose from it), and only on a frame with no frame before it —
     a still (the harness and ``firesight detect --stills`` reset the detector before each) or
     a video's first frame — so a video keeps one run a frame (its time cues take the second
     run's place) and a photo gets the look-alike check; 0 = off. ``network_second_side``, when

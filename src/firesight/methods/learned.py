@@ -237,27 +237,30 @@ class NetworkPass:
     combined by ``second_combine`` (:func:`combine_scales`); 0 = one run."""
     second_combine: str = "min"
     still_second_side: int = 0
-    """As ``second_side``, on a source's first frame only (a still, or a video's first frame)."""
+    """As ``second_side``, on a source's first frame only (a still, or a video's first frame),
+    and for the fire map only (the smoke boxes of stills lose from it)."""
 
     def run(self, image, first: bool, upscale_below: int = 0) -> Probabilities:
         """The maps of ``image``: one network run, and the second scale's where it applies
         (``first``: the frame has no frame before it)."""
         probs = self.model.probabilities(image, self.kinds, scale=self.input_scale,
                                          upscale_below=upscale_below, max_side=self.max_side)
-        side = self.second_side or (self.still_second_side if first else 0)
+        side, kinds = self.second_side, self.kinds
+        if not side and first and "fire" in self.kinds:
+            side, kinds = self.still_second_side, ("fire",)
         if side and max(image.shape[:2]) * self.input_scale > side:
             probs = combine_scales(probs, self.model.probabilities(
-                image, self.kinds, scale=self.input_scale, max_side=side), self.second_combine)
+                image, kinds, scale=self.input_scale, max_side=side), self.second_combine)
         return probs
 
 
 def combine_scales(a: Probabilities, b: Probabilities, how: str) -> Probabilities:
     """The maps of two runs of one network on the same frame at two scales, per pixel: their
-    minimum (``"min"``: fire only where both scales see it) or mean (``"mean"``); the stage
-    times add up."""
+    minimum (``"min"``: fire only where both scales see it) or mean (``"mean"``); a class the
+    second run does not give keeps the first run's map; the stage times add up."""
     f = np.minimum if how == "min" else (lambda x, y: 0.5 * (x + y))
-    return Probabilities({k: f(a.maps[k], b.maps[k]).astype(np.float32, copy=False)
-                          for k in a.maps},
+    return Probabilities({k: (f(a.maps[k], b.maps[k]).astype(np.float32, copy=False)
+                              if k in b.maps else a.maps[k]) for k in a.maps},
                          {k: a.timings[k] + b.timings.get(k, 0.0) for k in a.timings})
 
 
