@@ -148,3 +148,24 @@ def test_batch_on_the_cluster(data: Path, tmp_path: Path, cluster) -> None:
     for name in ("clip-01", "clip-02", "clip-03"):
         assert (out / name / "detections.jsonl").read_text() == \
             (serial / name / "detections.jsonl").read_text()
+
+
+def test_learned_on_smoke_labels_is_scored_with_its_smoke_methods(tmp_path: Path) -> None:
+    """``--methods learned`` on smoke labels: the clip is scored by ``learned-smoke`` and
+    ``learned-plume`` (registry ``COMPANIONS``), each under its own name, and the left-out
+    pair says so; a companion asked for anyway is planned once; fire clips get ``learned``
+    only."""
+    fx.image_masks(tmp_path)  # smoke labels: smoke-masks/set
+    fx.visible_fire_video(tmp_path / "fire", clips=1, n=4)
+    smoke = open_dataset(tmp_path / "smoke-masks", target="smoke").clips
+    fire = open_dataset(tmp_path / "fire", target="fire").clips  # (tmp_path's name has "smoke")
+    assert {c.target for c in smoke} == {"smoke"} and {c.target for c in fire} == {"fire"}
+    tasks, skipped = plan_tasks([*smoke, *fire], ["learned"])
+    assert sorted((t.method, t.clip.target) for t in tasks) == [
+        ("learned", "fire"), ("learned-plume", "smoke"), ("learned-smoke", "smoke")]
+    assert any("scored with its smoke methods learned-smoke, learned-plume" in i.problem
+               for i in skipped)
+    tasks, _ = plan_tasks(smoke, ["learned", "learned-smoke"])
+    assert sorted(t.method for t in tasks) == ["learned-plume", "learned-smoke"]
+    tasks, skipped = plan_tasks(smoke, ["rule:rgb"])  # no companions: left out as before
+    assert tasks == [] and "labels are smoke" in skipped[0].problem

@@ -94,8 +94,9 @@ def evaluate(args: argparse.Namespace) -> int:
     results, failures, info = run_tasks(
         tasks, args.out, scheduler=args.scheduler, workers=args.workers, retries=args.retries,
         progress=not args.no_progress, resume=not args.no_resume)
+    scored = list(dict.fromkeys([*methods, *(t.method for t in tasks)]))  # + companions
     doc = build_metrics(results, failures, not_applicable, ds.issues, info,
-                        str(args.dataset), methods)
+                        str(args.dataset), scored)
     command = "firesight " + " ".join(shlex.quote(a) for a in sys.argv[1:]) \
         if Path(sys.argv[0]).name == "firesight" else ""
     paths = write_report(args.out, results, doc, command)

@@ -132,49 +132,75 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
 
     A method applies to a clip when its detection kind equals the clip's target (fire/smoke) and
     the clip has the plane the method reads (thermal methods need thermal images; fusion
-    methods need both). With ``masks_out`` the tasks also write their predicted masks to
+    methods need both). A method whose kind is not the clip's target but that has
+    :data:`~firesight.methods.registry.COMPANIONS` for it (``learned`` on smoke labels) has the
+    clip scored by those instead, each under its own name, unless they were asked for anyway;
+    the left-out pair says so. With ``masks_out`` the tasks also write their predicted masks to
     ``masks_out/masks/<method>/<dataset>/<clip>/``.
     """
-    from ..methods.registry import make_detector
-    from .scoring import method_profile
+    from ..methods.registry import COMPANIONS
 
     config = config or Config()
     tasks: list[Task] = []
     skipped: list[Issue] = []
+    extra: dict[str, list[Clip]] = {}  # companion → the clips it scores, in order
     for m in methods:
-        try:
-            prof = method_profile(m, make_detector(m, config))
-        except MethodError:
-            raise  # an unknown name is the user's mistake, not an inapplicable method
-        except FiresightError as exc:  # e.g. fusion without a calibration file
-            skipped.append(Issue(f"{m} × all clips", f"method cannot run with this config: {exc}"))
-            continue
-        for c in clips:
-            if prof.kind != c.target:
-                skipped.append(Issue(f"{m} × {c.key}", f"method detects {prof.kind}, "
-                                     f"labels are {c.target}"))
-                continue
-            if prof.modality == "thermal":
-                plane: Plane = "thermal"
-                ok = "thermal" in c.planes
-            elif prof.modality == "fusion":
-                plane = "visible"
-                ok = "visible" in c.planes and "thermal" in c.planes
-            else:
-                plane = "visible"
-                ok = "visible" in c.planes
-            if not ok:
-                skipped.append(Issue(f"{m} × {c.key}", f"{prof.modality} method, clip has "
-                                     f"{'+'.join(c.planes)} images"))
-                continue
-            if len(c) == 0:
-                skipped.append(Issue(f"{m} × {c.key}", "clip has no readable items"))
-                continue
-            t = Task(m, c, plane, config, max_frames)
-            if masks_out is not None:
-                t = Task(m, c, plane, config, max_frames, str(t.masks_path(masks_out)))
-            tasks.append(t)
+        plan = _plan_method(m, clips, config, max_frames, masks_out, tasks, skipped)
+        for c in plan:  # clips whose target is not m's kind
+            others = [o for o in COMPANIONS.get(m, {}).get(c.target, ()) if o not in methods]
+            reason = f"method detects {'fire' if c.target == 'smoke' else 'smoke'}, " \
+                     f"labels are {c.target}"
+            if others:
+                reason += f"; scored with its {c.target} methods {', '.join(others)}"
+                for o in others:
+                    if all(c is not x for x in extra.setdefault(o, [])):
+                        extra[o].append(c)
+            skipped.append(Issue(f"{m} × {c.key}", reason))
+    for o, cs in extra.items():
+        _plan_method(o, cs, config, max_frames, masks_out, tasks, skipped)
     return tasks, skipped
+
+
+def _plan_method(m: str, clips: Sequence[Clip], config: Config, max_frames: int | None,
+                 masks_out: Path | None, tasks: list[Task], skipped: list[Issue]) -> list[Clip]:
+    """:func:`plan_tasks` for one method: its tasks and left-out pairs are appended; returns
+    the clips left out because their target is not the method's kind (for its companions)."""
+    from ..methods.registry import make_detector
+    from .scoring import method_profile
+
+    try:
+        prof = method_profile(m, make_detector(m, config))
+    except MethodError:
+        raise  # an unknown name is the user's mistake, not an inapplicable method
+    except FiresightError as exc:  # e.g. fusion without a calibration file
+        skipped.append(Issue(f"{m} × all clips", f"method cannot run with this config: {exc}"))
+        return []
+    other_kind: list[Clip] = []
+    for c in clips:
+        if prof.kind != c.target:
+            other_kind.append(c)
+            continue
+        if prof.modality == "thermal":
+            plane: Plane = "thermal"
+            ok = "thermal" in c.planes
+        elif prof.modality == "fusion":
+            plane = "visible"
+            ok = "visible" in c.planes and "thermal" in c.planes
+        else:
+            plane = "visible"
+            ok = "visible" in c.planes
+        if not ok:
+            skipped.append(Issue(f"{m} × {c.key}", f"{prof.modality} method, clip has "
+                                 f"{'+'.join(c.planes)} images"))
+            continue
+        if len(c) == 0:
+            skipped.append(Issue(f"{m} × {c.key}", "clip has no readable items"))
+            continue
+        t = Task(m, c, plane, config, max_frames)
+        if masks_out is not None:
+            t = Task(m, c, plane, config, max_frames, str(t.masks_path(masks_out)))
+        tasks.append(t)
+    return other_kind
 
 
 PROGRESS_TOPIC = "firesight-eval-progress"

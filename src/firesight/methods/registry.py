@@ -15,7 +15,7 @@ from ..config import Config
 from ..errors import MethodError
 from ..pipeline.detector import Detector
 
-__all__ = ["METHODS", "make_detector", "method_names", "register_method"]
+__all__ = ["COMPANIONS", "METHODS", "make_detector", "method_names", "register_method"]
 
 METHODS: dict[str, str] = {
     "colour": "firesight.methods.colour:ColourDetector",
@@ -38,6 +38,13 @@ METHODS: dict[str, str] = {
     "learned-motion": "firesight.methods.learned_motion:learned_motion",
 }
 """Method name → ``"module:factory"``; the factory takes a :class:`Config`."""
+
+COMPANIONS: dict[str, dict[str, tuple[str, ...]]] = {
+    "learned": {"smoke": ("learned-smoke", "learned-plume")},
+}
+"""A method's siblings for the other detection kind: ``firesight eval --methods learned`` scores
+smoke labels with the shared network's smoke channel and with the distant-plume network, each
+under its own name (:func:`firesight.eval.runner.plan_tasks`)."""
 
 _FACTORIES: dict[str, Callable[[Config], Detector]] = {}
 
