@@ -283,17 +283,24 @@ def _write(path: Path, rgb: np.ndarray) -> None:
     cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
 
 
-def test_train_fire_verifier_cli_end_to_end(tmp_path: Path) -> None:
+def _photos(root: Path) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """A synthetic clip's frames and masks; frames 6–11 (the shipped network finds the fire
+    from frame 6 on) written to ``root/image-labels/photos`` as fire photos and as the same
+    kind of scene labelled flame-free (a stand-in for look-alikes: both classes of piece must
+    occur)."""
     from firesight.synth import render_clip
 
-    root = tmp_path / "data"
-    clip = render_clip(12)  # the shipped network finds its fire from frame 6 on
+    clip = render_clip(12)
     frames = [np.asarray(f) for f in clip.frames]
-    masks = [np.asarray(m) for m in clip.masks]
-    for k in range(6, 12):  # fire photos, and the same kind of scene labelled flame-free (a
-        # stand-in for look-alikes: both classes of piece must occur)
+    for k in range(6, 12):
         _write(root / "image-labels" / "photos" / ("fire" if k % 2 else "normal") / f"{k}.png",
                frames[k])
+    return frames, [np.asarray(m) for m in clip.masks]
+
+
+def test_train_fire_verifier_cli_end_to_end(tmp_path: Path) -> None:
+    root = tmp_path / "data"
+    frames, masks = _photos(root)
     for name, ks in (("clip-a", range(4, 12, 2)), ("clip-b", range(5, 12, 2))):
         d = root / "visible-fire-video" / name
         for j, k in enumerate(ks):
@@ -507,21 +514,15 @@ def test_still_side_gives_stills_the_methods_still_map_and_video_frames_one_run(
     still_second_side`` (two runs, combined), those of video frames from one run, as the
     method runs a video's frames after the first."""
     from firesight.learned.runtime import SegmentationModel
-    from firesight.synth import render_clip
     from firesight.train.fire_verifier import collect
 
     root = tmp_path / "data"
-    clip = render_clip(12)
-    frames = [np.asarray(f) for f in clip.frames]
-    for k in range(6, 12):
-        _write(root / "image-labels" / "photos" / ("fire" if k % 2 else "normal") / f"{k}.png",
-               frames[k])
+    frames, masks = _photos(root)
     d = root / "visible-fire-video" / "clip-a"
     (d / "masks").mkdir(parents=True)
     for j, k in enumerate(range(6, 12)):
         _write(d / "frames" / f"{j + 1:04d}.png", frames[k])
-        cv2.imwrite(str(d / "masks" / f"{j + 1:04d}.png"),
-                    (np.asarray(clip.masks[k]) > 0).astype(np.uint8) * 255)
+        cv2.imwrite(str(d / "masks" / f"{j + 1:04d}.png"), (masks[k] > 0).astype(np.uint8) * 255)
     model = SegmentationModel(DEFAULT_MODEL)
     side = max(frames[0].shape[:2]) // 2
     runs = {s: collect(root, model, ["image-labels/*", "visible-fire-video/*"], frame_step=1,

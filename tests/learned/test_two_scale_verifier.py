@@ -28,7 +28,7 @@ from firesight.learned.verifier import (
 from firesight.methods.learned import LearnedDetector, _model, second_scale
 from firesight.types import Frame
 
-from .test_fire_verifier import _two_pieces, _write
+from .test_fire_verifier import _photos, _two_pieces
 
 sklearn = pytest.importorskip("sklearn.ensemble")
 
@@ -134,14 +134,8 @@ def test_the_detector_runs_the_second_scale_and_times_it(tmp_path: Path) -> None
 
 
 def test_train_fire_verifier_second_side_cli(tmp_path: Path, capsys) -> None:
-    from firesight.synth import render_clip
-
     root = tmp_path / "data"
-    clip = render_clip(12)
-    frames = [np.asarray(f) for f in clip.frames]
-    for k in range(6, 12):
-        _write(root / "image-labels" / "photos" / ("fire" if k % 2 else "normal") / f"{k}.png",
-               frames[k])
+    _photos(root)
     out = tmp_path / "out" / "fv2.json"
     assert main(["train", "fire-verifier", str(root), "--out", str(out), "--train",
                  "image-labels/*", "--val", "", "--second-side", "128", "--max-side",
