@@ -75,8 +75,9 @@ def test_harness_scores_learned_and_learned_smoke_on_class_masks(tmp_path: Path)
     class_mask_set(tmp_path)
     clips = open_dataset(tmp_path / "fire-smoke-masks").clips
     tasks, skipped = plan_tasks(clips, ["learned", "learned-smoke"])
-    assert sorted((t.method, t.clip.target) for t in tasks) == [("learned", "fire"),
-                                                               ("learned-smoke", "smoke")]
+    # learned's smoke labels also go to its other smoke companion, learned-plume
+    assert sorted((t.method, t.clip.target) for t in tasks) == [
+        ("learned", "fire"), ("learned-plume", "smoke"), ("learned-smoke", "smoke")]
     assert len(skipped) == 2  # each method on the other kind's clip: not applicable
     for t in tasks:
         out = evaluate_clip(t.method, t.clip, plane="visible", images=False).to_json()
