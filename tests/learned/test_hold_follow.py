@@ -10,13 +10,7 @@ import pytest
 from firesight.config import Config
 from firesight.config.presets import with_settings
 from firesight.flow.camera_motion import FrameShift
-from firesight.methods.learned import (
-    FOLLOW_CORNERS,
-    FOLLOW_MIN_PX,
-    FOLLOW_SIDE,
-    FireHold,
-    LearnedDetector,
-)
+from firesight.methods.learned import FireHold, LearnedDetector
 from firesight.types import Frame
 
 
@@ -37,7 +31,7 @@ class _Hold:
         self.hold = FireHold(with_settings(Config(), {"learned": {
             "fire_verifier_hold": 0.3, "fire_verifier_hold_radius": 0,
             "fire_verifier_hold_frames": 5, "fire_verifier_hold_follow": follow}}))
-        self.motion = FrameShift(FOLLOW_CORNERS, FOLLOW_SIDE, FOLLOW_MIN_PX)
+        self.motion = FrameShift()
         self.get, self.update = self.hold.get, self.hold.update
 
     def follow(self, image: np.ndarray) -> None:

@@ -145,11 +145,10 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
     skipped: list[Issue] = []
     extra: dict[str, list[Clip]] = {}  # companion → the clips it scores, in order
     for m in methods:
-        plan = _plan_method(m, clips, config, max_frames, masks_out, tasks, skipped)
+        kind, plan = _plan_method(m, clips, config, max_frames, masks_out, tasks, skipped)
         for c in plan:  # clips whose target is not m's kind
             others = [o for o in COMPANIONS.get(m, {}).get(c.target, ()) if o not in methods]
-            reason = f"method detects {'fire' if c.target == 'smoke' else 'smoke'}, " \
-                     f"labels are {c.target}"
+            reason = f"method detects {kind}, labels are {c.target}"
             if others:
                 reason += f"; scored with its {c.target} methods {', '.join(others)}"
                 for o in others:
@@ -162,9 +161,11 @@ def plan_tasks(clips: Sequence[Clip], methods: Sequence[str], config: Config | N
 
 
 def _plan_method(m: str, clips: Sequence[Clip], config: Config, max_frames: int | None,
-                 masks_out: Path | None, tasks: list[Task], skipped: list[Issue]) -> list[Clip]:
+                 masks_out: Path | None, tasks: list[Task], skipped: list[Issue]
+                 ) -> tuple[str, list[Clip]]:
     """:func:`plan_tasks` for one method: its tasks and left-out pairs are appended; returns
-    the clips left out because their target is not the method's kind (for its companions)."""
+    its detection kind and the clips left out because their target is another kind (for its
+    companions)."""
     from ..methods.registry import make_detector
     from .scoring import method_profile
 
@@ -174,7 +175,7 @@ def _plan_method(m: str, clips: Sequence[Clip], config: Config, max_frames: int 
         raise  # an unknown name is the user's mistake, not an inapplicable method
     except FiresightError as exc:  # e.g. fusion without a calibration file
         skipped.append(Issue(f"{m} × all clips", f"method cannot run with this config: {exc}"))
-        return []
+        return "", []
     other_kind: list[Clip] = []
     for c in clips:
         if prof.kind != c.target:
@@ -200,7 +201,7 @@ def _plan_method(m: str, clips: Sequence[Clip], config: Config, max_frames: int 
         if masks_out is not None:
             t = Task(m, c, plane, config, max_frames, str(t.masks_path(masks_out)))
         tasks.append(t)
-    return other_kind
+    return prof.kind, other_kind
 
 
 PROGRESS_TOPIC = "firesight-eval-progress"

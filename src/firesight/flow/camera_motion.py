@@ -31,8 +31,8 @@ import numpy as np
 from ..errors import InputError
 from .motion_rule import affine_map
 
-__all__ = ["CameraFit", "FrameShift", "fit_affine_features", "fit_homography_features",
-           "fit_shift_features", "affine_map"]
+__all__ = ["CameraFit", "FrameShift", "SHIFT_CORNERS", "SHIFT_MIN_PX", "SHIFT_SIDE",
+           "fit_affine_features", "fit_homography_features", "fit_shift_features", "affine_map"]
 
 
 @dataclass(frozen=True)
@@ -145,6 +145,16 @@ def fit_shift_features(
     return float(d[0]), float(d[1])
 
 
+SHIFT_SIDE, SHIFT_CORNERS = 160, 100
+""":class:`FrameShift` tracks the frames at this long side (px) with at most this many corners:
+about a pixel is enough to carry a region grown by 12 px or a track's box, and it costs about
+1.4 ms per frame."""
+
+SHIFT_MIN_PX = 1.0
+"""A shift under this (full-resolution px) counts as none (:class:`FrameShift`): on a still
+camera the estimate's noise would otherwise walk whatever follows it away."""
+
+
 class FrameShift:
     """The camera's translation from the previous frame of a stream to the current one
     (:func:`fit_shift_features`), estimated at most once a frame and only when asked.
@@ -158,7 +168,8 @@ class FrameShift:
     :class:`~firesight.types.Frame`'s image), RGBA or grey; a grey frame that is not uint8 is
     scaled by its own range first."""
 
-    def __init__(self, max_corners: int = 100, max_side: int = 160, min_px: float = 1.0):
+    def __init__(self, max_corners: int = SHIFT_CORNERS, max_side: int = SHIFT_SIDE,
+                 min_px: float = SHIFT_MIN_PX):
         self.max_corners = max_corners
         self.max_side = max_side
         self.min_px = min_px

@@ -153,16 +153,6 @@ def verify(verifier: FireVerifier, config: Config, image, p, opened,
                          second)
 
 
-FOLLOW_SIDE, FOLLOW_CORNERS = 160, 100
-"""The held region's camera motion (``[learned] fire_verifier_hold_follow``) is tracked on the
-frames at this long side (px) with at most this many corners: about a pixel is enough for a
-region grown by 12 px, and it costs about 1.4 ms per frame."""
-
-FOLLOW_MIN_PX = 1.0
-"""A camera motion under this (full-resolution px) leaves the held region where it was: on a
-still camera the estimate's noise would otherwise walk it away."""
-
-
 class FireHold:
     """The last verified fire mask, dilated by ``[learned] fire_verifier_hold_radius`` px (a
     square), for the verifier's hysteresis in time (``[learned] fire_verifier_hold``). It is
@@ -185,8 +175,9 @@ class FireHold:
         since the previous frame: ``motion`` (advanced to this frame) gives the median
         displacement of tracked corners (a flickering flame's corners are a minority;
         :func:`~firesight.flow.camera_motion.fit_shift_features`, on the frames at
-        :data:`FOLLOW_SIDE` px), the part moved in from outside the frame not held; no fit (a
-        textureless view) or a motion under :data:`FOLLOW_MIN_PX`: unchanged. Call once per
+        :data:`~firesight.flow.camera_motion.SHIFT_SIDE` px), the part moved in from outside
+        the frame not held; no fit (a textureless view) or a motion under
+        :data:`~firesight.flow.camera_motion.SHIFT_MIN_PX`: unchanged. Call once per
         frame, before :meth:`get`; nothing unless ``fire_verifier_hold_follow``. The fit runs
         only while a region is held (or when another user of ``motion`` asks for it)."""
         m = self.mask
@@ -311,8 +302,7 @@ class LearnedDetector(Detector):
         self.hold = FireHold(self.config)
         # one camera-motion estimate a frame, for the hold and the tracker
         follows = self.hold.moves and self.verifier is not None
-        self.motion = (FrameShift(FOLLOW_CORNERS, FOLLOW_SIDE, FOLLOW_MIN_PX)
-                       if follows or self.config.tracker.follow_camera else None)
+        self.motion = FrameShift() if follows or self.config.tracker.follow_camera else None
         self.follows = follows
         # the zoom reruns pieces inside the held region: only with a verifier and its hold
         self.zooms = (self.verifier is not None and self.hold.on

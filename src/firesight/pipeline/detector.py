@@ -109,14 +109,13 @@ class MaskTracker:
             window=config.alarm.m,
             group_gap=config.tracker.group_gap,
         )
-        self._own_motion = config.tracker.follow_camera and motion is None
-        self.motion = (FrameShift() if self._own_motion else motion) \
-            if config.tracker.follow_camera else None
+        self.motion = (motion or FrameShift()) if config.tracker.follow_camera else None
+        self._own_motion = self.motion is not None and motion is None  # it advances its own
 
     def reset(self) -> None:
         self.tracker.reset()
-        if self._own_motion and self.motion is not None:
-            self.motion.reset()
+        if self._own_motion:
+            self.motion.reset()  # type: ignore[union-attr]
 
     def __call__(
         self,
