@@ -57,7 +57,14 @@ class LearnedConfig(Section):
     network is the shipped one, else none, with a warning); or a verifier file. A verifier
     must have been trained on the configured network (an error names both files otherwise).
     ``fire_verifier_threshold``: its (uncalibrated) P(fire) threshold; negative = the one
-    stored in the file (chosen on validation data, see its card).
+    stored in the file (chosen on validation data, see its card); it applies to
+    ``still_fire_verifier`` too.
+    ``still_fire_verifier``: on a frame with no frame before it (a still, a video's first
+    frame) this verifier replaces ``fire_verifier``: ``"off"``; ``"shipped"`` (the ``learned``
+    preset: trees trained on still photos only, reading the photo's scene from an ImageNet
+    encoder, docs/learned.md "A scene encoder for stills"); or a verifier file. Used only
+    with a fire verifier on; it must be trained on the configured network at the fire
+    verifier's candidate threshold.
     ``fire_verifier_hold``: on video, a candidate piece touching the previous frame's verified
     fire (dilated by ``fire_verifier_hold_radius`` px) is kept at this lower (uncalibrated)
     P(fire) — hysteresis in time: a flame once verified stays while it flickers below the
@@ -101,6 +108,7 @@ class LearnedConfig(Section):
     plume_every: int = 1
     fire_verifier: str = "off"
     fire_verifier_threshold: float = -1.0
+    still_fire_verifier: str = "off"
     fire_verifier_hold: float = 0.0
     fire_verifier_hold_radius: int = 4
     fire_verifier_hold_frames: int = 1

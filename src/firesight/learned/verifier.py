@@ -21,6 +21,11 @@ candidate mask ``p ≥ threshold``:
 The model file (JSON, :data:`MODEL_FORMAT`) names the network file it was trained on (its
 sha256): its features include that network's probabilities, so another network needs another
 verifier (:meth:`FireVerifier.check_network`).
+
+A verifier with *scene features* (:attr:`FireVerifier.scene`; the shipped still verifier
+:data:`STILLS_VERIFIER`) also reads, for every piece, the principal components of the whole
+frame's scene vector from the ImageNet encoder of :mod:`firesight.learned.scene` (run once a
+frame with pieces): whether the photo is a lit room, a dusk sky or a forest.
 """
 
 from __future__ import annotations
@@ -38,14 +43,19 @@ import numpy as np
 
 from ..errors import InputError
 from ..ir.verifier import TreeEnsemble, read_model_json
+from .scene import SceneProjection, load_scene_encoder
 
 __all__ = ["FEATURES", "SECOND", "SECOND_ABOVE", "MODEL_FORMAT", "DEFAULT_VERIFIER",
+           "STILLS_VERIFIER",
            "FireVerifier", "candidate_features", "candidate_pieces", "has_core",
            "load_fire_verifier", "file_sha256"]
 
 MODEL_FORMAT = "firesight-fire-verifier-1"
 DEFAULT_VERIFIER = "fire_verifier.json"
 """File name of the shipped verifier in the ``firesight.learned`` package data."""
+STILLS_VERIFIER = "fire_verifier_stills.json"
+"""File name of the shipped still-image verifier (with scene features; ``[learned]
+still_fire_verifier``) in the ``firesight.learned`` package data."""
 
 RING = 7
 """Width (px) of the ring around a piece whose colour and texture are its context."""
@@ -264,6 +274,23 @@ class FireVerifier:
     second_side: int = 0
     """A two-scale verifier (its features end with :data:`SECOND`): the long side (px) of the
     second network run its last two features come from; 0 = one scale."""
+    scene: SceneProjection | None = None
+    """A verifier with scene features (its features end with ``scene_00 …``): the projection of
+    the frame's scene vector (:mod:`firesight.learned.scene`) the trees read next to each
+    piece's own features; ``None`` = none."""
+
+    def scene_columns(self, rgb: np.ndarray, n: int) -> np.ndarray:
+        """The scene features of a frame, repeated for its ``n`` pieces (n × k; n × 0 without
+        a scene projection). The encoder runs once per call."""
+        if self.scene is None:
+            return np.zeros((n, 0), np.float32)
+        enc = load_scene_encoder(self.scene.encoder)
+        if self.scene.encoder_sha256 and file_sha256(enc.path) != self.scene.encoder_sha256:
+            raise InputError(f"fire verifier {self.path or DEFAULT_VERIFIER}",
+                             f"its scene features come from the encoder with sha256 "
+                             f"{self.scene.encoder_sha256[:12]}…, not from {enc.path}; "
+                             "retrain it with `firesight train fire-verifier --scene …`")
+        return np.repeat(self.scene.project(enc.encode(rgb))[None], n, 0)
 
     def check_network(self, network_path: str | Path) -> None:
         """Refuse a network file other than the one this verifier was trained on."""
@@ -320,7 +347,10 @@ class FireVerifier:
                              f"a two-scale verifier (second side {self.second_side} px) needs "
                              "the second scale's probability map")
         p2 = second() if self.second_side and second is not None else None
-        prob = self.predict_proba(candidate_features(rgb, p, labels, stats, p2))
+        x = candidate_features(rgb, p, labels, stats, p2)
+        if self.scene is not None:
+            x = np.hstack([x, self.scene_columns(rgb, len(x))])
+        prob = self.predict_proba(x)
         t = self.threshold if threshold is None else threshold
         ok = prob >= t
         if hold is not None and 0 < hold_threshold < t:
@@ -347,6 +377,7 @@ class FireVerifier:
                 "threshold": self.threshold, "temperature": self.temperature,
                 "candidate_threshold": self.candidate_threshold,
                 **({"second_side": self.second_side} if self.second_side else {}),
+                **({"scene": self.scene.to_json()} if self.scene is not None else {}),
                 "network_sha256": self.network_sha256, "meta": self.meta,
                 "trees": self.trees.to_json()}
 
@@ -355,26 +386,28 @@ class FireVerifier:
         if not isinstance(d, dict) or d.get("format") != MODEL_FORMAT:
             raise InputError(path or "fire verifier", f"not a {MODEL_FORMAT} model file")
         second_side = int(d.get("second_side", 0))
-        if tuple(d["features"]) != FEATURES + (SECOND if second_side > 0 else ()):
+        scene = SceneProjection.from_json(d["scene"], path) if "scene" in d else None
+        if tuple(d["features"]) != (FEATURES + (SECOND if second_side > 0 else ())
+                                    + (scene.names if scene is not None else ())):
             raise InputError(path or "fire verifier",
                              "its features are not this firesight's (another version), or "
-                             "they do not match its second_side; retrain it with `firesight "
-                             "train fire-verifier`")
+                             "they do not match its second_side or scene; retrain it with "
+                             "`firesight train fire-verifier`")
         return cls(TreeEnsemble.from_json(d["trees"]), tuple(d["features"]),
                    float(d["threshold"]), str(d["network_sha256"]), dict(d.get("meta", {})),
                    path, float(d.get("temperature", 1.0)),
                    None if d.get("candidate_threshold") is None
-                   else float(d["candidate_threshold"]), max(0, second_side))
+                   else float(d["candidate_threshold"]), max(0, second_side), scene)
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), separators=(",", ":")) + "\n")
 
 
 @functools.lru_cache(maxsize=8)
-def load_fire_verifier(path: str = "") -> FireVerifier:
-    """The verifier file at ``path`` (empty: the shipped one)."""
-    data, name = read_model_json(path, "[learned] fire_verifier", "firesight.learned",
-                                 DEFAULT_VERIFIER,
+def load_fire_verifier(path: str = "", shipped: str = DEFAULT_VERIFIER,
+                       setting: str = "[learned] fire_verifier") -> FireVerifier:
+    """The verifier file at ``path`` (empty: the shipped file ``shipped``)."""
+    data, name = read_model_json(path, setting, "firesight.learned", shipped,
                                  "train one with `firesight train fire-verifier`")
     try:
         return FireVerifier.from_json(data, name)

@@ -39,10 +39,17 @@ import numpy as np
 
 from ..config import Config
 from ..config.presets import apply_preset
+from ..errors import InputError
 from ..flow.camera_motion import FrameShift
 from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
-from ..learned.verifier import SECOND_ABOVE, FireVerifier, file_sha256, load_fire_verifier
+from ..learned.verifier import (
+    SECOND_ABOVE,
+    STILLS_VERIFIER,
+    FireVerifier,
+    file_sha256,
+    load_fire_verifier,
+)
 from ..learned.zoom import zoom_held
 from ..pipeline.detector import Detector, MaskTracker, Stopwatch
 from ..pipeline.morphology import opening
@@ -96,6 +103,30 @@ def fire_verifier(config: Config, model: SegmentationModel, name: str) -> FireVe
                     "%s; running without a verifier ([learned] fire_verifier)", name, net)
         return None
     v.check_network(net)
+    return v
+
+
+def still_fire_verifier(config: Config, model: SegmentationModel,
+                        verifier: FireVerifier | None) -> FireVerifier | None:
+    """The ``[learned] still_fire_verifier`` (``None`` when off, without a fire verifier, or
+    when ``"shipped"`` and ``model`` is not the shipped network — warned): a file must be
+    trained on the network ``model`` and at the fire verifier's candidate threshold (the
+    frame's candidates are cut once, for either)."""
+    setting = config.learned.still_fire_verifier
+    if setting == "off" or verifier is None:
+        return None
+    v = load_fire_verifier("" if setting == "shipped" else setting, STILLS_VERIFIER,
+                           "[learned] still_fire_verifier")
+    if setting == "shipped" and file_sha256(model.info.path) != v.network_sha256:
+        log.warning("the shipped still fire verifier was trained on the shipped network, not "
+                    "on %s; stills use the fire verifier ([learned] still_fire_verifier)",
+                    model.info.path)
+        return None
+    v.check_network(model.info.path)
+    if v.candidate_threshold != verifier.candidate_threshold:
+        raise InputError(f"still fire verifier {v.path or STILLS_VERIFIER}",
+                         f"trained at candidate threshold {v.candidate_threshold}, the fire "
+                         f"verifier at {verifier.candidate_threshold}; train both at one")
     return v
 
 
@@ -295,6 +326,8 @@ class LearnedDetector(Detector):
         self.model = self.passes[0].model
         self.verifier = (fire_verifier(self.config, self.passes[0].model, name)
                          if "fire" in kinds else None)
+        self.still_verifier = still_fire_verifier(self.config, self.passes[0].model,
+                                                  self.verifier)
         self.core_threshold: float | None = None
         if "fire" in self.thresholds:
             self.thresholds["fire"], self.core_threshold = candidate_thresholds(
@@ -318,6 +351,10 @@ class LearnedDetector(Detector):
         hold (:class:`FireHold`), the held region's pixels of ``p ≥ [learned]
         fire_verifier_hold_candidate`` are candidates too."""
         assert self.verifier is not None
+        # a frame with no frame before it (a still, a video's first frame: process() has
+        # counted it already) has its own trees
+        ver = (self.still_verifier if self.still_verifier is not None and self._frames == 1
+               else self.verifier)
         held = self.hold.get(p.shape)
         low = self.config.learned.fire_verifier_hold_candidate
         if held is not None and low > 0:
@@ -329,12 +366,12 @@ class LearnedDetector(Detector):
 
         def second():
             t0 = time.perf_counter()
-            q = second_scale(self.model, image, p, self.verifier.second_side)
+            q = second_scale(self.model, image, p, ver.second_side)
             spent.append(time.perf_counter() - t0)
             return q
 
-        out = verify(self.verifier, self.config, image, p, opened, self.core_threshold, held,
-                     second if self.verifier.second_side else None)
+        out = verify(ver, self.config, image, p, opened, self.core_threshold, held,
+                     second if ver.second_side else None)
         self.hold.update(out[0])
         sw.lap("verifier")
         if spent:  # the second run (frames with a piece) is a stage of its own

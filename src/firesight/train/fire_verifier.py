@@ -43,6 +43,7 @@ import numpy as np
 
 from ..config import Config
 from ..learned.runtime import SegmentationModel
+from ..learned.scene import SceneEncoder, SceneProjection
 from ..learned.verifier import FEATURES, candidate_features, candidate_pieces, has_core
 from ..methods.learned import NetworkPass, second_scale
 from ..pipeline.morphology import opening
@@ -50,7 +51,7 @@ from .data import load_sources
 from .validate import fit_temperature as _fit_logit_temperature
 
 __all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "fit_temperature",
-           "GRID", "HYPER"]
+           "fit_scene_projection", "GRID", "HYPER"]
 
 HYPER = {"max_iter": 300, "learning_rate": 0.05, "max_leaf_nodes": 15,
          "l2_regularization": 1.0}
@@ -87,6 +88,12 @@ class PieceData:
     items: list[tuple[str, str, int]] = field(default_factory=list)  # (source, name, image label)
     network_found: list[bool] = field(default_factory=list)  # per item: the network alone
     network_fire_px: list[int] = field(default_factory=list)  # … and its fire pixels
+    scene: list[np.ndarray] = field(default_factory=list)  # per piece: its image's scene vector
+
+    def scene_array(self) -> np.ndarray:
+        """The pieces' scene vectors (n × DIMS; empty without a scene encoder)."""
+        return np.vstack(self.scene) if self.scene else np.zeros((len(self.label), 0),
+                                                                  np.float32)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         x = np.vstack(self.x) if self.x else np.zeros((0, len(FEATURES)), np.float32)
@@ -116,7 +123,7 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
             split_events: Sequence[str] = (), exclude: Sequence[str] = (),
             progress: bool = True, candidate_threshold: float = CANDIDATE_THRESHOLD,
             second_side: int = 0, max_side: int = 640, still_side: int = 0,
-            still_combine: str = "mean") -> PieceData:
+            still_combine: str = "mean", scene: SceneEncoder | None = None) -> PieceData:
     """The candidate pieces (at ``candidate_threshold``) of the sources matching ``include`` and
     not ``exclude``, and what the network alone (at its own threshold) finds (module
     docstring). ``second_side`` > 0: the features of a two-scale verifier (:data:`SECOND`, the
@@ -154,6 +161,7 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
                 continue
             p2 = second_scale(model, it.image, p, second_side) if second_side else None
             x = candidate_features(it.image, p, labels, stats, p2)
+            v = scene.encode(it.image) if scene is not None else None
             area = stats[1:, 4]
             pos = np.bincount(labels.ravel(), is_fire, n)[1:]
             # a kept piece holding ≥ min_area pixels of the network's own mask is cut to them
@@ -175,6 +183,8 @@ def collect(root: Path, model: SegmentationModel, include: Sequence[str],
                 out.fire_px.append(int(fire_px[j]))
                 out.source.append(src.name)
                 out.item.append(k)
+                if v is not None:
+                    out.scene.append(v)
         if progress:  # the trainer's progress line (like the detector's), on stdout
             print(f"[fire-verifier] candidates of {src.name}: {len(src.items)} items, "
                   f"{len(out.label)} pieces so far ({time.perf_counter() - t0:.0f} s)",
@@ -250,3 +260,18 @@ def fit_temperature(prob: np.ndarray, label: np.ndarray) -> float:
         return 1.0
     q = np.clip(prob[m], 1e-12, 1 - 1e-12)
     return _fit_logit_temperature([np.log(q / (1 - q))], [label[m] == 1], TEMPERATURES, 4)
+
+
+def fit_scene_projection(vectors: np.ndarray, k: int, encoder: str = "",
+                         encoder_sha256: str = "") -> SceneProjection:
+    """The first ``k`` principal components of the training pieces' scene vectors (each piece
+    counts once, so an image weighs as many pieces as it has; full SVD: deterministic up to
+    sign, the sign fixed so each component's largest coefficient is positive)."""
+    v = np.asarray(vectors, np.float64)
+    if len(v) <= k:
+        raise ValueError(f"{len(v)} scene vectors for {k} components")
+    mean = v.mean(0)
+    _, _, vt = np.linalg.svd(v - mean, full_matrices=False)
+    comps = vt[:k]
+    comps *= np.sign(comps[np.arange(k), np.abs(comps).argmax(1)])[:, None]
+    return SceneProjection(mean, comps, encoder, encoder_sha256)

@@ -81,6 +81,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--still-combine", choices=("min", "mean"), default="mean",
                    help="how those two maps are combined (default mean, as the preset's "
                    "[learned] network_second_combine)")
+    p.add_argument("--scene", nargs="?", const="shipped", default=None, metavar="ENCODER",
+                   help="scene features: each piece also gets the principal components of its "
+                   "image's scene vector (the ImageNet encoder file of `firesight train "
+                   "scene-encoder`; no value = the shipped scene.onnx). The still verifier of "
+                   "the `learned` preset is trained with it (docs/learned.md, \"A scene "
+                   "encoder for stills\")")
+    p.add_argument("--scene-components", type=at_least_one, default=16, metavar="K",
+                   help="principal components of the scene vector the trees read (default 16)")
     p.add_argument("--seed", type=int, default=0, help="random state of the trees (default 0)")
 
 
@@ -92,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
 
         raise FiresightError("firesight train fire-verifier needs scikit-learn: pip install "
                              f"'firesight[train-ir]' ({exc})") from None
+
+    import numpy as np
 
     from ..errors import InputError
     from ..ir.verifier import TreeEnsemble
@@ -122,6 +132,12 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--still-side", f"must be ≥ 0 (0 = one run), got {args.still_side}")
     stills = ({"still_side": args.still_side, "still_combine": args.still_combine}
               if args.still_side else {})
+    encoder = None
+    if args.scene is not None:
+        from ..learned.scene import DEFAULT_SCENE, SceneEncoder
+
+        encoder = SceneEncoder(None if args.scene == "shipped" else args.scene)
+        stills["scene"] = encoder
     # a validation source is never trained on, whatever --train matches (excluded when read)
     tr = collect(args.data, model, train, frame_step=args.frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, exclude=val, candidate_threshold=cth,
@@ -131,12 +147,23 @@ def run(args: argparse.Namespace) -> int:
     if use.sum() == 0 or len(set(y[use])) < 2:
         raise InputError(str(args.data), "no labelled fire and not-fire candidate pieces in "
                          f"the training sources {train}")
+    projection = None
+    if encoder is not None:
+        from .fire_verifier import fit_scene_projection
+
+        shipped = encoder.path.resolve() == DEFAULT_SCENE.resolve()
+        projection = fit_scene_projection(tr.scene_array()[use], args.scene_components,
+                                          "" if shipped else str(encoder.path),
+                                          file_sha256(encoder.path))
+        x = np.hstack([x, projection.project(tr.scene_array())])
     clf = HistGradientBoostingClassifier(**HYPER, random_state=args.seed).fit(x[use], y[use])
     trees = TreeEnsemble.from_sklearn(clf)
     va = collect(args.data, model, val, frame_step=args.val_frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth,
                  second_side=args.second_side, max_side=args.max_side, **stills)
     xv, yv, _, _, _ = va.arrays()
+    if projection is not None:
+        xv = np.hstack([xv, projection.project(va.scene_array())])
     pv = trees.predict_proba(xv)
     threshold, scores = choose_threshold(va, pv, args.keep)
     temperature = fit_temperature(pv, yv)
@@ -151,15 +178,19 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
         "val_frame_step": args.val_frame_step,
         "candidate_threshold": cth, "second_side": args.second_side,
-        "max_side": args.max_side, **stills,
+        "max_side": args.max_side,
+        **{k: v for k, v in stills.items() if k != "scene"},
+        **({"scene": {"encoder": encoder.path.name, "components": args.scene_components,
+                      "weights": encoder.meta.get("weights", "")}} if encoder else {}),
         "network_threshold": model.info.thresholds["fire"],
         "training": train_counts, "validation": {"before": before, "at_threshold": scores},
         "seconds": round(seconds, 1),
         "machine": f"{platform.machine()}, {platform.python_version()}",
     }
-    ver = FireVerifier(trees, FEATURES + (SECOND if args.second_side else ()), float(threshold),
+    ver = FireVerifier(trees, FEATURES + (SECOND if args.second_side else ())
+                       + (projection.names if projection is not None else ()), float(threshold),
                        file_sha256(model.info.path), meta, str(args.out), temperature, cth,
-                       args.second_side)
+                       args.second_side, projection)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     ver.save(args.out)
     card = {"meta": meta, "threshold": threshold, "temperature": temperature,
@@ -196,6 +227,10 @@ def _card_md(ver, card: dict) -> str:
             f"{m['still_combine']} of the network's run at the image's size and at a "
             f"{m['still_side']}-px long side (`[learned] still_second_side`), on video frames "
             "one run.", ""] if m.get("still_side") else []),
+         *([f"Scene features: its last {m['scene']['components']} features are the principal "
+            f"components (fitted on its training pieces) of the image's scene vector from "
+            f"`{m['scene']['encoder']}` ({m['scene']['weights']}; `firesight train "
+            "scene-encoder`).", ""] if m.get("scene") else []),
          f"Command: `{m['command']}` ({m['seconds'] / 60:.1f} min on {m['machine']}).", "",
          "## Protocol", "",
          f"Candidates: the pieces of the network's fire mask at **p ≥ "
