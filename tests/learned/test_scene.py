@@ -142,12 +142,14 @@ def test_still_verifier_settings_are_checked(tmp_path: Path) -> None:
     # without a fire verifier there is nothing to replace
     cfg = with_settings(Config(), {"learned": {"still_fire_verifier": "shipped"}})
     assert LearnedDetector(cfg, ("fire",)).still_verifier is None
+    # a still verifier trained at another candidate threshold cuts a still's candidates there
     d = json.loads(_scene_verifier(tmp_path).read_text())
     d["candidate_threshold"] = 0.2
     other = tmp_path / "other-candidates.json"
     other.write_text(json.dumps(d))
-    with pytest.raises(InputError, match="candidate threshold"):
-        _detector(str(other))
+    det = _detector(str(other))
+    assert det.still_thresholds == (0.2, det.model.info.thresholds["fire"])
+    assert det.thresholds["fire"] == 0.3  # video frames after the first: the fire verifier's
     with pytest.raises(InputError, match="no such model file"):
         _detector(str(tmp_path / "none.json"))
 

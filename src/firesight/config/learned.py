@@ -63,8 +63,8 @@ class LearnedConfig(Section):
     frame) this verifier replaces ``fire_verifier``: ``"off"``; ``"shipped"`` (the ``learned``
     preset: trees trained on still photos only, reading the photo's scene from an ImageNet
     encoder, docs/learned.md "A scene encoder for stills"); or a verifier file. Used only
-    with a fire verifier on; it must be trained on the configured network at the fire
-    verifier's candidate threshold.
+    with a fire verifier on; it must be trained on the configured network, and a still's
+    candidates are cut at its own candidate threshold.
     ``fire_verifier_hold``: on video, a candidate piece touching the previous frame's verified
     fire (dilated by ``fire_verifier_hold_radius`` px) is kept at this lower (uncalibrated)
     P(fire) — hysteresis in time: a flame once verified stays while it flickers below the

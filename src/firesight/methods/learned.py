@@ -39,7 +39,6 @@ import numpy as np
 
 from ..config import Config
 from ..config.presets import apply_preset
-from ..errors import InputError
 from ..flow.camera_motion import FrameShift
 from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
@@ -110,8 +109,8 @@ def still_fire_verifier(config: Config, model: SegmentationModel,
                         verifier: FireVerifier | None) -> FireVerifier | None:
     """The ``[learned] still_fire_verifier`` (``None`` when off, without a fire verifier, or
     when ``"shipped"`` and ``model`` is not the shipped network — warned): a file must be
-    trained on the network ``model`` and at the fire verifier's candidate threshold (the
-    frame's candidates are cut once, for either)."""
+    trained on the network ``model``. A still's candidates are cut at its own candidate
+    threshold (:func:`candidate_thresholds`)."""
     setting = config.learned.still_fire_verifier
     if setting == "off" or verifier is None:
         return None
@@ -123,10 +122,6 @@ def still_fire_verifier(config: Config, model: SegmentationModel,
                     model.info.path)
         return None
     v.check_network(model.info.path)
-    if v.candidate_threshold != verifier.candidate_threshold:
-        raise InputError(f"still fire verifier {v.path or STILLS_VERIFIER}",
-                         f"trained at candidate threshold {v.candidate_threshold}, the fire "
-                         f"verifier at {verifier.candidate_threshold}; train both at one")
     return v
 
 
@@ -329,9 +324,14 @@ class LearnedDetector(Detector):
         self.still_verifier = still_fire_verifier(self.config, self.passes[0].model,
                                                   self.verifier)
         self.core_threshold: float | None = None
+        self.still_thresholds: tuple[float, float | None] | None = None
         if "fire" in self.thresholds:
+            own = self.thresholds["fire"]
             self.thresholds["fire"], self.core_threshold = candidate_thresholds(
-                self.config, self.verifier, self.thresholds["fire"])
+                self.config, self.verifier, own)
+            if self.still_verifier is not None:
+                self.still_thresholds = candidate_thresholds(self.config, self.still_verifier,
+                                                             own)
         self.hold = FireHold(self.config)
         # one camera-motion estimate a frame, for the hold and the tracker
         follows = self.hold.moves and self.verifier is not None
@@ -346,15 +346,20 @@ class LearnedDetector(Detector):
         self._frames = 0  # frames of the current source (for NetworkPass.every)
         self._last: dict[int, dict] = {}  # pass index → its last maps
 
+    def _fire_judge(self) -> tuple[FireVerifier | None, float, float | None]:
+        """``(verifier, candidate threshold, core threshold)`` of this frame's fire map: a frame
+        with no frame before it (a still, a video's first frame; :meth:`process` has counted it
+        already) has the still verifier's, when there is one."""
+        if self.still_thresholds is not None and self._frames == 1:
+            return self.still_verifier, *self.still_thresholds
+        return self.verifier, self.thresholds["fire"], self.core_threshold
+
     def _verify(self, image, p, cand, stages: dict, sw: Stopwatch):
         """The tail's opening (done here, so the fire tail skips it), then the verifier; with a
         hold (:class:`FireHold`), the held region's pixels of ``p ≥ [learned]
         fire_verifier_hold_candidate`` are candidates too."""
         assert self.verifier is not None
-        # a frame with no frame before it (a still, a video's first frame: process() has
-        # counted it already) has its own trees
-        ver = (self.still_verifier if self.still_verifier is not None and self._frames == 1
-               else self.verifier)
+        ver, _, core = self._fire_judge()
         held = self.hold.get(p.shape)
         low = self.config.learned.fire_verifier_hold_candidate
         if held is not None and low > 0:
@@ -370,7 +375,7 @@ class LearnedDetector(Detector):
             spent.append(time.perf_counter() - t0)
             return q
 
-        out = verify(ver, self.config, image, p, opened, self.core_threshold, held,
+        out = verify(ver, self.config, image, p, opened, core, held,
                      second if ver.second_side else None)
         self.hold.update(out[0])
         sw.lap("verifier")
@@ -447,7 +452,7 @@ class LearnedDetector(Detector):
         results = []
         for k in self.kinds:
             p = maps[k]
-            cand = p >= self.thresholds[k]
+            cand = p >= (self._fire_judge()[1] if k == "fire" else self.thresholds[k])
             sw.lap("threshold")
             stages = {f"{k}": cand, "score": p} if k == self.kind else {f"{k}": cand}
             score = p
