@@ -18,7 +18,7 @@ import torch
 from ..learned.model_file import FORMAT
 from .model import CLASSES, STRIDE, FireSmokeNet
 
-__all__ = ["export_onnx", "max_export_error", "onnx_bytes"]
+__all__ = ["export_onnx", "max_export_error", "onnx_bytes", "with_metadata"]
 
 OPSET = 17
 
@@ -38,10 +38,18 @@ def onnx_bytes(model: FireSmokeNet, meta: dict) -> bytes:
                           opset_version=OPSET, dynamo=False)
     m = onnx.load_from_string(buf.getvalue())
     full = {"classes": list(CLASSES), "stride": STRIDE, "output_scale": 2, **meta}
-    for k, v in (("firesight_format", FORMAT), ("firesight_meta", json.dumps(full))):
+    return with_metadata(m, FORMAT, full, "firesight train")
+
+
+def with_metadata(m, fmt: str, meta: dict, producer: str) -> bytes:
+    """The serialised ONNX model ``m`` with firesight's ``firesight_format`` = ``fmt`` and
+    ``firesight_meta`` = ``meta`` (JSON), checked by the ONNX checker."""
+    import onnx
+
+    for k, v in (("firesight_format", fmt), ("firesight_meta", json.dumps(meta))):
         p = m.metadata_props.add()
         p.key, p.value = k, v
-    m.producer_name = "firesight train"
+    m.producer_name = producer
     onnx.checker.check_model(m)
     return m.SerializeToString()
 

@@ -24,7 +24,6 @@ those scenes; its pooled activations carry them into the trees.
 from __future__ import annotations
 
 import io
-import json
 import warnings
 from pathlib import Path
 
@@ -34,6 +33,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..learned.scene import DIMS, FORMAT, SIDE
+from .export import with_metadata
 
 __all__ = ["STAGES", "BLOCKS", "Lite0Trunk", "weights_path", "load_trunk", "export_scene",
            "WEIGHTS_PACKAGE"]
@@ -165,12 +165,7 @@ def scene_onnx_bytes(trunk: Lite0Trunk, source: str, float16: bool = True) -> by
         _float16_initializers(m)
     meta = {"side": SIDE, "dims": DIMS, "architecture": f"EfficientNet-Lite0 blocks 0-{BLOCKS - 1}"
             ", global average", "weights": source}
-    for k, v in (("firesight_format", FORMAT), ("firesight_meta", json.dumps(meta))):
-        p = m.metadata_props.add()
-        p.key, p.value = k, v
-    m.producer_name = "firesight train scene-encoder"
-    onnx.checker.check_model(m)
-    return m.SerializeToString()
+    return with_metadata(m, FORMAT, meta, "firesight train scene-encoder")
 
 
 def export_scene(path: Path, weights: Path | None = None, float16: bool = True) -> Path:
