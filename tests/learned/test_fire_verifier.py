@@ -535,3 +535,14 @@ def test_still_side_gives_stills_the_methods_still_map_and_video_frames_one_run(
     assert np.array_equal(rows(runs[0], video), rows(runs[side], video))
     a, b = rows(runs[0], "image-labels/photos"), rows(runs[side], "image-labels/photos")
     assert len(a) and (a.shape != b.shape or not np.allclose(a, b))
+
+
+def test_the_threshold_rule_is_met_only_when_every_source_keeps_its_share() -> None:
+    from firesight.train.fire_verifier import meets_rule
+
+    ok = {"fire_px_vs_network": 0.97, "found": 0.96, "network_found": 1.0}
+    assert meets_rule({"a": ok, "b": {**ok, "fire_px_vs_network": None}}, 0.95)
+    assert not meets_rule({"a": ok, "b": {**ok, "found": 0.90}}, 0.95)
+    assert not meets_rule({"a": {**ok, "fire_px_vs_network": 0.5}}, 0.95)
+    # a source where the network alone finds nothing cannot fail the found part
+    assert meets_rule({"a": {**ok, "found": 0.0, "network_found": 0.0}}, 0.95)

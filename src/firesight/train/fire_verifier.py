@@ -51,7 +51,7 @@ from .data import load_sources
 from .validate import fit_temperature as _fit_logit_temperature
 
 __all__ = ["PieceData", "collect", "choose_threshold", "source_scores", "fit_temperature",
-           "fit_scene_projection", "GRID", "HYPER"]
+           "fit_scene_projection", "meets_rule", "GRID", "HYPER"]
 
 HYPER = {"max_iter": 300, "learning_rate": 0.05, "max_leaf_nodes": 15,
          "l2_regularization": 1.0}
@@ -237,17 +237,23 @@ def choose_threshold(data: PieceData, prob: np.ndarray, keep: float = 0.95
                      ) -> tuple[float, dict[str, dict[str, Any]]]:
     """The highest :data:`GRID` threshold at which every source with fire keeps ≥ ``keep`` ×
     the labelled fire pixels the network alone covers and finds ≥ ``keep`` × the network
-    alone's found share (module docstring); ``(GRID[0], scores)`` when none does."""
+    alone's found share (module docstring, :func:`meets_rule`); ``(GRID[0], scores)`` when
+    none does (the trainer then warns)."""
     best = GRID[0]
     for t in GRID:
-        sc = source_scores(data, prob, t)
-        ok = all((v["fire_px_vs_network"] is None or v["fire_px_vs_network"] >= keep)
-                 and (v["found"] is None or not v["network_found"]
-                      or v["found"] >= keep * v["network_found"])
-                 for v in sc.values())
-        if ok:
+        if meets_rule(source_scores(data, prob, t), keep):
             best = t
     return best, source_scores(data, prob, best)
+
+
+def meets_rule(scores: dict[str, dict[str, Any]], keep: float) -> bool:
+    """Whether every source of ``scores`` (:func:`source_scores`) keeps ≥ ``keep`` × the
+    labelled fire pixels and the found share of the network alone (:func:`choose_threshold`'s
+    rule)."""
+    return all((v["fire_px_vs_network"] is None or v["fire_px_vs_network"] >= keep)
+               and (v["found"] is None or not v["network_found"]
+                    or v["found"] >= keep * v["network_found"])
+               for v in scores.values())
 
 
 def fit_temperature(prob: np.ndarray, label: np.ndarray) -> float:

@@ -114,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
         choose_threshold,
         collect,
         fit_temperature,
+        meets_rule,
         source_scores,
     )
 
@@ -166,6 +167,12 @@ def run(args: argparse.Namespace) -> int:
         xv = np.hstack([xv, projection.project(va.scene_array())])
     pv = trees.predict_proba(xv)
     threshold, scores = choose_threshold(va, pv, args.keep)
+    rule_met = meets_rule(scores, args.keep)
+    if not rule_met:
+        print(f"firesight train fire-verifier: warning: no threshold keeps {args.keep} of every "
+              "validation source's fire pixels and found share of the network alone; the "
+              f"lowest, {threshold:.2f}, is used (the card records rule_met: false)",
+              file=sys.stderr)
     temperature = fit_temperature(pv, yv)
     before = source_scores(va, pv, None)
     train_counts = {}
@@ -178,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed, "hyper": HYPER, "keep": args.keep, "frame_step": args.frame_step,
         "val_frame_step": args.val_frame_step,
         "candidate_threshold": cth, "second_side": args.second_side,
+        **({} if rule_met else {"rule_met": False}),
         "max_side": args.max_side,
         **{k: v for k, v in stills.items() if k != "scene"},
         **({"scene": {"encoder": encoder.path.name, "components": args.scene_components,
