@@ -487,7 +487,8 @@ def test_inside_the_hold_fainter_pixels_are_candidates(tmp_path: Path, low: floa
     if held:
         det.hold.mask = np.zeros((60, 80), bool)
         det.hold.mask[8:22, 8:32] = True  # last frame's verified bar, grown by 2 px
-    mask, _ = det._verify(rgb, p, p >= det.thresholds["fire"], {}, Stopwatch())
+    mask, _ = det._verify(rgb, p, p >= det.thresholds["fire"], {}, Stopwatch(), det.verifier,
+                          det.core_threshold)
     assert np.count_nonzero(mask) == expect
 
 

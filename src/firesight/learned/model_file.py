@@ -21,7 +21,8 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["FORMAT", "ModelFileError", "ModelInfo", "open_session", "DEFAULT_MODEL", "PLUME_MODEL"]
+__all__ = ["FORMAT", "ModelFileError", "ModelInfo", "open_session", "onnx_session",
+           "firesight_meta", "DEFAULT_MODEL", "PLUME_MODEL"]
 
 FORMAT = "firesight-segmentation/1"
 """The metadata contract version this runtime reads."""
@@ -48,6 +49,47 @@ class ModelInfo:
     meta: dict
 
 
+def onnx_session(p: Path, threads: int = 1, missing: str = "model file not found"):
+    """The ONNX Runtime session (CPU, ``threads`` intra-op threads, sequential) of the file
+    ``p``; a missing file (``missing`` says so) or one that is not a complete ONNX model
+    (truncated, corrupt) is a :class:`ModelFileError` naming it."""
+    import onnxruntime as ort
+
+    if not p.is_file():
+        raise ModelFileError(str(p), missing)
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    so.inter_op_num_threads = 1
+    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    so.log_severity_level = 4
+    try:
+        return ort.InferenceSession(p.read_bytes(), so, providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnxruntime raises its own InvalidProtobuf, Fail, ...
+        raise ModelFileError(str(p), "not a complete ONNX model (truncated or corrupt?): "
+                             f"{type(exc).__name__}: {str(exc)[:160]}") from None
+
+
+def firesight_meta(session, p: Path, fmt: str, hint: str) -> dict:
+    """The parsed ``firesight_meta`` of a session whose ``firesight_format`` must be ``fmt``;
+    otherwise a :class:`ModelFileError` naming the file ``p`` (``hint``: how to get a file of
+    that format)."""
+    props = session.get_modelmeta().custom_metadata_map
+    got = props.get("firesight_format")
+    if got is None:
+        raise ModelFileError(str(p), "no firesight_format metadata: not a firesight model")
+    if got != fmt:
+        raise ModelFileError(str(p), f"model format {got!r}, this firesight reads {fmt!r} "
+                             f"({hint})")
+    try:
+        meta = json.loads(props.get("firesight_meta", ""))
+    except ValueError as exc:
+        raise ModelFileError(str(p), f"malformed firesight_meta ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ModelFileError(str(p), "malformed firesight_meta (not a JSON object)")
+    return meta
+
+
 def open_session(path: str | Path | None = None, threads: int = 1):
     """Validate the model file at ``path`` (default: the shipped model) and open its ONNX
     Runtime session; returns ``(ModelInfo, session)``.
@@ -56,31 +98,11 @@ def open_session(path: str | Path | None = None, threads: int = 1):
     ONNX model (truncated, corrupt), lacks or has another ``firesight_format``, or its input is
     not ``N×3×H×W`` with dynamic H, W, or its output channels do not match the classes.
     """
-    import onnxruntime as ort
-
     p = Path(path) if path is not None else DEFAULT_MODEL
-    if not p.is_file():
-        raise ModelFileError(str(p), "model file not found")
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = threads
-    so.inter_op_num_threads = 1
-    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    so.log_severity_level = 4
+    session = onnx_session(p, threads)
+    meta = firesight_meta(session, p, FORMAT, "retrain with `firesight train detector` or "
+                          "upgrade firesight")
     try:
-        session = ort.InferenceSession(p.read_bytes(), so, providers=["CPUExecutionProvider"])
-    except Exception as exc:  # onnxruntime raises its own InvalidProtobuf, Fail, ...
-        raise ModelFileError(str(p), "not a complete ONNX model (truncated or corrupt?): "
-                             f"{type(exc).__name__}: {str(exc)[:160]}") from None
-    props = session.get_modelmeta().custom_metadata_map
-    fmt = props.get("firesight_format")
-    if fmt is None:
-        raise ModelFileError(str(p), "no firesight_format metadata: not a firesight model")
-    if fmt != FORMAT:
-        raise ModelFileError(str(p), f"model format {fmt!r}, this firesight reads {FORMAT!r} "
-                             "(retrain with `firesight train detector` or upgrade firesight)")
-    try:
-        meta = json.loads(props.get("firesight_meta", ""))
         classes = tuple(str(c) for c in meta["classes"])
         stride = int(meta["stride"])
         scale = int(meta["output_scale"])

@@ -11,14 +11,13 @@ is a :class:`~firesight.learned.model_file.ModelFileError` naming it.
 from __future__ import annotations
 
 import functools
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from .model_file import ModelFileError
+from .model_file import ModelFileError, firesight_meta, onnx_session
 
 __all__ = ["FORMAT", "SIDE", "DIMS", "DEFAULT_SCENE", "SceneEncoder", "SceneProjection",
            "load_scene_encoder"]
@@ -35,28 +34,12 @@ class SceneEncoder:
     """A validated scene-encoder file and its ONNX Runtime session (module doc)."""
 
     def __init__(self, path: str | Path | None = None, threads: int = 1):
-        import onnxruntime as ort
-
         p = Path(path) if path else DEFAULT_SCENE
-        if not p.is_file():
-            raise ModelFileError(str(p), "scene encoder file not found (`firesight train "
-                                 "scene-encoder` writes it)")
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = threads
-        so.inter_op_num_threads = 1
-        so.log_severity_level = 4
+        self.session = onnx_session(p, threads, "scene encoder file not found (`firesight "
+                                    "train scene-encoder` writes it)")
+        self.meta = firesight_meta(self.session, p, FORMAT,
+                                   "write one with `firesight train scene-encoder`")
         try:
-            self.session = ort.InferenceSession(p.read_bytes(), so,
-                                                providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime's own InvalidProtobuf, Fail, ...
-            raise ModelFileError(str(p), "not a complete ONNX model (truncated or corrupt?): "
-                                 f"{type(exc).__name__}: {str(exc)[:160]}") from None
-        props = self.session.get_modelmeta().custom_metadata_map
-        if props.get("firesight_format") != FORMAT:
-            raise ModelFileError(str(p), f"format {props.get('firesight_format')!r}, this "
-                                 f"firesight reads scene encoders of {FORMAT!r}")
-        try:
-            self.meta = json.loads(props.get("firesight_meta", ""))
             side, dims = int(self.meta["side"]), int(self.meta["dims"])
         except (ValueError, KeyError, TypeError) as exc:
             raise ModelFileError(str(p), f"malformed firesight_meta ({exc})") from None

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..ir.verifier import TreeEnsemble, read_model_json
-from .scene import SceneProjection, load_scene_encoder
+from .scene import SceneEncoder, SceneProjection, load_scene_encoder
 
 __all__ = ["FEATURES", "SECOND", "SECOND_ABOVE", "MODEL_FORMAT", "DEFAULT_VERIFIER",
            "STILLS_VERIFIER",
@@ -279,18 +279,24 @@ class FireVerifier:
     the frame's scene vector (:mod:`firesight.learned.scene`) the trees read next to each
     piece's own features; ``None`` = none."""
 
-    def scene_columns(self, rgb: np.ndarray, n: int) -> np.ndarray:
-        """The scene features of a frame, repeated for its ``n`` pieces (n × k; n × 0 without
-        a scene projection). The encoder runs once per call."""
-        if self.scene is None:
-            return np.zeros((n, 0), np.float32)
+    @functools.cached_property
+    def scene_encoder(self) -> SceneEncoder:
+        """The encoder of a verifier with scene features, opened and checked against the one it
+        was trained with (its sha256) on first use only: an error names the verifier."""
+        assert self.scene is not None
         enc = load_scene_encoder(self.scene.encoder)
         if self.scene.encoder_sha256 and file_sha256(enc.path) != self.scene.encoder_sha256:
             raise InputError(f"fire verifier {self.path or DEFAULT_VERIFIER}",
                              f"its scene features come from the encoder with sha256 "
                              f"{self.scene.encoder_sha256[:12]}…, not from {enc.path}; "
                              "retrain it with `firesight train fire-verifier --scene …`")
-        return np.repeat(self.scene.project(enc.encode(rgb))[None], n, 0)
+        return enc
+
+    def scene_columns(self, rgb: np.ndarray, n: int) -> np.ndarray:
+        """The scene features of a frame (a verifier with scene features), repeated for its
+        ``n`` pieces (n × k). The encoder runs once per call."""
+        assert self.scene is not None
+        return np.repeat(self.scene.project(self.scene_encoder.encode(rgb))[None], n, 0)
 
     def check_network(self, network_path: str | Path) -> None:
         """Refuse a network file other than the one this verifier was trained on."""

@@ -43,6 +43,7 @@ from ..flow.camera_motion import FrameShift
 from ..learned.model_file import PLUME_MODEL
 from ..learned.runtime import Probabilities, SegmentationModel, as_rgb
 from ..learned.verifier import (
+    DEFAULT_VERIFIER,
     SECOND_ABOVE,
     STILLS_VERIFIER,
     FireVerifier,
@@ -92,36 +93,39 @@ def fire_verifier(config: Config, model: SegmentationModel, name: str) -> FireVe
     """The ``[learned] fire_verifier`` for the network ``model`` (``None`` when off, or when
     ``"auto"`` and ``model`` is not the network the shipped verifier was trained on — warned);
     a verifier file of another network is refused (:meth:`FireVerifier.check_network`)."""
-    lc = config.learned
-    if lc.fire_verifier == "off":
-        return None
-    net = model.info.path
-    v = load_fire_verifier("" if lc.fire_verifier in ("shipped", "auto") else lc.fire_verifier)
-    if lc.fire_verifier == "auto" and file_sha256(net) != v.network_sha256:
-        log.warning("%s: the shipped fire verifier was trained on the shipped network, not on "
-                    "%s; running without a verifier ([learned] fire_verifier)", name, net)
-        return None
-    v.check_network(net)
-    return v
+    return _verifier_for(model, name, "fire_verifier", config.learned.fire_verifier, "auto",
+                         DEFAULT_VERIFIER, "running without a verifier")
 
 
 def still_fire_verifier(config: Config, model: SegmentationModel,
-                        verifier: FireVerifier | None) -> FireVerifier | None:
+                        verifier: FireVerifier | None, name: str = "learned"
+                        ) -> FireVerifier | None:
     """The ``[learned] still_fire_verifier`` (``None`` when off, without a fire verifier, or
     when ``"shipped"`` and ``model`` is not the shipped network — warned): a file must be
     trained on the network ``model``. A still's candidates are cut at its own candidate
     threshold (:func:`candidate_thresholds`)."""
-    setting = config.learned.still_fire_verifier
-    if setting == "off" or verifier is None:
+    if verifier is None:
         return None
-    v = load_fire_verifier("" if setting == "shipped" else setting, STILLS_VERIFIER,
-                           "[learned] still_fire_verifier")
-    if setting == "shipped" and file_sha256(model.info.path) != v.network_sha256:
-        log.warning("the shipped still fire verifier was trained on the shipped network, not "
-                    "on %s; stills use the fire verifier ([learned] still_fire_verifier)",
-                    model.info.path)
+    return _verifier_for(model, name, "still_fire_verifier", config.learned.still_fire_verifier,
+                         "shipped", STILLS_VERIFIER, "stills use the fire verifier")
+
+
+def _verifier_for(model: SegmentationModel, name: str, key: str, setting: str, lenient: str,
+                  shipped: str, instead: str) -> FireVerifier | None:
+    """The verifier ``[learned] key = setting`` names (``"off"``: none; ``"shipped"`` /
+    ``lenient``: the package's file ``shipped``; else a path), for the network ``model``. With
+    ``setting == lenient`` a shipped file trained on another network is skipped with a warning
+    (``instead`` says what runs); otherwise such a file is refused."""
+    if setting == "off":
         return None
-    v.check_network(model.info.path)
+    net = model.info.path
+    v = load_fire_verifier("" if setting in ("shipped", lenient) else setting, shipped,
+                           f"[learned] {key}")
+    if setting == lenient and file_sha256(net) != v.network_sha256:
+        log.warning("%s: the shipped %s was trained on the shipped network, not on %s; %s "
+                    "([learned] %s)", name, shipped, net, instead, key)
+        return None
+    v.check_network(net)
     return v
 
 
@@ -322,7 +326,7 @@ class LearnedDetector(Detector):
         self.verifier = (fire_verifier(self.config, self.passes[0].model, name)
                          if "fire" in kinds else None)
         self.still_verifier = still_fire_verifier(self.config, self.passes[0].model,
-                                                  self.verifier)
+                                                  self.verifier, name)
         self.core_threshold: float | None = None
         self.still_thresholds: tuple[float, float | None] | None = None
         if "fire" in self.thresholds:
@@ -346,20 +350,20 @@ class LearnedDetector(Detector):
         self._frames = 0  # frames of the current source (for NetworkPass.every)
         self._last: dict[int, dict] = {}  # pass index → its last maps
 
-    def _fire_judge(self) -> tuple[FireVerifier | None, float, float | None]:
-        """``(verifier, candidate threshold, core threshold)`` of this frame's fire map: a frame
-        with no frame before it (a still, a video's first frame; :meth:`process` has counted it
-        already) has the still verifier's, when there is one."""
-        if self.still_thresholds is not None and self._frames == 1:
+    def _fire_judge(self, first: bool) -> tuple[FireVerifier | None, float, float | None]:
+        """``(verifier, candidate threshold, core threshold)`` of a frame's fire map: a frame
+        with no frame before it (``first``: a still, a video's first frame) has the still
+        verifier's, when there is one."""
+        if first and self.still_thresholds is not None:
             return self.still_verifier, *self.still_thresholds
-        return self.verifier, self.thresholds["fire"], self.core_threshold
+        # (a detector without fire has no fire threshold, and none is read)
+        return self.verifier, self.thresholds.get("fire", 1.0), self.core_threshold
 
-    def _verify(self, image, p, cand, stages: dict, sw: Stopwatch):
-        """The tail's opening (done here, so the fire tail skips it), then the verifier; with a
-        hold (:class:`FireHold`), the held region's pixels of ``p ≥ [learned]
-        fire_verifier_hold_candidate`` are candidates too."""
-        assert self.verifier is not None
-        ver, _, core = self._fire_judge()
+    def _verify(self, image, p, cand, stages: dict, sw: Stopwatch, ver: FireVerifier,
+                core: float | None):
+        """The tail's opening (done here, so the fire tail skips it), then the verifier ``ver``
+        (cutting kept pieces to ``core``); with a hold (:class:`FireHold`), the held region's
+        pixels of ``p ≥ [learned] fire_verifier_hold_candidate`` are candidates too."""
         held = self.hold.get(p.shape)
         low = self.config.learned.fire_verifier_hold_candidate
         if held is not None and low > 0:
@@ -419,19 +423,22 @@ class LearnedDetector(Detector):
         if self.motion is not None:
             self.motion.reset()
 
-    def _maps(self, n: int, ps: NetworkPass, image) -> tuple[dict, dict[str, float]]:
-        """The maps of pass ``n`` for this frame: computed, or — between its every-th frames,
-        when the frame size is unchanged — its last ones again (no network time)."""
+    def _maps(self, n: int, ps: NetworkPass, image, first: bool
+              ) -> tuple[dict, dict[str, float]]:
+        """The maps of pass ``n`` for this frame (``first``: no frame before it): computed, or
+        — between its every-th frames, when the frame size is unchanged — its last ones again
+        (no network time)."""
         last = self._last.get(n)
         if (ps.every > 1 and last is not None and self._frames % ps.every
                 and next(iter(last.values())).shape == image.shape[:2]):
             return last, {"network": 0.0, "probability": 0.0}
-        probs = ps.run(image, self._frames == 0, self.upscale_below)
+        probs = ps.run(image, first, self.upscale_below)
         self._last[n] = probs.maps
         return probs.maps, probs.timings
 
     def process(self, frame: Frame) -> FrameResult:
         sw = Stopwatch()
+        first = self._frames == 0  # a still, or a video's first frame
         if self.motion is not None:
             self.motion.advance(frame.image)
             if self.follows:
@@ -439,7 +446,7 @@ class LearnedDetector(Detector):
             sw.lap("hold")
         maps: dict = {}
         for n, ps in enumerate(self.passes):
-            pmaps, times = self._maps(n, ps, frame.image)
+            pmaps, times = self._maps(n, ps, frame.image, first)
             maps.update(pmaps)
             suffix = "" if n == 0 else f"/{ps.kinds[0]}"
             sw.lap("network" + suffix)
@@ -449,15 +456,16 @@ class LearnedDetector(Detector):
         self._frames += 1
         if self.zooms:
             maps["fire"] = self._zoom(frame.image, maps["fire"], sw)
+        ver, fire_th, core = self._fire_judge(first)
         results = []
         for k in self.kinds:
             p = maps[k]
-            cand = p >= (self._fire_judge()[1] if k == "fire" else self.thresholds[k])
+            cand = p >= (fire_th if k == "fire" else self.thresholds[k])
             sw.lap("threshold")
             stages = {f"{k}": cand, "score": p} if k == self.kind else {f"{k}": cand}
             score = p
-            if k == "fire" and self.verifier is not None:
-                cand, score = self._verify(frame.image, p, cand, stages, sw)
+            if k == "fire" and ver is not None:
+                cand, score = self._verify(frame.image, p, cand, stages, sw, ver, core)
                 stages["fire/verified"] = cand
             results.append(self.tails[k](frame, cand, sw, stages, score=score))
         if len(results) == 1:

@@ -113,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         HYPER,
         choose_threshold,
         collect,
+        fit_scene_projection,
         fit_temperature,
         meets_rule,
         source_scores,
@@ -138,11 +139,10 @@ def run(args: argparse.Namespace) -> int:
         from ..learned.scene import DEFAULT_SCENE, SceneEncoder
 
         encoder = SceneEncoder(None if args.scene == "shipped" else args.scene)
-        stills["scene"] = encoder
     # a validation source is never trained on, whatever --train matches (excluded when read)
     tr = collect(args.data, model, train, frame_step=args.frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, exclude=val, candidate_threshold=cth,
-                 second_side=args.second_side, max_side=args.max_side, **stills)
+                 second_side=args.second_side, max_side=args.max_side, scene=encoder, **stills)
     x, y, _, src, _ = tr.arrays()
     use = y >= 0
     if use.sum() == 0 or len(set(y[use])) < 2:
@@ -150,8 +150,6 @@ def run(args: argparse.Namespace) -> int:
                          f"the training sources {train}")
     projection = None
     if encoder is not None:
-        from .fire_verifier import fit_scene_projection
-
         shipped = encoder.path.resolve() == DEFAULT_SCENE.resolve()
         projection = fit_scene_projection(tr.scene_array()[use], args.scene_components,
                                           "" if shipped else str(encoder.path),
@@ -161,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
     trees = TreeEnsemble.from_sklearn(clf)
     va = collect(args.data, model, val, frame_step=args.val_frame_step,
                  split_events=DEFAULT_SPLIT_EVENTS, candidate_threshold=cth,
-                 second_side=args.second_side, max_side=args.max_side, **stills)
+                 second_side=args.second_side, max_side=args.max_side, scene=encoder, **stills)
     xv, yv, _, _, _ = va.arrays()
     if projection is not None:
         xv = np.hstack([xv, projection.project(va.scene_array())])
@@ -187,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         "candidate_threshold": cth, "second_side": args.second_side,
         **({} if rule_met else {"rule_met": False}),
         "max_side": args.max_side,
-        **{k: v for k, v in stills.items() if k != "scene"},
+        **stills,
         **({"scene": {"encoder": encoder.path.name, "components": args.scene_components,
                       "weights": encoder.meta.get("weights", "")}} if encoder else {}),
         "network_threshold": model.info.thresholds["fire"],
